@@ -1,0 +1,33 @@
+# cuco-bench: `make help` lists the targets.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: help install test test-fast bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	# the CPU build of torch that lies on this disk, before anything can pull a CUDA build
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)  ## create .venv (if missing) and install the project into it
+
+test: install  ## run the test suite (sets everything up on a fresh clone)
+	$(PY) -m pytest -q
+
+test-fast: install  ## the tests without the slow marker
+	$(PY) -m pytest -q -m "not slow"
+
+bench: install  ## print the benchmarks (JSON lines)
+	$(VENV)/bin/cuco-bench bench sim --json
+
+clean:  ## remove caches (keeps .venv)
+	find . -name __pycache__ -prune -exec rm -rf {} +
+	find . -name '*.nbi' -delete -o -name '*.nbc' -delete

@@ -1,0 +1,242 @@
+"""Many worlds stepped by one compiled call; one world is a batch of one.
+
+>>> from cuco_bench.sim import BatchSim, walker_world
+>>> sim = BatchSim([walker_world([[3, 3], [3, 3]])])
+>>> unstable = sim.step([np.full(4, 1.2)])       # one action array (EvoGym ratios) per world
+>>> sim.com(0)                                    # robot centre of mass of world 0
+
+Actions are EvoGym actuation ratios, clipped to [0.6, 1.6]; one array per world with one entry per
+actuator (actuator i = the i-th actuator of the body in row-major order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import constants as C
+from .kernels import step_batch
+from .world import World
+
+
+def _cat(arrays, width_shape, dtype):
+    arrays = [np.asarray(a) for a in arrays]
+    if not arrays:
+        return np.zeros((0,) + width_shape, dtype=dtype)
+    return np.ascontiguousarray(np.concatenate(arrays).astype(dtype, copy=False))
+
+
+def _offsets(sizes):
+    return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+
+class BatchSim:
+    """A batch of independent worlds (any mix of bodies and terrains) with flat struct-of-arrays state."""
+
+    def __init__(self, worlds: list[World]):
+        if len(worlds) == 0:
+            raise ValueError("a BatchSim needs at least one world")
+        self.worlds = list(worlds)
+        self._build()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self):
+        ws = self.worlds
+        nmov = np.array([w.n_points for w in ws], dtype=np.int64)
+        nter = np.array([len(w.tpos) for w in ws], dtype=np.int64)
+        self.w_pts = _offsets(nmov + nter)
+        self.w_nmov = nmov
+        self.w_spr = _offsets([len(w.spring_L0) for w in ws])
+        self.w_act = _offsets([w.n_actuators for w in ws])
+        self.w_rig = _offsets([len(w.rigid_sides) for w in ws])
+        self.w_vox = _offsets([len(w.vox_type) for w in ws])
+        self.w_obj = _offsets([len(w.obj_vox) for w in ws])
+        w_tvox = _offsets([len(w.tvox_pts) for w in ws])
+        self.w_grid = _offsets([w.width * w.height for w in ws])[:-1]
+        self.w_gw = np.array([w.width for w in ws], dtype=np.int64)
+        self.w_gh = np.array([w.height for w in ws], dtype=np.int64)
+        self.w_vert = _offsets([len(w.vert_start) for w in ws])[:-1]
+        w_items = _offsets([len(w.vert_items) for w in ws])
+
+        p = self.w_pts
+        # moving points of world i are p[i] .. p[i]+nmov[i]; its terrain points follow them
+        self.pos0 = _cat([np.concatenate([w.pos0, w.tpos]) for w in ws], (2,), np.float64)
+        self.sa = _cat([w.spring_ab[:, 0] + p[i] for i, w in enumerate(ws)], (), np.int64)
+        self.sb = _cat([w.spring_ab[:, 1] + p[i] for i, w in enumerate(ws)], (), np.int64)
+        self.L0 = _cat([w.spring_L0 for w in ws], (), np.float64)
+        self.ks = _cat([w.spring_k for w in ws], (), np.float64)
+        self.act_springs = _cat([w.act_springs + self.w_spr[i] for i, w in enumerate(ws)], (2,), np.int64)
+        self.rigid = _cat([w.rigid_sides + self.w_spr[i] for i, w in enumerate(ws)], (), np.int64)
+        self.vox_pts = _cat([w.vox_pts + p[i] for i, w in enumerate(ws)], (4,), np.int64)
+        self.vox_surf = _cat([w.vox_side_surf for w in ws], (4,), np.bool_)
+        self.vox_ab = _cat([w.vox_side_ab + p[i] for i, w in enumerate(ws)], (4, 2), np.int64)
+        self.vox_rc = _cat([w.vox_rc for w in ws], (2,), np.int64)
+        self.vox_surface = _cat([w.vox_surface for w in ws], (), np.bool_)
+        self.obj_vox = _cat([w.obj_vox + self.w_vox[i] for i, w in enumerate(ws)], (2,), np.int64)
+        self.obj_robot = _cat([w.obj_is_robot for w in ws], (), np.bool_)
+        self.obj_nsurf = _cat([w.obj_n_surface for w in ws], (), np.int64)
+        tp = [p[i] + nmov[i] for i in range(len(ws))]  # first terrain point of each world
+        self.tvox_pts = _cat([w.tvox_pts + tp[i] for i, w in enumerate(ws)], (4,), np.int64)
+        self.tvox_surf = _cat([w.tvox_side_surf for w in ws], (4,), np.bool_)
+        self.tvox_ab = _cat([w.tvox_side_ab + tp[i] for i, w in enumerate(ws)], (4, 2), np.int64)
+        self.cell_tvox = _cat([np.where(w.cell_tvox >= 0, w.cell_tvox + w_tvox[i], -1).ravel()
+                               for i, w in enumerate(ws)], (), np.int64)
+        self.vert_start = _cat([w.vert_start + w_items[i] for i, w in enumerate(ws)], (), np.int64)
+        self.vert_items = _cat([w.vert_items + np.array([w_tvox[i], 0]) for i, w in enumerate(ws)], (2,), np.int64)
+
+        n, s, v = len(self.pos0), len(self.L0), len(self.vox_pts)
+        self.pos = self.pos0.copy()
+        self.vel = np.zeros((n, 2))
+        self.vtrue = np.zeros((n, 2))
+        self._snap_pos = np.zeros((n, 2))
+        self._snap_vel = np.zeros((n, 2))
+        self._scratch = [np.zeros((n, 2)) for _ in range(8)]  # stage x, v, acc, k sums, contact, delta, start
+        self._bb = np.zeros((max(v, 1), 4))
+        self.goal = self.L0.copy()
+        self._leq = self.L0.copy()
+        self._act_count = np.zeros(s, dtype=np.int64)
+        self.unstable = np.zeros(len(ws), dtype=np.bool_)
+        self._actions = np.ones(int(self.w_act[-1]))
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def n_worlds(self) -> int:
+        return len(self.worlds)
+
+    def n_actuators(self, w: int) -> int:
+        return int(self.w_act[w + 1] - self.w_act[w])
+
+    def set_actions(self, actions) -> None:
+        """Set every world's actions: a list with one array per world, or one flat array of all of them."""
+        if isinstance(actions, np.ndarray) and actions.ndim == 1 and actions.dtype != object:
+            flat = np.asarray(actions, dtype=np.float64)
+            if flat.shape != self._actions.shape:
+                raise ValueError(f"expected {len(self._actions)} actions in all (one per actuator of every "
+                                 f"world), got an array of shape {flat.shape}")
+        else:
+            actions = list(actions)
+            if len(actions) != self.n_worlds:
+                raise ValueError(f"expected one action array per world ({self.n_worlds}), got {len(actions)}")
+            parts = []
+            for w, a in enumerate(actions):
+                a = np.asarray(a, dtype=np.float64).reshape(-1) if np.ndim(a) <= 1 else np.asarray(a)
+                if a.shape != (self.n_actuators(w),):
+                    raise ValueError(f"world {w}: expected an action of shape ({self.n_actuators(w)},) "
+                                     f"(one per actuator), got shape {np.shape(a)}")
+                parts.append(a)
+            flat = np.concatenate(parts) if parts else np.zeros(0)
+        if not np.all(np.isfinite(flat)):
+            bad = np.flatnonzero(~np.isfinite(flat))[0]
+            raise ValueError(f"actions must be finite; got {flat[bad]} at position {bad}")
+        np.clip(flat, C.ACTION_MIN, C.ACTION_MAX, out=self._actions)
+
+    def step(self, actions=None, n_steps: int = 1) -> np.ndarray:
+        """Advance every world by ``n_steps`` environment steps; returns the per-world unstable flags."""
+        if actions is not None:
+            self.set_actions(actions)
+        sx = self._scratch
+        step_batch(int(n_steps), self._actions, self.unstable,
+                   self.pos, self.vel, self.vtrue, self._snap_pos, self._snap_vel,
+                   sx[0], sx[1], sx[2], sx[3], sx[4], sx[5], sx[6], sx[7], self._bb, self.goal, self._leq,
+                   self._act_count,
+                   self.w_pts, self.w_nmov, self.w_spr, self.w_act, self.w_rig, self.w_vox, self.w_obj,
+                   self.sa, self.sb, self.L0, self.ks, self.act_springs, self.rigid,
+                   self.vox_pts, self.vox_surf, self.vox_ab, self.vox_rc, self.vox_surface,
+                   self.obj_vox, self.obj_robot, self.obj_nsurf,
+                   self.tvox_pts, self.tvox_surf, self.tvox_ab, self.w_grid, self.w_gw, self.w_gh,
+                   self.cell_tvox, self.w_vert, self.vert_start, self.vert_items)
+        return self.unstable.copy()
+
+    def reset(self, worlds=None) -> None:
+        """Return the given worlds (all by default) to their initial state (at rest, goals at rest length)."""
+        idx = range(self.n_worlds) if worlds is None else np.atleast_1d(worlds)
+        for w in idx:
+            a, b = self._point_range(w)
+            self.pos[a:b] = self.pos0[a:b]
+            self.vel[a:b] = 0.0
+            self.vtrue[a:b] = 0.0
+            s0, s1 = self.w_spr[w], self.w_spr[w + 1]
+            self.goal[s0:s1] = self.L0[s0:s1]
+            self.unstable[w] = False
+
+    def replace_world(self, w: int, world: World) -> None:
+        """Put a new world in slot ``w`` (e.g. a new body); every world is reset to its initial state
+        only where it is new: the others keep their state."""
+        pos, vel, vtrue, goal = self.pos.copy(), self.vel.copy(), self.vtrue.copy(), self.goal.copy()
+        old = [(self._point_range(i), (self.w_spr[i], self.w_spr[i + 1])) for i in range(self.n_worlds)]
+        self.worlds[w] = world
+        self._build()
+        for i in range(self.n_worlds):
+            if i == w:
+                continue
+            (a, b), (s0, s1) = old[i]
+            c, d = self._point_range(i)
+            self.pos[c:d], self.vel[c:d], self.vtrue[c:d] = pos[a:b], vel[a:b], vtrue[a:b]
+            t0 = self.w_spr[i]
+            self.goal[t0:t0 + (s1 - s0)] = goal[s0:s1]
+
+    # ------------------------------------------------------------------ state access
+    def _point_range(self, w: int) -> tuple[int, int]:
+        a = int(self.w_pts[w])
+        return a, a + int(self.w_nmov[w])
+
+    def object_slice(self, w: int, obj: int = 0) -> slice:
+        a = int(self.w_pts[w])
+        lo, hi = self.worlds[w].obj_points[obj]
+        return slice(a + int(lo), a + int(hi))
+
+    def positions(self, w: int, obj: int | None = None) -> np.ndarray:
+        """(n, 2) positions of the moving points of world w (or of one of its objects; 0 = the robot)."""
+        sl = slice(*self._point_range(w)) if obj is None else self.object_slice(w, obj)
+        return self.pos[sl].copy()
+
+    def velocities(self, w: int, obj: int | None = None) -> np.ndarray:
+        """(n, 2) integrator velocities of the moving points of world w (or of one object)."""
+        sl = slice(*self._point_range(w)) if obj is None else self.object_slice(w, obj)
+        return self.vel[sl].copy()
+
+    def com(self, w: int, obj: int = 0) -> np.ndarray:
+        """Centre of mass of an object: the plain mean of its points (all masses are equal)."""
+        return self.pos[self.object_slice(w, obj)].mean(axis=0)
+
+    def com_velocity(self, w: int, obj: int = 0) -> np.ndarray:
+        """Mean integrator velocity of an object's points."""
+        return self.vel[self.object_slice(w, obj)].mean(axis=0)
+
+    def orientation(self, w: int, obj: int = 0) -> float:
+        """EvoGym's orientation estimate of an object in [0, 2*pi) (DESIGN §3)."""
+        sl = self.object_slice(w, obj)
+        return orientation(self.pos[sl], self.pos0[sl])
+
+    def voxel_corners(self, w: int, obj: int = 0) -> np.ndarray:
+        """(v, 4, 2) corner positions (TL, TR, BR, BL) of an object's voxels, in row-major body order."""
+        lo, hi = self.worlds[w].obj_vox[obj]
+        pts = self.vox_pts[int(self.w_vox[w]) + lo:int(self.w_vox[w]) + hi]
+        return self.pos[pts].copy()
+
+    def terrain_points(self, w: int) -> np.ndarray:
+        a = int(self.w_pts[w]) + int(self.w_nmov[w])
+        return self.pos[a:int(self.w_pts[w + 1])].copy()
+
+
+def orientation(pos: np.ndarray, pos0: np.ndarray) -> float:
+    """Mean rotation of points about their COM since ``pos0``, weighted by the initial distance to it.
+
+    In [0, 2*pi); a small clockwise tilt reads as nearly 2*pi (EvoGym's convention).
+    """
+    u = pos - pos.mean(axis=0)
+    u0 = pos0 - pos0.mean(axis=0)
+    m = np.linalg.norm(u, axis=1)
+    m0 = np.linalg.norm(u0, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        un = u / m[:, None]
+        u0n = u0 / m0[:, None]
+        dots = np.sum(un * u0n, axis=1)
+    dots = np.where(m * m0 < 0.0000001, 0.99999, dots)
+    dots = np.where(dots > 1.0, 0.99999, dots)
+    dots = np.where(dots < -1.0, -0.99999, dots)
+    ang = np.arccos(dots) * m0
+    theta = ang.sum() / m0.sum()
+    cross = np.nansum(un[:, 0] * u0n[:, 1] - un[:, 1] * u0n[:, 0])
+    if cross > 0:
+        theta = 2 * 3.1415926 - theta
+    return float(theta)

@@ -1,0 +1,422 @@
+"""The compiled hot path: EvoGym's substep, for a batch of heterogeneous worlds in one call.
+
+Every array is flat over the whole batch and every index in it is global; ``w_*`` arrays hold each
+world's range (world ``w`` owns points ``w_pts[w] .. w_pts[w+1]``, of which the first ``w_nmov[w]``
+move and the rest are its fixed terrain points). Worlds are independent, so they run in parallel
+(``prange``) and a world's numbers do not depend on what else is in the batch.
+
+One substep (DESIGN §3), in EvoGym's order:
+contact forces (held over the RK4 stages) -> rest-length relaxation -> RK4 (springs, drag, gravity,
+contact, ground) -> strain limits -> rigid-side limits -> finite-difference velocity. The
+instability rule is checked on the bounding boxes taken at the start of the substep; an unstable
+environment step is undone (positions and velocities of the last completed step are restored).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from . import constants as C
+
+_EPS_GRID = 1e-7  # slack when mapping a coordinate to grid cells/vertices; the exact tests decide
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+@njit(cache=True)
+def _inside(pos, quad, q, px, py):
+    """EvoGym's point-in-voxel test: p in triangle TL-TR-BR or TL-BR-BL, boundary included."""
+    tlx = pos[quad[q, 0], 0] - px
+    tly = pos[quad[q, 0], 1] - py
+    trx = pos[quad[q, 1], 0] - px
+    try_ = pos[quad[q, 1], 1] - py
+    brx = pos[quad[q, 2], 0] - px
+    bry = pos[quad[q, 2], 1] - py
+    blx = pos[quad[q, 3], 0] - px
+    bly = pos[quad[q, 3], 1] - py
+    a = _cross(tlx, tly, trx, try_)
+    b = _cross(trx, try_, brx, bry)
+    c = _cross(brx, bry, tlx, tly)
+    if c * a >= 0.0 and c * b >= 0.0:
+        return True
+    d = _cross(tlx, tly, blx, bly)
+    e = _cross(blx, bly, brx, bry)
+    return c * d >= 0.0 and c * e >= 0.0
+
+
+@njit(cache=True)
+def _intersecting(pos, a1, b1, a2, b2):
+    """Do segments a1-b1 and a2-b2 cross (ends included)? Near-parallel pairs do not."""
+    d1x = pos[b1, 0] - pos[a1, 0]
+    d1y = pos[b1, 1] - pos[a1, 1]
+    d2x = pos[b2, 0] - pos[a2, 0]
+    d2y = pos[b2, 1] - pos[a2, 1]
+    det = -d1x * d2y + d2x * d1y
+    if abs(det) < C.PARALLEL_TOL:
+        return False
+    xd = pos[a2, 0] - pos[a1, 0]
+    yd = pos[a2, 1] - pos[a1, 1]
+    t = (-d2y * xd + d2x * yd) / det
+    s = (-d1y * xd + d1x * yd) / det
+    return 0.0 <= t and t <= 1.0 and 0.0 <= s and s <= 1.0
+
+
+@njit(cache=True)
+def _dist_line(pos, p, a, b):
+    """Distance from point p to the infinite line through a and b (1000 for a degenerate side)."""
+    bx = pos[b, 0] - pos[a, 0]
+    by = pos[b, 1] - pos[a, 1]
+    base = math.sqrt(bx * bx + by * by)
+    if base < 0.000001:
+        return 1000.0
+    sx = pos[p, 0] - pos[a, 0]
+    sy = pos[p, 1] - pos[a, 1]
+    return abs(bx * sy - sx * by) / base
+
+
+@njit(cache=True)
+def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, weight):
+    """Corner ``slot`` of voxel A (row ``ai`` of a_pts) against voxel B: EvoGym's point-in-voxel contact."""
+    p = a_pts[ai, slot]
+    for k in range(4):
+        if b_pts[bi, k] == p:  # a shared point is not a contact
+            return
+    px = pos[p, 0]
+    py = pos[p, 1]
+    if not _inside(pos, b_pts, bi, px, py):
+        return
+    # A's two sides that meet at p: top/left, top/right, bottom/right, bottom/left
+    s1 = 0
+    s2 = 3
+    if slot == 1:
+        s2 = 1
+    elif slot == 2:
+        s1 = 2
+        s2 = 1
+    elif slot == 3:
+        s1 = 2
+    best = -1
+    best_d = 0.0
+    for t in range(4):  # B's surface sides crossing one of them; the nearest wins, ties to the first
+        if not b_surf[bi, t]:
+            continue
+        ea = b_ab[bi, t, 0]
+        eb = b_ab[bi, t, 1]
+        if not (_intersecting(pos, a_ab[ai, s1, 0], a_ab[ai, s1, 1], ea, eb)
+                or _intersecting(pos, a_ab[ai, s2, 0], a_ab[ai, s2, 1], ea, eb)):
+            continue
+        d = _dist_line(pos, p, ea, eb)
+        if best < 0 or d < best_d:
+            best = t
+            best_d = d
+    if best < 0:
+        return
+    ea = b_ab[bi, best, 0]
+    eb = b_ab[bi, best, 1]
+    sx = pos[eb, 0] - pos[ea, 0]
+    sy = pos[eb, 1] - pos[ea, 1]
+    sl = math.sqrt(sx * sx + sy * sy)
+    nx = -sy / sl  # the side's direction rotated +90 degrees
+    ny = sx / sl
+    fn = C.CONTACT_K * (C.CONTACT_BASE + best_d)
+    # normal force and damping of each point's own normal velocity
+    dp = C.CONTACT_DAMPING * (nx * vtrue[p, 0] + ny * vtrue[p, 1])
+    da = C.CONTACT_DAMPING * (nx * vtrue[ea, 0] + ny * vtrue[ea, 1])
+    db = C.CONTACT_DAMPING * (nx * vtrue[eb, 0] + ny * vtrue[eb, 1])
+    # friction along the point's tangential velocity
+    tx = -ny
+    ty = nx
+    vt = tx * vtrue[p, 0] + ty * vtrue[p, 1]
+    if vt < 0.0:
+        vt = -vt
+        tx = -tx
+        ty = -ty
+    ff = -C.CONTACT_FRICTION * C.FRICTION_DYN * fn * math.tanh(vt / (C.FRICTION_DYN * fn))
+    fx = fn * nx + ff * tx
+    fy = fn * ny + ff * ty
+    cf[p, 0] += weight * (fx - dp * nx)
+    cf[p, 1] += weight * (fy - dp * ny)
+    cf[ea, 0] -= weight * (0.5 * fx + 0.5 * da * nx)
+    cf[ea, 1] -= weight * (0.5 * fy + 0.5 * da * ny)
+    cf[eb, 0] -= weight * (0.5 * fx + 0.5 * db * nx)
+    cf[eb, 1] -= weight * (0.5 * fy + 0.5 * db * ny)
+
+
+@njit(cache=True)
+def _overlap(bb, i, j):
+    return not (bb[i, 0] > bb[j, 2] or bb[i, 2] < bb[j, 0] or bb[i, 1] > bb[j, 3] or bb[i, 3] < bb[j, 1])
+
+
+@njit(cache=True)
+def _contacts(w, pos, vtrue, cf, bb,
+              w_vox, w_obj, vox_pts, vox_surf, vox_ab, vox_rc, vox_surface,
+              obj_vox, obj_robot, obj_nsurf,
+              tvox_pts, tvox_surf, tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+    """Contact forces of world w into cf; returns False when the robot is unstable (self-overlap rule)."""
+    v0 = w_vox[w]
+    v1 = w_vox[w + 1]
+    for v in range(v0, v1):
+        x0 = pos[vox_pts[v, 0], 0]
+        y0 = pos[vox_pts[v, 0], 1]
+        bb[v, 0] = x0
+        bb[v, 1] = y0
+        bb[v, 2] = x0
+        bb[v, 3] = y0
+        for k in range(1, 4):
+            x = pos[vox_pts[v, k], 0]
+            y = pos[vox_pts[v, k], 1]
+            bb[v, 0] = min(bb[v, 0], x)
+            bb[v, 1] = min(bb[v, 1], y)
+            bb[v, 2] = max(bb[v, 2], x)
+            bb[v, 3] = max(bb[v, 3], y)
+
+    stable = True
+    o0 = w_obj[w]
+    o1 = w_obj[w + 1]
+    for oa in range(o0, o1):
+        for ob in range(oa, o1):
+            same = oa == ob
+            weight = 2.0 if same else 1.0  # EvoGym visits each self pair twice
+            count = 0
+            for i in range(obj_vox[oa, 0], obj_vox[oa, 1]):
+                if not vox_surface[i]:
+                    continue
+                jstart = i + 1 if same else obj_vox[ob, 0]
+                for j in range(jstart, obj_vox[ob, 1]):
+                    if not vox_surface[j] or not _overlap(bb, i, j):
+                        continue
+                    if same and (abs(vox_rc[i, 0] - vox_rc[j, 0]) > 1 or abs(vox_rc[i, 1] - vox_rc[j, 1]) > 1):
+                        count += 2  # ordered pairs of non-adjacent surface voxels whose boxes overlap
+                    for s in range(4):
+                        _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
+                        _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
+            if same and obj_robot[oa] and count > obj_nsurf[oa]:
+                stable = False
+
+    # terrain, found through the grid instead of a tree
+    gw = w_gw[w]
+    gh = w_gh[w]
+    g0 = w_grid[w]
+    vbase = w_vert[w]
+    for v in range(v0, v1):
+        if not vox_surface[v]:
+            continue
+        # moving corner inside a terrain voxel
+        for s in range(4):
+            p = vox_pts[v, s]
+            fx = pos[p, 0] / C.CELL
+            fy = pos[p, 1] / C.CELL
+            ix0 = int(math.floor(fx - _EPS_GRID))
+            ix1 = int(math.floor(fx + _EPS_GRID))
+            iy0 = int(math.floor(fy - _EPS_GRID))
+            iy1 = int(math.floor(fy + _EPS_GRID))
+            for iy in range(max(iy0, 0), min(iy1, gh - 1) + 1):
+                for ix in range(max(ix0, 0), min(ix1, gw - 1) + 1):
+                    tv = cell_tvox[g0 + iy * gw + ix]
+                    if tv >= 0:
+                        _contact(pos, vtrue, cf, vox_pts, vox_ab, v, s, tvox_pts, tvox_surf, tvox_ab, tv, 1.0)
+        # terrain corners inside this voxel
+        gx0 = max(int(math.ceil(bb[v, 0] / C.CELL - _EPS_GRID)), 0)
+        gx1 = min(int(math.floor(bb[v, 2] / C.CELL + _EPS_GRID)), gw)
+        gy0 = max(int(math.ceil(bb[v, 1] / C.CELL - _EPS_GRID)), 0)
+        gy1 = min(int(math.floor(bb[v, 3] / C.CELL + _EPS_GRID)), gh)
+        for gy in range(gy0, gy1 + 1):
+            for gx in range(gx0, gx1 + 1):
+                key = vbase + gy * (gw + 1) + gx
+                for it in range(vert_start[key], vert_start[key + 1]):
+                    _contact(pos, vtrue, cf, tvox_pts, tvox_ab, vert_items[it, 0], vert_items[it, 1],
+                             vox_pts, vox_surf, vox_ab, v, 1.0)
+    return stable
+
+
+@njit(cache=True)
+def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
+    """acc = force / mass for moving points p0..p1 at stage state (xs, vs)."""
+    for i in range(p0, p1):
+        acc[i, 0] = 0.0
+        acc[i, 1] = 0.0
+    for s in range(s0, s1):
+        a = sa[s]
+        b = sb[s]
+        dx = xs[a, 0] - xs[b, 0]
+        dy = xs[a, 1] - xs[b, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        m = (d - leq[s]) * ks[s] / d
+        acc[a, 0] -= dx * m
+        acc[a, 1] -= dy * m
+        acc[b, 0] += dx * m
+        acc[b, 1] += dy * m
+    for i in range(p0, p1):
+        fx = acc[i, 0] - C.DRAG * vs[i, 0] + cf[i, 0]
+        fy = acc[i, 1] - C.DRAG * vs[i, 1] - C.MASS * C.GRAVITY + cf[i, 1]
+        y = xs[i, 1]
+        if y < 0.0:  # the implicit ground plane, evaluated at every stage
+            n = -C.GROUND_K * y
+            fy += n
+            fx += -10.0 * C.FRICTION_DYN * n * math.tanh(vs[i, 0] * n * C.FRICTION_DYN)
+        acc[i, 0] = fx / C.MASS
+        acc[i, 1] = fy / C.MASS
+
+
+@njit(cache=True)
+def _rk4(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
+    dt = C.DT
+    for stage in range(4):
+        if stage == 0:
+            _accel(p0, p1, pos, vel, acc, cf, s0, s1, sa, sb, leq, ks)
+        else:
+            _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks)
+        for i in range(p0, p1):
+            for d in range(2):
+                vx = vel[i, d] if stage == 0 else vs[i, d]
+                kx = vx * dt
+                kv = acc[i, d] * dt
+                if stage == 0:
+                    ksx[i, d] = kx
+                    ksv[i, d] = kv
+                elif stage == 3:
+                    ksx[i, d] += kx
+                    ksv[i, d] += kv
+                else:
+                    ksx[i, d] += 2.0 * kx
+                    ksv[i, d] += 2.0 * kv
+                f = 1.0 if stage == 2 else 0.5
+                if stage < 3:
+                    xs[i, d] = pos[i, d] + kx * f
+                    vs[i, d] = vel[i, d] + kv * f
+    for i in range(p0, p1):
+        for d in range(2):
+            pos[i, d] += ksx[i, d] / 6.0
+            vel[i, d] += ksv[i, d] / 6.0
+
+
+@njit(cache=True)
+def _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
+    """Strain limits on every spring (computed together), then rigid sides one after another."""
+    for i in range(p0, p1):
+        delta[i, 0] = 0.0
+        delta[i, 1] = 0.0
+    hi = 1.0 + C.STRAIN_MAX
+    lo = 1.0 - C.STRAIN_MAX
+    for s in range(s0, s1):
+        a = sa[s]
+        b = sb[s]
+        dx = pos[a, 0] - pos[b, 0]
+        dy = pos[a, 1] - pos[b, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        stress = d / L0[s]
+        if stress > hi:
+            m = C.STRAIN_GAIN * (d - L0[s] * hi) / (d * 2.0)
+        elif stress < lo:
+            m = C.STRAIN_GAIN * (d - L0[s] * lo) / (d * 2.0)
+        else:
+            continue
+        delta[a, 0] -= dx * m
+        delta[a, 1] -= dy * m
+        delta[b, 0] += dx * m
+        delta[b, 1] += dy * m
+    for i in range(p0, p1):
+        pos[i, 0] += delta[i, 0]
+        pos[i, 1] += delta[i, 1]
+    hi = 1.0 + C.RIGID_STRAIN_MAX
+    lo = 1.0 - C.RIGID_STRAIN_MAX
+    for r in range(r0, r1):
+        s = rigid[r]
+        a = sa[s]
+        b = sb[s]
+        dx = pos[a, 0] - pos[b, 0]
+        dy = pos[a, 1] - pos[b, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        stress = d / L0[s]
+        if stress > hi:
+            m = C.RIGID_GAIN * (d - L0[s] * hi) / (d * 2.0)
+        elif stress < lo:
+            m = C.RIGID_GAIN * (d - L0[s] * lo) / (d * 2.0)
+        else:
+            continue
+        pos[a, 0] -= dx * m
+        pos[a, 1] -= dy * m
+        pos[b, 0] += dx * m
+        pos[b, 1] += dy * m
+
+
+@njit(cache=True, parallel=True)
+def step_batch(n_steps, actions, unstable,
+               pos, vel, vtrue, snap_pos, snap_vel,
+               scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count,
+               w_pts, w_nmov, w_spr, w_act, w_rig, w_vox, w_obj,
+               sa, sb, L0, ks, act_springs, rigid,
+               vox_pts, vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf,
+               tvox_pts, tvox_surf, tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+    """Advance every world by ``n_steps`` environment steps under ``actions`` (clipped ratios per actuator).
+
+    ``unstable[w]`` is set when world w's step was unstable; that world is then left at the state of
+    its last completed step and its remaining steps in this call are skipped.
+    """
+    nw = len(w_pts) - 1
+    for w in prange(nw):
+        unstable[w] = False
+        p0 = w_pts[w]
+        p1 = p0 + w_nmov[w]
+        s0 = w_spr[w]
+        s1 = w_spr[w + 1]
+        # actuation goals: a driven side takes the mean of its actuators' ratios times its rest length
+        for j in range(w_act[w], w_act[w + 1]):
+            for q in range(2):
+                goal[act_springs[j, q]] = 0.0
+                act_count[act_springs[j, q]] = 0
+        for j in range(w_act[w], w_act[w + 1]):
+            for q in range(2):
+                goal[act_springs[j, q]] += actions[j]
+                act_count[act_springs[j, q]] += 1
+        for j in range(w_act[w], w_act[w + 1]):
+            for q in range(2):
+                s = act_springs[j, q]
+                if act_count[s] > 0:
+                    goal[s] = goal[s] * L0[s] / act_count[s]
+                    act_count[s] = 0
+        for step in range(n_steps):
+            for i in range(p0, p1):
+                for d in range(2):
+                    snap_pos[i, d] = pos[i, d]
+                    snap_vel[i, d] = vel[i, d]
+            ok = True
+            for sub in range(C.SUBSTEPS):
+                for i in range(p0, w_pts[w + 1]):
+                    cf[i, 0] = 0.0
+                    cf[i, 1] = 0.0
+                if not _contacts(w, pos, vtrue, cf, bb, w_vox, w_obj, vox_pts, vox_surf, vox_ab, vox_rc,
+                                 vox_surface, obj_vox, obj_robot, obj_nsurf, tvox_pts, tvox_surf, tvox_ab,
+                                 w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+                    ok = False
+                    break
+                for s in range(s0, s1):  # rest-length relaxation toward the goal
+                    a = sa[s]
+                    b = sb[s]
+                    dx = pos[a, 0] - pos[b, 0]
+                    dy = pos[a, 1] - pos[b, 1]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    leq[s] = d + (goal[s] - d) * C.RELAX
+                for i in range(p0, p1):
+                    start[i, 0] = pos[i, 0]
+                    start[i, 1] = pos[i, 1]
+                _rk4(p0, p1, pos, vel, scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf,
+                     s0, s1, sa, sb, leq, ks)
+                _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, w_rig[w], w_rig[w + 1], rigid)
+                for i in range(p0, p1):
+                    vtrue[i, 0] = (pos[i, 0] - start[i, 0]) / C.DT
+                    vtrue[i, 1] = (pos[i, 1] - start[i, 1]) / C.DT
+            if not ok:
+                for i in range(p0, p1):
+                    for d in range(2):
+                        pos[i, d] = snap_pos[i, d]
+                        vel[i, d] = snap_vel[i, d]
+                        vtrue[i, d] = snap_vel[i, d]
+                unstable[w] = True
+                break
