@@ -24,8 +24,8 @@ def as_body_array(body, max_shape: tuple[int, int] | None = None, allow_fixed: b
     """
     try:
         arr = np.asarray(body)
-    except Exception as exc:  # ragged nested lists and the like
-        raise ValueError(f"body must be a 2-D integer array; could not read it as an array ({exc})") from None
+    except Exception:  # ragged nested lists and the like
+        raise ValueError("body must be a 2-D integer array with rows of equal length") from None
     if arr.dtype == object:
         raise ValueError("body must be a 2-D integer array with rows of equal length")
     if arr.ndim != 2:

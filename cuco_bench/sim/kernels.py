@@ -29,7 +29,7 @@ def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inside(pos, quad, q, px, py):
     """EvoGym's point-in-voxel test: p in triangle TL-TR-BR or TL-BR-BL, boundary included."""
     tlx = pos[quad[q, 0], 0] - px
@@ -82,15 +82,11 @@ def _dist_line(pos, p, a, b):
 
 @njit(cache=True)
 def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, weight):
-    """Corner ``slot`` of voxel A (row ``ai`` of a_pts) against voxel B: EvoGym's point-in-voxel contact."""
+    """Corner ``slot`` of voxel A (row ``ai`` of a_pts), inside voxel B: EvoGym's point-in-voxel contact.
+
+    Callers test first (:func:`_touches`): most candidate corners are shared or outside.
+    """
     p = a_pts[ai, slot]
-    for k in range(4):
-        if b_pts[bi, k] == p:  # a shared point is not a contact
-            return
-    px = pos[p, 0]
-    py = pos[p, 1]
-    if not _inside(pos, b_pts, bi, px, py):
-        return
     # A's two sides that meet at p: top/left, top/right, bottom/right, bottom/left
     s1 = 0
     s2 = 3
@@ -148,7 +144,16 @@ def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, wei
     cf[eb, 1] -= weight * (0.5 * fy + 0.5 * db * ny)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _touches(pos, a_pts, ai, slot, b_pts, bi):
+    """Is corner ``slot`` of voxel A inside voxel B, and not one of B's own points?"""
+    p = a_pts[ai, slot]
+    if b_pts[bi, 0] == p or b_pts[bi, 1] == p or b_pts[bi, 2] == p or b_pts[bi, 3] == p:
+        return False
+    return _inside(pos, b_pts, bi, pos[p, 0], pos[p, 1])
+
+
+@njit(cache=True, inline="always")
 def _overlap(bb, i, j):
     return not (bb[i, 0] > bb[j, 2] or bb[i, 2] < bb[j, 0] or bb[i, 1] > bb[j, 3] or bb[i, 3] < bb[j, 1])
 
@@ -194,8 +199,10 @@ def _contacts(w, pos, vtrue, cf, bb,
                     if same and (abs(vox_rc[i, 0] - vox_rc[j, 0]) > 1 or abs(vox_rc[i, 1] - vox_rc[j, 1]) > 1):
                         count += 2  # ordered pairs of non-adjacent surface voxels whose boxes overlap
                     for s in range(4):
-                        _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
-                        _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
+                        if _touches(pos, vox_pts, i, s, vox_pts, j):
+                            _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
+                        if _touches(pos, vox_pts, j, s, vox_pts, i):
+                            _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
             if same and obj_robot[oa] and count > obj_nsurf[oa]:
                 stable = False
 
@@ -219,7 +226,7 @@ def _contacts(w, pos, vtrue, cf, bb,
             for iy in range(max(iy0, 0), min(iy1, gh - 1) + 1):
                 for ix in range(max(ix0, 0), min(ix1, gw - 1) + 1):
                     tv = cell_tvox[g0 + iy * gw + ix]
-                    if tv >= 0:
+                    if tv >= 0 and _touches(pos, vox_pts, v, s, tvox_pts, tv):
                         _contact(pos, vtrue, cf, vox_pts, vox_ab, v, s, tvox_pts, tvox_surf, tvox_ab, tv, 1.0)
         # terrain corners inside this voxel
         gx0 = max(int(math.ceil(bb[v, 0] / C.CELL - _EPS_GRID)), 0)
@@ -230,8 +237,10 @@ def _contacts(w, pos, vtrue, cf, bb,
             for gx in range(gx0, gx1 + 1):
                 key = vbase + gy * (gw + 1) + gx
                 for it in range(vert_start[key], vert_start[key + 1]):
-                    _contact(pos, vtrue, cf, tvox_pts, tvox_ab, vert_items[it, 0], vert_items[it, 1],
-                             vox_pts, vox_surf, vox_ab, v, 1.0)
+                    tv = vert_items[it, 0]
+                    slot = vert_items[it, 1]
+                    if _touches(pos, tvox_pts, tv, slot, vox_pts, v):
+                        _contact(pos, vtrue, cf, tvox_pts, tvox_ab, tv, slot, vox_pts, vox_surf, vox_ab, v, 1.0)
     return stable
 
 
@@ -266,34 +275,40 @@ def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
 
 @njit(cache=True)
 def _rk4(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
+    """One classical RK4 step of dt; k sums accumulate as EvoGym's (k1 + 2 k2 + 2 k3 + k4) / 6."""
     dt = C.DT
-    for stage in range(4):
-        if stage == 0:
-            _accel(p0, p1, pos, vel, acc, cf, s0, s1, sa, sb, leq, ks)
-        else:
-            _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks)
-        for i in range(p0, p1):
-            for d in range(2):
-                vx = vel[i, d] if stage == 0 else vs[i, d]
-                kx = vx * dt
-                kv = acc[i, d] * dt
-                if stage == 0:
-                    ksx[i, d] = kx
-                    ksv[i, d] = kv
-                elif stage == 3:
-                    ksx[i, d] += kx
-                    ksv[i, d] += kv
-                else:
-                    ksx[i, d] += 2.0 * kx
-                    ksv[i, d] += 2.0 * kv
-                f = 1.0 if stage == 2 else 0.5
-                if stage < 3:
-                    xs[i, d] = pos[i, d] + kx * f
-                    vs[i, d] = vel[i, d] + kv * f
+    _accel(p0, p1, pos, vel, acc, cf, s0, s1, sa, sb, leq, ks)
     for i in range(p0, p1):
         for d in range(2):
-            pos[i, d] += ksx[i, d] / 6.0
-            vel[i, d] += ksv[i, d] / 6.0
+            kx = vel[i, d] * dt
+            kv = acc[i, d] * dt
+            ksx[i, d] = kx
+            ksv[i, d] = kv
+            xs[i, d] = pos[i, d] + kx * 0.5
+            vs[i, d] = vel[i, d] + kv * 0.5
+    _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks)
+    for i in range(p0, p1):
+        for d in range(2):
+            kx = vs[i, d] * dt
+            kv = acc[i, d] * dt
+            ksx[i, d] += 2.0 * kx
+            ksv[i, d] += 2.0 * kv
+            xs[i, d] = pos[i, d] + kx * 0.5
+            vs[i, d] = vel[i, d] + kv * 0.5
+    _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks)
+    for i in range(p0, p1):
+        for d in range(2):
+            kx = vs[i, d] * dt
+            kv = acc[i, d] * dt
+            ksx[i, d] += 2.0 * kx
+            ksv[i, d] += 2.0 * kv
+            xs[i, d] = pos[i, d] + kx
+            vs[i, d] = vel[i, d] + kv
+    _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks)
+    for i in range(p0, p1):
+        for d in range(2):
+            pos[i, d] += (ksx[i, d] + vs[i, d] * dt) / 6.0
+            vel[i, d] += (ksv[i, d] + acc[i, d] * dt) / 6.0
 
 
 @njit(cache=True)
