@@ -24,12 +24,12 @@ from . import constants as C
 _EPS_GRID = 1e-7  # slack when mapping a coordinate to grid cells/vertices; the exact tests decide
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _inside(pos, quad, q, px, py):
     """EvoGym's point-in-voxel test: p in triangle TL-TR-BR or TL-BR-BL, boundary included."""
     tlx = pos[quad[q, 0], 0] - px
@@ -50,7 +50,7 @@ def _inside(pos, quad, q, px, py):
     return c * d >= 0.0 and c * e >= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _intersecting(pos, a1, b1, a2, b2):
     """Do segments a1-b1 and a2-b2 cross (ends included)? Near-parallel pairs do not."""
     d1x = pos[b1, 0] - pos[a1, 0]
@@ -67,7 +67,7 @@ def _intersecting(pos, a1, b1, a2, b2):
     return 0.0 <= t and t <= 1.0 and 0.0 <= s and s <= 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dist_line(pos, p, a, b):
     """Distance from point p to the infinite line through a and b (1000 for a degenerate side)."""
     bx = pos[b, 0] - pos[a, 0]
@@ -80,7 +80,7 @@ def _dist_line(pos, p, a, b):
     return abs(bx * sy - sx * by) / base
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, weight):
     """Corner ``slot`` of voxel A (row ``ai`` of a_pts), inside voxel B: EvoGym's point-in-voxel contact.
 
@@ -144,7 +144,7 @@ def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, wei
     cf[eb, 1] -= weight * (0.5 * fy + 0.5 * db * ny)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _touches(pos, a_pts, ai, slot, b_pts, bi):
     """Is corner ``slot`` of voxel A inside voxel B, and not one of B's own points?"""
     p = a_pts[ai, slot]
@@ -153,12 +153,12 @@ def _touches(pos, a_pts, ai, slot, b_pts, bi):
     return _inside(pos, b_pts, bi, pos[p, 0], pos[p, 1])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _overlap(bb, i, j):
     return not (bb[i, 0] > bb[j, 2] or bb[i, 2] < bb[j, 0] or bb[i, 1] > bb[j, 3] or bb[i, 3] < bb[j, 1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _contacts(w, pos, vtrue, cf, bb,
               w_vox, w_obj, vox_pts, vox_surf, vox_ab, vox_rc, vox_surface,
               obj_vox, obj_robot, obj_nsurf,
@@ -244,7 +244,7 @@ def _contacts(w, pos, vtrue, cf, bb,
     return stable
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
     """acc = force / mass for moving points p0..p1 at stage state (xs, vs)."""
     for i in range(p0, p1):
@@ -273,7 +273,7 @@ def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
         acc[i, 1] = fy / C.MASS
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
     """One classical RK4 step of dt; k sums accumulate as EvoGym's (k1 + 2 k2 + 2 k3 + k4) / 6."""
     dt = C.DT
@@ -311,7 +311,7 @@ def _rk4(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
             vel[i, d] += (ksv[i, d] + acc[i, d] * dt) / 6.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
     """Strain limits on every spring (computed together), then rigid sides one after another."""
     for i in range(p0, p1):
@@ -361,7 +361,7 @@ def _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
         pos[b, 1] += dy * m
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def step_batch(n_steps, actions, unstable,
                pos, vel, vtrue, snap_pos, snap_vel,
                scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count,

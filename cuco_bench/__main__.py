@@ -1,0 +1,3 @@
+from cuco_bench.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,168 @@
+"""Benchmarks: ``cuco-bench bench sim`` measures simulator throughput (environment steps per second).
+
+Each case steps its worlds one environment step per call, as an environment does (so the figure
+includes the Python call and the action checks), under sine controllers, restarting an episode
+every 500 steps or at an unstable step. One world runs on one thread; the 64-world batch on all.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numba
+import numpy as np
+
+from .sim import BatchSim, task_world
+
+BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
+    "W3": [[1, 1, 1], [3, 2, 3], [4, 0, 4]],
+    "W5": [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]],
+    "W7": [[1, 1, 1, 1, 1, 1, 1], [3, 3, 3, 2, 3, 3, 3], [3, 3, 3, 2, 3, 3, 3], [3, 3, 3, 2, 3, 3, 3],
+           [4, 4, 4, 0, 4, 4, 4], [4, 4, 4, 0, 4, 4, 4], [4, 4, 4, 0, 4, 4, 4]],
+}
+
+SIM_CASES = [  # (case, world, body, number of worlds, threads: 1 or all)
+    ("walker_W3", "Walker-v0", "W3", 1, 1),
+    ("walker_W5", "Walker-v0", "W5", 1, 1),
+    ("walker_W7", "Walker-v0", "W7", 1, 1),
+    ("pusher_W5", "Pusher-v0", "W5", 1, 1),
+    ("climber_W5", "Climber-v0", "W5", 1, 1),
+    ("walker_W5_x64", "Walker-v0", "W5", 64, 0),
+]
+
+
+def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 0) -> dict:
+    sim = BatchSim([task_world(world, BODIES[body]) for _ in range(n_worlds)])
+    rng = np.random.default_rng(seed)
+    n_act = sim.n_actuators(0)
+    phases = rng.uniform(0, 2 * np.pi, size=(n_worlds, n_act))
+    t_ep = np.zeros(n_worlds, dtype=np.int64)
+
+    def step():
+        acts = np.clip(1.1 + 0.5 * np.sin(2 * np.pi * t_ep[:, None] / 20 + phases), 0.6, 1.6)
+        unstable = sim.step(acts.ravel())
+        t_ep[:] += 1
+        done = unstable | (t_ep >= 500)
+        if done.any():
+            sim.reset(np.flatnonzero(done))
+            t_ep[done] = 0
+        return int(unstable.sum())
+
+    for _ in range(20):  # compile and warm up
+        step()
+    n, n_unstable = 0, 0
+    start = time.perf_counter()
+    while True:
+        for _ in range(50):
+            n_unstable += step()
+        n += 50
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            break
+    return {"env_steps_per_s": n * n_worlds / elapsed, "calls_per_s": n / elapsed,
+            "us_per_call": elapsed / n * 1e6, "steps": n * n_worlds, "unstable_steps": n_unstable,
+            "points_per_world": int(sim.w_nmov[0]), "springs_per_world": int(sim.w_spr[1])}
+
+
+def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
+    """Run the simulator benchmark cases; returns one record per case."""
+    out = []
+    all_threads = numba.config.NUMBA_NUM_THREADS
+    for case, world, body, n_worlds, threads in SIM_CASES:
+        if cases and case not in cases:
+            continue
+        numba.set_num_threads(all_threads if threads == 0 else threads)
+        try:
+            rec = _run_case(world, body, n_worlds, seconds)
+        finally:
+            numba.set_num_threads(all_threads)
+        out.append({"bench": "sim", "case": case, "world": world, "body": body, "worlds": n_worlds,
+                    "threads": all_threads if threads == 0 else threads, **rec})
+    return out
+
+
+def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 20000) -> dict:
+    """Microseconds per substep spent in each phase of the kernel, for one world."""
+    from numba import njit
+
+    from .sim import kernels as K
+
+    sim = BatchSim([task_world(world, BODIES[body])])
+    rng = np.random.default_rng(0)
+    ph = rng.uniform(0, 2 * np.pi, sim.n_actuators(0))
+    for k in range(100):  # a moving, deformed state in contact with the ground
+        sim.step(np.clip(1.1 + 0.5 * np.sin(2 * np.pi * k / 20 + ph), 0.6, 1.6))
+    s, sx = sim, sim._scratch
+    p0, p1, s0, s1 = 0, int(sim.w_nmov[0]), 0, int(sim.w_spr[1])
+    cargs = (s.w_vox, s.w_obj, s.vox_pts, s.vox_surf, s.vox_ab, s.vox_rc, s.vox_surface, s.obj_vox,
+             s.obj_robot, s.obj_nsurf, s.tvox_pts, s.tvox_surf, s.tvox_ab, s.w_grid, s.w_gw, s.w_gh,
+             s.cell_tvox, s.w_vert, s.vert_start, s.vert_items)
+
+    @njit
+    def contacts(n, pos, vtrue, cf, bb, *a):
+        for _ in range(n):
+            cf[:] = 0.0
+            K._contacts(0, pos, vtrue, cf, bb, *a)
+
+    @njit
+    def relax(n, pos, sa, sb, goal, leq, s0, s1):
+        for _ in range(n):
+            for q in range(s0, s1):
+                dx = pos[sa[q], 0] - pos[sb[q], 0]
+                dy = pos[sa[q], 1] - pos[sb[q], 1]
+                d = np.sqrt(dx * dx + dy * dy)
+                leq[q] = d + (goal[q] - d) * 0.006
+
+    @njit
+    def rk4(n, pos, vel, xs, vs, acc, kx, kv, cf, p0, p1, s0, s1, sa, sb, leq, ks):
+        for _ in range(n):
+            x, v = pos.copy(), vel.copy()
+            K._rk4(p0, p1, x, v, xs, vs, acc, kx, kv, cf, s0, s1, sa, sb, leq, ks)
+
+    @njit
+    def limits(n, pos, delta, p0, p1, s0, s1, sa, sb, L0, r0, r1, rigid):
+        for _ in range(n):
+            K._limits(p0, p1, pos.copy(), delta, s0, s1, sa, sb, L0, r0, r1, rigid)
+
+    cf = np.zeros_like(s.pos)
+    phases = {
+        "contacts": lambda n: contacts(n, s.pos, s.vtrue, cf, s._bb, *cargs),
+        "relaxation": lambda n: relax(n, s.pos, s.sa, s.sb, s.goal, s._leq, s0, s1),
+        "rk4": lambda n: rk4(n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1,
+                             s.sa, s.sb, s._leq, s.ks),
+        "strain_limits": lambda n: limits(n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0,
+                                          0, len(s.rigid), s.rigid),
+    }
+    out = {"bench": "sim_profile", "case": f"{world}/{body}", "unit": "us_per_substep"}
+    for name, f in phases.items():
+        f(10)
+        t = time.perf_counter()
+        f(repeats)
+        out[name] = (time.perf_counter() - t) / repeats * 1e6
+    t = time.perf_counter()
+    for _ in range(200):
+        sim.step(None, n_steps=10)
+    out["whole_substep"] = (time.perf_counter() - t) / (200 * 10 * 30) * 1e6
+    t = time.perf_counter()
+    for _ in range(2000):
+        sim.step(np.ones(sim.n_actuators(0)), n_steps=0)
+    out["python_call_per_env_step"] = (time.perf_counter() - t) / 2000 * 1e6
+    return out
+
+
+def main_bench(args) -> int:
+    if args.what != "sim":
+        raise SystemExit(f"unknown benchmark {args.what!r}; available: sim")
+    records = bench_sim(seconds=args.seconds, cases=args.case)
+    if args.profile:
+        records.append(profile_substep())
+    for r in records:
+        if args.json:
+            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+        elif r["bench"] == "sim":
+            print(f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
+                  f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)", flush=True)
+        else:
+            print("  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
+    return 0

@@ -1,0 +1,100 @@
+"""Headless rendering of worlds and bodies to RGB arrays, PNG and GIF (Pillow only; no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, as_body_array
+
+COLORS = {  # EvoGym's palette, roughly
+    RIGID: (38, 38, 38),
+    SOFT: (191, 191, 191),
+    H_ACT: (253, 142, 62),
+    V_ACT: (109, 175, 232),
+    FIXED: (110, 110, 110),
+}
+BACKGROUND = (250, 250, 250)
+EDGE = (60, 60, 60)
+
+
+def render_frame(sim, w: int = 0, size: tuple[int, int] = (480, 240), scale: float = 200.0,
+                 center: tuple[float, float] | None = None) -> np.ndarray:
+    """An RGB array (height, width, 3) of world ``w`` of a :class:`BatchSim`.
+
+    ``scale`` is pixels per length unit (a voxel is ``0.1 * scale`` pixels); the view is centred on
+    ``center`` (default: the first object's centre of mass, so a camera that follows the robot).
+    """
+    width, height = size
+    world = sim.worlds[w]
+    if center is None:
+        center = sim.com(w, 0) if len(world.obj_vox) else (world.width * 0.05, world.height * 0.05)
+    cx, cy = float(center[0]), float(center[1])
+
+    def to_px(xy):
+        xy = np.asarray(xy, dtype=float)
+        return np.stack([(xy[..., 0] - cx) * scale + width / 2, height / 2 - (xy[..., 1] - cy) * scale], -1)
+
+    img = Image.new("RGB", (width, height), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    # terrain: static squares from the placements, only those in view
+    x_lo, x_hi = cx - width / (2 * scale) - 0.1, cx + width / (2 * scale) + 0.1
+    y_lo, y_hi = cy - height / (2 * scale) - 0.1, cy + height / (2 * scale) + 0.1
+    for p in world.placements:
+        if p.kind != "terrain":
+            continue
+        h = p.cells.shape[0]
+        for r, c in np.argwhere(p.cells != EMPTY):
+            x0, y0 = (p.x + c) * 0.1, (p.y + h - 1 - r) * 0.1
+            if x0 > x_hi or x0 + 0.1 < x_lo or y0 > y_hi or y0 + 0.1 < y_lo:
+                continue
+            quad = to_px([(x0, y0 + 0.1), (x0 + 0.1, y0 + 0.1), (x0 + 0.1, y0), (x0, y0)])
+            draw.polygon([tuple(q) for q in quad], fill=COLORS[FIXED])
+    # moving objects: their voxels as they deform
+    for obj in range(len(world.obj_vox)):
+        lo, hi = world.obj_vox[obj]
+        corners = to_px(sim.voxel_corners(w, obj))
+        for quad, t in zip(corners, world.vox_type[lo:hi]):
+            draw.polygon([tuple(q) for q in quad], fill=COLORS.get(int(t), (200, 0, 200)), outline=EDGE)
+    return np.asarray(img)
+
+
+def body_image(body, cell: int = 24) -> np.ndarray:
+    """An RGB array of a body matrix (row 0 at the top), one ``cell``-pixel square per voxel."""
+    body = as_body_array(body, allow_fixed=True)
+    h, w = body.shape
+    img = Image.new("RGB", (w * cell + 2, h * cell + 2), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    for r in range(h):
+        for c in range(w):
+            t = int(body[r, c])
+            if t != EMPTY:
+                draw.rectangle([c * cell + 1, r * cell + 1, (c + 1) * cell, (r + 1) * cell],
+                               fill=COLORS[t], outline=EDGE)
+    return np.asarray(img)
+
+
+def save_png(frame: np.ndarray, path) -> Path:
+    """Write an RGB array as a PNG (atomically: a temporary file, then a rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(tmp, format="PNG")
+    tmp.replace(path)
+    return path
+
+
+def save_gif(frames, path, fps: float = 30.0) -> Path:
+    """Write a sequence of RGB arrays as a looping GIF (atomically)."""
+    frames = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    if not frames:
+        raise ValueError("save_gif needs at least one frame")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=max(int(1000 / fps), 20), loop=0)
+    tmp.replace(path)
+    return path
