@@ -123,3 +123,14 @@ def test_replace_world_keeps_the_others():
     assert np.array_equal(sim.positions(0), keep)
     assert sim.n_actuators(1) == 3
     sim.step([actions(0, 16), actions(0, 3)])
+
+
+@pytest.mark.parametrize("angle", [0.3, 1.0, 2.5])
+def test_orientation_reads_rotations(angle):
+    from cuco_bench.sim import orientation
+    p0 = walker_world(W5).pos0
+    c = p0.mean(axis=0)
+    for a, expected in ((angle, angle), (-angle, 2 * np.pi - angle)):  # counter-clockwise, clockwise
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        p = (p0 - c) @ rot.T + c + 0.7
+        assert orientation(p, p0) == pytest.approx(expected, abs=1e-5)

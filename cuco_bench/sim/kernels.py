@@ -311,54 +311,42 @@ def _rk4(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
             vel[i, d] += (ksv[i, d] + acc[i, d] * dt) / 6.0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _project(pos, out, a, b, L0, strain, gain):
+    """Move a spring's endpoints (in ``out``) toward its length limit L0 * (1 +- strain), if outside it.
+
+    Each endpoint moves ``gain * (d - limit) / 2`` along the spring.
+    """
+    dx = pos[a, 0] - pos[b, 0]
+    dy = pos[a, 1] - pos[b, 1]
+    d = math.sqrt(dx * dx + dy * dy)
+    stress = d / L0
+    if stress > 1.0 + strain:
+        m = gain * (d - L0 * (1.0 + strain)) / (d * 2.0)
+    elif stress < 1.0 - strain:
+        m = gain * (d - L0 * (1.0 - strain)) / (d * 2.0)
+    else:
+        return
+    out[a, 0] -= dx * m
+    out[a, 1] -= dy * m
+    out[b, 0] += dx * m
+    out[b, 1] += dy * m
+
+
 @njit(cache=True, error_model="numpy")
 def _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
-    """Strain limits on every spring (computed together), then rigid sides one after another."""
+    """Strain limits on every spring (all computed from the same positions), then rigid sides in turn."""
     for i in range(p0, p1):
         delta[i, 0] = 0.0
         delta[i, 1] = 0.0
-    hi = 1.0 + C.STRAIN_MAX
-    lo = 1.0 - C.STRAIN_MAX
     for s in range(s0, s1):
-        a = sa[s]
-        b = sb[s]
-        dx = pos[a, 0] - pos[b, 0]
-        dy = pos[a, 1] - pos[b, 1]
-        d = math.sqrt(dx * dx + dy * dy)
-        stress = d / L0[s]
-        if stress > hi:
-            m = C.STRAIN_GAIN * (d - L0[s] * hi) / (d * 2.0)
-        elif stress < lo:
-            m = C.STRAIN_GAIN * (d - L0[s] * lo) / (d * 2.0)
-        else:
-            continue
-        delta[a, 0] -= dx * m
-        delta[a, 1] -= dy * m
-        delta[b, 0] += dx * m
-        delta[b, 1] += dy * m
+        _project(pos, delta, sa[s], sb[s], L0[s], C.STRAIN_MAX, C.STRAIN_GAIN)
     for i in range(p0, p1):
         pos[i, 0] += delta[i, 0]
         pos[i, 1] += delta[i, 1]
-    hi = 1.0 + C.RIGID_STRAIN_MAX
-    lo = 1.0 - C.RIGID_STRAIN_MAX
-    for r in range(r0, r1):
+    for r in range(r0, r1):  # sequential: each projection sees the previous ones
         s = rigid[r]
-        a = sa[s]
-        b = sb[s]
-        dx = pos[a, 0] - pos[b, 0]
-        dy = pos[a, 1] - pos[b, 1]
-        d = math.sqrt(dx * dx + dy * dy)
-        stress = d / L0[s]
-        if stress > hi:
-            m = C.RIGID_GAIN * (d - L0[s] * hi) / (d * 2.0)
-        elif stress < lo:
-            m = C.RIGID_GAIN * (d - L0[s] * lo) / (d * 2.0)
-        else:
-            continue
-        pos[a, 0] -= dx * m
-        pos[a, 1] -= dy * m
-        pos[b, 0] += dx * m
-        pos[b, 1] += dy * m
+        _project(pos, pos, sa[s], sb[s], L0[s], C.RIGID_STRAIN_MAX, C.RIGID_GAIN)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
