@@ -22,8 +22,29 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=float, default=2.0, help="time per case (default 2)")
     b.add_argument("--case", action="append", help="run only this case (repeatable), e.g. walker_W5")
     b.add_argument("--profile", action="store_true", help="also time each phase of the substep kernel")
-    b.set_defaults(func=lambda a: __import__("cuco_bench.bench", fromlist=["main_bench"]).main_bench(a))
+    b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
+
+    t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")
+    t.add_argument("--json", action="store_true", help="one JSON object per task")
+    t.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_tasks", a))
+
+    r = sub.add_parser("rollout", help="replay an action sequence on a body and print the outcome",
+                       description="Replay ACTIONS (a .npy of shape steps x actuators, env units in [-1, 1]) "
+                                   "on BODY (a JSON nested list, or a .npy) in TASK from its start. A shorter "
+                                   "sequence ends the rollout early.")
+    r.add_argument("--task", required=True, help="task name: walker, pusher, up_stepper, jumper, "
+                                                  "platform_jumper, thrower, climber, lifter (or its id)")
+    r.add_argument("--body", required=True, help="body file: JSON nested list (row 0 = top) or .npy")
+    r.add_argument("--actions", required=True, help="actions .npy, shape (steps, actuators)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--gif", help="also write a GIF of the rollout here")
+    r.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_rollout", a))
     return p
+
+
+def _cmd(module: str, func: str, args):
+    import importlib
+    return getattr(importlib.import_module(module), func)(args)
 
 
 def main(argv=None) -> int:

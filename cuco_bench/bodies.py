@@ -1,0 +1,86 @@
+"""Body utilities: EvoGym's random sampler, mutation, a canonical hash, and JSON/npy files."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .sim.body import EMPTY, as_body_array, is_valid_body, validate_body
+
+# EvoGym's sampling distribution per cell: empty 3/7, rigid, soft, H and V actuator 1/7 each
+CELL_PROBS = np.array([3, 1, 1, 1, 1], dtype=np.float64) / 7.0
+MAX_TRIES = 100_000
+
+
+def sample_body(shape: tuple[int, int], rng: np.random.Generator, probs=CELL_PROBS) -> np.ndarray:
+    """A random valid body of ``shape``: cells drawn from ``probs``, redrawn until valid (EvoGym's sampler)."""
+    shape = tuple(int(s) for s in shape)
+    if len(shape) != 2 or min(shape) < 1:
+        raise ValueError(f"body shape must be two positive integers, got {shape}")
+    for _ in range(MAX_TRIES):
+        body = rng.choice(5, size=shape, p=probs)
+        if is_valid_body(body):
+            return body.astype(np.int64)
+    raise RuntimeError(f"no valid body of shape {shape} in {MAX_TRIES} draws")
+
+
+def mutate_body(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
+                exclude=None) -> np.ndarray:
+    """A child of ``body``: each cell redrawn with probability ``rate``; valid, different from the parent
+    and (if given) not in ``exclude`` (a set of :func:`body_hash` values)."""
+    parent = validate_body(body)
+    if not 0.0 < rate <= 1.0:
+        raise ValueError(f"mutation rate must be in (0, 1], got {rate}")
+    for _ in range(MAX_TRIES):
+        redraw = rng.random(parent.shape) < rate
+        child = np.where(redraw, rng.choice(5, size=parent.shape, p=probs), parent)
+        if np.array_equal(child, parent) or not is_valid_body(child):
+            continue
+        if exclude is not None and body_hash(child) in exclude:
+            continue
+        return child.astype(np.int64)
+    raise RuntimeError(f"no valid new child of this body in {MAX_TRIES} draws")
+
+
+def body_hash(body) -> str:
+    """A canonical hash of a body: its shape and cells exactly (padding changes where a body starts,
+    so bodies are not cropped)."""
+    arr = as_body_array(body)
+    return hashlib.sha1(f"{arr.shape}".encode() + arr.astype(np.int8).tobytes()).hexdigest()[:16]
+
+
+def n_voxels(body) -> int:
+    return int((np.asarray(body) != EMPTY).sum())
+
+
+def save_body(body, path) -> Path:
+    """Write a body as JSON (a nested list, row 0 = top), atomically."""
+    path = Path(path)
+    arr = as_body_array(body)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(arr.tolist()) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def load_body(path) -> np.ndarray:
+    """Read a body from a JSON file (a nested list, or an object with a "body" key) or a ``.npy``."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"body file {str(path)!r} does not exist")
+    if path.suffix == ".npy":
+        data = np.load(path, allow_pickle=False)
+    else:
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"body file {str(path)!r} is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+        if isinstance(data, dict):
+            if "body" not in data:
+                raise ValueError(f"body file {str(path)!r} holds an object without a 'body' key")
+            data = data["body"]
+    return as_body_array(data)

@@ -1,0 +1,343 @@
+"""Gymnasium environments over the batched simulator: the task base class and the native vector env.
+
+A task (``tasks/walker.py`` and the others) is a subclass of :class:`VoxelTaskEnv` that sets its
+world, limits and observation parts, and writes its reward as one vectorised function of the state
+before and after a step. :class:`TaskBatch` is the engine both envs share: N worlds in one
+:class:`~cuco_bench.sim.BatchSim`, observations and rewards computed for all of them with numpy and
+one compiled observation call. :class:`VoxelTaskEnv` is a batch of one; :class:`VoxelVectorEnv`
+steps N envs (same or different bodies) with one simulator call per step.
+
+Observation views (DESIGN §4), chosen with ``obs_view``:
+
+- ``"flat"``: EvoGym's vector, the task's parts around P = robot point positions relative to the
+  robot's COM (all x, then all y), in EvoGym's point order.
+- ``"modular"``: a dict with ``tokens`` (one 9-number token per cell of the design grid: the 4 corner
+  positions relative to the robot COM, x of TL, TR, BL, BR then their y, and the material id; empty
+  cells are zeros), ``mask`` (1 where the cell is empty) and ``task`` (the flat view without P).
+
+Actions are ``Box(-1, 1)``: one entry per actuator (flat) or per grid cell (modular; entries of
+non-actuator cells are ignored). The simulator receives clip(1 + a, 0.6, 1.6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from .sim import BatchSim, task_world, validate_body
+from .sim import constants as C
+from .sim.observe import observe_batch
+
+OBS_VIEWS = ("flat", "modular")
+UNSTABLE_PENALTY = -3.0
+OBS_BOUND = 1000.0  # |observation| bound of the spaces (EvoGym used 100; point speeds can pass that)
+
+
+@dataclass
+class State:
+    """What rewards and observations read, for every env of a batch (arrays over envs)."""
+
+    com: np.ndarray      # (N, 2) robot centre of mass
+    vel: np.ndarray      # (N, 2) robot mean velocity
+    theta: np.ndarray    # (N,) robot orientation in [0, 2 pi)
+    box_com: np.ndarray  # (N, 2) box COM (zeros where the task has no box)
+    box_vel: np.ndarray
+    box_theta: np.ndarray
+    floor: np.ndarray    # (N, 2d + 1) floor view h(d); (N, 0) where the task has none
+
+
+class VoxelTaskEnv(gymnasium.Env):
+    """Base class of the eight tasks: one robot ``body`` in the task's world (see each task's docstring).
+
+    Subclasses set the class attributes below and implement :meth:`reward` and :meth:`task_obs`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / (C.DT * C.SUBSTEPS) / 10}
+
+    world: str = ""                        # map name in tasks/worlds
+    design_space: tuple[int, int] = (7, 7)
+    curriculum: tuple[tuple[int, int], ...] = ((3, 3), (5, 5), (7, 7))
+    max_steps: int = 500
+    has_box: bool = False
+    floor_sight: int = 0                   # d of the floor view h(d); 0 = not observed
+
+    # --- the task: override these two -------------------------------------------------------------
+    @classmethod
+    def task_obs(cls, s: State) -> tuple[list, list]:
+        """The flat view's parts before and after P, each a list of (N, k) arrays."""
+        raise NotImplementedError
+
+    @classmethod
+    def reward(cls, prev: State, cur: State, options: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Reward (N,) and termination (N,) of a step from ``prev`` to ``cur`` (stable steps only)."""
+        raise NotImplementedError
+
+    @classmethod
+    def options(cls) -> dict:
+        """Task options and their defaults (e.g. UpStepper's ``flip_termination``)."""
+        return {}
+
+    # --- the env ----------------------------------------------------------------------------------
+    def __init__(self, body, obs_view: str = "flat", render_mode: str | None = None,
+                 design_shape: tuple[int, int] | None = None, **options):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r} is not supported; valid: None, 'rgb_array'")
+        self.render_mode = render_mode
+        self.batch = TaskBatch(type(self), [body], obs_view=obs_view, design_shape=design_shape, **options)
+        self.observation_space = self.batch.single_observation_space
+        self.action_space = self.batch.single_action_space
+        self.body = self.batch.bodies[0]
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)  # the task is deterministic: every episode starts at rest at the spawn
+        self.batch.reset()
+        return self.batch.obs_at(0), {}
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.batch.step(np.asarray(action)[None])
+        return self.batch.take(obs, 0), float(r[0]), bool(term[0]), bool(trunc[0]), info_at(info, 0)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .sim.render import render_frame
+        return render_frame(self.batch.sim, 0)
+
+    @property
+    def sim(self) -> BatchSim:
+        return self.batch.sim
+
+
+def info_at(info: dict, i: int) -> dict:
+    return {k: v[i] for k, v in info.items()}
+
+
+class TaskBatch:
+    """N bodies in one task: the shared engine of the single and the vector env (no autoreset)."""
+
+    def __init__(self, task: type[VoxelTaskEnv], bodies, obs_view: str = "flat",
+                 design_shape: tuple[int, int] | None = None, **options):
+        if obs_view not in OBS_VIEWS:
+            raise ValueError(f"obs_view {obs_view!r} is not valid; valid views: {', '.join(OBS_VIEWS)}")
+        unknown = set(options) - set(task.options())
+        if unknown:
+            raise ValueError(f"{task.__name__} has no option {sorted(unknown)[0]!r}; its options: "
+                             f"{', '.join(task.options()) or 'none'}")
+        self.task = task
+        self.obs_view = obs_view
+        self.opts = {**task.options(), **options}
+        self.bodies = [self._check_body(b) for b in bodies]
+        if not self.bodies:
+            raise ValueError("a TaskBatch needs at least one body")
+        shapes = {b.shape for b in self.bodies}
+        if design_shape is None:
+            if obs_view == "modular" and len(shapes) > 1:
+                raise ValueError(f"bodies of different shapes {sorted(shapes)}: give design_shape for the modular view")
+            design_shape = self.bodies[0].shape
+        design_shape = tuple(int(v) for v in design_shape)
+        for b in self.bodies:
+            if b.shape[0] > design_shape[0] or b.shape[1] > design_shape[1]:
+                raise ValueError(f"body of shape {b.shape} does not fit design_shape {design_shape}")
+        self.design_shape = design_shape
+        self.sim = BatchSim([task_world(task.world, b) for b in self.bodies])
+        self._index()
+        self.t = np.zeros(len(self.bodies), dtype=np.int64)
+        self.state = self._observe()
+        self._spaces()
+
+    def _check_body(self, body):
+        try:
+            return validate_body(body, max_shape=self.task.design_space)
+        except ValueError as exc:
+            raise ValueError(f"{self.task.__name__}: {exc}") from None
+
+    # ------------------------------------------------------------------ indices into the batch
+    def _index(self):
+        sim, n = self.sim, len(self.bodies)
+        base = sim.w_pts[:-1]
+        self.rob = np.stack([base + [w.obj_points[0][0] for w in sim.worlds],
+                             base + [w.obj_points[0][1] for w in sim.worlds]], axis=1).astype(np.int64)
+        if self.task.has_box:
+            self.box = np.stack([base + [w.obj_points[1][0] for w in sim.worlds],
+                                 base + [w.obj_points[1][1] for w in sim.worlds]], axis=1).astype(np.int64)
+        else:
+            self.box = np.full((n, 2), -1, dtype=np.int64)
+        self.ter = np.stack([base + sim.w_nmov, sim.w_pts[1:]], axis=1).astype(np.int64)
+        self.n_act = np.array([sim.n_actuators(i) for i in range(n)])
+        self.n_pts = self.rob[:, 1] - self.rob[:, 0]
+        # flat view: the same number of robot points and actuators in every env
+        if self.obs_view == "flat":
+            if len(set(self.n_pts)) > 1 or len(set(self.n_act)) > 1:
+                raise ValueError("the flat view needs bodies with equal numbers of points and actuators; "
+                                 "use obs_view='modular' for different bodies")
+            self.p_idx = self.rob[:, :1] + np.arange(self.n_pts[0])[None]          # (N, n)
+        # modular view: robot voxels scattered into the design grid
+        G = self.design_shape[0] * self.design_shape[1]
+        vw, vc, vm, vp, aw, ac = [], [], [], [], [], []
+        for i, w in enumerate(sim.worlds):
+            lo, hi = w.obj_vox[0]
+            rc = w.vox_rc[lo:hi]
+            cells = rc[:, 0] * self.design_shape[1] + rc[:, 1]
+            vw.append(np.full(len(cells), i))
+            vc.append(cells)
+            vm.append(w.vox_type[lo:hi])
+            vp.append(w.vox_pts[lo:hi][:, [0, 1, 3, 2]] + sim.w_pts[i])           # TL, TR, BL, BR
+            aw.append(np.full(len(w.act_cells), i))
+            ac.append(w.act_cells[:, 0] * self.design_shape[1] + w.act_cells[:, 1])
+        self.v_world, self.v_cell = np.concatenate(vw), np.concatenate(vc)
+        self.v_mat, self.v_pts = np.concatenate(vm).astype(np.float32), np.concatenate(vp)
+        self.a_flat = np.concatenate(aw) * G + np.concatenate(ac)                   # into actions.ravel()
+        self.mask = np.ones((n, G), dtype=np.int8)
+        self.mask[self.v_world, self.v_cell] = 0
+
+    def _spaces(self):
+        before, after = self.task.task_obs(self.state)
+        k = sum(a.shape[1] for a in before + after)
+        inf = OBS_BOUND
+        if self.obs_view == "flat":
+            d = k + 2 * int(self.n_pts[0])
+            self.single_observation_space = spaces.Box(-inf, inf, (d,), np.float32)
+            self.single_action_space = spaces.Box(-1.0, 1.0, (int(self.n_act[0]),), np.float32)
+        else:
+            G = self.design_shape[0] * self.design_shape[1]
+            self.single_observation_space = spaces.Dict({
+                "tokens": spaces.Box(-inf, inf, (G, 9), np.float32),
+                "mask": spaces.MultiBinary(G),
+                "task": spaces.Box(-inf, inf, (k,), np.float32),
+            })
+            self.single_action_space = spaces.Box(-1.0, 1.0, (G,), np.float32)
+
+    # ------------------------------------------------------------------ state and observations
+    def _observe(self) -> State:
+        n, d = len(self.bodies), self.task.floor_sight
+        s = State(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2)),
+                  np.zeros(n), np.zeros((n, 2 * d + 1 if d else 0)))
+        observe_batch(self.sim.pos, self.sim.vel, self.sim.pos0, self.rob, self.box, self.ter, d,
+                      s.com, s.vel, s.theta, s.box_com, s.box_vel, s.box_theta,
+                      s.floor if d else np.zeros((n, 1)))
+        return s
+
+    def observations(self):
+        """The current observations of all envs (an (N, D) array, or a dict of batched arrays)."""
+        before, after = self.task.task_obs(self.state)
+        pos = self.sim.pos
+        if self.obs_view == "flat":
+            rel = pos[self.p_idx] - self.state.com[:, None, :]                     # (N, n, 2)
+            P = rel.transpose(0, 2, 1).reshape(len(rel), -1)
+            return np.concatenate(before + [P] + after, axis=1).astype(np.float32)
+        n, G = len(self.bodies), self.mask.shape[1]
+        tokens = np.zeros((n, G, 9), dtype=np.float32)
+        corners = pos[self.v_pts] - self.state.com[self.v_world][:, None, :]        # (V, 4, 2)
+        tokens[self.v_world, self.v_cell, 0:4] = corners[:, :, 0]
+        tokens[self.v_world, self.v_cell, 4:8] = corners[:, :, 1]
+        tokens[self.v_world, self.v_cell, 8] = self.v_mat
+        task = np.concatenate(before + after, axis=1).astype(np.float32)
+        return {"tokens": tokens, "mask": self.mask.copy(), "task": task}
+
+    @staticmethod
+    def take(obs, i):
+        if isinstance(obs, dict):
+            return {k: v[i] for k, v in obs.items()}
+        return obs[i]
+
+    def obs_at(self, i):
+        return self.take(self.observations(), i)
+
+    # ------------------------------------------------------------------ dynamics
+    def reset(self, idx=None):
+        """Reset the given envs (all by default) to their initial state."""
+        idx = np.arange(len(self.bodies)) if idx is None else np.atleast_1d(idx)
+        self.sim.reset(idx)
+        self.t[idx] = 0
+        self.state = self._observe()
+
+    def ratios(self, actions) -> np.ndarray:
+        """Env actions (N, A) in [-1, 1] to the simulator's clipped ratios, flat over all actuators."""
+        a = np.asarray(actions, dtype=np.float64)
+        expected = (len(self.bodies),) + self.single_action_space.shape
+        if a.shape != expected:
+            raise ValueError(f"{self.task.__name__}: expected actions of shape {expected}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{self.task.__name__}: actions must be finite, got {a[~np.isfinite(a)][0]}")
+        flat = a.reshape(-1) if self.obs_view == "flat" else a.reshape(-1)[self.a_flat]
+        return np.clip(1.0 + flat, C.ACTION_MIN, C.ACTION_MAX)
+
+    def step(self, actions):
+        """One step of every env: (obs, reward, terminated, truncated, info) as batched arrays."""
+        prev = self.state
+        unstable = self.sim.step(self.ratios(actions))
+        self.state = self._observe()
+        r, term = self.task.reward(prev, self.state, self.opts)
+        r = np.where(unstable, UNSTABLE_PENALTY, r).astype(np.float64)
+        term = np.asarray(term, dtype=bool) | unstable
+        self.t += 1
+        trunc = (self.t >= self.task.max_steps) & ~term
+        return self.observations(), r, term, trunc, {"unstable": unstable}
+
+    def set_body(self, i: int, body) -> None:
+        """Put a new body in env ``i`` (reset there); the other envs keep their state."""
+        body = self._check_body(body)
+        if body.shape[0] > self.design_shape[0] or body.shape[1] > self.design_shape[1]:
+            raise ValueError(f"body of shape {body.shape} does not fit design_shape {self.design_shape}")
+        self.bodies[i] = body
+        self.sim.replace_world(i, task_world(self.task.world, body))
+        self._index()
+        self.t[i] = 0
+        self.state = self._observe()
+        if self.obs_view == "flat" and self.single_action_space.shape != (int(self.n_act[0]),):
+            raise ValueError("the flat view needs bodies with equal numbers of actuators")
+
+
+class VoxelVectorEnv(VectorEnv):
+    """N envs of one task, stepped by one batched simulator call.
+
+    Autoreset: gymnasium's ``SAME_STEP`` mode. When env i terminates or truncates, ``step`` returns
+    the first observation of its next episode in ``obs[i]``; the last observation of the finished
+    episode is in ``info["final_obs"][i]`` (with ``info["_final_obs"][i]`` True), which is what a
+    learner bootstraps from at a time-limit cut. Rewards and flags in that step belong to the
+    finished episode. No step is spent on a reset.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, task, bodies, obs_view: str = "flat", design_shape=None, render_mode=None, **options):
+        from .registry import resolve_task
+        task = resolve_task(task) if isinstance(task, str) else task
+        self.batch = TaskBatch(task, list(bodies), obs_view=obs_view, design_shape=design_shape, **options)
+        self.num_envs = len(self.batch.bodies)
+        self.single_observation_space = self.batch.single_observation_space
+        self.single_action_space = self.batch.single_action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = render_mode
+        self.env_steps = 0  # environment steps taken (every env counts one per step)
+
+    def reset(self, *, seed=None, options=None):
+        self._np_random_seed = seed
+        self.batch.reset()
+        return self.batch.observations(), {}
+
+    def step(self, actions):
+        obs, r, term, trunc, info = self.batch.step(actions)
+        self.env_steps += self.num_envs
+        done = term | trunc
+        if done.any():
+            idx = np.flatnonzero(done)
+            final = np.empty(self.num_envs, dtype=object)
+            for i in idx:
+                final[i] = self.batch.take(obs, i)
+            info["final_obs"], info["_final_obs"] = final, done.copy()
+            self.batch.reset(idx)
+            obs = self.batch.observations()
+        return obs, r, term, trunc, info
+
+    def set_body(self, i: int, body) -> None:
+        self.batch.set_body(i, body)
+
+    def render(self):
+        from .sim.render import render_frame
+        return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]

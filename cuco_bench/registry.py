@@ -1,0 +1,81 @@
+"""Registries of tasks (and, later, algorithms): the in-repo ones plus third-party entry points.
+
+Tasks answer to their gymnasium id (``cuco_bench/Walker-v0``), their map name (``Walker-v0``), their
+class name (``PlatformJumper``) and their short name (``platform_jumper``), case-insensitively.
+Third-party tasks are classes derived from :class:`cuco_bench.envs.VoxelTaskEnv`, declared under the
+entry point group ``cuco_bench.tasks`` as ``short_name = "package.module:Class"``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from functools import lru_cache
+from importlib.metadata import entry_points
+
+IN_REPO_TASKS = {
+    "walker": "tasks.walker:Walker",
+    "pusher": "tasks.pusher:Pusher",
+    "up_stepper": "tasks.up_stepper:UpStepper",
+    "jumper": "tasks.jumper:Jumper",
+    "platform_jumper": "tasks.platform_jumper:PlatformJumper",
+    "thrower": "tasks.thrower:Thrower",
+    "climber": "tasks.climber:Climber",
+    "lifter": "tasks.lifter:Lifter",
+}
+NAMESPACE = "cuco_bench"
+
+
+def _load(spec: str):
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def short_name(class_name: str) -> str:
+    """``PlatformJumper`` -> ``platform_jumper``."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", class_name).lower()
+
+
+@lru_cache(maxsize=None)
+def task_specs() -> dict:
+    """Short name -> "module:Class" for every known task (in-repo first, then entry points)."""
+    specs = dict(IN_REPO_TASKS)
+    for ep in entry_points(group="cuco_bench.tasks"):
+        specs.setdefault(ep.name, ep.value)
+    return specs
+
+
+def task_names() -> list[str]:
+    return list(task_specs())
+
+
+def resolve_task(name):
+    """The task class for any of its names; ``ValueError`` naming the valid ones otherwise."""
+    if isinstance(name, type):
+        return name
+    key = str(name).strip()
+    if key.startswith(NAMESPACE + "/"):
+        key = key[len(NAMESPACE) + 1:]
+    key = re.sub(r"-v\d+$", "", key)
+    key = short_name(key) if not key.islower() else key
+    key = key.replace("-", "_")
+    specs = task_specs()
+    if key not in specs:
+        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(specs)}")
+    return _load(specs[key])
+
+
+def gym_id(task) -> str:
+    """The gymnasium id of a task: ``cuco_bench/Walker-v0``."""
+    return f"{NAMESPACE}/{resolve_task(task).world}"
+
+
+def register_envs() -> None:
+    """Register every task with gymnasium as ``cuco_bench/<Task>-v0`` (idempotent)."""
+    import gymnasium
+
+    for short, spec in task_specs().items():
+        cls = _load(spec)
+        env_id = f"{NAMESPACE}/{cls.world}"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=spec, disable_env_checker=False)

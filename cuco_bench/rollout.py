@@ -1,0 +1,98 @@
+"""``cuco-bench rollout``: replay an action sequence on a body in a task, print what happened."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .bodies import load_body
+from .envs import TaskBatch
+from .registry import resolve_task
+
+
+def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
+    """Run ``actions`` (steps x actuators, env units in [-1, 1]) from the task's start.
+
+    Stops at the end of the actions, at termination or at the time limit, whichever comes first.
+    """
+    cls = resolve_task(task)
+    batch = TaskBatch(cls, [body])
+    actions = np.asarray(actions, dtype=np.float64)
+    n_act = batch.single_action_space.shape[0]
+    if actions.ndim == 1 and n_act == 1:
+        actions = actions[:, None]
+    if actions.ndim != 2 or actions.shape[1] != n_act:
+        raise ValueError(f"actions must have shape (steps, {n_act}) for this body ({n_act} actuators), "
+                         f"got {actions.shape}")
+    frames, coms, box = [], [], []
+    total, term, trunc, steps = 0.0, False, False, 0
+    if gif:
+        from .sim.render import render_frame
+        frames.append(render_frame(batch.sim, 0))
+    for k, a in enumerate(actions):
+        _, r, te, tr, _ = batch.step(a[None])
+        total += float(r[0])
+        steps += 1
+        coms.append(batch.state.com[0].tolist())
+        if cls.has_box:
+            box.append(batch.state.box_com[0].tolist())
+        if gif and (k % gif_every == 0 or te[0] or tr[0]):
+            frames.append(render_frame(batch.sim, 0))
+        term, trunc = bool(te[0]), bool(tr[0])
+        if term or trunc:
+            break
+    out = {"task": cls.world, "total_reward": total, "steps": steps, "terminated": term, "truncated": trunc,
+           "robot_com": coms}
+    if cls.has_box:
+        out["object_com"] = box
+    if gif:
+        from .sim.render import save_gif
+        save_gif(frames, gif, fps=30)
+        out["gif"] = str(gif)
+    return out
+
+
+def main_rollout(args) -> int:
+    resolve_task(args.task)  # an unknown task is the first error to report
+    body = load_body(args.body)
+    path = Path(args.actions)
+    if not path.exists():
+        raise ValueError(f"actions file {str(path)!r} does not exist")
+    actions = np.load(path, allow_pickle=False)
+    out = rollout(args.task, body, actions, gif=args.gif)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{out['task']}: total reward {out['total_reward']:.4f} over {out['steps']} steps "
+              f"(terminated {out['terminated']}, truncated {out['truncated']}); final robot COM "
+              f"{np.round(out['robot_com'][-1], 4).tolist() if out['robot_com'] else None}")
+    return 0
+
+
+def main_tasks(args) -> int:
+    from .registry import task_names
+
+    w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
+    rows = []
+    for name in task_names():
+        cls = resolve_task(name)
+        batch = TaskBatch(cls, [w5], obs_view="flat")
+        k = batch.single_observation_space.shape[0] - 2 * int(batch.n_pts[0])
+        rows.append({"task": name, "id": f"cuco_bench/{cls.world}",
+                     "design_space": "x".join(map(str, cls.design_space)),
+                     "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
+                     "steps": cls.max_steps, "flat_obs": f"2N+{k}", "flat_obs_W5": 2 * int(batch.n_pts[0]) + k,
+                     "modular_task_obs": k})
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        return 0
+    head = ["task", "id", "design_space", "curriculum", "steps", "flat_obs", "flat_obs_W5", "modular_task_obs"]
+    width = {h: max(len(h), *(len(str(r[h])) for r in rows)) for h in head}
+    print("  ".join(h.ljust(width[h]) for h in head))
+    for r in rows:
+        print("  ".join(str(r[h]).ljust(width[h]) for h in head))
+    print("N = number of robot points; modular view: one 9-number token per design-grid cell, plus the task obs")
+    return 0
