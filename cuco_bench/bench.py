@@ -151,15 +151,48 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
     return out
 
 
+def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
+    """The baselines' inner loop at paper settings (4 envs x 128 steps, 4 epochs x 4 minibatches) on
+    Walker W5: env steps per second, and where the time goes."""
+    import torch
+
+    from .envs import VoxelVectorEnv
+    from .rl.controller import controller_config
+    from .rl.policy import MLPActorCritic
+    from .rl.ppo import PPO
+
+    torch.set_num_threads(1)
+    cfg = controller_config("paper")
+    env = VoxelVectorEnv("walker", [BODIES["W5"]] * cfg.num_envs)
+    policy = MLPActorCritic(env.single_observation_space.shape[0], env.single_action_space.shape[0])
+    ppo = PPO(env, policy, cfg, seed=seed)
+    ppo.iteration()  # warm-up (compilation, allocator)
+    ppo.timings = type(ppo.timings)()
+    for _ in range(updates):
+        ppo.iteration()
+    t = ppo.timings.as_dict()
+    total = t["seconds"]
+    shares = {f"{k[:-2]}_share": t[k] / total for k in
+              ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}
+    return {"bench": "ppo", "case": "walker_W5_paper_inner_loop", "updates": updates,
+            "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
+
+
 def main_bench(args) -> int:
-    if args.what != "sim":
-        raise SystemExit(f"unknown benchmark {args.what!r}; available: sim")
-    records = bench_sim(seconds=args.seconds, cases=args.case)
-    if args.profile:
-        records.append(profile_substep())
+    if args.what == "ppo":
+        records = [bench_ppo(updates=args.updates)]
+    else:
+        records = bench_sim(seconds=args.seconds, cases=args.case)
+        if args.profile:
+            records.append(profile_substep())
     for r in records:
         if args.json:
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+        elif r["bench"] == "ppo":
+            print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates: "
+                  f"{r['env_steps_per_s']:.0f} env steps/s")
+            for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
+                print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
         elif r["bench"] == "sim":
             print(f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
                   f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)", flush=True)

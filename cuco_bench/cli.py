@@ -16,12 +16,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="measure throughput (env steps per second)",
                        description="Benchmarks. 'sim': the simulator alone, for the Walker W3/W5/W7 bodies, "
-                                   "W5 in the Pusher and Climber worlds, and 64 Walker W5 worlds in one batch.")
-    b.add_argument("what", choices=["sim"], help="what to benchmark")
+                                   "W5 in the Pusher and Climber worlds, and 64 Walker W5 worlds in one batch. "
+                                   "'ppo': the baselines' PPO inner loop at paper settings on Walker W5, split "
+                                   "into simulation, env overhead, policy inference and updates.")
+    b.add_argument("what", choices=["sim", "ppo"], help="what to benchmark")
     b.add_argument("--json", action="store_true", help="one JSON object per line")
     b.add_argument("--seconds", type=float, default=2.0, help="time per case (default 2)")
     b.add_argument("--case", action="append", help="run only this case (repeatable), e.g. walker_W5")
-    b.add_argument("--profile", action="store_true", help="also time each phase of the substep kernel")
+    b.add_argument("--profile", action="store_true", help="sim: also time each phase of the substep kernel")
+    b.add_argument("--updates", type=int, default=20, help="ppo: PPO updates to time (default 20)")
     b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
 
     t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")
@@ -34,11 +37,24 @@ def build_parser() -> argparse.ArgumentParser:
                                    "sequence ends the rollout early.")
     r.add_argument("--task", required=True, help="task name: walker, pusher, up_stepper, jumper, "
                                                   "platform_jumper, thrower, climber, lifter (or its id)")
-    r.add_argument("--body", required=True, help="body file: JSON nested list (row 0 = top) or .npy")
-    r.add_argument("--actions", required=True, help="actions .npy, shape (steps, actuators)")
+    r.add_argument("--body", help="body file: JSON nested list (row 0 = top) or .npy "
+                                   "(with --controller: default the controller's own body)")
+    r.add_argument("--actions", help="actions .npy, shape (steps, actuators)")
+    r.add_argument("--controller", help="a controller saved by 'cuco-bench train' (instead of --actions)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.add_argument("--gif", help="also write a GIF of the rollout here")
     r.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_rollout", a))
+
+    tr = sub.add_parser("train", help="train one body's controller with PPO (the baselines' inner loop)",
+                        description="Train an MLP controller for BODY on TASK with PPO at a scale (paper: "
+                                    "EvoGym's 1000 updates of 4 x 128 steps) and save it for 'rollout --controller'.")
+    tr.add_argument("--task", required=True, help="task name, e.g. walker")
+    tr.add_argument("--body", required=True, help="body file: JSON nested list or .npy")
+    tr.add_argument("--scale", default="paper", help="smoke, small or paper (default paper)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
+    tr.add_argument("--out", default="controller.pt", help="where to save the controller (default controller.pt)")
+    tr.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_train", a))
     return p
 
 

@@ -54,13 +54,39 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     return out
 
 
+def controller_actions(task, body, policy, obs_norm) -> np.ndarray:
+    """The actions a controller takes in one deterministic episode (mean actions)."""
+    import torch
+
+    batch = TaskBatch(resolve_task(task), [body])
+    obs, acts, done = batch.observations(), [], False
+    while not done:
+        x = obs_norm(obs, update=False) if obs_norm is not None else obs
+        with torch.no_grad():
+            a = policy.act(torch.as_tensor(x), deterministic=True)[0].numpy()
+        acts.append(a[0])
+        obs, _, term, trunc, _ = batch.step(a)
+        done = bool(term[0] or trunc[0])
+    return np.array(acts, dtype=np.float64)
+
+
 def main_rollout(args) -> int:
     resolve_task(args.task)  # an unknown task is the first error to report
-    body = load_body(args.body)
-    path = Path(args.actions)
-    if not path.exists():
-        raise ValueError(f"actions file {str(path)!r} does not exist")
-    actions = np.load(path, allow_pickle=False)
+    if (args.actions is None) == (args.controller is None):
+        raise ValueError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
+    if args.controller is not None:
+        from .rl.controller import load_controller
+        policy, norm, data = load_controller(args.controller)
+        body = load_body(args.body) if args.body else np.asarray(data["body"])
+        actions = controller_actions(args.task, body, policy, norm)
+    else:
+        if not args.body:
+            raise ValueError("--body is required with --actions")
+        body = load_body(args.body)
+        path = Path(args.actions)
+        if not path.exists():
+            raise ValueError(f"actions file {str(path)!r} does not exist")
+        actions = np.load(path, allow_pickle=False)
     out = rollout(args.task, body, actions, gif=args.gif)
     if args.json:
         print(json.dumps(out))
@@ -96,3 +122,40 @@ def main_tasks(args) -> int:
         print("  ".join(str(r[h]).ljust(width[h]) for h in head))
     print("N = number of robot points; modular view: one 9-number token per design-grid cell, plus the task obs")
     return 0
+
+
+def main_train(args) -> int:
+    """``cuco-bench train``: train one body's controller with PPO and save it."""
+    from tqdm import tqdm
+
+    from .rl.controller import controller_config, save_controller, train_controller
+
+    task = resolve_task(args.task)
+    body = load_body(args.body)
+    overrides = dict(_parse_set(kv) for kv in (args.set or []))
+    cfg = controller_config(args.scale, **overrides)
+    bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True, desc=f"{task.world} seed {args.seed}")
+
+    def progress(rec):
+        bar.n = rec["env_steps"]
+        bar.set_postfix(eval=f"{rec['eval_return']:.3f}", best=f"{max(best.append(rec['eval_return']) or best):.3f}")
+        bar.refresh()
+
+    best: list = []
+    res = train_controller(task, body, cfg, seed=args.seed, progress=progress)
+    bar.close()
+    save_controller(res, args.out)
+    print(json.dumps({"task": res.task, "fitness": res.fitness, "best_update": res.best_update,
+                      "env_steps": res.env_steps, "wall_time": round(res.wall_time, 2), "controller": str(args.out)}))
+    return 0
+
+
+def _parse_set(kv: str):
+    """``key=value`` with the value read as JSON where it parses (numbers, booleans), else a string."""
+    if "=" not in kv:
+        raise ValueError(f"--set needs key=value, got {kv!r}")
+    key, value = kv.split("=", 1)
+    try:
+        return key.strip(), json.loads(value)
+    except json.JSONDecodeError:
+        return key.strip(), value

@@ -11,6 +11,8 @@ actuator (actuator i = the i-th actuator of the body in row-major order).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from . import constants as C
@@ -96,6 +98,7 @@ class BatchSim:
         self._act_count = np.zeros(s, dtype=np.int64)
         self.unstable = np.zeros(len(ws), dtype=np.bool_)
         self._actions = np.ones(int(self.w_act[-1]))
+        self.kernel_seconds = getattr(self, "kernel_seconds", 0.0)  # time spent in the compiled step
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -134,6 +137,7 @@ class BatchSim:
         if actions is not None:
             self.set_actions(actions)
         sx = self._scratch
+        t0 = time.perf_counter()
         step_batch(int(n_steps), self._actions, self.unstable,
                    self.pos, self.vel, self.vtrue, self._snap_pos, self._snap_vel,
                    sx[0], sx[1], sx[2], sx[3], sx[4], sx[5], sx[6], sx[7], self._bb, self.goal, self._leq,
@@ -144,6 +148,7 @@ class BatchSim:
                    self.obj_vox, self.obj_robot, self.obj_nsurf,
                    self.tvox_pts, self.tvox_surf, self.tvox_ab, self.w_grid, self.w_gw, self.w_gh,
                    self.cell_tvox, self.w_vert, self.vert_start, self.vert_items)
+        self.kernel_seconds += time.perf_counter() - t0
         return self.unstable.copy()
 
     def reset(self, worlds=None) -> None:
