@@ -55,6 +55,38 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
     tr.add_argument("--out", default="controller.pt", help="where to save the controller (default controller.pt)")
     tr.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_train", a))
+
+    ru = sub.add_parser("run", help="run co-design experiments: (task, algorithm, seed) jobs",
+                        description="Run every (task, algorithm, seed) job, in parallel with --jobs, under the "
+                                    "scale's budget of env steps. Finished runs are skipped; --resume continues "
+                                    "killed runs from their last checkpoint. Results go to "
+                                    "RESULTS/<scale>/<task>/<algo>/seed-<n>/.")
+    ru.add_argument("--algo", action="append", required=True, help="algorithm(s): see 'cuco-bench algorithms'; "
+                                                                     "repeat or give a comma list")
+    ru.add_argument("--task", action="append", required=True, help="task(s): see 'cuco-bench tasks'")
+    ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0)")
+    ru.add_argument("--scale", default="small", help="smoke, small or paper (default small)")
+    ru.add_argument("--jobs", type=int, default=1, help="jobs run at once (default 1)")
+    ru.add_argument("--workers", type=int, default=None,
+                    help="processes per job for population training (default: cores / jobs)")
+    ru.add_argument("--executor", default="local", help="local (process pool, default) or ray "
+                                                         "(connects to RAY_ADDRESS, or starts a local Ray)")
+    ru.add_argument("--results", default="results", help="results directory (default ./results)")
+    ru.add_argument("--resume", action="store_true", help="continue unfinished runs from their last checkpoint")
+    ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")
+    ru.add_argument("--checkpoint-interval", type=float, default=30.0,
+                    help="seconds between checkpoints (default 30; 0: after every step)")
+    ru.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ru.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_run", a))
+
+    al = sub.add_parser("algorithms", help="list the registered co-design algorithms")
+    al.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_algorithms", a))
+
+    sh = sub.add_parser("show", help="a run's summary, a PNG of its best body and a GIF of it acting")
+    sh.add_argument("run_dir", help="a run directory, e.g. results/small/walker/ga/seed-0")
+    sh.add_argument("--out", help="where to write the PNG and GIF (default: the run directory)")
+    sh.add_argument("--no-gif", action="store_true", help="skip the GIF")
+    sh.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_show", a))
     return p
 
 

@@ -1,4 +1,4 @@
-"""Registries of tasks (and, later, algorithms): the in-repo ones plus third-party entry points.
+"""Registries of tasks and algorithms: the in-repo ones plus third-party entry points.
 
 Tasks answer to their gymnasium id (``cuco_bench/Walker-v0``), their map name (``Walker-v0``), their
 class name (``PlatformJumper``) and their short name (``platform_jumper``), case-insensitively.
@@ -24,6 +24,12 @@ IN_REPO_TASKS = {
     "lifter": "tasks.lifter:Lifter",
 }
 NAMESPACE = "cuco_bench"
+
+# algorithm name -> "module:Class"; third parties add theirs under the entry point group
+# ``cuco_bench.algorithms`` (name = "package.module:Class")
+IN_REPO_ALGORITHMS = {
+    "random-search": "algorithms.random_search:RandomSearch",
+}
 
 
 def _load(spec: str):
@@ -79,3 +85,30 @@ def register_envs() -> None:
         env_id = f"{NAMESPACE}/{cls.world}"
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=spec, disable_env_checker=False)
+
+
+@lru_cache(maxsize=None)
+def algorithm_specs() -> dict:
+    specs = dict(IN_REPO_ALGORITHMS)
+    for ep in entry_points(group="cuco_bench.algorithms"):
+        specs.setdefault(ep.name, ep.value)
+    return specs
+
+
+def algorithm_names() -> list[str]:
+    return list(algorithm_specs())
+
+
+def resolve_algorithm(name):
+    """The algorithm class registered as ``name`` (hyphens and underscores are the same)."""
+    if isinstance(name, type):
+        return name
+    key = str(name).strip().lower()
+    specs = algorithm_specs()
+    norm = {k.replace("_", "-"): k for k in specs}
+    if key.replace("_", "-") not in norm:
+        raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(specs)}")
+    k = norm[key.replace("_", "-")]
+    cls = _load(specs[k])
+    cls.name = k
+    return cls

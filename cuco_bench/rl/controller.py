@@ -147,3 +147,35 @@ def load_controller(path):
         norm = ObsNormalizer(policy.obs_dim, clip=data["config"].get("norm_clip", 10.0))
         norm.load_state_dict(data["obs_norm"])
     return policy, norm, data
+
+
+class MLPController:
+    """A trained MLP controller as the runner tests it: ``controller(obs) -> action`` (deterministic)."""
+
+    obs_view = "flat"
+
+    def __init__(self, policy: MLPActorCritic, obs_norm: ObsNormalizer | None, data: dict | None = None):
+        self.policy, self.obs_norm, self.data = policy, obs_norm, data or {}
+
+    @classmethod
+    def from_result(cls, result: ControllerResult) -> "MLPController":
+        policy = MLPActorCritic(**result.policy_spec)
+        policy.load_state_dict(result.state_dict)
+        norm = None
+        if result.obs_norm is not None:
+            norm = ObsNormalizer(policy.obs_dim, clip=result.config.get("norm_clip", 10.0))
+            norm.load_state_dict(result.obs_norm)
+        return cls(policy, norm, result.to_dict())
+
+    @classmethod
+    def load(cls, path) -> "MLPController":
+        policy, norm, data = load_controller(path)
+        return cls(policy, norm, data)
+
+    def __call__(self, obs):
+        x = self.obs_norm(obs, update=False) if self.obs_norm is not None else obs
+        with torch.no_grad():
+            return self.policy.act(torch.as_tensor(x), deterministic=True)[0].numpy()
+
+    def save(self, path) -> Path:
+        return save_controller(ControllerResult(**{k: self.data[k] for k in ControllerResult.__dataclass_fields__}), path)

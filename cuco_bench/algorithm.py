@@ -1,0 +1,239 @@
+"""The co-design algorithm interface: the contract a new algorithm's author reads.
+
+An algorithm co-designs bodies and controllers for one task under a budget of environment steps. It
+is a class derived from :class:`Algorithm`, registered under a name (a file in ``algorithms/`` listed
+in :mod:`cuco_bench.registry`, or an entry point in the group ``cuco_bench.algorithms``), with a typed
+config: a dataclass derived from :class:`AlgoConfig` whose :meth:`~AlgoConfig.preset` gives the
+``smoke``, ``small`` and ``paper`` settings.
+
+The runner owns the loop::
+
+    algo = Algo(task, config, seed, ctx)          # ctx: the run's Context (budget, map, envs)
+    while not ctx.exhausted and not algo.finished:
+        record = algo.step()                       # one unit of progress: a generation, a PPO iteration
+        ... the runner logs the record, checkpoints algo.state_dict() now and then ...
+    body, controller = algo.best()                 # tested by the runner: 5 deterministic episodes
+
+What an algorithm must do:
+
+- ``step()`` advances by one unit and returns a progress record, a dict with at least
+  ``best_score`` (best score so far), ``eval_score`` (the current evaluation, or NaN) and
+  ``best_body`` (the current best body, a nested list); extra keys are logged too. ``env_steps`` is
+  added by the runner from its own count.
+- All simulation goes through the context: ``ctx.map(bodies, seeds)`` trains one controller per
+  body with :func:`~cuco_bench.rl.controller.train_controller` (in worker processes or as Ray tasks),
+  ``ctx.vector_env(...)`` makes envs for an algorithm that runs its own RL. The context counts every
+  environment step the envs take; the algorithm does not report them. ``ctx.remaining`` tells how
+  many steps are left: plan the next unit to fit, since a run may overshoot its budget by at most one
+  unit of the algorithm's own work (one robot's training, one iteration), and ``ctx.map`` trains only
+  the bodies that fit (the others come back as ``None``).
+- ``state_dict()`` returns everything needed to continue exactly (population, archives, models,
+  optimiser and random state: use the generator ``self.rng``, seeded from ``seed``, for all
+  randomness); ``load_state_dict(state)`` restores it. A resumed run then continues where it was.
+- ``best()`` returns ``(body, controller)``: the best body found and a controller object with an
+  ``obs_view`` attribute ("flat" or "modular"), a ``__call__(obs) -> action`` (deterministic, a batch
+  of one) and a ``save(path)`` method.
+- Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+SCALES = ("smoke", "small", "paper")
+
+
+@dataclass
+class AlgoConfig:
+    """Base of every algorithm's config. Subclasses add fields (each with a default, the paper
+    value) and override :meth:`preset` for the smaller scales."""
+
+    @classmethod
+    def preset(cls, scale: str) -> "AlgoConfig":
+        """The settings for a scale; ``paper`` is the dataclass defaults."""
+        check_scale(scale)
+        return cls()
+
+    def with_overrides(self, pairs: dict) -> "AlgoConfig":
+        """A copy with ``key -> value`` overrides; values given as strings are parsed to the field's type."""
+        by_name = {f.name: f for f in fields(self)}
+        hints = typing.get_type_hints(type(self))
+        out = {}
+        for key, raw in pairs.items():
+            if key not in by_name:
+                raise ValueError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
+                                 f"{', '.join(sorted(by_name))}")
+            out[key] = _coerce(key, raw, hints.get(key, type(getattr(self, key))))
+        return dataclasses.replace(self, **out)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def check_scale(scale: str) -> str:
+    if scale not in SCALES:
+        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
+    return scale
+
+
+def _coerce(key, raw, typ):
+    """Parse ``raw`` (a string from the CLI, or a value) to ``typ``; ValueError names what was expected."""
+    origin = typing.get_origin(typ)
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        args = [a for a in typing.get_args(typ) if a is not type(None)]
+        if raw is None or (isinstance(raw, str) and raw.lower() in ("none", "null")):
+            return None
+        typ = args[0]
+    try:
+        if typ is bool:
+            if isinstance(raw, bool):
+                return raw
+            if str(raw).lower() in ("true", "1", "yes"):
+                return True
+            if str(raw).lower() in ("false", "0", "no"):
+                return False
+            raise ValueError
+        if typ is int:
+            if isinstance(raw, bool):
+                raise ValueError
+            f = float(raw)
+            if not f.is_integer():
+                raise ValueError
+            return int(f)
+        if typ is float:
+            if isinstance(raw, bool):
+                raise ValueError
+            v = float(raw)
+            if math.isnan(v):
+                raise ValueError
+            return v
+        if typ is str:
+            return str(raw)
+        if typing.get_origin(typ) is tuple or typ is tuple:
+            if isinstance(raw, str):
+                raw = [int(x) if x.strip().lstrip("-").isdigit() else float(x) for x in raw.strip("()[] ").split(",") if x.strip()]
+            return tuple(raw)
+    except (TypeError, ValueError):
+        name = getattr(typ, "__name__", str(typ))
+        raise ValueError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
+    return raw
+
+
+class Algorithm:
+    """Base class of co-design algorithms (see the module docstring for the contract)."""
+
+    name: str = ""
+    Config: type = AlgoConfig
+
+    def __init__(self, task, config: AlgoConfig, seed: int, ctx: "Context"):
+        from .registry import resolve_task
+        self.task = resolve_task(task)
+        self.config = config
+        self.seed = int(seed)
+        self.ctx = ctx
+        self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
+        self.finished = False
+
+    def step(self) -> dict:
+        raise NotImplementedError
+
+    def state_dict(self) -> dict:
+        raise NotImplementedError
+
+    def load_state_dict(self, state: dict) -> None:
+        raise NotImplementedError
+
+    def best(self):
+        raise NotImplementedError
+
+    # helpers for algorithms
+    def rng_state(self) -> dict:
+        return self.rng.bit_generator.state
+
+    def set_rng_state(self, state: dict) -> None:
+        self.rng.bit_generator.state = state
+
+    def child_seeds(self, n: int) -> list[int]:
+        """``n`` fresh seeds from the algorithm's generator (deterministic given its state)."""
+        return [int(s) for s in self.rng.integers(0, 2 ** 31 - 1, size=n)]
+
+
+class Context:
+    """What the runner lends an algorithm: the budget ledger, parallel controller training, envs.
+
+    Steps are counted from the envs themselves: ``map`` adds the ``env_steps`` its trainings' vector
+    envs counted, and envs made by ``vector_env`` are read at every :meth:`sync`.
+    """
+
+    def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0):
+        from .registry import resolve_task
+        self.task = resolve_task(task)
+        self.budget = int(budget)
+        self.scale = scale
+        self._mapper = mapper  # callable(fn, list of kwargs) -> list of results, in order
+        self._spent_closed = int(spent)   # steps of finished work (map results, retired envs)
+        self._envs = []                   # live envs made through vector_env: (env, steps at adoption)
+        self.units = 0                    # units of work (trainings, iterations) done
+        self.largest_unit = 0             # env steps of the largest single unit: the allowed overshoot
+
+    # ---- the ledger
+    @property
+    def spent(self) -> int:
+        return self._spent_closed + sum(e.env_steps - s0 for e, s0 in self._envs)
+
+    @property
+    def remaining(self) -> int:
+        return max(self.budget - self.spent, 0)
+
+    @property
+    def exhausted(self) -> bool:
+        return self.spent >= self.budget
+
+    def unit_done(self, steps: int) -> None:
+        """Record one unit of work of ``steps`` env steps that did not go through :meth:`map` (the runner
+        calls it for a step that used :meth:`vector_env` envs)."""
+        self.units += 1
+        self.largest_unit = max(self.largest_unit, int(steps))
+
+    def retire(self, env) -> None:
+        """Stop tracking an env made by :meth:`vector_env` (its steps stay counted)."""
+        for i, (e, s0) in enumerate(self._envs):
+            if e is env:
+                self._spent_closed += e.env_steps - s0
+                del self._envs[i]
+                return
+
+    # ---- simulation
+    def vector_env(self, bodies, **kwargs):
+        """A :class:`~cuco_bench.envs.VoxelVectorEnv` of the run's task whose steps count."""
+        from .envs import VoxelVectorEnv
+        env = VoxelVectorEnv(self.task, bodies, **kwargs)
+        self._envs.append((env, env.env_steps))
+        return env
+
+    def map(self, bodies, seeds, controller_config) -> list:
+        """Train one controller per body (PPO, ``controller_config``) in parallel; returns the
+        :class:`~cuco_bench.rl.controller.ControllerResult` of each, in order, or ``None`` for the
+        bodies the remaining budget does not cover (at most one training past the budget)."""
+        from .rl.controller import train_controller
+        unit = controller_config.num_updates * controller_config.batch_size
+        fit = max(math.ceil(self.remaining / unit), 0) if unit > 0 else len(bodies)
+        todo = list(range(min(fit, len(bodies))))
+        jobs = [dict(task=self.task.world, body=np.asarray(bodies[i]).tolist(), config=controller_config,
+                     seed=int(seeds[i])) for i in todo]
+        if self._mapper is None:
+            results = [train_controller(**kw) for kw in jobs]
+        else:
+            results = self._mapper(train_controller, jobs)
+        out = [None] * len(bodies)
+        for i, r in zip(todo, results):
+            self._spent_closed += int(r.env_steps)
+            self.units += 1
+            self.largest_unit = max(self.largest_unit, int(r.env_steps))
+            out[i] = r
+        return out

@@ -1,0 +1,112 @@
+"""The ``run``, ``algorithms`` and ``show`` commands."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+
+
+def parse_sets(items) -> dict:
+    out = {}
+    for kv in items or []:
+        if "=" not in kv:
+            raise ValueError(f"--set needs key=value, got {kv!r}")
+        k, v = kv.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _split(values) -> list[str]:
+    return [x.strip() for v in values for x in v.split(",") if x.strip()]
+
+
+def main_run(args) -> int:
+    from .runner import default_workers, parse_seeds, plan_jobs, run_jobs
+
+    if args.executor not in ("local", "ray"):
+        raise ValueError(f"unknown executor {args.executor!r}; valid executors: local, ray")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError("--executor ray needs Ray: pip install 'cuco-bench[ray]'") from None
+    seeds = parse_seeds(args.seeds)
+    workers = args.workers if args.workers is not None else default_workers(args.jobs)
+    jobs = plan_jobs(_split(args.algo), _split(args.task), seeds, args.scale, args.results,
+                     overrides=parse_sets(args.set), resume=args.resume, workers=workers,
+                     checkpoint_interval=args.checkpoint_interval, executor=args.executor)
+    outcomes = run_jobs(jobs, n_parallel=args.jobs, executor=args.executor, progress=not args.no_progress)
+    bad = 0
+    for o in outcomes:
+        line = f"{o['job']}: {o['status']}"
+        if "final_score" in o:
+            line += f", final score {o['final_score']:.4f}"
+        if "message" in o:
+            line += f": {o['message']}"
+        print(line, flush=True)
+        bad += o["status"] not in ("finished", "skipped (finished)")
+    return 1 if bad else 0
+
+
+def main_algorithms(args) -> int:
+    from .registry import algorithm_names, algorithm_specs, resolve_algorithm
+
+    for name in algorithm_names():
+        cls = resolve_algorithm(name)
+        doc = (sys.modules[cls.__module__].__doc__ or cls.__doc__ or "").strip().splitlines()
+        print(f"{name:<16} {doc[0] if doc else ''}  [{algorithm_specs()[name]}]")
+    return 0
+
+
+def main_show(args) -> int:
+    from .bodies import load_body
+    from .registry import resolve_task
+    from .rollout import controller_actions, rollout
+    from .sim.render import body_image, save_png
+    from .store import RunDir
+
+    rd = RunDir(args.run_dir)
+    if not rd.config_path.exists():
+        raise ValueError(f"{args.run_dir} is not a run directory (no config.json)")
+    cfg = json.loads(rd.config_path.read_text())
+    print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
+          f"budget {cfg['budget']:,} env steps")
+    if not rd.summary_path.exists():
+        prog = rd.read_progress()
+        print(f"unfinished: {len(prog)} steps logged" + (f", {int(float(prog[-1]['env_steps'])):,} env steps, "
+                                                         f"best score {prog[-1].get('best_score')}" if prog else ""))
+        return 0
+    s = json.loads(rd.summary_path.read_text())
+    print(f"final score {s['final_score']:.4f} (mean of {len(s['test_returns'])} deterministic test episodes); "
+          f"{s['env_steps']:,} env steps (overshoot {s['overshoot']:,}), {s['units']} units of work, "
+          f"{s['wall_time']:.0f} s")
+    body = load_body(rd.path / "best_body.json")
+    print("best body (row 0 = top; 0 empty, 1 rigid, 2 soft, 3 H actuator, 4 V actuator):")
+    for row in body:
+        print("  " + " ".join(str(v) for v in row))
+    png = save_png(body_image(body), Path(args.out or rd.path) / "best_body.png")
+    print(f"wrote {png}")
+    if not args.no_gif:
+        task = resolve_task(cfg["task"])
+        controller = _load_run_controller(rd.path / "best_controller.pt")
+        if getattr(controller, "obs_view", "flat") == "flat":
+            acts = controller_actions(task, body, controller.policy, controller.obs_norm)
+            gif = Path(args.out or rd.path) / "best.gif"
+            out = rollout(task, body, acts, gif=gif)
+            print(f"wrote {gif} (replay: reward {out['total_reward']:.4f} over {out['steps']} steps)")
+        else:
+            print("GIF: not available for this controller kind yet")
+    return 0
+
+
+def _load_run_controller(path):
+    from .rl.controller import MLPController
+    return MLPController.load(path)
+
+
+__all__ = ["main_run", "main_algorithms", "main_show", "parse_sets"]

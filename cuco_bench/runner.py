@@ -1,0 +1,346 @@
+"""The runner: (task, algorithm, seed) jobs in parallel, each resumable, each audited against its budget.
+
+``cuco-bench run --algo ga --task lifter --seeds 0-6 --scale small --jobs 2`` plans one job per
+seed, skips finished runs, and runs the rest in worker processes (or as Ray tasks with
+``--executor ray``), showing a progress bar per job and one overall. A job logs a progress row after
+every algorithm step, checkpoints now and then, and at the end tests the best body and controller on
+5 deterministic episodes. ``--resume`` continues killed runs from their last intact checkpoint.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .algorithm import Context, check_scale
+from .registry import resolve_algorithm, resolve_task, short_name
+from .scales import budget as scale_budget
+from .store import LockedError, RunDir, atomic_write_json, run_dir
+
+TEST_EPISODES = 5
+
+
+@dataclass
+class Job:
+    task: str
+    algo: str
+    seed: int
+    scale: str = "small"
+    results: str = "results"
+    overrides: dict = field(default_factory=dict)
+    resume: bool = False
+    workers: int = 1                 # processes for the population's controller trainings
+    checkpoint_interval: float = 30.0  # seconds between checkpoints (0: after every step)
+    executor: str = "local"
+
+    @property
+    def key(self) -> str:
+        return f"{self.task}/{self.algo}/seed-{self.seed}"
+
+    @property
+    def path(self) -> Path:
+        return run_dir(Path(self.results), self.scale, self.task, self.algo, self.seed)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-6"``, ``"3"``, ``"0,2,5"`` or ``"0-2,7"`` -> a sorted list of distinct seeds."""
+    seeds = set()
+    for part in str(text).split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not m:
+            raise ValueError(f"bad --seeds {text!r}: use a seed (3), a range (0-6) or a list (0,2,5)")
+        a, b = int(m.group(1)), int(m.group(2) or m.group(1))
+        if b < a:
+            raise ValueError(f"bad --seeds {text!r}: the range {part} runs backwards")
+        seeds.update(range(a, b + 1))
+    return sorted(seeds)
+
+
+def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
+              checkpoint_interval=30.0, executor="local") -> list[Job]:
+    """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs."""
+    check_scale(scale)
+    jobs = []
+    for algo in algos:
+        cls = resolve_algorithm(algo)
+        cls.Config.preset(scale).with_overrides(overrides or {})  # raises on a bad --set
+        for task in tasks:
+            t = short_name(resolve_task(task).__name__)
+            for seed in seeds:
+                jobs.append(Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume,
+                                workers, checkpoint_interval, executor))
+    return jobs
+
+
+# ---------------------------------------------------------------------------------------- one job
+def _mapper(job: Job):
+    """How a job trains its population's controllers: in-process, a process pool, or Ray tasks."""
+    if job.workers <= 1:
+        return None, None
+    if job.executor == "ray":
+        import ray
+
+        @ray.remote(num_cpus=1)
+        def remote(fn, kw):
+            _worker_init()
+            return fn(**kw)
+
+        return (lambda fn, jobs: ray.get([remote.remote(fn, kw) for kw in jobs])), None
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(job.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+    return (lambda fn, jobs: list(pool.map(_call, [(fn, kw) for kw in jobs]))), pool
+
+
+def _worker_init():
+    import numba
+    numba.set_num_threads(1)  # one core per worker: the pool is the parallelism
+
+
+def _call(item):
+    fn, kw = item
+    return fn(**kw)
+
+
+def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> list[float]:
+    """Returns of deterministic test episodes of ``controller`` on ``body`` (not counted in any budget)."""
+    from .envs import TaskBatch
+    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
+                      design_shape=getattr(controller, "design_shape", None))
+    returns = []
+    for _ in range(episodes):
+        batch.reset()
+        obs, total, done = batch.observations(), 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = batch.step(controller(obs))
+            total += float(r[0])
+            done = bool(term[0] or trunc[0])
+        returns.append(total)
+    return returns
+
+
+def run_job(job: Job, report=None) -> dict:
+    """Run (or resume, or skip) one job; returns its outcome. ``report(key, spent, budget)`` gets progress."""
+    rd = RunDir(job.path)
+    if rd.is_finished():
+        return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
+    try:
+        rd.lock()
+    except LockedError as exc:
+        return {"job": job.key, "status": "locked", "message": str(exc), "run_dir": str(rd.path)}
+    pool = None
+    try:
+        cls = resolve_algorithm(job.algo)
+        task = resolve_task(job.task)
+        cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
+        budget = scale_budget(task, job.scale)
+        config = {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
+                  "scale": job.scale, "budget": budget, "algo_config": cfg.to_dict(), "test_episodes": TEST_EPISODES}
+        if rd.config_path.exists():
+            import json
+            old = json.loads(rd.config_path.read_text())
+            if not job.resume:
+                raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, or delete it")
+            if old.get("algo_config") != _plain(config["algo_config"]) or old.get("budget") != budget:
+                raise ValueError(f"run {rd.path} was started with other settings; resume it with the same "
+                                 "--scale and --set, or delete it")
+        else:
+            atomic_write_json(rd.config_path, config)
+        mapper, pool = _mapper(job)
+        ctx = Context(task, budget, job.scale, mapper=mapper)
+        algo = cls(task, cfg, job.seed, ctx)
+        rows, step, wall0 = [], 0, 0.0
+        if job.resume:
+            payload = rd.load_latest_checkpoint(warn=lambda m: _warn(report, job, m))
+            if payload is not None:
+                algo.load_state_dict(payload["algo"])
+                ctx._spent_closed, ctx.units = payload["spent"], payload["units"]
+                ctx.largest_unit = payload.get("largest_unit", 0)
+                step, wall0 = payload["step"], payload["wall_time"]
+                rows = rd.read_progress()[:payload["n_rows"]]
+            else:
+                rows = []
+        rd.write_progress(rows)
+        start = time.perf_counter() - wall0
+        last_ckpt = time.perf_counter()
+        if report:
+            report(job.key, ctx.spent, budget)
+        while not ctx.exhausted and not algo.finished:
+            t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
+            rec = algo.step()
+            step += 1
+            if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
+                ctx.unit_done(ctx.spent - s0)
+            now = time.perf_counter()
+            row = {"step": step, "env_steps": ctx.spent, "wall_time": round(now - start, 3),
+                   "steps_per_s": (ctx.spent - s0) / max(now - t0, 1e-9), "units": ctx.units}
+            row.update({k: v for k, v in rec.items() if k not in row})
+            rows.append(row)
+            rd.write_progress(rows)
+            if report:
+                report(job.key, ctx.spent, budget)
+            if now - last_ckpt >= job.checkpoint_interval or ctx.exhausted or algo.finished:
+                rd.save_checkpoint(step, {"algo": algo.state_dict(), "spent": ctx.spent, "units": ctx.units,
+                                          "largest_unit": ctx.largest_unit,
+                                          "step": step, "wall_time": now - start, "n_rows": len(rows)})
+                last_ckpt = time.perf_counter()
+        body, controller = algo.best()
+        returns = test_controller(task, body, controller)
+        from .bodies import save_body
+        save_body(body, rd.path / "best_body.json")
+        controller.save(rd.path / "best_controller.pt")
+        summary = {"status": "finished", "task": job.task, "algo": cls.name, "seed": job.seed, "scale": job.scale,
+                   "final_score": float(np.mean(returns)), "test_returns": returns,
+                   "best_train_score": rows[-1].get("best_score") if rows else None,
+                   "env_steps": ctx.spent, "budget": budget, "overshoot": max(ctx.spent - budget, 0),
+                   "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": step,
+                   "wall_time": time.perf_counter() - start,
+                   "best_body": np.asarray(body).tolist()}
+        atomic_write_json(rd.summary_path, summary)
+        return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
+    except ValueError as exc:
+        return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
+    except Exception as exc:  # keep the other jobs going; the traceback goes to the run directory
+        (rd.path / "error.txt").write_text(traceback.format_exc())
+        return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} "
+                f"(traceback in {rd.path / 'error.txt'})", "run_dir": str(rd.path)}
+    finally:
+        if pool is not None:
+            pool.shutdown()
+        rd.unlock()
+
+
+def _plain(d):
+    import json
+    return json.loads(json.dumps(d))
+
+
+def _warn(report, job, message):
+    if report is not None:
+        report(job.key, None, message)
+    else:
+        print(f"warning: {job.key}: {message}")
+
+
+# ---------------------------------------------------------------------------------------- many jobs
+def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", progress: bool = True) -> list[dict]:
+    """Run jobs, ``n_parallel`` at a time, with progress bars; returns each job's outcome in order."""
+    from tqdm import tqdm
+
+    todo = [j for j in jobs if not RunDir(j.path).is_finished()]
+    outcomes = {j.key: {"job": j.key, "status": "skipped (finished)", "run_dir": str(j.path)}
+                for j in jobs if j not in todo}
+    if not todo:
+        return [outcomes[j.key] for j in jobs]
+    budgets = {j.key: scale_budget(j.task, j.scale) for j in todo}
+    overall = tqdm(total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs",
+                   disable=not progress, position=0)
+    bars, spent = {}, {k: 0 for k in budgets}
+
+    def report(key, value, total_or_msg):
+        if value is None:  # a warning
+            tqdm.write(f"warning: {key}: {total_or_msg}")
+            return
+        if key not in bars:
+            bars[key] = tqdm(total=total_or_msg, unit="step", unit_scale=True, desc=key, leave=False,
+                             disable=not progress, position=len(bars) + 1)
+        bars[key].n = min(value, bars[key].total)
+        bars[key].refresh()
+        overall.update(min(value, budgets[key]) - spent[key])
+        spent[key] = min(value, budgets[key])
+
+    try:
+        if executor == "ray":
+            results = _run_ray(todo, report)
+        elif n_parallel <= 1:
+            results = [run_job(j, report) for j in todo]
+        else:
+            results = _run_pool(todo, n_parallel, report)
+    finally:
+        for b in bars.values():
+            b.close()
+        overall.close()
+    for j, r in zip(todo, results):
+        outcomes[j.key] = r
+    return [outcomes[j.key] for j in jobs]
+
+
+def _run_pool(jobs, n_parallel, report):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("spawn")
+    manager = ctx.Manager()
+    queue = manager.Queue()
+    with ProcessPoolExecutor(n_parallel, mp_context=ctx, initializer=_worker_init) as pool:
+        futures = [pool.submit(_run_job_reporting, j, queue) for j in jobs]
+        while not all(f.done() for f in futures):
+            _drain(queue, report)
+            time.sleep(0.2)
+        _drain(queue, report)
+        results = []
+        for j, f in zip(jobs, futures):
+            try:
+                results.append(f.result())
+            except Exception as exc:  # the worker process died
+                results.append({"job": j.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc}",
+                                "run_dir": str(j.path)})
+    manager.shutdown()
+    return results
+
+
+def _run_job_reporting(job, queue):
+    return run_job(job, report=lambda *a: queue.put(a))
+
+
+def _drain(queue, report):
+    while True:
+        try:
+            item = queue.get_nowait()
+        except Exception:
+            return
+        report(*item)
+
+
+def _run_ray(jobs, report):
+    import ray
+    from ray.util.queue import Queue
+
+    if not ray.is_initialized():
+        ray.init(address=os.environ.get("RAY_ADDRESS") or None, include_dashboard=False,
+                 log_to_driver=False, ignore_reinit_error=True)
+    queue = Queue()
+
+    @ray.remote(num_cpus=1)
+    def remote_job(job, queue):
+        _worker_init()  # Ray gives each task one CPU: numba's threads must not oversubscribe it
+        return run_job(job, report=lambda *a: queue.put(a))
+
+    refs = [remote_job.remote(j, queue) for j in jobs]
+    pending = list(refs)
+    while pending:
+        _, pending = ray.wait(pending, timeout=0.2)
+        while not queue.empty():
+            report(*queue.get())
+    while not queue.empty():
+        report(*queue.get())
+    return ray.get(refs)
+
+
+def job_as_dict(job: Job) -> dict:
+    return asdict(job)
+
+
+def default_workers(jobs: int) -> int:
+    return max(1, (os.cpu_count() or 1) // max(jobs, 1))
+
+
+__all__ = ["Job", "parse_seeds", "plan_jobs", "run_job", "run_jobs", "test_controller"]

@@ -1,0 +1,244 @@
+"""The results store (DESIGN §8): one directory per (scale, task, algorithm, seed) run.
+
+::
+
+    results/<scale>/<task>/<algo>/seed-<n>/
+        config.json            what ran: task, algorithm, seed, scale, budget, the algorithm's config
+        progress.csv           one row per algorithm step: env steps, wall time, best and current score, ...
+        checkpoints/ckpt-<step>.pt (+ .sha256)   the last two checkpoints
+        best_body.json         the best body found
+        best_controller.pt     its controller
+        summary.json           the final score (5 deterministic test episodes) and the run's totals
+        .lock                  present while a runner works on the run
+
+Every file is written atomically (a temporary file, then a rename), so a killed run never leaves a
+half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import socket
+from pathlib import Path
+
+import numpy as np
+
+KEEP_CHECKPOINTS = 2
+
+
+def run_dir(results: Path, scale: str, task_short: str, algo: str, seed: int) -> Path:
+    return Path(results) / scale / task_short / algo / f"seed-{seed}"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_json(path: Path, obj) -> None:
+    atomic_write_bytes(path, (json.dumps(_jsonable(obj), indent=1) + "\n").encode())
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+class LockedError(RuntimeError):
+    pass
+
+
+class RunDir:
+    """One run's directory: progress rows, checkpoints, results, the lock."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    # ---- files
+    @property
+    def config_path(self):
+        return self.path / "config.json"
+
+    @property
+    def progress_path(self):
+        return self.path / "progress.csv"
+
+    @property
+    def summary_path(self):
+        return self.path / "summary.json"
+
+    @property
+    def ckpt_dir(self):
+        return self.path / "checkpoints"
+
+    def is_finished(self) -> bool:
+        if not self.summary_path.exists():
+            return False
+        try:
+            return json.loads(self.summary_path.read_text()).get("status") == "finished"
+        except json.JSONDecodeError:
+            return False
+
+    # ---- lock
+    def lock(self) -> None:
+        """Take the run's lock, or raise :class:`LockedError` naming the runner that holds it."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        lock = self.path / ".lock"
+        me = f"{socket.gethostname()} {os.getpid()}"
+        for _ in range(2):
+            try:
+                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                os.write(fd, me.encode())
+                os.close(fd)
+                return
+            except FileExistsError:
+                holder = lock.read_text().strip() if lock.exists() else ""
+                host, _, pid = holder.partition(" ")
+                if host == socket.gethostname() and pid.isdigit() and not _alive(int(pid)):
+                    lock.unlink(missing_ok=True)  # its runner died: a stale lock
+                    continue
+                raise LockedError(f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
+                                  f"wait for it, or delete {lock} if that runner is gone")
+        raise LockedError(f"could not lock run {self.path}")
+
+    def unlock(self) -> None:
+        (self.path / ".lock").unlink(missing_ok=True)
+
+    # ---- progress
+    def read_progress(self) -> list[dict]:
+        if not self.progress_path.exists():
+            return []
+        with open(self.progress_path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def write_progress(self, rows: list[dict]) -> None:
+        """Rewrite the whole progress log atomically (it is small), so it never holds a torn row."""
+        keys: list = []
+        for r in rows:
+            keys += [k for k in r if k not in keys]
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _csv_value(r.get(k)) for k in keys})
+        atomic_write_bytes(self.progress_path, buf.getvalue().encode())
+
+    # ---- checkpoints
+    def save_checkpoint(self, step: int, payload: dict) -> Path:
+        import torch
+        buf = io.BytesIO()
+        torch.save(payload, buf)
+        data = buf.getvalue()
+        path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
+        atomic_write_bytes(path, data)
+        atomic_write_bytes(path.with_suffix(".sha256"), hashlib.sha256(data).hexdigest().encode())
+        for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+            old.unlink(missing_ok=True)
+            old.with_suffix(".sha256").unlink(missing_ok=True)
+        return path
+
+    def checkpoints(self) -> list[Path]:
+        return sorted(self.ckpt_dir.glob("ckpt-*.pt")) if self.ckpt_dir.exists() else []
+
+    def load_latest_checkpoint(self, warn=print):
+        """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped)."""
+        import torch
+        for path in reversed(self.checkpoints()):
+            data = path.read_bytes()
+            digest = path.with_suffix(".sha256")
+            problem = None
+            if not digest.exists():
+                problem = "its checksum file is missing"
+            elif hashlib.sha256(data).hexdigest() != digest.read_text().strip():
+                problem = "its checksum does not match (corrupted or half-written)"
+            else:
+                try:
+                    return torch.load(io.BytesIO(data), weights_only=False)
+                except Exception as exc:
+                    problem = f"it cannot be read ({exc.__class__.__name__})"
+            warn(f"checkpoint {path} is damaged: {problem}; falling back to the previous one")
+        return None
+
+
+def _csv_value(v):
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return json.dumps(_jsonable(v))
+    if isinstance(v, float) and not np.isfinite(v):
+        return ""
+    return v
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
+    """Summaries of run directories (or directories holding them, searched recursively) as a DataFrame,
+    one row per run; unfinished runs appear with ``status`` 'running' or 'partial'."""
+    import pandas as pd
+
+    rows = []
+    for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
+        cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
+        for d in cands:
+            cfg = json.loads((d / "config.json").read_text())
+            row = {"run_dir": str(d), "task": cfg["task"], "algo": cfg["algo"], "seed": cfg["seed"],
+                   "scale": cfg["scale"], "budget": cfg["budget"]}
+            rd = RunDir(d)
+            if rd.summary_path.exists():
+                s = json.loads(rd.summary_path.read_text())
+                row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
+            else:
+                prog = rd.read_progress()
+                row["status"] = "partial" if prog else "started"
+                if prog:
+                    row["env_steps"] = int(float(prog[-1]["env_steps"]))
+                    row["best_score"] = float(prog[-1]["best_score"]) if prog[-1].get("best_score") else np.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
+    """Every progress row of the given runs, with their task, algorithm, seed and scale."""
+    import pandas as pd
+
+    frames = []
+    for _, run in load_runs(paths).iterrows():
+        prog = RunDir(run["run_dir"]).read_progress()
+        if prog:
+            df = pd.DataFrame(prog)
+            for c in df.columns:
+                converted = pd.to_numeric(df[c], errors="coerce")
+                if converted.notna().sum() == (df[c] != "").sum():  # a numeric column (blanks are NaN)
+                    df[c] = converted
+            for k in ("task", "algo", "seed", "scale", "run_dir"):
+                df[k] = run[k]
+            frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

@@ -1,0 +1,134 @@
+"""The plugin interface, the runner and the results store."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cuco_bench.registry import algorithm_names, resolve_algorithm
+from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
+from cuco_bench.scales import budget
+from cuco_bench.store import RunDir, load_progress, load_runs
+
+CLI = [sys.executable, "-m", "cuco_bench"]
+RUN_FILES = {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt", "checkpoints"}
+
+
+@pytest.mark.parametrize("algo", algorithm_names())
+def test_every_algorithm_smoke_run(algo, tmp_path):
+    job = Job("walker", algo, 0, "smoke", str(tmp_path), checkpoint_interval=0)
+    out = run_job(job)
+    assert out["status"] == "finished", out
+    rd = RunDir(job.path)
+    assert RUN_FILES <= {p.name for p in rd.path.iterdir()}
+    s = json.loads(rd.summary_path.read_text())
+    assert s["budget"] == budget("walker", "smoke")
+    assert s["env_steps"] >= s["budget"] or resolve_algorithm(algo)  # spent it (or ended by itself)
+    assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
+    assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])
+    rows = rd.read_progress()
+    assert [int(r["step"]) for r in rows] == list(range(1, len(rows) + 1))
+    assert int(rows[-1]["env_steps"]) == s["env_steps"]
+    # a finished run is skipped
+    assert run_job(job)["status"] == "skipped (finished)"
+
+
+def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
+    args = CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
+                  "--workers", "1", "--checkpoint-interval", "0", "--no-progress", "--set", "batch=2"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    rd = RunDir(tmp_path / "smoke" / "walker" / "random-search" / "seed-0")
+    deadline = time.time() + 120
+    while time.time() < deadline and len(rd.checkpoints()) < 2:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert len(rd.checkpoints()) >= 2 and not rd.summary_path.exists()
+    r = subprocess.run(args, capture_output=True, text=True)
+    assert r.returncode == 2 and "resume it with --resume" in r.stderr + r.stdout or r.returncode == 1
+    r = subprocess.run(args + ["--resume"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = rd.read_progress()
+    steps = [int(x["step"]) for x in rows]
+    assert steps == list(range(1, len(steps) + 1))
+    spent = [int(x["env_steps"]) for x in rows]
+    assert spent == sorted(set(spent))
+    assert json.loads(rd.summary_path.read_text())["env_steps"] == spent[-1]
+
+
+def test_damaged_checkpoint_falls_back_to_the_previous(tmp_path):
+    rd = RunDir(tmp_path / "run")
+    rd.save_checkpoint(1, {"step": 1})
+    rd.save_checkpoint(2, {"step": 2})
+    latest = rd.checkpoints()[-1]
+    latest.write_bytes(latest.read_bytes()[:50])  # half-written
+    msgs = []
+    assert rd.load_latest_checkpoint(warn=msgs.append) == {"step": 1}
+    assert "ckpt-000002.pt is damaged" in msgs[0] and "falling back" in msgs[0]
+    rd.save_checkpoint(3, {"step": 3})
+    assert [p.name for p in rd.checkpoints()] == ["ckpt-000002.pt", "ckpt-000003.pt"]  # keeps the last two
+
+
+def test_a_second_runner_is_refused_clearly(tmp_path):
+    job = Job("walker", "random-search", 0, "smoke", str(tmp_path))
+    rd = RunDir(job.path)
+    rd.lock()
+    try:
+        out = run_job(job)
+        assert out["status"] == "locked" and "in use by another runner" in out["message"]
+        r = subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke",
+                                  "--results", str(tmp_path), "--no-progress"], capture_output=True, text=True)
+        assert r.returncode == 1 and "in use by another runner" in r.stdout
+        assert not rd.config_path.exists()  # nothing was touched
+    finally:
+        rd.unlock()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--algo", "ga2", "--task", "walker"], "unknown algorithm 'ga2'; valid algorithms: random-search"),
+    (["--algo", "random-search", "--task", "swim"], "unknown task 'swim'; valid tasks: walker"),
+    (["--algo", "random-search", "--task", "walker", "--seeds", "a-b"], "bad --seeds 'a-b'"),
+    (["--algo", "random-search", "--task", "walker", "--set", "nope=1"], "has no setting 'nope'; valid settings: batch"),
+    (["--algo", "random-search", "--task", "walker", "--set", "batch=1.5"], "setting 'batch' needs a value of type int"),
+    (["--algo", "random-search", "--task", "walker", "--scale", "huge"], "unknown scale 'huge'; valid scales: smoke"),
+])
+def test_bad_run_input(args, message, tmp_path):
+    r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"cuco-bench: error: {r.stderr.split('error: ', 1)[1].strip()}"]
+    assert message in r.stderr
+
+
+def test_seeds_and_planning():
+    assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7] and parse_seeds("2") == [2]
+    jobs = plan_jobs(["random-search"], ["walker", "PlatformJumper"], [0, 1], "smoke", "r")
+    assert [j.key for j in jobs] == ["walker/random-search/seed-0", "walker/random-search/seed-1",
+                                     "platform_jumper/random-search/seed-0", "platform_jumper/random-search/seed-1"]
+
+
+def test_reader_and_show(tmp_path):
+    job = Job("climber", "random-search", 3, "smoke", str(tmp_path), overrides={"batch": 6})
+    assert run_job(job)["status"] == "finished"
+    runs = load_runs(tmp_path)
+    assert len(runs) == 1 and runs.iloc[0]["status"] == "finished" and runs.iloc[0]["seed"] == 3
+    prog = load_progress(tmp_path)
+    assert len(prog) >= 1 and {"env_steps", "best_score", "algo", "task"} <= set(prog.columns)
+    r = subprocess.run(CLI + ["show", str(job.path)], capture_output=True, text=True)
+    assert r.returncode == 0 and "final score" in r.stdout
+    assert (job.path / "best_body.png").exists() and (job.path / "best.gif").exists()
+
+
+def test_ray_executor_runs_two_smoke_jobs(tmp_path):
+    pytest.importorskip("ray")
+    r = subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--seeds", "0-1", "--scale", "smoke",
+                              "--executor", "ray", "--workers", "1", "--results", str(tmp_path), "--no-progress",
+                              "--set", "batch=2"],
+                       capture_output=True, text=True, timeout=600, env={**os.environ, "RAY_ADDRESS": ""})
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count("finished") == 2
+    assert len(load_runs(tmp_path)) == 2
