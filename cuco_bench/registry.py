@@ -29,6 +29,9 @@ NAMESPACE = "cuco_bench"
 # ``cuco_bench.algorithms`` (name = "package.module:Class")
 IN_REPO_ALGORITHMS = {
     "random-search": "algorithms.random_search:RandomSearch",
+    "ga": "algorithms.ga:GA",
+    "cppn_neat": "algorithms.cppn_neat:CPPNNEAT",
+    "bo": "algorithms.bo:BO",
 }
 
 

@@ -40,7 +40,7 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
 
 def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
     args = CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
-                  "--workers", "1", "--checkpoint-interval", "0", "--no-progress", "--set", "batch=2"]
+                  "--workers", "1", "--checkpoint-interval", "0", "--no-progress", "--set", "pop_size=2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     rd = RunDir(tmp_path / "smoke" / "walker" / "random-search" / "seed-0")
     deadline = time.time() + 120
@@ -93,8 +93,8 @@ def test_a_second_runner_is_refused_clearly(tmp_path):
     (["--algo", "ga2", "--task", "walker"], "unknown algorithm 'ga2'; valid algorithms: random-search"),
     (["--algo", "random-search", "--task", "swim"], "unknown task 'swim'; valid tasks: walker"),
     (["--algo", "random-search", "--task", "walker", "--seeds", "a-b"], "bad --seeds 'a-b'"),
-    (["--algo", "random-search", "--task", "walker", "--set", "nope=1"], "has no setting 'nope'; valid settings: batch"),
-    (["--algo", "random-search", "--task", "walker", "--set", "batch=1.5"], "setting 'batch' needs a value of type int"),
+    (["--algo", "random-search", "--task", "walker", "--set", "nope=1"], "has no setting 'nope'; valid settings: controller_scale"),
+    (["--algo", "random-search", "--task", "walker", "--set", "pop_size=1.5"], "setting 'pop_size' needs a value of type int"),
     (["--algo", "random-search", "--task", "walker", "--scale", "huge"], "unknown scale 'huge'; valid scales: smoke"),
 ])
 def test_bad_run_input(args, message, tmp_path):
@@ -112,7 +112,7 @@ def test_seeds_and_planning():
 
 
 def test_reader_and_show(tmp_path):
-    job = Job("climber", "random-search", 3, "smoke", str(tmp_path), overrides={"batch": 6})
+    job = Job("climber", "random-search", 3, "smoke", str(tmp_path), overrides={"pop_size": 6})
     assert run_job(job)["status"] == "finished"
     runs = load_runs(tmp_path)
     assert len(runs) == 1 and runs.iloc[0]["status"] == "finished" and runs.iloc[0]["seed"] == 3
@@ -127,7 +127,7 @@ def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     pytest.importorskip("ray")
     r = subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--seeds", "0-1", "--scale", "smoke",
                               "--executor", "ray", "--workers", "1", "--results", str(tmp_path), "--no-progress",
-                              "--set", "batch=2"],
+                              "--set", "pop_size=2"],
                        capture_output=True, text=True, timeout=600, env={**os.environ, "RAY_ADDRESS": ""})
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("finished") == 2

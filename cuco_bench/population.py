@@ -1,0 +1,61 @@
+"""What the population baselines (GA, CPPN-NEAT, BO, random search) share: a config with the
+population size and the inner PPO of each robot, and evaluation of bodies through the runner's map."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .algorithm import AlgoConfig, Algorithm, check_scale
+from .rl.controller import MLPController, controller_config
+
+# PPO updates per robot at each scale: smoke 2k steps, small 25.6k, paper EvoGym's 512k (1000 updates)
+CONTROLLER_UPDATES = {"smoke": 4, "small": 50, "paper": 1000}
+
+
+@dataclass
+class PopulationConfig(AlgoConfig):
+    pop_size: int = 12               # robots per generation (paper §5.1)
+    controller_scale: str = "paper"  # preset of the inner PPO (cuco_bench.rl.controller.controller_config)
+    controller_updates: int = 1000   # PPO updates per robot
+
+    @classmethod
+    def preset(cls, scale):
+        check_scale(scale)
+        return cls(controller_scale=scale, controller_updates=CONTROLLER_UPDATES[scale])
+
+    def ppo(self):
+        return controller_config(self.controller_scale, num_updates=self.controller_updates)
+
+
+class PopulationAlgorithm(Algorithm):
+    """Bookkeeping common to population methods: the best robot so far and the robots evaluated."""
+
+    def __init__(self, task, config, seed, ctx):
+        super().__init__(task, config, seed, ctx)
+        self.best_result = None
+        self.evaluated = 0
+
+    def evaluate(self, bodies) -> list:
+        """Train a controller for each body (in parallel); ``None`` where the budget ran out."""
+        results = self.ctx.map([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)), self.config.ppo())
+        for r in results:
+            if r is not None:
+                self.evaluated += 1
+                if self.best_result is None or r.fitness > self.best_result.fitness:
+                    self.best_result = r
+        return results
+
+    def record(self, results, **extra) -> dict:
+        scores = [r.fitness for r in results if r is not None]
+        best = self.best_result
+        return {"best_score": best.fitness if best else float("nan"),
+                "eval_score": max(scores) if scores else float("nan"),
+                "best_body": best.body if best else None, "robots_evaluated": self.evaluated,
+                "scores": [round(float(s), 4) for s in scores], **extra}
+
+    def best(self):
+        if self.best_result is None:
+            raise RuntimeError(f"{self.name} has not evaluated any robot yet")
+        return np.array(self.best_result.body), MLPController.from_result(self.best_result)
