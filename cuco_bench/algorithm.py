@@ -212,7 +212,11 @@ class Context:
     def vector_env(self, bodies, **kwargs):
         """A :class:`~cuco_bench.envs.VoxelVectorEnv` of the run's task whose steps count."""
         from .envs import VoxelVectorEnv
-        env = VoxelVectorEnv(self.task, bodies, **kwargs)
+        return self.track(VoxelVectorEnv(self.task, bodies, **kwargs))
+
+    def track(self, env):
+        """Count the steps of an env the algorithm built itself (it must keep an ``env_steps`` counter,
+        as the project's envs do); returns the env."""
         self._envs.append((env, env.env_steps))
         return env
 

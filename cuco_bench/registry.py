@@ -32,6 +32,13 @@ IN_REPO_ALGORITHMS = {
     "ga": "algorithms.ga:GA",
     "cppn_neat": "algorithms.cppn_neat:CPPNNEAT",
     "bo": "algorithms.bo:BO",
+    "cuco": "algorithms.cuco:CuCo",
+    "cuco-ncu": "algorithms.cuco:CuCoNCU",
+    "cuco-nat": "algorithms.cuco:CuCoNAT",
+    "cuco-nim": "algorithms.cuco:CuCoNIM",
+    "cuco-nid": "algorithms.cuco:CuCoNID",
+    "cuco-nic": "algorithms.cuco:CuCoNIC",
+    "cuco-nidc": "algorithms.cuco:CuCoNIDC",
 }
 
 

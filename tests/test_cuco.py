@@ -1,0 +1,145 @@
+"""CuCo: the design MDP, the networks, the curriculum and the variants."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from algorithms.cuco import VARIANTS, CuCo, CuCoConfig
+from algorithms.cuco.design_env import DesignControlEnv, centre, neighbourhoods, nca_update, seed_design
+from algorithms.cuco.policy import CuCoPolicy, TokenNet
+from cuco_bench.algorithm import Context
+from cuco_bench.registry import resolve_algorithm
+
+
+def test_nca_updates_only_where_the_neighbourhood_is_alive():
+    g = seed_design(5)[None]
+    assert g[0, 2, 2] == 1 and g.sum() == 1
+    new = nca_update(g, np.full((1, 25), 3))
+    expect = np.zeros((5, 5), int)
+    expect[1:4, 1:4] = 3
+    assert np.array_equal(new[0], expect)
+    # a neighbourhood is read row-major with the cell in the middle, from a grid padded with empties
+    nb = neighbourhoods(np.array([[[1, 2], [3, 4]]]))
+    assert nb[0, 0].tolist() == [0, 0, 0, 0, 1, 2, 0, 3, 4]
+    assert nb[0, 3].tolist() == [1, 2, 0, 3, 4, 0, 0, 0, 0]
+
+
+def test_invalid_design_ends_the_episode_with_zero_reward():
+    env = DesignControlEnv("walker", 2, 3)
+    obs, _ = env.reset()
+    assert obs["phase"].ravel().tolist() == [1.0, 1.0]
+    acts = np.zeros((2, 9))
+    acts[0, :] = 1          # all rigid: no actuator, invalid
+    acts[1, :] = 3          # all horizontal actuators: valid
+    obs, r, term, trunc, info = env.step(acts)
+    assert term.tolist() == [True, False] and r.tolist() == [0.0, 0.0]
+    assert info["_final_obs"].tolist() == [True, False]
+    assert np.array_equal(env.grids[0], seed_design(3))   # env 0 starts over from the seed
+    for _ in range(9):       # env 1 completes its design and control begins
+        obs, r, term, trunc, info = env.step(np.full((2, 9), 3.0))
+    assert obs["phase"][1, 0] == 0.0 and (env.batch.bodies[1] == 3).all()
+    assert obs["act_mask"][1].sum() == 9 and env.t[1] == 10
+
+
+def test_inheritance_centres_the_design():
+    d = np.array([[3, 3], [4, 0]])
+    g = centre(d, 5)
+    assert g[1:3, 1:3].tolist() == d.tolist() and g.sum() == d.sum()
+    assert centre(np.full((3, 3), 2), 7)[2:5, 2:5].tolist() == np.full((3, 3), 2).tolist()
+
+
+def tokens_for(cells, G=9, seed=0):
+    rng = np.random.default_rng(seed)
+    tok = torch.zeros(1, G, 9)
+    mask = torch.ones(1, G, dtype=torch.bool)
+    for c in cells:
+        tok[0, c] = torch.as_tensor(rng.normal(size=9), dtype=torch.float32)
+        mask[0, c] = False
+    return tok, mask
+
+
+def test_encoder_is_permutation_equivariant_without_position_embedding():
+    torch.manual_seed(0)
+    net = TokenNet(9, 2)
+    with torch.no_grad():
+        net.pos.zero_()
+    tok, mask = tokens_for([0, 3, 4, 8])
+    task = torch.randn(1, 2)
+    perm = torch.randperm(9)
+    out = net(tok, task, mask)
+    out_p = net(tok[:, perm], task, mask[:, perm])
+    assert torch.allclose(out[:, perm], out_p, atol=1e-6)
+
+
+def test_position_embedding_is_indexed_by_cell():
+    torch.manual_seed(0)
+    net = TokenNet(9, 2)
+    task = torch.zeros(1, 2)
+    a_tok, a_mask = tokens_for([4])
+    b_tok, b_mask = torch.zeros_like(a_tok), torch.ones_like(a_mask)
+    b_tok[0, 7], b_mask[0, 7] = a_tok[0, 4], False   # the same voxel, alone, in another cell
+    assert not torch.allclose(net(a_tok, task, a_mask)[0, 4], net(b_tok, task, b_mask)[0, 7])
+    with torch.no_grad():
+        net.pos.zero_()
+    assert torch.allclose(net(a_tok, task, a_mask)[0, 4], net(b_tok, task, b_mask)[0, 7], atol=1e-6)
+
+
+@pytest.mark.parametrize("attention", [True, False])
+def test_masked_cells_do_not_influence_outputs(attention):
+    torch.manual_seed(1)
+    net = TokenNet(9, 3, attention=attention)
+    tok, mask = tokens_for([1, 2, 5])
+    task = torch.randn(1, 3)
+    out = net(tok, task, mask)
+    junk = tok.clone()
+    junk[0, mask[0]] = torch.randn(int(mask.sum()), 9) * 10
+    out2 = net(junk, task, mask)
+    assert torch.allclose(out[0, ~mask[0]], out2[0, ~mask[0]], atol=1e-5)
+
+
+def test_policy_interface_on_a_mixed_batch():
+    env = DesignControlEnv("walker", 3, 3)
+    obs, _ = env.reset()
+    for _ in range(10):
+        obs, *_ = env.step(np.full((3, 9), 3.0))
+    env.t[0] = 0  # make env 0 look like a design step again
+    obs = env._observations()
+    policy = CuCoPolicy(3, obs["task"].shape[1])
+    t = {k: torch.as_tensor(v) for k, v in obs.items()}
+    a, logp, v = policy.act(t)
+    assert a.shape == (3, 9) and a[0].eq(a[0].round()).all()        # design actions are cell types
+    lp2, ent, v2 = policy.evaluate(t, a)
+    assert torch.allclose(logp, lp2, atol=1e-4) and torch.allclose(v, v2, atol=1e-5)
+    assert torch.allclose(policy.value(t), v, atol=1e-5)
+
+
+def test_every_variant_switches_exactly_its_setting():
+    base = dataclasses.asdict(CuCoConfig.preset("small"))
+    for name, switches in VARIANTS.items():
+        cfg = dataclasses.asdict(resolve_algorithm(name).Config.preset("small"))
+        diff = {k: v for k, v in cfg.items() if base[k] != v}
+        assert diff == switches, name
+
+
+def test_curriculum_inherits_and_ncu_stays():
+    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=64, eval_interval=1, stage_sizes="3,5",
+                              epochs=1, minibatches=2)
+    ctx = Context("walker", 4 * 64 * 4, "smoke")
+    algo = CuCo("walker", cfg, 0, ctx)
+    nca0 = algo.policy.nca.net[0].weight.detach().clone()
+    first = algo.policy
+    recs = [algo.step() for _ in range(2)]
+    assert algo.stages == [3, 5] and algo.stage == 1 and algo.env.size == 5 and algo.policy is not first
+    trained = first.nca.net[0].weight
+    assert not torch.equal(nca0, trained)                               # stage 1 trained the NCA ...
+    assert torch.equal(algo.policy.nca.net[0].weight, trained)          # ... and stage 2 inherits it
+    assert torch.equal(algo.policy.actor.decoder[0].weight, first.actor.decoder[0].weight)
+    assert algo.policy.actor.pos.shape == (25, 64)                      # a fresh, larger position embedding
+    if algo.last_design is not None:
+        assert np.array_equal(algo.seed_grid, centre(algo.last_design, 5))
+    assert [r["size"] for r in recs] == [3, 3]
+    ncu = resolve_algorithm("cuco-ncu")("walker", dataclasses.replace(
+        resolve_algorithm("cuco-ncu").Config.preset("smoke"), stage_sizes="3,5"), 0, Context("walker", 10, "smoke"))
+    assert ncu.stages == [5]
