@@ -28,6 +28,7 @@ test-fast: install  ## the tests without the slow marker
 bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json
 	$(VENV)/bin/cuco-bench bench ppo --json
+	$(VENV)/bin/cuco-bench bench cuco --json
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +

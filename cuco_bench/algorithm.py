@@ -32,7 +32,8 @@ What an algorithm must do:
   randomness); ``load_state_dict(state)`` restores it. A resumed run then continues where it was.
 - ``best()`` returns ``(body, controller)``: the best body found and a controller object with an
   ``obs_view`` attribute ("flat" or "modular"), a ``__call__(obs) -> action`` (deterministic, a batch
-  of one) and a ``save(path)`` method.
+  of one) and a ``save(path)`` method; or ``(None, None)`` when the algorithm found no valid body at
+  all (CuCo whose designs all failed): the run's final score is then 0, what a failed design earns.
 - Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
 """
 

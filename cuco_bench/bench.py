@@ -178,9 +178,38 @@ def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
             "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
 
 
+def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> list[dict]:
+    """One CuCo iteration at paper settings (2048 steps x 4 envs, 8 epochs x 8 minibatches) at each stage
+    size: env steps per second, split into simulation, env overhead, policy inference and PPO update."""
+    import dataclasses
+
+    import torch
+
+    from algorithms.cuco import CuCo, CuCoConfig
+
+    from .algorithm import Context
+
+    torch.set_num_threads(1)
+    out = []
+    for size in sizes:
+        cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes=str(size))
+        algo = CuCo(task, cfg, 0, Context(task, 10 ** 12, "paper"))
+        for _ in range(iterations):
+            algo.step()
+        t = algo.ppo.timings.as_dict()
+        total = t["seconds"]
+        out.append({"bench": "cuco", "case": f"{task}_{size}x{size}", "size": size, "iterations": iterations,
+                    **t, "seconds_per_iteration": total / iterations,
+                    **{f"{k[:-2]}_share": t[k] / total for k in
+                       ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}})
+    return out
+
+
 def main_bench(args) -> int:
     if args.what == "ppo":
         records = [bench_ppo(updates=args.updates)]
+    elif args.what == "cuco":
+        records = bench_cuco(iterations=args.updates if args.updates != 20 else 1)
     else:
         records = bench_sim(seconds=args.seconds, cases=args.case)
         if args.profile:
@@ -188,6 +217,11 @@ def main_bench(args) -> int:
     for r in records:
         if args.json:
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+        elif r["bench"] == "cuco":
+            print(f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches): "
+                  f"{r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s")
+            for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
+                print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
         elif r["bench"] == "ppo":
             print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates: "
                   f"{r['env_steps_per_s']:.0f} env steps/s")

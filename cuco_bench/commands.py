@@ -65,8 +65,6 @@ def main_algorithms(args) -> int:
 
 def main_show(args) -> int:
     from .bodies import load_body
-    from .registry import resolve_task
-    from .rollout import controller_actions, rollout
     from .sim.render import body_image, save_png
     from .store import RunDir
 
@@ -85,6 +83,9 @@ def main_show(args) -> int:
     print(f"final score {s['final_score']:.4f} (mean of {len(s['test_returns'])} deterministic test episodes); "
           f"{s['env_steps']:,} env steps (overshoot {s['overshoot']:,}), {s['units']} units of work, "
           f"{s['wall_time']:.0f} s")
+    if s.get("best_body") is None:
+        print("no valid body was found in this run (final score 0)")
+        return 0
     body = load_body(rd.path / "best_body.json")
     print("best body (row 0 = top; 0 empty, 1 rigid, 2 soft, 3 H actuator, 4 V actuator):")
     for row in body:
@@ -92,21 +93,41 @@ def main_show(args) -> int:
     png = save_png(body_image(body), Path(args.out or rd.path) / "best_body.png")
     print(f"wrote {png}")
     if not args.no_gif:
-        task = resolve_task(cfg["task"])
-        controller = _load_run_controller(rd.path / "best_controller.pt")
-        if getattr(controller, "obs_view", "flat") == "flat":
-            acts = controller_actions(task, body, controller.policy, controller.obs_norm)
-            gif = Path(args.out or rd.path) / "best.gif"
-            out = rollout(task, body, acts, gif=gif)
-            print(f"wrote {gif} (replay: reward {out['total_reward']:.4f} over {out['steps']} steps)")
-        else:
-            print("GIF: not available for this controller kind yet")
+        controller = load_any_controller(rd.path / "best_controller.pt")
+        gif = Path(args.out or rd.path) / "best.gif"
+        total, steps = replay_gif(cfg["task"], body, controller, gif)
+        print(f"wrote {gif} (replay: reward {total:.4f} over {steps} steps)")
     return 0
 
 
-def _load_run_controller(path):
-    from .rl.controller import MLPController
-    return MLPController.load(path)
+def load_any_controller(path):
+    """A saved controller of any kind (an MLP of the baselines, or CuCo's policy)."""
+    import torch
+    data = torch.load(path, weights_only=False)
+    fmt = data.get("format") if isinstance(data, dict) else None
+    if fmt == "cuco-bench-controller/1":
+        from .rl.controller import MLPController
+        return MLPController.load(path)
+    if fmt == "cuco-bench-cuco/1":
+        from algorithms.cuco import CuCoController
+        return CuCoController.load(path)
+    raise ValueError(f"{path} is not a controller file cuco-bench knows")
 
 
-__all__ = ["main_run", "main_algorithms", "main_show", "parse_sets"]
+def replay_gif(task, body, controller, path, every: int = 2):
+    """One deterministic episode of ``controller`` on ``body``, written as a GIF; (return, steps)."""
+    from .envs import TaskBatch
+    from .registry import resolve_task
+    from .sim.render import render_frame, save_gif
+    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
+                      design_shape=getattr(controller, "design_shape", None))
+    obs, frames, total, steps = batch.observations(), [render_frame(batch.sim, 0)], 0.0, 0
+    while True:
+        obs, r, term, trunc, _ = batch.step(controller(obs))
+        total, steps = total + float(r[0]), steps + 1
+        if steps % every == 0 or term[0] or trunc[0]:
+            frames.append(render_frame(batch.sim, 0))
+        if term[0] or trunc[0]:
+            break
+    save_gif(frames, path)
+    return total, steps

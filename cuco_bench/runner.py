@@ -193,17 +193,20 @@ def run_job(job: Job, report=None) -> dict:
                                           "step": step, "wall_time": now - start, "n_rows": len(rows)})
                 last_ckpt = time.perf_counter()
         body, controller = algo.best()
-        returns = test_controller(task, body, controller)
         from .bodies import save_body
-        save_body(body, rd.path / "best_body.json")
-        controller.save(rd.path / "best_controller.pt")
+        if body is None:  # no valid body found: every test episode ends at once with reward 0
+            returns = [0.0] * TEST_EPISODES
+        else:
+            returns = test_controller(task, body, controller)
+            save_body(body, rd.path / "best_body.json")
+            controller.save(rd.path / "best_controller.pt")
         summary = {"status": "finished", "task": job.task, "algo": cls.name, "seed": job.seed, "scale": job.scale,
                    "final_score": float(np.mean(returns)), "test_returns": returns,
                    "best_train_score": rows[-1].get("best_score") if rows else None,
                    "env_steps": ctx.spent, "budget": budget, "overshoot": max(ctx.spent - budget, 0),
                    "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": step,
                    "wall_time": time.perf_counter() - start,
-                   "best_body": np.asarray(body).tolist()}
+                   "best_body": None if body is None else np.asarray(body).tolist()}
         atomic_write_json(rd.summary_path, summary)
         return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except ValueError as exc:

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from cuco_bench.registry import algorithm_names, resolve_algorithm
+from cuco_bench.registry import algorithm_names
 from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
 from cuco_bench.scales import budget
 from cuco_bench.store import RunDir, load_progress, load_runs
@@ -25,10 +25,11 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     out = run_job(job)
     assert out["status"] == "finished", out
     rd = RunDir(job.path)
-    assert RUN_FILES <= {p.name for p in rd.path.iterdir()}
     s = json.loads(rd.summary_path.read_text())
+    files = RUN_FILES if s["best_body"] is not None else RUN_FILES - {"best_body.json", "best_controller.pt"}
+    assert files <= {p.name for p in rd.path.iterdir()}
     assert s["budget"] == budget("walker", "smoke")
-    assert s["env_steps"] >= s["budget"] or resolve_algorithm(algo)  # spent it (or ended by itself)
+    assert s["env_steps"] >= s["budget"]                             # it spent its budget
     assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
     assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])
     rows = rd.read_progress()

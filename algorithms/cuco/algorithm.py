@@ -52,8 +52,8 @@ class CuCoConfig(AlgoConfig):
     @classmethod
     def preset(cls, scale):
         check_scale(scale)
-        if scale == "smoke":  # 8 short iterations per stage
-            return cls(num_steps=256, eval_interval=4)
+        if scale == "smoke":  # 8 short iterations per stage with light updates: minutes, for tests and CI
+            return cls(num_steps=256, eval_interval=4, epochs=2, minibatches=4)
         if scale == "small":  # 25 iterations per stage
             return cls(eval_interval=5)
         return cls()
@@ -277,8 +277,8 @@ class CuCo(Algorithm):
         return self.best_by_size[max(self.best_by_size)] if self.best_by_size else None
 
     def best(self):
-        if not self.best_by_size:
-            raise RuntimeError("CuCo has not produced a valid design yet")
+        if not self.best_by_size:  # no deterministic design was ever valid: that policy scores 0
+            return None, None
         size = max(self.best_by_size)
         score, body, state, norm_state, spec = self.best_by_size[size]
         policy = CuCoPolicy(**spec)
