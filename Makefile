@@ -4,7 +4,13 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install test test-fast bench clean
+SCALE ?= smoke
+SEEDS ?= 3
+JOBS  ?= 2
+METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
+TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
+
+.PHONY: help install test test-fast bench table1 clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
@@ -29,6 +35,11 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json
 	$(VENV)/bin/cuco-bench bench ppo --json
 	$(VENV)/bin/cuco-bench bench cuco --json
+
+table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|paper SEEDS=3 JOBS=2), then write the table
+	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+		--scale $(SCALE) --jobs $(JOBS) --resume --results results
+	$(PY) -m reports.table1 --scale $(SCALE) --results results
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -87,7 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     sh = sub.add_parser("show", help="a run's summary, a PNG of its best body and a GIF of it acting")
     sh.add_argument("run_dir", help="a run directory, e.g. results/small/walker/ga/seed-0")
     sh.add_argument("--out", help="where to write the PNG and GIF (default: the run directory)")
-    sh.add_argument("--no-gif", action="store_true", help="skip the GIF")
+    sh.add_argument("--no-gif", action="store_true", help="skip the GIF (and the attention map)")
+    sh.add_argument("--attention-step", type=int, default=50,
+                    help="CuCo runs: plot the control policy's attention matrix at this step (default 50)")
     sh.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_show", a))
     return p
 

@@ -9,6 +9,9 @@ from pathlib import Path
 
 
 
+import numpy as np
+
+
 def parse_sets(items) -> dict:
     out = {}
     for kv in items or []:
@@ -97,7 +100,54 @@ def main_show(args) -> int:
         gif = Path(args.out or rd.path) / "best.gif"
         total, steps = replay_gif(cfg["task"], body, controller, gif)
         print(f"wrote {gif} (replay: reward {total:.4f} over {steps} steps)")
+        if getattr(controller, "obs_view", "flat") == "modular" and controller.policy.actor.attention:
+            png = attention_png(cfg["task"], body, controller, args.attention_step,
+                                Path(args.out or rd.path) / f"attention-step{args.attention_step}.png")
+            print(f"wrote {png} (the control policy's attention at step {args.attention_step})")
     return 0
+
+
+def attention_png(task, body, controller, step: int, path):
+    """A heatmap of the control policy's attention (paper Appendix C) at ``step`` of a replay."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from .envs import TaskBatch
+    from .registry import resolve_task
+    batch = TaskBatch(resolve_task(task), [body], obs_view="modular", design_shape=controller.design_shape)
+    obs = batch.observations()
+    for _ in range(step):
+        obs, _, term, trunc, _ = batch.step(controller(obs))
+        if term[0] or trunc[0]:
+            break
+    n, G = obs["tokens"].shape[:2]
+    full = {"phase": np.zeros((n, 1), np.float32), "design": np.zeros((n, G, 9), np.float32), **obs,
+            "act_mask": np.zeros((n, G), np.int8)}
+    x = controller.norm(full, update=False)
+    with torch.no_grad():
+        w = controller.policy.actor.attention_weights(torch.as_tensor(x["tokens"]),
+                                                      torch.as_tensor(x["mask"]).bool())[0].numpy()
+    cells = np.flatnonzero(obs["mask"][0] == 0)
+    names = {1: "R", 2: "S", 3: "H", 4: "V"}
+    size = controller.design_shape[1]
+    labels = [f"({c // size},{c % size}){names.get(int(np.asarray(body).reshape(-1)[c]), '?')}" for c in cells]
+    fig, ax = plt.subplots(figsize=(0.35 * len(cells) + 2, 0.35 * len(cells) + 1.5))
+    im = ax.imshow(w[np.ix_(cells, cells)], cmap="viridis")
+    ax.set_xticks(range(len(cells)), labels, rotation=90, fontsize=7)
+    ax.set_yticks(range(len(cells)), labels, fontsize=7)
+    ax.set_xlabel("key voxel (row, col) material")
+    ax.set_ylabel("query voxel")
+    ax.set_title(f"attention at step {step}")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
 
 
 def load_any_controller(path):

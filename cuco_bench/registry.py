@@ -39,6 +39,7 @@ IN_REPO_ALGORITHMS = {
     "cuco-nid": "algorithms.cuco:CuCoNID",
     "cuco-nic": "algorithms.cuco:CuCoNIC",
     "cuco-nidc": "algorithms.cuco:CuCoNIDC",
+    "cuco-cppn": "algorithms.cuco:CuCoCPPN",
 }
 
 

@@ -101,8 +101,12 @@ def _mapper(job: Job):
 
 
 def _worker_init():
+    """One core per worker process: the pool is the parallelism. Several processes each running
+    numba's and torch's thread pools on the same cores slow each other down many times over."""
     import numba
-    numba.set_num_threads(1)  # one core per worker: the pool is the parallelism
+    import torch
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
 
 
 def _call(item):

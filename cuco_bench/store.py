@@ -205,6 +205,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     import pandas as pd
 
     rows = []
+    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score"]
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
@@ -222,7 +223,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
                     row["env_steps"] = int(float(prog[-1]["env_steps"]))
                     row["best_score"] = float(prog[-1]["best_score"]) if prog[-1].get("best_score") else np.nan
             rows.append(row)
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=None if rows else cols)
 
 
 def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821

@@ -143,3 +143,32 @@ def test_curriculum_inherits_and_ncu_stays():
     ncu = resolve_algorithm("cuco-ncu")("walker", dataclasses.replace(
         resolve_algorithm("cuco-ncu").Config.preset("smoke"), stage_sizes="3,5"), 0, Context("walker", 10, "smoke"))
     assert ncu.stages == [5]
+
+
+def test_cppn_variant_draws_the_whole_body_in_one_step():
+    cls = resolve_algorithm("cuco-cppn")
+    cfg = dataclasses.replace(cls.Config.preset("smoke"), num_steps=32, stage_sizes="3,5", epochs=1, minibatches=1)
+    algo = cls("walker", cfg, 0, Context("walker", 4 * 32 * 2, "smoke"))
+    assert algo.env.rule == "direct" and algo.env.design_steps == 1
+    from algorithms.cuco.policy import CPPNDesign
+    assert isinstance(algo.policy.nca, CPPNDesign)
+    first = algo.policy
+    algo.step()   # one iteration per stage here: stage 2 starts right after it
+    assert algo.stage == 1 and np.array_equal(algo.seed_grid, seed_design(5))        # no morphology inherited
+    assert torch.equal(algo.policy.actor.decoder[0].weight, first.actor.decoder[0].weight)  # actor inherited
+    assert algo.policy.nca.coords.shape == (25, 3)                                     # a new CPPN
+
+
+def test_cuco_state_round_trip():
+    import pickle
+    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=32, stage_sizes="3", epochs=1, minibatches=1)
+    a = CuCo("walker", cfg, 0, Context("walker", 10 ** 6, "smoke"))
+    a.step()
+    state = pickle.loads(pickle.dumps(a.state_dict()))
+    b = CuCo("walker", cfg, 5, Context("walker", 10 ** 6, "smoke"))
+    b.load_state_dict(state)
+    assert b.iteration == 1 and b.ppo.update_idx == a.ppo.update_idx
+    for k, v in a.policy.state_dict().items():
+        assert torch.equal(v, b.policy.state_dict()[k])
+    assert np.array_equal(a.norm.tok.mean, b.norm.tok.mean)
+    b.step()  # and it goes on

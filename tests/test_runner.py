@@ -21,14 +21,15 @@ RUN_FILES = {"config.json", "progress.csv", "summary.json", "best_body.json", "b
 
 @pytest.mark.parametrize("algo", algorithm_names())
 def test_every_algorithm_smoke_run(algo, tmp_path):
-    job = Job("walker", algo, 0, "smoke", str(tmp_path), checkpoint_interval=0)
+    # Climber: a two-stage task (3x3 -> 5x5), so the smallest smoke budget
+    job = Job("climber", algo, 0, "smoke", str(tmp_path), checkpoint_interval=0)
     out = run_job(job)
     assert out["status"] == "finished", out
     rd = RunDir(job.path)
     s = json.loads(rd.summary_path.read_text())
     files = RUN_FILES if s["best_body"] is not None else RUN_FILES - {"best_body.json", "best_controller.pt"}
     assert files <= {p.name for p in rd.path.iterdir()}
-    assert s["budget"] == budget("walker", "smoke")
+    assert s["budget"] == budget("climber", "smoke")
     assert s["env_steps"] >= s["budget"]                             # it spent its budget
     assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
     assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])

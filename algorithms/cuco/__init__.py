@@ -1,7 +1,7 @@
 """CuCo and its variants: curriculum-based co-design of morphology and control (ICLR 2023)."""
 
-from .algorithm import (VARIANTS, CuCo, CuCoConfig, CuCoController, CuCoNAT, CuCoNCU, CuCoNID, CuCoNIDC,
-                        CuCoNIM, CuCoNIC)
+from .algorithm import (VARIANTS, CuCo, CuCoConfig, CuCoController, CuCoCPPN, CuCoNAT, CuCoNCU, CuCoNID,
+                        CuCoNIDC, CuCoNIM, CuCoNIC)
 
 __all__ = ["CuCo", "CuCoConfig", "CuCoController", "CuCoNCU", "CuCoNAT", "CuCoNIM", "CuCoNID", "CuCoNIC",
-           "CuCoNIDC", "VARIANTS"]
+           "CuCoNIDC", "CuCoCPPN", "VARIANTS"]

@@ -33,6 +33,7 @@ class CuCoConfig(AlgoConfig):
     inherit_morphology: bool = True  # False: every stage starts from the plain seed (CuCo-NIM)
     inherit_design: bool = True      # False: a fresh NCA at every stage (CuCo-NID)
     inherit_control: bool = True     # False: a fresh actor and critic at every stage (CuCo-NIC)
+    design_policy: str = "nca"       # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
     num_envs: int = 4
     num_steps: int = 2048            # steps per env per rollout
     epochs: int = 8
@@ -96,9 +97,9 @@ class CuCoObsNorm:
         self.task.load_state_dict(d["task"])
 
 
-def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS):
+def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS, rule="nca"):
     """One deterministic episode (argmax design, mean control): (return, final design, success)."""
-    env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps)
+    env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule)
     obs, _ = env.reset()
     total = 0.0
     while True:
@@ -165,6 +166,7 @@ class CuCo(Algorithm):
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))
         self.jumper = self.task.__name__ == "Jumper"
+        self.rule = "direct" if config.design_policy == "cppn" else "nca"
         self.stage, self.iter_in_stage, self.iteration = 0, 0, 0
         self.seed_grid = seed_design(self.stages[0])
         self.last_design = None      # the latest deterministic design (the next stage's seed)
@@ -175,6 +177,7 @@ class CuCo(Algorithm):
     # ------------------------------------------------------------------ stages
     def _new_policy(self, size):
         return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=self.jumper,
+                          design_policy=self.config.design_policy,
                           task_mlp=self.task.__name__ in ("Jumper", "Thrower"), init_std=1.0 if self.jumper else 0.2)
 
     def _task_dim(self, size):
@@ -186,7 +189,7 @@ class CuCo(Algorithm):
         if self.env is not None:
             self.ctx.retire(self.env)
         self.env = DesignControlEnv(self.task, self.config.num_envs, size, seed_grid=self.seed_grid,
-                                    design_steps=self.config.design_steps)
+                                    design_steps=self.config.design_steps, rule=self.rule)
         self.ctx.track(self.env)
         policy = self._new_policy(size)
         if inherit_from is not None:
@@ -234,7 +237,7 @@ class CuCo(Algorithm):
         stage_end = self.iter_in_stage >= self.iters_per_stage
         if self.iter_in_stage % self.config.eval_interval == 0 or stage_end or self.ctx.remaining == 0:
             score, design, ok = rollout_deterministic(self.task, size, self.seed_grid, self.policy, self.norm,
-                                                      self.config.design_steps)
+                                                      self.config.design_steps, self.rule)
             rec["eval_score"] = score
             rec["design"] = design.tolist() if ok else None
             if ok:
@@ -297,6 +300,9 @@ VARIANTS = {
     "cuco-nid": {"inherit_design": False},
     "cuco-nic": {"inherit_control": False},
     "cuco-nidc": {"inherit_design": False, "inherit_control": False},
+    # paper Appendix B.2: the CPPN and the morphology are not inherited, the actor and critic are
+    "cuco-cppn": {"design_policy": "cppn", "design_steps": 1, "inherit_design": False,
+                  "inherit_morphology": False},
 }
 
 
@@ -322,3 +328,4 @@ CuCoNIM = _variant("cuco-nim", VARIANTS["cuco-nim"])
 CuCoNID = _variant("cuco-nid", VARIANTS["cuco-nid"])
 CuCoNIC = _variant("cuco-nic", VARIANTS["cuco-nic"])
 CuCoNIDC = _variant("cuco-nidc", VARIANTS["cuco-nidc"])
+CuCoCPPN = _variant("cuco-cppn", VARIANTS["cuco-cppn"])

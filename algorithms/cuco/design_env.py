@@ -72,10 +72,14 @@ class DesignControlEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, task, num_envs: int, size: int, seed_grid=None, design_steps: int = DESIGN_STEPS):
+    def __init__(self, task, num_envs: int, size: int, seed_grid=None, design_steps: int = DESIGN_STEPS,
+                 rule: str = "nca"):
         from cuco_bench.registry import resolve_task
         self.task = resolve_task(task)
         self.num_envs, self.size, self.design_steps = int(num_envs), int(size), int(design_steps)
+        if rule not in ("nca", "direct"):
+            raise ValueError(f"design rule {rule!r} is not valid; valid rules: nca, direct")
+        self.rule = rule  # "direct": every cell takes the action's type (a CPPN draws the whole body)
         self.seed_grid = seed_design(size) if seed_grid is None else centre(seed_grid, size)
         placeholder = np.zeros((size, size), dtype=np.int64)
         placeholder[(size - 1) // 2, (size - 1) // 2] = H_ACT  # a valid body until the first design
@@ -140,7 +144,10 @@ class DesignControlEnv(VectorEnv):
         if design.any():
             d = np.flatnonzero(design)
             types = np.clip(np.rint(a[d]), 0, 4).astype(np.int64)
-            self.grids[d] = nca_update(self.grids[d], types)
+            if self.rule == "nca":
+                self.grids[d] = nca_update(self.grids[d], types)
+            else:
+                self.grids[d] = types.reshape(len(d), self.size, self.size)
             for i in d:
                 if not is_valid_body(self.grids[i]):
                     term[i] = True

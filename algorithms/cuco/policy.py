@@ -36,6 +36,26 @@ class NCA(nn.Module):
         return self.net(design)
 
 
+class CPPNDesign(nn.Module):
+    """CuCo-CPPN's design policy: an MLP over each cell's (x, y, distance to the centre), scaled to
+    [-1, 1], giving 5 logits per cell: the whole body in one design step."""
+
+    def __init__(self, size: int, hidden: int = 64):
+        super().__init__()
+        x, y = torch.meshgrid(torch.arange(size, dtype=torch.float32), torch.arange(size, dtype=torch.float32),
+                              indexing="ij")
+        c = (size - 1) / 2
+        d = ((x - c) ** 2 + (y - c) ** 2).sqrt()
+        scale = max(c, 1.0)
+        self.register_buffer("coords", torch.stack([(x - c) / scale, (y - c) / scale, d / (scale * 2 ** 0.5)],
+                                                   -1).reshape(-1, 3))
+        self.net = nn.Sequential(nn.Linear(3, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
+                                 nn.Linear(hidden, 5))
+
+    def forward(self, design):  # the grid's content does not matter to a CPPN
+        return self.net(self.coords)[None].expand(design.shape[0], -1, -1)
+
+
 class TokenNet(nn.Module):
     """Tokens -> one output per token (the actor's mean, or the critic's per-voxel value)."""
 
@@ -82,13 +102,15 @@ class CuCoPolicy(nn.Module):
     """The design and control policies and the critic, behind PPO's act / evaluate / value interface."""
 
     def __init__(self, size: int, task_dim: int, attention: bool = True, learn_std: bool = False,
-                 task_mlp: bool = False, init_std: float = 0.2):
+                 task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca"):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
         self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
-                            task_mlp=task_mlp, init_std=init_std)
-        self.nca = NCA()
+                            task_mlp=task_mlp, init_std=init_std, design_policy=design_policy)
+        if design_policy not in ("nca", "cppn"):
+            raise ValueError(f"design_policy {design_policy!r} is not valid; valid: nca, cppn")
+        self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)  # "nca": the design policy
         self.actor = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out_tanh=True)
         self.critic = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out_tanh=False)
         log_std = torch.full((1,), math.log(init_std))

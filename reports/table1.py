@@ -1,0 +1,117 @@
+"""Table 1: each method's final score per task (mean ± standard error over seeds), ours beside the
+paper's, from run directories only. ``python -m reports.table1 --scale smoke`` (``make table1``)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from cuco_bench.scales import budget
+from cuco_bench.store import atomic_write_bytes, load_runs
+
+from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
+
+
+def aggregate(runs, tasks=TASKS, methods=METHODS):
+    """{task: {method: (mean, se, n finished, n expected-or-partial)}} from a load_runs DataFrame."""
+    out = {}
+    for t in tasks:
+        out[t] = {}
+        for m in methods:
+            sel = runs[(runs.task == t) & (runs.algo == m)] if len(runs) else runs
+            fin = sel[sel.status == "finished"] if len(sel) else sel
+            scores = fin["final_score"].astype(float).to_numpy() if len(fin) else np.array([])
+            se = scores.std(ddof=1) / math.sqrt(len(scores)) if len(scores) > 1 else (0.0 if len(scores) else math.nan)
+            out[t][m] = (scores.mean() if len(scores) else math.nan, se, len(scores), len(sel) - len(scores))
+    return out
+
+
+def _cell(mean, se, bold, star):
+    if math.isnan(mean):
+        return None
+    s = f"{'*' if star else ''}{mean:.2f} ± {se:.2f}"
+    return s, bold
+
+
+def _md(s: str, bold: bool) -> str:
+    s = s.replace("*", "\\*")
+    return f"**{s}**" if bold else s
+
+
+def _tex(s: str, bold: bool) -> str:
+    s = s.replace("±", r"$\pm$").replace("*", "$^*$")
+    return r"\textbf{" + s + "}" if bold else s
+
+
+def render(agg, scale, seeds_note) -> tuple[str, str]:
+    """Markdown and LaTeX of the table."""
+    md = [f"Table 1 at scale `{scale}` (budget per run: " +
+          ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1]) +
+          f" env steps, 2/3 of that for two-stage tasks; {seeds_note}). Ours: mean ± standard error over seeds of "
+          "the final score (best body and controller, 5 deterministic test episodes). Paper: ICLR 2023 Table 1, "
+          "paper scale, 7 runs. Bold: the best mean in the row; *: the task's upper bound is reached.", ""]
+    head = "| Environment | " + " | ".join(f"{METHOD_NAMES[m]} (ours) | {METHOD_NAMES[m]} (paper)" for m in METHODS) + " |"
+    md += [head, "|" + "---|" * (1 + 2 * len(METHODS))]
+    tex = [r"\begin{tabular}{l" + "rr" * len(METHODS) + "}", r"\toprule",
+           "Environment & " + " & ".join(f"{METHOD_NAMES[m]} (ours) & (paper)" for m in METHODS) + r" \\", r"\midrule"]
+    notes = set()
+    for t in TASKS:
+        means = {m: agg[t][m][0] for m in METHODS}
+        finite = [v for v in means.values() if not math.isnan(v)]
+        best = max(finite) if finite else None
+        pbest = max(TABLE1[t][m][0] for m in METHODS)
+        row_md, row_tex = [TASK_NAMES[t]], [TASK_NAMES[t]]
+        for m in METHODS:
+            mean, se, n, partial = agg[t][m]
+            bound = UPPER_BOUND.get(t)
+            c = _cell(mean, se, best is not None and mean == best, bound is not None and mean >= bound)
+            if c is None:
+                mark = "—¹" if partial else "—²"
+                notes.add("1" if partial else "2")
+                row_md.append(mark)
+                row_tex.append("--" + ("$^1$" if partial else "$^2$"))
+            else:
+                s, bold = c
+                row_md.append(_md(s, bold))
+                row_tex.append(_tex(s, bold))
+            pm, pse = TABLE1[t][m]
+            ps = f"{'*' if t in UPPER_BOUND and pm >= UPPER_BOUND[t] else ''}{pm:.2f} ± {pse:.2f}"
+            row_md.append(_md(ps, pm == pbest))
+            row_tex.append(_tex(ps, pm == pbest))
+        md.append("| " + " | ".join(row_md) + " |")
+        tex.append(" & ".join(row_tex) + r" \\")
+    tex += [r"\bottomrule", r"\end{tabular}"]
+    md.append("")
+    if "1" in notes:
+        md.append("¹ runs started but not finished (a gap, not a zero).")
+    if "2" in notes:
+        md.append("² no run of this method on this task in the results.")
+    md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
+              " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")
+    return "\n".join(md) + "\n", "\n".join(tex) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Write Table 1 from run directories.")
+    p.add_argument("--scale", default="small")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    a = p.parse_args(argv)
+    root = Path(a.results) / a.scale
+    runs = load_runs(root) if root.exists() else load_runs([])
+    seeds = sorted(set(runs["seed"])) if len(runs) else []
+    agg = aggregate(runs)
+    md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}")
+    out = Path(a.out or Path("reports") / "out" / a.scale)
+    atomic_write_bytes(out / "table1.md", md.encode())
+    atomic_write_bytes(out / "table1.tex", tex.encode())
+    print(md)
+    print(f"wrote {out / 'table1.md'} and {out / 'table1.tex'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

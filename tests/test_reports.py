@@ -1,0 +1,38 @@
+"""Table 1 from run directories: means, standard errors, bold, stars, gaps with footnotes."""
+
+import json
+
+from reports.paper import UPPER_BOUND
+from reports.table1 import aggregate, main, render
+from cuco_bench.store import load_runs
+
+
+def fake_run(root, task, algo, seed, score=None, scale="smoke"):
+    d = root / scale / task / algo / f"seed-{seed}"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"task": task, "algo": algo, "seed": seed, "scale": scale, "budget": 1}))
+    if score is None:
+        (d / "progress.csv").write_text("step,env_steps,best_score\n1,10,0.5\n")
+    else:
+        (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score}))
+
+
+def test_table1_from_run_directories(tmp_path):
+    for seed, s in enumerate([10.5, 10.6]):
+        fake_run(tmp_path, "walker", "ga", seed, s)
+    fake_run(tmp_path, "walker", "bo", 0, 3.0)
+    fake_run(tmp_path, "walker", "cuco", 0)   # started, not finished
+    agg = aggregate(load_runs(tmp_path / "smoke"))
+    mean, se, n, partial = agg["walker"]["ga"]
+    assert (round(mean, 3), round(se, 3), n, partial) == (10.55, 0.05, 2, 0)
+    assert agg["walker"]["cuco"][2:] == (0, 1)
+    md, tex = render(agg, "smoke", "seeds 0, 1")
+    row = next(line for line in md.splitlines() if line.startswith("| Walker"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "—¹" and cells[3] == "—²"                    # partial run vs no run: different gaps
+    assert cells[5] == "**\\*10.55 ± 0.05**" and 10.55 >= UPPER_BOUND["walker"]   # best mean, bound reached
+    assert cells[9] == "3.00 ± 0.00"
+    assert "¹ runs started but not finished" in md and "² no run" in md
+    assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
