@@ -36,3 +36,22 @@ def test_table1_from_run_directories(tmp_path):
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
+
+
+def test_curves_from_progress_logs(tmp_path):
+    import numpy as np
+
+    from reports.curves import curve, main as curves_main
+    from cuco_bench.store import load_progress
+    for seed, rows in enumerate([[(100, 1.0), (200, 2.0)], [(100, 3.0), (300, 4.0)]]):
+        d = tmp_path / "smoke" / "walker" / "ga" / f"seed-{seed}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "ga", "seed": seed, "scale": "smoke",
+                                                   "budget": 300}))
+        (d / "progress.csv").write_text("step,env_steps,best_score\n" +
+                                        "".join(f"{i + 1},{x},{y}\n" for i, (x, y) in enumerate(rows)))
+    prog = load_progress(tmp_path / "smoke")
+    mean, se, n = curve(prog, "walker", "ga", np.array([50, 150, 250]))
+    assert np.isnan(mean[0]) and mean[1] == 2.0 and mean[2] == 2.5 and n.tolist() == [0, 2, 2]
+    assert curves_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "curves.png").exists() and (tmp_path / "o" / "curves.pdf").exists()

@@ -1,0 +1,93 @@
+"""Learning curves (paper Figure 15): best score vs env steps per task, mean ± standard error over
+seeds, one line per method, from run directories only.
+``python -m reports.curves --scale smoke`` (``make curves``) writes ``reports/out/<scale>/curves.png``
+and ``.pdf``."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from cuco_bench.store import load_progress
+
+from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
+
+
+def curve(progress, task, method, grid):
+    """(mean, se, n) of the best score on ``grid`` env steps over the method's seeds (step-wise hold)."""
+    sel = progress[(progress.task == task) & (progress.algo == method)]
+    series = []
+    for _, run in sel.groupby("run_dir"):
+        run = run.sort_values("env_steps")
+        x = run["env_steps"].to_numpy(dtype=float)
+        y = run["best_score"].astype(float).to_numpy()
+        idx = np.searchsorted(x, grid, side="right") - 1
+        series.append(np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan))
+    if not series:
+        return None
+    ys = np.array(series)
+    n = np.sum(~np.isnan(ys), axis=0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # grid points before a run's first row are NaN
+        mean = np.nanmean(ys, axis=0)
+        se = np.where(n > 1, np.nanstd(ys, axis=0, ddof=1) / np.sqrt(np.maximum(n, 1)), 0.0)
+    return mean, se, n
+
+
+def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7))
+    for ax, task in zip(axes.ravel(), tasks):
+        sel = progress[progress.task == task] if len(progress) else progress
+        top = float(sel["env_steps"].max()) if len(sel) else 1.0
+        grid = np.linspace(0, top, 200)
+        for m in methods:
+            c = curve(progress, task, m, grid) if len(sel) else None
+            if c is None:
+                continue
+            mean, se, n = c
+            line, = ax.plot(grid, mean, label=f"{METHOD_NAMES.get(m, m)} ({int(n.max())} seeds)")
+            ax.fill_between(grid, mean - se, mean + se, alpha=0.2, color=line.get_color())
+        ax.set_title(TASK_NAMES.get(task, task))
+        ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("best score")
+        if ax.lines:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
+    fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in ("png", "pdf"):
+        p = out / f"curves.{ext}"
+        tmp = out / f".curves.tmp.{ext}"
+        fig.savefig(tmp, dpi=110)
+        tmp.replace(p)
+        paths.append(p)
+    plt.close(fig)
+    return paths
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Draw learning curves from run directories.")
+    p.add_argument("--scale", default="smoke")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    a = p.parse_args(argv)
+    root = Path(a.results) / a.scale
+    progress = load_progress(root) if root.exists() else load_progress([])
+    for path in plot(progress, a.scale, Path(a.out or Path("reports") / "out" / a.scale)):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
