@@ -57,46 +57,35 @@ def _orientation(pos, pos0, a, b):
     return theta
 
 
+@njit(cache=True, error_model="numpy")
+def _mean_state(pos, vel, a, b, com, cvel, w):
+    """COM (plain mean of the points) and mean velocity of points a..b into row w."""
+    sx = 0.0
+    sy = 0.0
+    vx = 0.0
+    vy = 0.0
+    for i in range(a, b):
+        sx += pos[i, 0]
+        sy += pos[i, 1]
+        vx += vel[i, 0]
+        vy += vel[i, 1]
+    n = b - a
+    com[w, 0] = sx / n
+    com[w, 1] = sy / n
+    cvel[w, 0] = vx / n
+    cvel[w, 1] = vy / n
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def observe_batch(pos, vel, pos0, rob, box, ter, floor_d, com, cvel, theta, bcom, bvel, btheta, floor):
     """Per world w: robot COM, mean velocity and orientation; the same for its box (``box[w, 0] < 0``:
     none); and the floor view h(floor_d) under the robot's COM from the terrain points ``ter[w]``."""
     for w in prange(rob.shape[0]):
-        a = rob[w, 0]
-        b = rob[w, 1]
-        sx = 0.0
-        sy = 0.0
-        vx = 0.0
-        vy = 0.0
-        for i in range(a, b):
-            sx += pos[i, 0]
-            sy += pos[i, 1]
-            vx += vel[i, 0]
-            vy += vel[i, 1]
-        n = b - a
-        com[w, 0] = sx / n
-        com[w, 1] = sy / n
-        cvel[w, 0] = vx / n
-        cvel[w, 1] = vy / n
-        theta[w] = _orientation(pos, pos0, a, b)
+        _mean_state(pos, vel, rob[w, 0], rob[w, 1], com, cvel, w)
+        theta[w] = _orientation(pos, pos0, rob[w, 0], rob[w, 1])
         if box[w, 0] >= 0:
-            a2 = box[w, 0]
-            b2 = box[w, 1]
-            sx = 0.0
-            sy = 0.0
-            vx = 0.0
-            vy = 0.0
-            for i in range(a2, b2):
-                sx += pos[i, 0]
-                sy += pos[i, 1]
-                vx += vel[i, 0]
-                vy += vel[i, 1]
-            n = b2 - a2
-            bcom[w, 0] = sx / n
-            bcom[w, 1] = sy / n
-            bvel[w, 0] = vx / n
-            bvel[w, 1] = vy / n
-            btheta[w] = _orientation(pos, pos0, a2, b2)
+            _mean_state(pos, vel, box[w, 0], box[w, 1], bcom, bvel, w)
+            btheta[w] = _orientation(pos, pos0, box[w, 0], box[w, 1])
         if floor_d > 0:
             x = com[w, 0]
             y = com[w, 1]
