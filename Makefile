@@ -10,7 +10,7 @@ JOBS  ?= 2
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 curves clean
+.PHONY: help install test test-fast bench table1 curves gallery clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
@@ -43,6 +43,9 @@ table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|paper SEEDS=
 
 curves: install  ## learning curves of the Table 1 runs at SCALE, from the run directories
 	$(PY) -m reports.curves --scale $(SCALE) --results results
+
+gallery: install  ## each method's best body per task at SCALE, with its score
+	$(PY) -m reports.gallery --scale $(SCALE) --results results
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -55,3 +55,14 @@ def test_curves_from_progress_logs(tmp_path):
     assert np.isnan(mean[0]) and mean[1] == 2.0 and mean[2] == 2.5 and n.tolist() == [0, 2, 2]
     assert curves_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "curves.png").exists() and (tmp_path / "o" / "curves.pdf").exists()
+
+
+def test_gallery_from_run_directories(tmp_path):
+    from reports.gallery import best_runs, main as gallery_main
+    for seed, score in enumerate([1.0, 2.0]):
+        fake_run(tmp_path, "climber", "ga", seed, score)
+        (tmp_path / "smoke" / "climber" / "ga" / f"seed-{seed}" / "best_body.json").write_text(json.dumps([[3, seed + 1]]))
+    best = best_runs(load_runs(tmp_path / "smoke"))
+    assert best[("climber", "ga")] == (2.0, [[3, 2]], 1)
+    assert gallery_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "gallery.png").exists()

@@ -1,0 +1,82 @@
+"""Morphology gallery (paper Figures 4 and 16): each method's best body per task, with its final score,
+from run directories only. ``python -m reports.gallery --scale smoke`` (``make gallery``) writes
+``reports/out/<scale>/gallery.png`` and ``.pdf``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from cuco_bench.store import load_runs
+
+from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
+
+
+def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
+    """{(task, method): (score, body, seed)} of the finished run with the best final score."""
+    out = {}
+    if not len(runs):
+        return out
+    fin = runs[runs.status == "finished"]
+    for (task, algo), grp in fin.groupby(["task", "algo"]):
+        if task not in tasks or algo not in methods:
+            continue
+        top = grp.sort_values("final_score", ascending=False).iloc[0]
+        path = Path(top["run_dir"]) / "best_body.json"
+        if path.exists():
+            out[(task, algo)] = (float(top["final_score"]), json.loads(path.read_text()), int(top["seed"]))
+    return out
+
+
+def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cuco_bench.sim.render import body_image
+
+    fig, axes = plt.subplots(len(tasks), len(methods), figsize=(2.1 * len(methods), 2.0 * len(tasks)))
+    for i, task in enumerate(tasks):
+        for j, m in enumerate(methods):
+            ax = axes[i][j]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if (task, m) in best:
+                score, body, seed = best[(task, m)]
+                ax.imshow(body_image(body, cell=16))
+                ax.set_xlabel(f"{score:.2f} (seed {seed})", fontsize=8)
+            else:
+                ax.text(0.5, 0.5, "no run", ha="center", va="center", transform=ax.transAxes, fontsize=8)
+            if i == 0:
+                ax.set_title(METHOD_NAMES.get(m, m), fontsize=9)
+            if j == 0:
+                ax.set_ylabel(TASK_NAMES.get(task, task), fontsize=9)
+    fig.suptitle(f"Best bodies and their final scores, scale '{scale}'")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in ("png", "pdf"):
+        p, tmp = out / f"gallery.{ext}", out / f".gallery.tmp.{ext}"
+        fig.savefig(tmp, dpi=110)
+        tmp.replace(p)
+        paths.append(p)
+    plt.close(fig)
+    return paths
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Draw the morphology gallery from run directories.")
+    p.add_argument("--scale", default="smoke")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    a = p.parse_args(argv)
+    root = Path(a.results) / a.scale
+    runs = load_runs(root) if root.exists() else load_runs([])
+    for path in plot(best_runs(runs), a.scale, Path(a.out or Path("reports") / "out" / a.scale)):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
