@@ -41,8 +41,10 @@ table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|paper SEEDS=
 		--scale $(SCALE) --jobs $(JOBS) --resume --results results
 	$(PY) -m reports.table1 --scale $(SCALE) --results results
 
-curves: install  ## learning curves of the Table 1 runs at SCALE, from the run directories
+curves: install  ## learning curves, morphology gallery and IQM aggregate of the runs at SCALE
 	$(PY) -m reports.curves --scale $(SCALE) --results results
+	$(PY) -m reports.gallery --scale $(SCALE) --results results
+	$(PY) -m reports.aggregate --scale $(SCALE) --results results
 
 gallery: install  ## each method's best body per task at SCALE, with its score
 	$(PY) -m reports.gallery --scale $(SCALE) --results results

@@ -66,3 +66,19 @@ def test_gallery_from_run_directories(tmp_path):
     assert best[("climber", "ga")] == (2.0, [[3, 2]], 1)
     assert gallery_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "gallery.png").exists()
+
+
+def test_iqm_and_aggregate(tmp_path):
+    import numpy as np
+
+    from reports.aggregate import iqm, iqm_ci, main as agg_main, normalised_scores
+    assert iqm([0, 1, 2, 3, 100, -100, 1.5, 2.5]) == np.mean([1, 1.5, 2, 2.5])
+    for seed, (a, b) in enumerate([(1.0, 3.0), (2.0, 4.0), (1.5, 5.0)]):
+        fake_run(tmp_path, "walker", "ga", seed, a)
+        fake_run(tmp_path, "walker", "bo", seed, b)
+    scores = normalised_scores(load_runs(tmp_path / "smoke"))
+    assert scores["ga"]["walker"].min() == 0.0 and scores["bo"]["walker"].max() == 1.0
+    v, lo, hi = iqm_ci(scores["bo"], np.random.default_rng(0), reps=200)
+    assert lo <= v <= hi and v > iqm_ci(scores["ga"], np.random.default_rng(0), reps=200)[0]
+    assert agg_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    assert "| BO |" in (tmp_path / "o" / "aggregate.md").read_text()
