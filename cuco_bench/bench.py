@@ -207,9 +207,9 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> li
 
 def main_bench(args) -> int:
     if args.what == "ppo":
-        records = [bench_ppo(updates=args.updates)]
+        records = [bench_ppo(updates=args.updates or 20)]
     elif args.what == "cuco":
-        records = bench_cuco(iterations=args.updates if args.updates != 20 else 1)
+        records = bench_cuco(iterations=args.updates or 1)
     else:
         records = bench_sim(seconds=args.seconds, cases=args.case)
         if args.profile:

@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=float, default=2.0, help="time per case (default 2)")
     b.add_argument("--case", action="append", help="run only this case (repeatable), e.g. walker_W5")
     b.add_argument("--profile", action="store_true", help="sim: also time each phase of the substep kernel")
-    b.add_argument("--updates", type=int, default=20,
+    b.add_argument("--updates", type=int, default=None,
                    help="ppo: PPO updates to time (default 20); cuco: iterations per stage size (default 1)")
     b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
 
