@@ -29,10 +29,11 @@ def aggregate(runs, tasks=TASKS, methods=METHODS):
     return out
 
 
-def _cell(mean, se, bold, star):
+def _cell(mean, se, bold, star, n=2):
     if math.isnan(mean):
         return None
-    s = f"{'*' if star else ''}{mean:.2f} ± {se:.2f}"
+    spread = f"{se:.2f}" if n > 1 else "–"  # one seed: no standard error
+    s = f"{'*' if star else ''}{mean:.2f} ± {spread}"
     return s, bold
 
 
@@ -67,7 +68,7 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
         for m in METHODS:
             mean, se, n, partial = agg[t][m]
             bound = UPPER_BOUND.get(t)
-            c = _cell(mean, se, best is not None and mean == best, bound is not None and mean >= bound)
+            c = _cell(mean, se, best is not None and mean == best, bound is not None and mean >= bound, n)
             if c is None:
                 mark = "—¹" if partial else "—²"
                 notes.add("1" if partial else "2")

@@ -31,7 +31,7 @@ def test_table1_from_run_directories(tmp_path):
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1] == "—¹" and cells[3] == "—²"                    # partial run vs no run: different gaps
     assert cells[5] == "**\\*10.55 ± 0.05**" and 10.55 >= UPPER_BOUND["walker"]   # best mean, bound reached
-    assert cells[9] == "3.00 ± 0.00"
+    assert cells[9] == "3.00 ± –"                                  # one seed: no standard error
     assert "¹ runs started but not finished" in md and "² no run" in md
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
