@@ -16,6 +16,7 @@ import numpy as np
 
 from cuco_bench.store import atomic_write_bytes, load_runs
 
+from .figures import save_figure
 from .paper import METHOD_NAMES, METHODS
 
 
@@ -80,12 +81,7 @@ def main(argv=None) -> int:
     ax.set_xlabel("IQM of normalised score (95 % CI)")
     ax.set_title(f"Aggregate over tasks, scale '{a.scale}'")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    for ext in ("png", "pdf"):
-        tmp = out / f".aggregate.tmp.{ext}"
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(out / f"aggregate.{ext}")
-    plt.close(fig)
+    save_figure(fig, out, "aggregate")
     print("\n".join(md))
     print(f"wrote {out / 'aggregate.md'}, .png and .pdf")
     return 0

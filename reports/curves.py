@@ -13,6 +13,7 @@ import numpy as np
 
 from cuco_bench.store import load_progress
 
+from .figures import save_figure
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
 
 
@@ -64,16 +65,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[
             ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
     fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out / f"curves.{ext}"
-        tmp = out / f".curves.tmp.{ext}"
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(p)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out, "curves")
 
 
 def main(argv=None) -> int:

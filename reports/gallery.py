@@ -10,6 +10,7 @@ from pathlib import Path
 
 from cuco_bench.store import load_runs
 
+from .figures import save_figure
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
 
 
@@ -54,15 +55,7 @@ def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> lis
                 ax.set_ylabel(TASK_NAMES.get(task, task), fontsize=9)
     fig.suptitle(f"Best bodies and their final scores, scale '{scale}'")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p, tmp = out / f"gallery.{ext}", out / f".gallery.tmp.{ext}"
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(p)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out, "gallery")
 
 
 def main(argv=None) -> int:
