@@ -166,18 +166,14 @@ def load_any_controller(path):
 
 def replay_gif(task, body, controller, path, every: int = 2):
     """One deterministic episode of ``controller`` on ``body``, written as a GIF; (return, steps)."""
-    from .envs import TaskBatch
-    from .registry import resolve_task
+    from .envs import play_episode
     from .sim.render import render_frame, save_gif
-    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
-                      design_shape=getattr(controller, "design_shape", None))
-    obs, frames, total, steps = batch.observations(), [render_frame(batch.sim, 0)], 0.0, 0
-    while True:
-        obs, r, term, trunc, _ = batch.step(controller(obs))
-        total, steps = total + float(r[0]), steps + 1
-        if steps % every == 0 or term[0] or trunc[0]:
+    frames = []
+
+    def record(batch, action, done):
+        if batch.t[0] % every == 0 or done:
             frames.append(render_frame(batch.sim, 0))
-        if term[0] or trunc[0]:
-            break
+
+    total, steps = play_episode(task, body, controller, on_step=record)
     save_gif(frames, path)
     return total, steps

@@ -112,6 +112,28 @@ class VoxelTaskEnv(gymnasium.Env):
         return self.batch.sim
 
 
+def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
+    """One episode of ``controller`` (``controller(obs) -> action`` on a batch of one; its ``obs_view``
+    and ``design_shape`` attributes, if any, choose the view) on ``body`` from the task's start.
+
+    Returns (total reward, steps); ``on_step(batch, action, done)`` is called after every step. Evaluation,
+    tests and replays all run through here; none of it counts in a budget.
+    """
+    from .registry import resolve_task
+    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
+                      design_shape=getattr(controller, "design_shape", None))
+    obs, total, steps = batch.observations(), 0.0, 0
+    while True:
+        action = controller(obs)
+        obs, r, term, trunc, _ = batch.step(action)
+        total, steps = total + float(r[0]), steps + 1
+        done = bool(term[0] or trunc[0])
+        if on_step is not None:
+            on_step(batch, action, done)
+        if done:
+            return total, steps
+
+
 def info_at(info: dict, i: int) -> dict:
     return {k: v[i] for k, v in info.items()}
 

@@ -53,13 +53,18 @@ def short_name(class_name: str) -> str:
     return re.sub(r"(?<!^)(?=[A-Z])", "_", class_name).lower()
 
 
-@lru_cache(maxsize=None)
-def task_specs() -> dict:
-    """Short name -> "module:Class" for every known task (in-repo first, then entry points)."""
-    specs = dict(IN_REPO_TASKS)
-    for ep in entry_points(group="cuco_bench.tasks"):
+def _specs(in_repo: dict, group: str) -> dict:
+    """Name -> "module:Class": the in-repo entries first, then the entry points of ``group``."""
+    specs = dict(in_repo)
+    for ep in entry_points(group=group):
         specs.setdefault(ep.name, ep.value)
     return specs
+
+
+@lru_cache(maxsize=None)
+def task_specs() -> dict:
+    """Short name -> "module:Class" for every known task."""
+    return _specs(IN_REPO_TASKS, "cuco_bench.tasks")
 
 
 def task_names() -> list[str]:
@@ -100,10 +105,8 @@ def register_envs() -> None:
 
 @lru_cache(maxsize=None)
 def algorithm_specs() -> dict:
-    specs = dict(IN_REPO_ALGORITHMS)
-    for ep in entry_points(group="cuco_bench.algorithms"):
-        specs.setdefault(ep.name, ep.value)
-    return specs
+    """Name -> "module:Class" for every known algorithm."""
+    return _specs(IN_REPO_ALGORITHMS, "cuco_bench.algorithms")
 
 
 def algorithm_names() -> list[str]:

@@ -54,19 +54,11 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     return out
 
 
-def controller_actions(task, body, policy, obs_norm) -> np.ndarray:
-    """The actions a controller takes in one deterministic episode (mean actions)."""
-    import torch
-
-    batch = TaskBatch(resolve_task(task), [body])
-    obs, acts, done = batch.observations(), [], False
-    while not done:
-        x = obs_norm(obs, update=False) if obs_norm is not None else obs
-        with torch.no_grad():
-            a = policy.act(torch.as_tensor(x), deterministic=True)[0].numpy()
-        acts.append(a[0])
-        obs, _, term, trunc, _ = batch.step(a)
-        done = bool(term[0] or trunc[0])
+def controller_actions(task, body, controller) -> np.ndarray:
+    """The actions a (flat-view) controller takes in one deterministic episode."""
+    from .envs import play_episode
+    acts = []
+    play_episode(task, body, controller, on_step=lambda batch, a, done: acts.append(np.asarray(a)[0]))
     return np.array(acts, dtype=np.float64)
 
 
@@ -75,10 +67,10 @@ def main_rollout(args) -> int:
     if (args.actions is None) == (args.controller is None):
         raise ValueError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
     if args.controller is not None:
-        from .rl.controller import load_controller
-        policy, norm, data = load_controller(args.controller)
-        body = load_body(args.body) if args.body else np.asarray(data["body"])
-        actions = controller_actions(args.task, body, policy, norm)
+        from .rl.controller import MLPController
+        controller = MLPController.load(args.controller)
+        body = load_body(args.body) if args.body else np.asarray(controller.data["body"])
+        actions = controller_actions(args.task, body, controller)
     else:
         if not args.body:
             raise ValueError("--body is required with --actions")
@@ -132,7 +124,8 @@ def main_train(args) -> int:
 
     task = resolve_task(args.task)
     body = load_body(args.body)
-    overrides = dict(_parse_set(kv) for kv in (args.set or []))
+    from .commands import parse_sets
+    overrides = parse_sets(args.set)
     cfg = controller_config(args.scale, **overrides)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True, desc=f"{task.world} seed {args.seed}")
 
@@ -149,13 +142,3 @@ def main_train(args) -> int:
                       "env_steps": res.env_steps, "wall_time": round(res.wall_time, 2), "controller": str(args.out)}))
     return 0
 
-
-def _parse_set(kv: str):
-    """``key=value`` with the value read as JSON where it parses (numbers, booleans), else a string."""
-    if "=" not in kv:
-        raise ValueError(f"--set needs key=value, got {kv!r}")
-    key, value = kv.split("=", 1)
-    try:
-        return key.strip(), json.loads(value)
-    except json.JSONDecodeError:
-        return key.strip(), value

@@ -116,19 +116,8 @@ def _call(item):
 
 def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> list[float]:
     """Returns of deterministic test episodes of ``controller`` on ``body`` (not counted in any budget)."""
-    from .envs import TaskBatch
-    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
-                      design_shape=getattr(controller, "design_shape", None))
-    returns = []
-    for _ in range(episodes):
-        batch.reset()
-        obs, total, done = batch.observations(), 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = batch.step(controller(obs))
-            total += float(r[0])
-            done = bool(term[0] or trunc[0])
-        returns.append(total)
-    return returns
+    from .envs import play_episode
+    return [play_episode(task, body, controller)[0] for _ in range(episodes)]
 
 
 def run_job(job: Job, report=None) -> dict:

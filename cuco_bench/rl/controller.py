@@ -7,13 +7,14 @@ config, same machine: same numbers), so it runs as well in a worker process or a
 from __future__ import annotations
 
 import time
+import typing
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from ..envs import TaskBatch, VoxelVectorEnv
+from ..envs import VoxelVectorEnv, play_episode
 from ..registry import resolve_task
 from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
@@ -30,11 +31,12 @@ def controller_config(scale: str = "paper", **overrides) -> PPOConfig:
     if scale not in presets:
         raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(presets)}")
     cfg = replace(PPOConfig(), **presets[scale])
-    names = {f.name for f in fields(PPOConfig)}
+    from ..algorithm import _coerce  # the same --set parsing as the algorithms' configs
+    hints = typing.get_type_hints(PPOConfig)
     for k in overrides:
-        if k not in names:
-            raise ValueError(f"PPO has no setting {k!r}; valid settings: {', '.join(sorted(names))}")
-    return replace(cfg, **overrides)
+        if k not in hints:
+            raise ValueError(f"PPO has no setting {k!r}; valid settings: {', '.join(sorted(hints))}")
+    return replace(cfg, **{k: _coerce(k, v, hints[k]) for k, v in overrides.items()})
 
 
 @dataclass
@@ -61,21 +63,8 @@ class ControllerResult:
 
 def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int = 1) -> tuple[float, int]:
     """Mean return of ``episodes`` deterministic episodes (mean action), and the steps they took."""
-    batch = TaskBatch(resolve_task(task), [body])
-    returns, steps = [], 0
-    for _ in range(episodes):
-        batch.reset()
-        obs, total, done = batch.observations(), 0.0, False
-        while not done:
-            x = obs_norm(obs, update=False) if obs_norm is not None else obs
-            with torch.no_grad():
-                a, _, _ = policy.act(torch.as_tensor(x), deterministic=True)
-            obs, r, term, trunc, _ = batch.step(a.numpy())
-            total += float(r[0])
-            steps += 1
-            done = bool(term[0] or trunc[0])
-        returns.append(total)
-    return float(np.mean(returns)), steps
+    runs = [play_episode(task, body, MLPController(policy, obs_norm)) for _ in range(episodes)]
+    return float(np.mean([r for r, _ in runs])), sum(n for _, n in runs)
 
 
 def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0, progress=None) -> ControllerResult:
