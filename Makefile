@@ -10,7 +10,9 @@ JOBS  ?= 2
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 curves gallery clean
+.PHONY: help install test test-fast bench table1 ablations curves gallery clean
+ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
+ABLATION_TASKS   := walker,pusher
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
@@ -41,8 +43,14 @@ table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|paper SEEDS=
 		--scale $(SCALE) --jobs $(JOBS) --resume --results results
 	$(PY) -m reports.table1 --scale $(SCALE) --results results
 
-curves: install  ## learning curves, morphology gallery and IQM aggregate of the runs at SCALE
+ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS), then draw them
+	-$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+		--scale $(SCALE) --jobs $(JOBS) --resume --results results
+	$(PY) -m reports.ablations --scale $(SCALE) --results results
+
+curves: install  ## learning curves, ablation figures, morphology gallery and IQM aggregate of the runs at SCALE
 	$(PY) -m reports.curves --scale $(SCALE) --results results
+	$(PY) -m reports.ablations --scale $(SCALE) --results results
 	$(PY) -m reports.gallery --scale $(SCALE) --results results
 	$(PY) -m reports.aggregate --scale $(SCALE) --results results
 

@@ -7,6 +7,8 @@ import sys
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .algorithm import SCALES
+    scales = ", ".join(SCALES)
     p = argparse.ArgumentParser(
         prog="cuco-bench",
         description="cuco-bench: brain-body co-design of voxel-based soft robots (CuCo and its baselines) "
@@ -52,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "EvoGym's 1000 updates of 4 x 128 steps) and save it for 'rollout --controller'.")
     tr.add_argument("--task", required=True, help="task name, e.g. walker")
     tr.add_argument("--body", required=True, help="body file: JSON nested list or .npy")
-    tr.add_argument("--scale", default="paper", help="smoke, small or paper (default paper)")
+    tr.add_argument("--scale", default="paper", help=f"{scales} (default paper)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
     tr.add_argument("--out", default="controller.pt", help="where to save the controller (default controller.pt)")
@@ -67,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                                      "repeat or give a comma list")
     ru.add_argument("--task", action="append", required=True, help="task(s): see 'cuco-bench tasks'")
     ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0)")
-    ru.add_argument("--scale", default="small", help="smoke, small or paper (default small)")
+    ru.add_argument("--scale", default="small", help=f"{scales} (default small); budgets: cuco-bench scales")
     ru.add_argument("--jobs", type=int, default=1, help="jobs run at once (default 1)")
     ru.add_argument("--workers", type=int, default=None,
                     help="processes per job for population training (default: cores / jobs)")
@@ -80,6 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds between checkpoints (default 30; 0: after every step)")
     ru.add_argument("--no-progress", action="store_true", help="no progress bars")
     ru.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_run", a))
+
+    sc = sub.add_parser("scales", help="each scale's budget and the settings it changes",
+                        description="Each scale's budget of env steps per task (the same for every algorithm) "
+                                    "and what it changes: CuCo's iterations per stage and rollout settings, the "
+                                    "population methods' PPO updates per robot.")
+    sc.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_scales", a))
 
     al = sub.add_parser("algorithms", help="list the registered co-design algorithms")
     al.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_algorithms", a))

@@ -56,6 +56,32 @@ def main_run(args) -> int:
     return 1 if bad else 0
 
 
+def main_scales(args) -> int:
+    from algorithms.cuco import CuCoConfig
+
+    from .algorithm import SCALES
+    from .population import CONTROLLER_UPDATES
+    from .registry import task_names, resolve_task
+    from .rl.controller import controller_config
+    from .scales import ITERATIONS_PER_STAGE, budget
+
+    paper = CuCoConfig.preset("paper")
+    for scale in SCALES:
+        cuco = CuCoConfig.preset(scale)
+        changed = {k: v for k, v in cuco.to_dict().items() if v != getattr(paper, k)}
+        ppo = controller_config(scale, num_updates=CONTROLLER_UPDATES[scale])
+        by_stages = {}
+        for t in task_names():
+            by_stages.setdefault(len(resolve_task(t).curriculum), []).append(t)
+        print(f"{scale}: {ITERATIONS_PER_STAGE[scale]} CuCo iterations of 8192 steps per curriculum stage")
+        for n, tasks in sorted(by_stages.items(), reverse=True):
+            print(f"  budget {budget(tasks[0], scale):>12,} env steps  ({n} stages: {', '.join(tasks)})")
+        print(f"  CuCo settings: {changed or 'Table 2 as in the paper'}")
+        print(f"  GA / CPPN-NEAT / BO: {ppo.num_updates} PPO updates of {ppo.num_envs} x {ppo.num_steps} steps "
+              f"per robot ({ppo.num_updates * ppo.num_envs * ppo.num_steps:,} steps)")
+    return 0
+
+
 def main_algorithms(args) -> int:
     from .registry import algorithm_names, algorithm_specs, resolve_algorithm
 

@@ -10,8 +10,9 @@ import numpy as np
 from .algorithm import AlgoConfig, Algorithm, check_scale
 from .rl.controller import MLPController, controller_config
 
-# PPO updates per robot at each scale: smoke 2k steps, small 25.6k, paper EvoGym's 512k (1000 updates)
-CONTROLLER_UPDATES = {"smoke": 4, "small": 50, "paper": 1000}
+# PPO updates of 512 steps per robot at each scale, so that a run's budget trains about 24 robots (two
+# generations of 12) at small and about 48 at medium; paper: EvoGym's 1000 (512k steps per robot)
+CONTROLLER_UPDATES = {"smoke": 4, "small": 12, "medium": 40, "paper": 1000}
 
 
 @dataclass

@@ -65,18 +65,19 @@ def parse_seeds(text: str) -> list[int]:
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
               checkpoint_interval=30.0, executor="local") -> list[Job]:
-    """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs."""
+    """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
+
+    Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
+    a table drawn while a long batch runs has all its cells at the same number of seeds."""
     check_scale(scale)
-    jobs = []
+    classes = []
     for algo in algos:
         cls = resolve_algorithm(algo)
         cls.Config.preset(scale).with_overrides(overrides or {})  # raises on a bad --set
-        for task in tasks:
-            t = short_name(resolve_task(task).__name__)
-            for seed in seeds:
-                jobs.append(Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume,
-                                workers, checkpoint_interval, executor))
-    return jobs
+        classes.append(cls)
+    names = [short_name(resolve_task(task).__name__) for task in tasks]
+    return [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
+                checkpoint_interval, executor) for seed in seeds for t in names for cls in classes]
 
 
 # ---------------------------------------------------------------------------------------- one job

@@ -11,7 +11,9 @@ from .algorithm import SCALES, check_scale
 from .registry import resolve_task
 
 ITERATION_STEPS = 2048 * 4
-ITERATIONS_PER_STAGE = {"smoke": 1, "small": 25, "paper": 1000}
+# calibrated on a 2-core machine (README, "Scales"): Table 1 (8 tasks x 5 methods x 3 seeds) takes
+# about 2 hours at small and about a day at medium
+ITERATIONS_PER_STAGE = {"smoke": 1, "small": 6, "medium": 40, "paper": 1000}
 
 
 def budget(task, scale: str) -> int:

@@ -38,6 +38,29 @@ def curve(progress, task, method, grid):
     return mean, se, n
 
 
+def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no runs"):
+    """One task's panel: a mean ± standard-error band per method over the runs in ``progress``."""
+    sel = progress[progress.task == task] if len(progress) else progress
+    if len(sel):
+        lo = 0.0 if x_from_zero else float(sel["env_steps"].min())
+        grid = np.linspace(lo, float(sel["env_steps"].max()), 200)
+        for m in methods:
+            c = curve(sel, task, m, grid)
+            if c is None:
+                continue
+            mean, se, n = c
+            line, = ax.plot(grid, mean, label=f"{names.get(m, m)} ({int(n.max())} seeds)")
+            ax.fill_between(grid, mean - se, mean + se, alpha=0.2, color=line.get_color())
+    ax.set_title(TASK_NAMES.get(task, task))
+    ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("best score")
+    if ax.lines:
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, empty, ha="center", va="center", transform=ax.transAxes)
+
+
 def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
@@ -45,24 +68,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[
 
     fig, axes = plt.subplots(2, 4, figsize=(16, 7))
     for ax, task in zip(axes.ravel(), tasks):
-        sel = progress[progress.task == task] if len(progress) else progress
-        top = float(sel["env_steps"].max()) if len(sel) else 1.0
-        grid = np.linspace(0, top, 200)
-        for m in methods:
-            c = curve(progress, task, m, grid) if len(sel) else None
-            if c is None:
-                continue
-            mean, se, n = c
-            line, = ax.plot(grid, mean, label=f"{METHOD_NAMES.get(m, m)} ({int(n.max())} seeds)")
-            ax.fill_between(grid, mean - se, mean + se, alpha=0.2, color=line.get_color())
-        ax.set_title(TASK_NAMES.get(task, task))
-        ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
-        ax.set_xlabel("env steps")
-        ax.set_ylabel("best score")
-        if ax.lines:
-            ax.legend(fontsize=7)
-        else:
-            ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
+        draw_panel(ax, progress, task, methods, METHOD_NAMES)
     fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)")
     fig.tight_layout()
     return save_figure(fig, out, "curves")

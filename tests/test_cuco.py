@@ -172,3 +172,17 @@ def test_cuco_state_round_trip():
         assert torch.equal(v, b.policy.state_dict()[k])
     assert np.array_equal(a.norm.tok.mean, b.norm.tok.mean)
     b.step()  # and it goes on
+
+
+@pytest.mark.slow
+def test_smoke_run_learns_to_design_valid_bodies():
+    """The smoke preset on Walker's first stage for 80 iterations (~80 k steps, about a minute): the
+    share of valid designs rises and the converged deterministic design is a valid body. (With the
+    linear value head this run collapses to invalid designs: 0.13 -> 0.02.)"""
+    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
+    algo = CuCo("walker", cfg, 0, Context("walker", 10 ** 9, "smoke"))
+    recs = [algo.step() for _ in range(80)]
+    success = np.array([r["design_success"] for r in recs], dtype=float)
+    early, late = np.nanmean(success[:20]), np.nanmean(success[-20:])
+    assert late > early + 0.15, (early, late)
+    assert recs[-1]["design"] is not None and recs[-1]["eval_score"] != 0.0

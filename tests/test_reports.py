@@ -82,3 +82,24 @@ def test_iqm_and_aggregate(tmp_path):
     assert lo <= v <= hi and v > iqm_ci(scores["ga"], np.random.default_rng(0), reps=200)[0]
     assert agg_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     assert "| BO |" in (tmp_path / "o" / "aggregate.md").read_text()
+
+
+def test_ablation_figures_from_the_variants_runs(tmp_path):
+    from reports.ablations import FIGURES, from_stage, main as ablations_main
+    from cuco_bench.store import load_progress
+    for algo, rows in {"cuco": [(1, 100, 1.0), (2, 200, 0.5), (2, 300, 2.0)],
+                       "cuco-nid": [(1, 100, 1.0), (2, 300, 1.5)], "cuco-ncu": [(1, 300, 0.2)]}.items():
+        d = tmp_path / "smoke" / "walker" / algo / "seed-0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"task": "walker", "algo": algo, "seed": 0, "scale": "smoke",
+                                                   "budget": 300}))
+        (d / "progress.csv").write_text("step,stage,env_steps,best_score\n" +
+                                        "".join(f"{i + 1},{s},{x},{y}\n" for i, (s, x, y) in enumerate(rows)))
+    prog = load_progress(tmp_path / "smoke")
+    later = from_stage(prog, 2)
+    assert sorted(later[later.algo == "cuco"].env_steps) == [200, 300]        # stage 1 rows dropped ...
+    assert list(later[later.algo == "cuco-ncu"].env_steps) == [300]          # ... a one-stage run kept whole
+    out = tmp_path / "o"
+    assert ablations_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
+    for name in FIGURES:          # pusher has no runs at all: an empty panel that says so, no crash
+        assert (out / f"{name}.png").exists() and (out / f"{name}.pdf").exists()

@@ -109,8 +109,8 @@ def test_bad_run_input(args, message, tmp_path):
 def test_seeds_and_planning():
     assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7] and parse_seeds("2") == [2]
     jobs = plan_jobs(["random-search"], ["walker", "PlatformJumper"], [0, 1], "smoke", "r")
-    assert [j.key for j in jobs] == ["walker/random-search/seed-0", "walker/random-search/seed-1",
-                                     "platform_jumper/random-search/seed-0", "platform_jumper/random-search/seed-1"]
+    assert [j.key for j in jobs] == ["walker/random-search/seed-0", "platform_jumper/random-search/seed-0",
+                                     "walker/random-search/seed-1", "platform_jumper/random-search/seed-1"]
 
 
 def test_reader_and_show(tmp_path):

@@ -34,6 +34,10 @@ class CuCoConfig(AlgoConfig):
     inherit_design: bool = True      # False: a fresh NCA at every stage (CuCo-NID)
     inherit_control: bool = True     # False: a fresh actor and critic at every stage (CuCo-NIC)
     design_policy: str = "nca"       # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
+    # The critic's per-voxel output. "relu" (the official code's) floors every value at a failed design's
+    # return, 0. With "linear" (DESIGN section 5) Walker 3x3 runs often collapse to designing invalid
+    # bodies (smoke preset, seed 0: design success 0.13 -> 0.02 over 80 iterations; "relu": 0.28 -> 0.64).
+    value_head: str = "relu"
     num_envs: int = 4
     num_steps: int = 2048            # steps per env per rollout
     epochs: int = 8
@@ -48,14 +52,19 @@ class CuCoConfig(AlgoConfig):
     max_grad_norm: float = 0.5
     eval_interval: int = 10          # iterations between deterministic evaluations
     design_steps: int = DESIGN_STEPS
+    episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
     stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
 
     @classmethod
     def preset(cls, scale):
         check_scale(scale)
-        if scale == "smoke":  # 8 short iterations per stage with light updates: minutes, for tests and CI
-            return cls(num_steps=256, eval_interval=4, epochs=2, minibatches=4)
-        if scale == "small":  # 25 iterations per stage
+        if scale == "smoke":  # 8 short iterations per stage with light updates: minutes, for tests and CI;
+            # 100-step training episodes, so an iteration holds ~10 designs to learn from, not 2
+            # (the deterministic evaluations run the task's whole episode)
+            return cls(num_steps=256, eval_interval=4, epochs=2, minibatches=4, episode_steps=100)
+        if scale == "small":  # 6 iterations per stage; 2 epochs of 4 minibatches: a third of the time
+            return cls(eval_interval=2, epochs=2, minibatches=4)
+        if scale == "medium":  # 40 iterations per stage, Table 2's settings
             return cls(eval_interval=5)
         return cls()
 
@@ -177,7 +186,7 @@ class CuCo(Algorithm):
     # ------------------------------------------------------------------ stages
     def _new_policy(self, size):
         return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=self.jumper,
-                          design_policy=self.config.design_policy,
+                          design_policy=self.config.design_policy, value_head=self.config.value_head,
                           task_mlp=self.task.__name__ in ("Jumper", "Thrower"), init_std=1.0 if self.jumper else 0.2)
 
     def _task_dim(self, size):
@@ -189,7 +198,8 @@ class CuCo(Algorithm):
         if self.env is not None:
             self.ctx.retire(self.env)
         self.env = DesignControlEnv(self.task, self.config.num_envs, size, seed_grid=self.seed_grid,
-                                    design_steps=self.config.design_steps, rule=self.rule)
+                                    design_steps=self.config.design_steps, rule=self.rule,
+                                    max_steps=self.config.episode_steps)
         self.ctx.track(self.env)
         policy = self._new_policy(size)
         if inherit_from is not None:

@@ -73,9 +73,11 @@ class DesignControlEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task, num_envs: int, size: int, seed_grid=None, design_steps: int = DESIGN_STEPS,
-                 rule: str = "nca"):
+                 rule: str = "nca", max_steps: int = 0):
         from cuco_bench.registry import resolve_task
         self.task = resolve_task(task)
+        # the episode limit, design steps included: the task's, or a shorter one (smoke runs)
+        self.max_steps = min(int(max_steps), self.task.max_steps) if max_steps else self.task.max_steps
         self.num_envs, self.size, self.design_steps = int(num_envs), int(size), int(design_steps)
         if rule not in ("nca", "direct"):
             raise ValueError(f"design rule {rule!r} is not valid; valid rules: nca, direct")
@@ -159,7 +161,7 @@ class DesignControlEnv(VectorEnv):
         for i in built:  # the design is complete: build its world, control starts now
             self.batch.set_body(i, self.grids[i])
             self.designs_done += 1
-        trunc = (self.t >= self.task.max_steps) & ~term
+        trunc = (self.t >= self.max_steps) & ~term
         obs = self._observations()
         info = {"unstable": unstable, "design": design}
         done = term | trunc

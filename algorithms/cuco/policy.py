@@ -7,9 +7,13 @@ over [encoder output, task obs, the token's own input] -> mean action through ta
 the voxel of token k. Gaussian with a fixed std 0.2 (Jumper: a learnable one, initially 1.0).
 With ``attention=False`` (CuCo-NAT) the encoder is a per-token MLP instead.
 
-Critic: the same architecture with its own weights and a linear value head; a control step's value is
-the mean of the per-voxel values over non-empty voxels; a design step's value reads the design grid's
-neighbourhood tokens with the task obs set to zero, no mask, mean over all cells.
+Critic: the same architecture with its own weights; a control step's value is the mean of the
+per-voxel values over non-empty voxels; a design step's value reads the design grid's neighbourhood
+tokens with the task obs set to zero, no mask, mean over all cells. The per-voxel values pass through a
+ReLU, as in the official code (``value_head="relu"``), so no state is valued below a failed design's 0:
+with a linear head (``value_head="linear"``) the critic learns V < 0 while early control loses ground,
+an invalid design (return 0) then earns a positive advantage, and the NCA learns to fail (see
+:class:`algorithms.cuco.algorithm.CuCoConfig`).
 
 Design: the NCA, a shared MLP 9 -> 64 -> 64 (tanh) -> 5 logits per cell over its Moore neighbourhood.
 A design step's log-probability and entropy sum over all cells.
@@ -24,6 +28,8 @@ from torch import nn
 from torch.distributions import Categorical
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+# a TokenNet's last activation: the actor's mean (tanh), the critic's per-voxel value (linear or relu)
+OUTPUTS = {"tanh": torch.tanh, "linear": lambda x: x, "relu": torch.relu}
 
 
 class NCA(nn.Module):
@@ -60,9 +66,11 @@ class TokenNet(nn.Module):
     """Tokens -> one output per token (the actor's mean, or the critic's per-voxel value)."""
 
     def __init__(self, n_cells: int, task_dim: int, attention: bool = True, d: int = 64, ff: int = 128,
-                 task_mlp: bool = False, out_tanh: bool = True):
+                 task_mlp: bool = False, out: str = "tanh"):
         super().__init__()
-        self.d, self.attention, self.out_tanh = d, attention, out_tanh
+        if out not in OUTPUTS:
+            raise ValueError(f"output {out!r} is not valid; valid: {', '.join(OUTPUTS)}")
+        self.d, self.attention, self.out = d, attention, out
         self.embed = nn.Linear(9, d)
         self.pos = nn.Parameter(torch.zeros(n_cells, d))
         nn.init.normal_(self.pos, std=0.02)
@@ -86,7 +94,7 @@ class TokenNet(nn.Module):
             task = self.task_mlp(task)
         t = task[:, None, :].expand(-1, x.shape[1], -1)
         out = self.decoder(torch.cat([x, t, tokens], dim=-1)).squeeze(-1)
-        return torch.tanh(out) if self.out_tanh else out
+        return OUTPUTS[self.out](out)
 
     def attention_weights(self, tokens, mask=None):
         """(B, G, G) the encoder's attention matrix (rows: queries) for these tokens."""
@@ -102,17 +110,19 @@ class CuCoPolicy(nn.Module):
     """The design and control policies and the critic, behind PPO's act / evaluate / value interface."""
 
     def __init__(self, size: int, task_dim: int, attention: bool = True, learn_std: bool = False,
-                 task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca"):
+                 task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca",
+                 value_head: str = "relu"):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
         self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
-                            task_mlp=task_mlp, init_std=init_std, design_policy=design_policy)
+                            task_mlp=task_mlp, init_std=init_std, design_policy=design_policy,
+                            value_head=value_head)
         if design_policy not in ("nca", "cppn"):
             raise ValueError(f"design_policy {design_policy!r} is not valid; valid: nca, cppn")
         self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)  # "nca": the design policy
-        self.actor = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out_tanh=True)
-        self.critic = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out_tanh=False)
+        self.actor = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out="tanh")
+        self.critic = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out=value_head)
         log_std = torch.full((1,), math.log(init_std))
         if learn_std:
             self.log_std = nn.Parameter(log_std)

@@ -20,14 +20,11 @@ from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
 
-SCALES = ("smoke", "small", "paper")
-
-
 def controller_config(scale: str = "paper", **overrides) -> PPOConfig:
     """The inner PPO for a scale: ``paper`` is EvoGym's (1000 updates of 4 x 128 steps, evaluation every
     50); ``small`` and ``smoke`` train for fewer updates and evaluate more often."""
-    presets = {"paper": {}, "small": {"num_updates": 200, "eval_interval": 20},
-               "smoke": {"num_updates": 40, "eval_interval": 5}}
+    presets = {"paper": {}, "medium": {"num_updates": 400, "eval_interval": 10},
+               "small": {"num_updates": 200, "eval_interval": 6}, "smoke": {"num_updates": 40, "eval_interval": 5}}
     if scale not in presets:
         raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(presets)}")
     cfg = replace(PPOConfig(), **presets[scale])

@@ -1,0 +1,73 @@
+"""The ablation figures, from the variants' run directories (``make ablations`` runs them):
+
+- ``ablation_curriculum_attention``: CuCo vs CuCo-NCU and CuCo-NAT (paper Figure 5);
+- ``ablation_inheritance``: CuCo vs CuCo-NIM, -NID, -NIC, -NIDC, from the second stage on (Figure 6);
+- ``ablation_nca_cppn``: CuCo (NCA) vs CuCo-CPPN (Figure 18).
+
+Each panel: a task's best evaluation score vs env steps, mean ± standard error over seeds.
+``python -m reports.ablations --scale smoke`` writes them under ``reports/out/<scale>/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cuco_bench.store import load_progress
+
+from .curves import draw_panel
+from .figures import save_figure
+
+ABLATION_TASKS = ["walker", "pusher"]
+NAMES = {"cuco": "CuCo", "cuco-ncu": "CuCo-NCU", "cuco-nat": "CuCo-NAT", "cuco-nim": "CuCo-NIM",
+         "cuco-nid": "CuCo-NID", "cuco-nic": "CuCo-NIC", "cuco-nidc": "CuCo-NIDC", "cuco-cppn": "CuCo-CPPN"}
+# figure name -> (title, methods, first stage drawn)
+FIGURES = {
+    "ablation_curriculum_attention": ("Curriculum and attention (paper Fig. 5)", ["cuco", "cuco-ncu", "cuco-nat"], 1),
+    "ablation_inheritance": ("Inheritance, from the second stage (paper Fig. 6)",
+                             ["cuco", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc"], 2),
+    "ablation_nca_cppn": ("NCA vs CPPN design policy (paper Fig. 18)", ["cuco", "cuco-cppn"], 1),
+}
+ABLATION_METHODS = sorted({m for _, methods, _ in FIGURES.values() for m in methods} - {"cuco", "cuco-ncu"})
+
+
+def from_stage(progress, stage: int):
+    """The progress rows from curriculum stage ``stage`` on (one-stage runs such as CuCo-NCU: all rows)."""
+    if stage <= 1 or not len(progress) or "stage" not in progress:
+        return progress
+    staged = progress["stage"].fillna(1)
+    last = progress.groupby("run_dir")["stage"].transform("max").fillna(1)
+    return progress[(staged >= stage) | (last < stage)]
+
+
+def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    title, methods, stage = FIGURES[name]
+    rows = from_stage(progress, stage)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        draw_panel(ax, rows, task, methods, NAMES, x_from_zero=stage <= 1, empty="no runs (make ablations)")
+    fig.suptitle(f"{title}, scale '{scale}', mean ± standard error over seeds")
+    fig.tight_layout()
+    return save_figure(fig, out, name)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Draw the ablation figures (paper Figures 5, 6, 18) from run directories.")
+    p.add_argument("--scale", default="smoke")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    a = p.parse_args(argv)
+    root = Path(a.results) / a.scale
+    progress = load_progress(root) if root.exists() else load_progress([])
+    for name in FIGURES:
+        for path in plot(progress, a.scale, Path(a.out or Path("reports") / "out" / a.scale), name):
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
