@@ -4,9 +4,10 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-SCALE ?= smoke
-SEEDS ?= 3
-JOBS  ?= 2
+SCALE   ?= small
+SEEDS   ?= 3
+JOBS    ?= 2
+RESULTS ?= results
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
@@ -38,24 +39,24 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench ppo --json
 	$(VENV)/bin/cuco-bench bench cuco --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|paper SEEDS=3 JOBS=2), then write the table
+table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|medium|paper SEEDS=3 JOBS=2), then write the table
 	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
-		--scale $(SCALE) --jobs $(JOBS) --resume --results results
-	$(PY) -m reports.table1 --scale $(SCALE) --results results
+		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) $(TABLE1_FLAGS)
 
 ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS), then draw them
 	-$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
-		--scale $(SCALE) --jobs $(JOBS) --resume --results results
-	$(PY) -m reports.ablations --scale $(SCALE) --results results
+		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
 
 curves: install  ## learning curves, ablation figures, morphology gallery and IQM aggregate of the runs at SCALE
-	$(PY) -m reports.curves --scale $(SCALE) --results results
-	$(PY) -m reports.ablations --scale $(SCALE) --results results
-	$(PY) -m reports.gallery --scale $(SCALE) --results results
-	$(PY) -m reports.aggregate --scale $(SCALE) --results results
+	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS)
 
 gallery: install  ## each method's best body per task at SCALE, with its score
-	$(PY) -m reports.gallery --scale $(SCALE) --results results
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +

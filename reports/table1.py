@@ -100,6 +100,8 @@ def main(argv=None) -> int:
     p.add_argument("--scale", default="small")
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p.add_argument("--require-complete", action="store_true",
+                   help="exit with status 1 if any (task, method) cell has no finished run")
     a = p.parse_args(argv)
     root = Path(a.results) / a.scale
     runs = load_runs(root) if root.exists() else load_runs([])
@@ -111,6 +113,11 @@ def main(argv=None) -> int:
     atomic_write_bytes(out / "table1.tex", tex.encode())
     print(md)
     print(f"wrote {out / 'table1.md'} and {out / 'table1.tex'}")
+    gaps = [f"{t}/{m}" for t, row in agg.items() for m, cell in row.items() if cell[2] == 0]
+    if a.require_complete and gaps:
+        print(f"table1: {len(gaps)} of {len(gaps) + sum(c[2] > 0 for r in agg.values() for c in r.values())} "
+              f"cells have no finished run: {', '.join(gaps)}")
+        return 1
     return 0
 
 

@@ -36,6 +36,8 @@ def test_table1_from_run_directories(tmp_path):
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out"),
+                 "--require-complete"]) == 1                          # gaps: CI's smoke table fails
 
 
 def test_curves_from_progress_logs(tmp_path):
