@@ -49,11 +49,12 @@ ablations: install  ## run the missing CuCo-variant jobs of the ablation figures
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
 	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
 
-curves: install  ## learning curves, ablation figures, morphology gallery and IQM aggregate of the runs at SCALE
+curves: install  ## learning curves, ablation figures, morphology gallery, IQM aggregate and CuCo stage times at SCALE
 	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS)
 	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
 	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
 	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS)
 
 gallery: install  ## each method's best body per task at SCALE, with its score
 	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)

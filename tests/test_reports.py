@@ -105,3 +105,20 @@ def test_ablation_figures_from_the_variants_runs(tmp_path):
     assert ablations_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
     for name in FIGURES:          # pusher has no runs at all: an empty panel that says so, no crash
         assert (out / f"{name}.png").exists() and (out / f"{name}.pdf").exists()
+
+
+def test_stage_times_split_each_iteration(tmp_path):
+    from reports.stage_times import main as times_main, per_iteration
+    from cuco_bench.store import load_progress
+    d = tmp_path / "smoke" / "walker" / "cuco" / "seed-0"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "cuco", "seed": 0, "scale": "smoke",
+                                               "budget": 4}))
+    # cumulative seconds per stage; stage 2 restarts the counters, and so does a resume (row 4)
+    (d / "progress.csv").write_text("step,env_steps,stage,size,rollout_s,update_s\n"
+                                    "1,1,1,3,2.0,1.0\n2,2,1,3,4.0,3.0\n3,3,2,5,5.0,4.0\n4,4,2,5,1.0,2.0\n")
+    rows = per_iteration(load_progress(tmp_path / "smoke"))
+    assert rows["rollout_it"].tolist() == [2.0, 2.0, 5.0, 1.0] and rows["update_it"].tolist() == [1.0, 2.0, 4.0, 2.0]
+    assert times_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    md = (tmp_path / "o" / "cuco_stage_times.md").read_text()
+    assert "| walker | cuco | 1 | 3×3 | 2 | 3.5 | 2.0 | 1.5 |" in md and "| walker | cuco | 2 | 5×5 | 2 | 6.0 | 3.0 | 3.0 |" in md

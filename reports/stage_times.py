@@ -1,0 +1,63 @@
+"""Wall time per CuCo iteration at each curriculum stage, split into rollout and PPO update, from the
+progress logs of CuCo-family runs. ``python -m reports.stage_times --scale small`` writes
+``reports/out/<scale>/cuco_stage_times.md``.
+
+A run logs its stage's cumulative rollout and update seconds after every iteration; they start from 0
+at every stage (and after a resume), so one iteration's share is the difference to the row before
+within the same stage, or the value itself where the counter restarted.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from cuco_bench.store import atomic_write_bytes, load_progress
+
+
+def per_iteration(progress):
+    """Rows of CuCo-family runs with the seconds of that one iteration: ``rollout_it``, ``update_it``."""
+    if not len(progress) or "rollout_s" not in progress:
+        return progress.iloc[0:0]
+    rows = progress[progress["rollout_s"].notna()].sort_values(["run_dir", "env_steps"]).copy()
+    for col in ("rollout_s", "update_s"):
+        prev = rows.groupby(["run_dir", "stage"])[col].shift(1)
+        diff = rows[col] - prev
+        rows[col.replace("_s", "_it")] = np.where(prev.isna() | (diff < 0), rows[col], diff)
+    return rows
+
+
+def table(progress) -> str:
+    rows = per_iteration(progress)
+    out = ["| task | method | stage | grid | iterations | s / iteration | rollout | update |", "|---|---|---|---|---|---|---|---|"]
+    for (task, algo, stage), g in rows.groupby(["task", "algo", "stage"]):
+        size = int(g["size"].iloc[0])
+        tot = g["rollout_it"] + g["update_it"]
+        out.append(f"| {task} | {algo} | {int(stage)} | {size}×{size} | {len(g)} | {tot.mean():.1f} | "
+                   f"{g['rollout_it'].mean():.1f} | {g['update_it'].mean():.1f} |")
+    if len(out) == 2:
+        out.append("| (no CuCo runs) | | | | | | | |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Wall time per CuCo iteration per stage, rollout vs update.")
+    p.add_argument("--scale", default="small")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    a = p.parse_args(argv)
+    root = Path(a.results) / a.scale
+    progress = load_progress(root) if root.exists() else load_progress([])
+    md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
+          + table(progress))
+    out = Path(a.out or Path("reports") / "out" / a.scale) / "cuco_stage_times.md"
+    atomic_write_bytes(out, md.encode())
+    print(md)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
