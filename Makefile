@@ -39,7 +39,7 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench ppo --json
 	$(VENV)/bin/cuco-bench bench cuco --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=smoke|small|medium|paper SEEDS=3 JOBS=2), then write the table
+table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2), then write the table
 	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
 	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) $(TABLE1_FLAGS)
