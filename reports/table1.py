@@ -47,6 +47,42 @@ def _tex(s: str, bold: bool) -> str:
     return r"\textbf{" + s + "}" if bold else s
 
 
+def kendall_tau(a: dict, b: dict) -> float:
+    """Kendall's tau-b between two {method: score} dicts over their shared methods (NaN if < 2)."""
+    keys = [k for k in a if k in b and not math.isnan(a[k]) and not math.isnan(b[k])]
+    conc = disc = ties_a = ties_b = 0
+    for i, x in enumerate(keys):
+        for y in keys[i + 1:]:
+            da, db = np.sign(a[x] - a[y]), np.sign(b[x] - b[y])
+            if da == 0 and db == 0:
+                continue
+            if da == 0:
+                ties_a += 1
+            elif db == 0:
+                ties_b += 1
+            elif da == db:
+                conc += 1
+            else:
+                disc += 1
+    denom = math.sqrt((conc + disc + ties_a) * (conc + disc + ties_b))
+    return (conc - disc) / denom if denom else math.nan
+
+
+def ranking(agg) -> list[str]:
+    """Markdown lines: each task's methods ordered by our mean and by the paper's, and Kendall's tau."""
+    lines = ["", "Ranking per task, best first (ours vs paper; Kendall's τ between the two orders, 1 = the same):", "",
+             "| Environment | ours | paper | τ |", "|---|---|---|---|"]
+    for t in TASKS:
+        ours = {m: agg[t][m][0] for m in METHODS}
+        paper = {m: TABLE1[t][m][0] for m in METHODS}
+        order = [METHOD_NAMES[m] for m in sorted((m for m in ours if not math.isnan(ours[m])), key=lambda m: -ours[m])]
+        porder = [METHOD_NAMES[m] for m in sorted(paper, key=lambda m: -paper[m])]
+        tau = kendall_tau(ours, paper)
+        lines.append(f"| {TASK_NAMES[t]} | {' > '.join(order) or '—'} | {' > '.join(porder)} | "
+                     f"{'—' if math.isnan(tau) else f'{tau:+.2f}'} |")
+    return lines
+
+
 def render(agg, scale, seeds_note) -> tuple[str, str]:
     """Markdown and LaTeX of the table."""
     md = [f"Table 1 at scale `{scale}` (budget per run: " +
@@ -90,6 +126,7 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
         md.append("¹ runs started but not finished (a gap, not a zero).")
     if "2" in notes:
         md.append("² no run of this method on this task in the results.")
+    md += ranking(agg) + [""]
     md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
               " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")
     return "\n".join(md) + "\n", "\n".join(tex) + "\n"

@@ -122,3 +122,13 @@ def test_stage_times_split_each_iteration(tmp_path):
     assert times_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     md = (tmp_path / "o" / "cuco_stage_times.md").read_text()
     assert "| walker | cuco | 1 | 3×3 | 2 | 3.5 | 2.0 | 1.5 |" in md and "| walker | cuco | 2 | 5×5 | 2 | 6.0 | 3.0 | 3.0 |" in md
+
+
+def test_ranking_against_the_paper():
+    import math
+    from reports.table1 import kendall_tau
+    a = {"x": 3.0, "y": 2.0, "z": 1.0}
+    assert kendall_tau(a, {"x": 30, "y": 20, "z": 10}) == 1.0
+    assert kendall_tau(a, {"x": 1, "y": 2, "z": 3}) == -1.0
+    assert math.isclose(kendall_tau(a, {"x": 2, "y": 2, "z": 1}), 2 / math.sqrt(6))   # a tie in one order
+    assert math.isnan(kendall_tau({"x": 1.0, "y": math.nan}, {"x": 1, "y": 2}))      # fewer than 2 shared
