@@ -11,7 +11,7 @@ RESULTS ?= results
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves gallery clean
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 
@@ -55,6 +55,10 @@ curves: install  ## learning curves, ablation figures, morphology gallery, IQM a
 	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
 	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS)
 	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS)
+
+publish: curves  ## write Table 1 and every figure of SCALE from the runs, and copy the runs' summaries next to them
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS)
 
 gallery: install  ## each method's best body per task at SCALE, with its score
 	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)

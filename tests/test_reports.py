@@ -132,3 +132,17 @@ def test_ranking_against_the_paper():
     assert kendall_tau(a, {"x": 1, "y": 2, "z": 3}) == -1.0
     assert math.isclose(kendall_tau(a, {"x": 2, "y": 2, "z": 1}), 2 / math.sqrt(6))   # a tie in one order
     assert math.isnan(kendall_tau({"x": 1.0, "y": math.nan}, {"x": 1, "y": 2}))      # fewer than 2 shared
+
+
+def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
+    from reports.export import export
+    from reports.table1 import aggregate
+    fake_run(tmp_path, "walker", "ga", 0, 1.5)
+    run = tmp_path / "smoke" / "walker" / "ga" / "seed-0"
+    (run / "checkpoints").mkdir()
+    (run / "checkpoints" / "ckpt-1.pt").write_bytes(b"x")
+    (run / "best_controller.pt").write_bytes(b"x")
+    assert export(tmp_path, "smoke", tmp_path / "pub") == 1
+    copied = tmp_path / "pub" / "smoke" / "walker" / "ga" / "seed-0"
+    assert sorted(p.name for p in copied.iterdir()) == ["config.json", "summary.json"]
+    assert aggregate(load_runs(tmp_path / "pub" / "smoke"))["walker"]["ga"][:3] == (1.5, 0.0, 1)
