@@ -12,7 +12,7 @@ from .rl.controller import MLPController, controller_config
 
 # PPO updates of 512 steps per robot at each scale, so that a run's budget trains about 24 robots (two
 # generations of 12) at small and about 48 at medium; paper: EvoGym's 1000 (512k steps per robot)
-CONTROLLER_UPDATES = {"smoke": 4, "small": 12, "medium": 40, "paper": 1000}
+CONTROLLER_UPDATES = {"smoke": 4, "small": 10, "medium": 40, "paper": 1000}
 
 
 @dataclass

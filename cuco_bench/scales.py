@@ -13,7 +13,7 @@ from .registry import resolve_task
 ITERATION_STEPS = 2048 * 4
 # calibrated on a 2-core machine (README, "Scales"): Table 1 (8 tasks x 5 methods x 3 seeds) takes
 # about 2 hours at small and about a day at medium
-ITERATIONS_PER_STAGE = {"smoke": 1, "small": 6, "medium": 40, "paper": 1000}
+ITERATIONS_PER_STAGE = {"smoke": 1, "small": 5, "medium": 40, "paper": 1000}
 
 
 def budget(task, scale: str) -> int:

@@ -62,7 +62,7 @@ class CuCoConfig(AlgoConfig):
             # 100-step training episodes, so an iteration holds ~10 designs to learn from, not 2
             # (the deterministic evaluations run the task's whole episode)
             return cls(num_steps=256, eval_interval=4, epochs=2, minibatches=4, episode_steps=100)
-        if scale == "small":  # 6 iterations per stage; 2 epochs of 4 minibatches: a third of the time
+        if scale == "small":  # 5 iterations per stage; 2 epochs of 4 minibatches: a third of the time
             return cls(eval_interval=2, epochs=2, minibatches=4)
         if scale == "medium":  # 40 iterations per stage, Table 2's settings
             return cls(eval_interval=5)
