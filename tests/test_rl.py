@@ -122,7 +122,7 @@ def test_save_load_and_replay(smoke_result, tmp_path):
 
 
 def test_config_errors():
-    with pytest.raises(ValueError, match="unknown scale 'huge'; valid scales: paper, small, smoke"):
+    with pytest.raises(ValueError, match="unknown scale 'huge'; valid scales: smoke, small, medium, paper"):
         controller_config("huge")
     with pytest.raises(ValueError, match="PPO has no setting 'lr_max'"):
         controller_config("smoke", lr_max=1)

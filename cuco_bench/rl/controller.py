@@ -25,8 +25,8 @@ def controller_config(scale: str = "paper", **overrides) -> PPOConfig:
     50); ``small`` and ``smoke`` train for fewer updates and evaluate more often."""
     presets = {"paper": {}, "medium": {"num_updates": 400, "eval_interval": 10},
                "small": {"num_updates": 200, "eval_interval": 6}, "smoke": {"num_updates": 40, "eval_interval": 5}}
-    if scale not in presets:
-        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(presets)}")
+    from ..algorithm import check_scale
+    check_scale(scale)
     cfg = replace(PPOConfig(), **presets[scale])
     from ..algorithm import _coerce  # the same --set parsing as the algorithms' configs
     hints = typing.get_type_hints(PPOConfig)
