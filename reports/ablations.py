@@ -10,13 +10,12 @@ Each panel: a task's best evaluation score vs env steps, mean ± standard error 
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from cuco_bench.store import load_progress
 
 from .curves import draw_panel
-from .figures import save_figure
+from .figures import save_figure, out_dir, read_results, report_parser
 
 ABLATION_TASKS = ["walker", "pusher"]
 NAMES = {"cuco": "CuCo", "cuco-ncu": "CuCo-NCU", "cuco-nat": "CuCo-NAT", "cuco-nim": "CuCo-NIM",
@@ -56,15 +55,11 @@ def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> li
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Draw the ablation figures (paper Figures 5, 6, 18) from run directories.")
-    p.add_argument("--scale", default="smoke")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("Draw the ablation figures (paper Figures 5, 6, 18) from run directories.", "smoke")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    progress = load_progress(root) if root.exists() else load_progress([])
+    progress = read_results(a, load_progress)
     for name in FIGURES:
-        for path in plot(progress, a.scale, Path(a.out or Path("reports") / "out" / a.scale), name):
+        for path in plot(progress, a.scale, out_dir(a), name):
             print(f"wrote {path}")
     return 0
 

@@ -9,14 +9,12 @@ worst run seen, 1 = the best), so the view compares methods with each other, not
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
 from cuco_bench.store import atomic_write_bytes, load_runs
 
-from .figures import save_figure
+from .figures import save_figure, out_dir, read_results, report_parser
 from .paper import METHOD_NAMES, METHODS
 
 
@@ -53,15 +51,11 @@ def iqm_ci(per_task: dict, rng: np.random.Generator, reps: int = 2000) -> tuple[
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="IQM of normalised scores over tasks, with bootstrap CIs.")
-    p.add_argument("--scale", default="smoke")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("IQM of normalised scores over tasks, with bootstrap CIs.", "smoke")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    runs = load_runs(root) if root.exists() else load_runs([])
-    out = Path(a.out or Path("reports") / "out" / a.scale)
+    runs = read_results(a, load_runs)
+    out = out_dir(a)
     scores = normalised_scores(runs) if len(runs) else {}
     rng = np.random.default_rng(a.seed)
     rows = [(m, *iqm_ci(scores[m], rng), sum(len(v) for v in scores[m].values()), len(scores[m]))

@@ -5,7 +5,6 @@ and ``.pdf``."""
 
 from __future__ import annotations
 
-import argparse
 import warnings
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import numpy as np
 
 from cuco_bench.store import load_progress
 
-from .figures import save_figure
+from .figures import save_figure, out_dir, read_results, report_parser
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
 
 
@@ -75,14 +74,10 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Draw learning curves from run directories.")
-    p.add_argument("--scale", default="smoke")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("Draw learning curves from run directories.", "smoke")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    progress = load_progress(root) if root.exists() else load_progress([])
-    for path in plot(progress, a.scale, Path(a.out or Path("reports") / "out" / a.scale)):
+    progress = read_results(a, load_progress)
+    for path in plot(progress, a.scale, out_dir(a)):
         print(f"wrote {path}")
     return 0
 

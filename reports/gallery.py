@@ -4,13 +4,12 @@ from run directories only. ``python -m reports.gallery --scale smoke`` (``make g
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 from cuco_bench.store import load_runs
 
-from .figures import save_figure
+from .figures import save_figure, out_dir, read_results, report_parser
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
 
 
@@ -59,14 +58,10 @@ def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> lis
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Draw the morphology gallery from run directories.")
-    p.add_argument("--scale", default="smoke")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("Draw the morphology gallery from run directories.", "smoke")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    runs = load_runs(root) if root.exists() else load_runs([])
-    for path in plot(best_runs(runs), a.scale, Path(a.out or Path("reports") / "out" / a.scale)):
+    runs = read_results(a, load_runs)
+    for path in plot(best_runs(runs), a.scale, out_dir(a)):
         print(f"wrote {path}")
     return 0
 

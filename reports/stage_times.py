@@ -9,12 +9,12 @@ within the same stage, or the value itself where the counter restarted.
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
 from cuco_bench.store import atomic_write_bytes, load_progress
+
+from .figures import out_dir, read_results, report_parser
 
 
 def per_iteration(progress):
@@ -43,16 +43,12 @@ def table(progress) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Wall time per CuCo iteration per stage, rollout vs update.")
-    p.add_argument("--scale", default="small")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("Wall time per CuCo iteration per stage, rollout vs update.", "small")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    progress = load_progress(root) if root.exists() else load_progress([])
+    progress = read_results(a, load_progress)
     md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
           + table(progress))
-    out = Path(a.out or Path("reports") / "out" / a.scale) / "cuco_stage_times.md"
+    out = out_dir(a) / "cuco_stage_times.md"
     atomic_write_bytes(out, md.encode())
     print(md)
     print(f"wrote {out}")

@@ -3,14 +3,14 @@ paper's, from run directories only. ``python -m reports.table1 --scale smoke`` (
 
 from __future__ import annotations
 
-import argparse
 import math
-from pathlib import Path
 
 import numpy as np
 
 from cuco_bench.scales import budget
 from cuco_bench.store import atomic_write_bytes, load_runs
+
+from .figures import out_dir, read_results, report_parser
 
 from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
 
@@ -133,19 +133,15 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Write Table 1 from run directories.")
-    p.add_argument("--scale", default="small")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default=None, help="default reports/out/<scale>")
+    p = report_parser("Write Table 1 from run directories.", "small")
     p.add_argument("--require-complete", action="store_true",
                    help="exit with status 1 if any (task, method) cell has no finished run")
     a = p.parse_args(argv)
-    root = Path(a.results) / a.scale
-    runs = load_runs(root) if root.exists() else load_runs([])
+    runs = read_results(a, load_runs)
     seeds = sorted(set(runs["seed"])) if len(runs) else []
     agg = aggregate(runs)
     md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}")
-    out = Path(a.out or Path("reports") / "out" / a.scale)
+    out = out_dir(a)
     atomic_write_bytes(out / "table1.md", md.encode())
     atomic_write_bytes(out / "table1.tex", tex.encode())
     print(md)
