@@ -112,8 +112,11 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
                 row_tex.append("--" + ("$^1$" if partial else "$^2$"))
             else:
                 s, bold = c
-                row_md.append(_md(s, bold))
-                row_tex.append(_tex(s, bold))
+                more = "³" if partial else ""  # the mean of the finished seeds; others still running
+                if partial:
+                    notes.add("3")
+                row_md.append(_md(s, bold) + more)
+                row_tex.append(_tex(s, bold) + ("$^3$" if partial else ""))
             pm, pse = TABLE1[t][m]
             ps = f"{'*' if t in UPPER_BOUND and pm >= UPPER_BOUND[t] else ''}{pm:.2f} ± {pse:.2f}"
             row_md.append(_md(ps, pm == pbest))
@@ -126,6 +129,8 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
         md.append("¹ runs started but not finished (a gap, not a zero).")
     if "2" in notes:
         md.append("² no run of this method on this task in the results.")
+    if "3" in notes:
+        md.append("³ the mean of the finished seeds only; more runs of this cell are started but not finished.")
     md += ranking(agg) + [""]
     md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
               " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")

@@ -22,6 +22,7 @@ def test_table1_from_run_directories(tmp_path):
         fake_run(tmp_path, "walker", "ga", seed, s)
     fake_run(tmp_path, "walker", "bo", 0, 3.0)
     fake_run(tmp_path, "walker", "cuco", 0)   # started, not finished
+    fake_run(tmp_path, "walker", "bo", 1)     # a second seed still running beside a finished one
     agg = aggregate(load_runs(tmp_path / "smoke"))
     mean, se, n, partial = agg["walker"]["ga"]
     assert (round(mean, 3), round(se, 3), n, partial) == (10.55, 0.05, 2, 0)
@@ -31,8 +32,8 @@ def test_table1_from_run_directories(tmp_path):
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1] == "—¹" and cells[3] == "—²"                    # partial run vs no run: different gaps
     assert cells[5] == "**\\*10.55 ± 0.05**" and 10.55 >= UPPER_BOUND["walker"]   # best mean, bound reached
-    assert cells[9] == "3.00 ± –"                                  # one seed: no standard error
-    assert "¹ runs started but not finished" in md and "² no run" in md
+    assert cells[9] == "3.00 ± –³"                      # one seed: no standard error; one more unfinished
+    assert "¹ runs started but not finished" in md and "² no run" in md and "³ the mean of the finished" in md
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
