@@ -174,23 +174,52 @@ def test_cuco_state_round_trip():
     b.step()  # and it goes on
 
 
-@pytest.mark.slow
-def test_smoke_run_learns_to_design_valid_bodies():
-    """The smoke preset on Walker's first stage for 100 iterations (~100 k steps, under two minutes):
-    the share of valid designs rises and the converged deterministic design is a valid body. (With
-    the linear value head this run collapses to invalid designs: 0.13 -> 0.02 over 80 iterations.)
-    One thread, as in a runner's worker, so the run is the same on every 2-core machine."""
+def _smoke_run(task, iterations, seed=0):
+    """``iterations`` smoke iterations of CuCo on the task's 3x3 stage, one thread (as in a runner's
+    worker), so the run is the same on every 2-core machine."""
     import numba
     threads = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(1)
     numba.set_num_threads(1)
     try:
         cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
-        algo = CuCo("walker", cfg, 0, Context("walker", 10 ** 9, "smoke"))
-        recs = [algo.step() for _ in range(100)]
+        algo = CuCo(task, cfg, seed, Context(task, 10 ** 9, "smoke"))
+        return [algo.step() for _ in range(iterations)]
     finally:
         torch.set_num_threads(threads[0])
         numba.set_num_threads(threads[1])
+
+
+@pytest.mark.slow
+def test_smoke_run_raises_design_success_and_the_evaluation_score():
+    """Jumper's smoke run, 60 iterations (~60 k steps, about a minute): the share of valid designs
+    rises, and the deterministic evaluation ends above both its first valid evaluation and what the
+    final body scores with the actuators at rest, so the control policy, not only the design, has
+    learned. Jumper is the task where this shows at a smoke budget: a jump pays from the first
+    updates, while a gait (Walker, Pusher) needs ~100 paper iterations before the mean action
+    moves the body (docs/validation.md). Seeds 0, 1, 2 all pass (last three evaluations -0.00,
+    0.14, -0.04; first valid -0.10, -0.14, -1.17; at rest -0.13, the body all vertical actuators)."""
+    from cuco_bench.rollout import rollout
+    from tasks.jumper import Jumper
+    recs = _smoke_run("jumper", 60)
+    success = np.array([r["design_success"] for r in recs], dtype=float)
+    assert np.nanmean(success[-20:]) > np.nanmean(success[:20]) + 0.2, success
+    evals = [(r["eval_score"], r["design"]) for r in recs if r.get("design") is not None]
+    assert len(evals) >= 5 and recs[-1]["design"] is not None, evals
+    body = np.array(recs[-1]["design"])
+    n_act = int(np.isin(body, (3, 4)).sum())
+    at_rest = rollout("jumper", body, np.zeros((Jumper.max_steps - CuCoConfig().design_steps, n_act)))
+    late = np.mean([e for e, _ in evals[-3:]])
+    assert late > max(evals[0][0], at_rest["total_reward"]) + 0.05, (evals, at_rest["total_reward"])
+
+
+@pytest.mark.slow
+def test_smoke_run_learns_to_design_valid_bodies():
+    """The smoke preset on Walker's first stage for 100 iterations (~100 k steps, under two minutes):
+    the share of valid designs rises and the converged deterministic design is a valid body. (With
+    the linear value head this run collapses to invalid designs: 0.13 -> 0.02 over 80 iterations.)
+    (The deterministic evaluation of a walking gait is still flat at this budget: the test above.)"""
+    recs = _smoke_run("walker", 100)
     success = np.array([r["design_success"] for r in recs], dtype=float)
     early, late = np.nanmean(success[:20]), np.nanmean(success[-20:])
     assert late > early + 0.1, (early, late)
