@@ -216,6 +216,8 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
             if rd.summary_path.exists():
                 s = json.loads(rd.summary_path.read_text())
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
+                # finished without a body: the algorithm never produced a valid one (scored 0)
+                row["no_body"] = "best_body" in s and s["best_body"] is None
             else:
                 prog = rd.read_progress()
                 row["status"] = "partial" if prog else "started"

@@ -16,7 +16,8 @@ from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
 
 
 def aggregate(runs, tasks=TASKS, methods=METHODS):
-    """{task: {method: (mean, se, n finished, n expected-or-partial)}} from a load_runs DataFrame."""
+    """{task: {method: (mean, se, n finished, n unfinished, n finished without a valid body)}} from a
+    load_runs DataFrame."""
     out = {}
     for t in tasks:
         out[t] = {}
@@ -25,8 +26,12 @@ def aggregate(runs, tasks=TASKS, methods=METHODS):
             fin = sel[sel.status == "finished"] if len(sel) else sel
             scores = fin["final_score"].astype(float).to_numpy() if len(fin) else np.array([])
             se = scores.std(ddof=1) / math.sqrt(len(scores)) if len(scores) > 1 else (0.0 if len(scores) else math.nan)
-            out[t][m] = (scores.mean() if len(scores) else math.nan, se, len(scores), len(sel) - len(scores))
+            no_body = int(fin["no_body"].fillna(False).astype(bool).sum()) if len(fin) and "no_body" in fin else 0
+            out[t][m] = (scores.mean() if len(scores) else math.nan, se, len(scores), len(sel) - len(scores), no_body)
     return out
+
+
+SUP = {"3": "³", "4": "⁴"}
 
 
 def _cell(mean, se, bold, star, n=2):
@@ -102,7 +107,7 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
         pbest = max(TABLE1[t][m][0] for m in METHODS)
         row_md, row_tex = [TASK_NAMES[t]], [TASK_NAMES[t]]
         for m in METHODS:
-            mean, se, n, partial = agg[t][m]
+            mean, se, n, partial, no_body = agg[t][m]
             bound = UPPER_BOUND.get(t)
             c = _cell(mean, se, best is not None and mean == best, bound is not None and mean >= bound, n)
             if c is None:
@@ -112,11 +117,10 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
                 row_tex.append("--" + ("$^1$" if partial else "$^2$"))
             else:
                 s, bold = c
-                more = "³" if partial else ""  # the mean of the finished seeds; others still running
-                if partial:
-                    notes.add("3")
-                row_md.append(_md(s, bold) + more)
-                row_tex.append(_tex(s, bold) + ("$^3$" if partial else ""))
+                marks = ("3" if partial else "") + ("4" if no_body else "")
+                notes.update(marks)
+                row_md.append(_md(s, bold) + "".join(SUP[k] for k in marks))
+                row_tex.append(_tex(s, bold) + "".join(f"$^{k}$" for k in marks))
             pm, pse = TABLE1[t][m]
             ps = f"{'*' if t in UPPER_BOUND and pm >= UPPER_BOUND[t] else ''}{pm:.2f} ± {pse:.2f}"
             row_md.append(_md(ps, pm == pbest))
@@ -131,6 +135,11 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
         md.append("² no run of this method on this task in the results.")
     if "3" in notes:
         md.append("³ the mean of the finished seeds only; more runs of this cell are started but not finished.")
+    if "4" in notes:
+        which = ", ".join(f"{TASK_NAMES[t]} {METHOD_NAMES[m]} {agg[t][m][4]}/{agg[t][m][2]}"
+                          for t in TASKS for m in METHODS if agg[t][m][4])
+        md.append("⁴ runs in which no deterministic design was ever valid score 0 (the paper's reward for an "
+                  f"invalid body), not a gap: {which}.")
     md += ranking(agg) + [""]
     md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
               " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")

@@ -7,14 +7,15 @@ from reports.table1 import aggregate, main, render
 from cuco_bench.store import load_runs
 
 
-def fake_run(root, task, algo, seed, score=None, scale="smoke"):
+def fake_run(root, task, algo, seed, score=None, scale="smoke", no_body=False):
     d = root / scale / task / algo / f"seed-{seed}"
     d.mkdir(parents=True)
     (d / "config.json").write_text(json.dumps({"task": task, "algo": algo, "seed": seed, "scale": scale, "budget": 1}))
     if score is None:
         (d / "progress.csv").write_text("step,env_steps,best_score\n1,10,0.5\n")
     else:
-        (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score}))
+        (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score,
+                                                    "best_body": None if no_body else [[3]]}))
 
 
 def test_table1_from_run_directories(tmp_path):
@@ -23,17 +24,21 @@ def test_table1_from_run_directories(tmp_path):
     fake_run(tmp_path, "walker", "bo", 0, 3.0)
     fake_run(tmp_path, "walker", "cuco", 0)   # started, not finished
     fake_run(tmp_path, "walker", "bo", 1)     # a second seed still running beside a finished one
+    fake_run(tmp_path, "walker", "cuco-ncu", 0, 0.0, no_body=True)   # never a valid design: 0, marked
     agg = aggregate(load_runs(tmp_path / "smoke"))
-    mean, se, n, partial = agg["walker"]["ga"]
+    mean, se, n, partial, _ = agg["walker"]["ga"]
     assert (round(mean, 3), round(se, 3), n, partial) == (10.55, 0.05, 2, 0)
-    assert agg["walker"]["cuco"][2:] == (0, 1)
+    assert agg["walker"]["cuco"][2:4] == (0, 1)
+    assert agg["walker"]["cuco-ncu"][2:] == (1, 0, 1)
     md, tex = render(agg, "smoke", "seeds 0, 1")
     row = next(line for line in md.splitlines() if line.startswith("| Walker"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[1] == "—¹" and cells[3] == "—²"                    # partial run vs no run: different gaps
+    assert cells[1] == "—¹" and cells[3] == "0.00 ± –⁴"            # partial run; a finished run without a body
     assert cells[5] == "**\\*10.55 ± 0.05**" and 10.55 >= UPPER_BOUND["walker"]   # best mean, bound reached
     assert cells[9] == "3.00 ± –³"                      # one seed: no standard error; one more unfinished
-    assert "¹ runs started but not finished" in md and "² no run" in md and "³ the mean of the finished" in md
+    assert cells[7] == "—²"                                         # no run at all
+    for note in ("¹ runs started but not finished", "² no run", "³ the mean of the finished", "⁴ in some"):
+        assert note in md
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
