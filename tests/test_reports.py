@@ -37,8 +37,9 @@ def test_table1_from_run_directories(tmp_path):
     assert cells[5] == "**\\*10.55 ± 0.05**" and 10.55 >= UPPER_BOUND["walker"]   # best mean, bound reached
     assert cells[9] == "3.00 ± –³"                      # one seed: no standard error; one more unfinished
     assert cells[7] == "—²"                                         # no run at all
-    for note in ("¹ runs started but not finished", "² no run", "³ the mean of the finished", "⁴ in some"):
+    for note in ("¹ runs started but not finished", "² no run", "³ the mean of the finished", "⁴ runs in which"):
         assert note in md
+    assert "not a gap: Walker CuCo-NCU 1/1." in md
     assert r"\textbf{$^*$10.55 $\pm$ 0.05}" in tex
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "table1.md").exists() and (tmp_path / "out" / "table1.tex").exists()
