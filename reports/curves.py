@@ -48,7 +48,10 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
             if c is None:
                 continue
             mean, se, n = c
-            line, = ax.plot(grid, mean, label=f"{names.get(m, m)} ({int(n.max())} seeds)")
+            runs = sel[sel.algo == m]["run_dir"].nunique()
+            k = int(n.max())  # runs with a score: a CuCo run whose design was never valid has none
+            label = f"{k} seed{'s' * (k != 1)}" if k == runs else f"{k} of {runs} runs scored"
+            line, = ax.plot(grid, mean, label=f"{names.get(m, m)} ({label})")
             ax.fill_between(grid, mean - se, mean + se, alpha=0.2, color=line.get_color())
     ax.set_title(TASK_NAMES.get(task, task))
     ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
