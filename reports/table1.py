@@ -31,7 +31,7 @@ def aggregate(runs, tasks=TASKS, methods=METHODS):
     return out
 
 
-SUP = {"3": "³", "4": "⁴"}
+SUP = {"1": "¹", "2": "²", "3": "³", "4": "⁴"}  # the footnote marks
 
 
 def _cell(mean, se, bold, star, n=2):
@@ -110,17 +110,15 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
             mean, se, n, partial, no_body = agg[t][m]
             bound = UPPER_BOUND.get(t)
             c = _cell(mean, se, best is not None and mean == best, bound is not None and mean >= bound, n)
-            if c is None:
-                mark = "—¹" if partial else "—²"
-                notes.add("1" if partial else "2")
-                row_md.append(mark)
-                row_tex.append("--" + ("$^1$" if partial else "$^2$"))
-            else:
-                s, bold = c
+            if c is None:  # a gap: ¹ runs started, ² none
+                marks = "1" if partial else "2"
+                md_cell, tex_cell = "—", "--"
+            else:  # ³ unfinished runs left out of the mean, ⁴ runs that never had a valid body
                 marks = ("3" if partial else "") + ("4" if no_body else "")
-                notes.update(marks)
-                row_md.append(_md(s, bold) + "".join(SUP[k] for k in marks))
-                row_tex.append(_tex(s, bold) + "".join(f"$^{k}$" for k in marks))
+                md_cell, tex_cell = _md(*c), _tex(*c)
+            notes.update(marks)
+            row_md.append(md_cell + "".join(SUP[k] for k in marks))
+            row_tex.append(tex_cell + "".join(f"$^{k}$" for k in marks))
             pm, pse = TABLE1[t][m]
             ps = f"{'*' if t in UPPER_BOUND and pm >= UPPER_BOUND[t] else ''}{pm:.2f} ± {pse:.2f}"
             row_md.append(_md(ps, pm == pbest))

@@ -204,13 +204,12 @@ def test_smoke_run_raises_design_success_and_the_evaluation_score():
     recs = _smoke_run("jumper", 60)
     success = np.array([r["design_success"] for r in recs], dtype=float)
     assert np.nanmean(success[-20:]) > np.nanmean(success[:20]) + 0.2, success
-    evals = [(r["eval_score"], r["design"]) for r in recs if r.get("design") is not None]
+    evals = [r["eval_score"] for r in recs if r.get("design") is not None]  # valid deterministic designs
     assert len(evals) >= 5 and recs[-1]["design"] is not None, evals
     body = np.array(recs[-1]["design"])
     n_act = int(np.isin(body, (3, 4)).sum())
     at_rest = rollout("jumper", body, np.zeros((Jumper.max_steps - CuCoConfig().design_steps, n_act)))
-    late = np.mean([e for e, _ in evals[-3:]])
-    assert late > max(evals[0][0], at_rest["total_reward"]) + 0.05, (evals, at_rest["total_reward"])
+    assert np.mean(evals[-3:]) > max(evals[0], at_rest["total_reward"]) + 0.05, (evals, at_rest["total_reward"])
 
 
 @pytest.mark.slow
