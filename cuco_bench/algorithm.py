@@ -28,18 +28,22 @@ What an algorithm must do:
   unit of the algorithm's own work (one robot's training, one iteration), and ``ctx.map`` trains only
   the bodies that fit (the others come back as ``None``).
 - ``state_dict()`` returns everything needed to continue exactly (population, archives, models,
-  optimiser and random state: use the generator ``self.rng``, seeded from ``seed``, for all
-  randomness); ``load_state_dict(state)`` restores it. A resumed run then continues where it was.
+  optimiser and random state: use the generator ``self.rng`` for all randomness, and seed any other
+  generator (torch's, Python's ``random``) from ``self.run_seed`` or from ``self.rng``; both derive from
+  (task, algorithm, seed)); ``load_state_dict(state)`` restores it. A resumed run then continues where it was.
 - ``best()`` returns ``(body, controller)``: the best body found and a controller object with an
   ``obs_view`` attribute ("flat" or "modular"), a ``__call__(obs) -> action`` (deterministic, a batch
   of one) and a ``save(path)`` method; or ``(None, None)`` when the algorithm found no valid body at
   all (CuCo whose designs all failed): the run's final score is then 0, what a failed design earns.
+- ``summary()`` (optional) returns extra keys for the run's ``summary.json`` (CuCo: its best evaluation
+  beside the final one).
 - Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import typing
 from dataclasses import dataclass, fields
@@ -125,6 +129,27 @@ def _coerce(key, raw, typ):
     return raw
 
 
+def run_seed(task_world: str, algo: str, seed: int) -> int:
+    """The 63-bit seed of one run, derived from (task, algorithm, seed) by SHA-256: the root of every
+    generator the run uses (numpy's, torch's, neat-python's ``random``)."""
+    digest = hashlib.sha256(f"{task_world}|{algo}|{int(seed)}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
+
+
+def algorithm_id(cls) -> str:
+    """The name an algorithm class is registered under (its ``name``, else its registry entry, else its
+    class name): the same whether the class was built by the runner or directly."""
+    if getattr(cls, "name", ""):
+        return cls.name
+    from .registry import algorithm_specs
+    spec = f"{cls.__module__}:{cls.__qualname__}"
+    for name, s in algorithm_specs().items():
+        mod, _, attr = s.partition(":")
+        if s == spec or (attr == cls.__qualname__ and cls.__module__.startswith(mod)):
+            return name
+    return cls.__name__.lower()
+
+
 class Algorithm:
     """Base class of co-design algorithms (see the module docstring for the contract)."""
 
@@ -137,7 +162,10 @@ class Algorithm:
         self.config = config
         self.seed = int(seed)
         self.ctx = ctx
-        self.rng = np.random.default_rng(np.random.SeedSequence(self.seed))
+        # every generator of the run derives from (task, algorithm, seed): seed 0 of GA on Walker and
+        # seed 0 of GA on Pusher are independent draws, as are seed 0 of CuCo and of CuCo-NCU
+        self.run_seed = run_seed(self.task.world, algorithm_id(type(self)), self.seed)
+        self.rng = np.random.default_rng(np.random.SeedSequence(self.run_seed))
         self.finished = False
 
     def step(self) -> dict:
@@ -151,6 +179,10 @@ class Algorithm:
 
     def best(self):
         raise NotImplementedError
+
+    def summary(self) -> dict:
+        """Extra keys for the run's summary.json, beside the runner's test of :meth:`best` (optional)."""
+        return {}
 
     # helpers for algorithms
     def rng_state(self) -> dict:

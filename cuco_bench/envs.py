@@ -116,18 +116,21 @@ def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
     """One episode of ``controller`` (``controller(obs) -> action`` on a batch of one; its ``obs_view``
     and ``design_shape`` attributes, if any, choose the view) on ``body`` from the task's start.
 
+    A controller's ``max_steps`` attribute, if set, cuts the episode after that many steps (CuCo's
+    controllers: the task's limit less the design steps that precede control in its episodes).
     Returns (total reward, steps); ``on_step(batch, action, done)`` is called after every step. Evaluation,
     tests and replays all run through here; none of it counts in a budget.
     """
     from .registry import resolve_task
     batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
                       design_shape=getattr(controller, "design_shape", None))
+    limit = getattr(controller, "max_steps", None)
     obs, total, steps = batch.observations(), 0.0, 0
     while True:
         action = controller(obs)
         obs, r, term, trunc, _ = batch.step(action)
         total, steps = total + float(r[0]), steps + 1
-        done = bool(term[0] or trunc[0])
+        done = bool(term[0] or trunc[0]) or (limit is not None and steps >= limit)
         if on_step is not None:
             on_step(batch, action, done)
         if done:
@@ -212,6 +215,9 @@ class TaskBatch:
             ac.append(w.act_cells[:, 0] * self.design_shape[1] + w.act_cells[:, 1])
         self.v_world, self.v_cell = np.concatenate(vw), np.concatenate(vc)
         self.v_mat, self.v_pts = np.concatenate(vm).astype(np.float32), np.concatenate(vp)
+        # the modular view's action k drives the actuator in cell k. Departure from CuCo's code, on
+        # purpose: there outputs come in non-empty-first token order but are mapped by grid cell, so they
+        # drive the wrong voxels; here token order is grid order, and each output drives its own voxel
         self.a_flat = np.concatenate(aw) * G + np.concatenate(ac)                   # into actions.ravel()
         self.mask = np.ones((n, G), dtype=np.int8)
         self.mask[self.v_world, self.v_cell] = 0
@@ -299,6 +305,19 @@ class TaskBatch:
         self.t += 1
         trunc = (self.t >= self.task.max_steps) & ~term
         return self.observations(), r, term, trunc, {"unstable": unstable}
+
+    def state_dict(self) -> dict:
+        """The batch's bodies, step counters and simulator state (numpy arrays and lists)."""
+        return {"bodies": [b.tolist() for b in self.bodies], "t": self.t.copy(), "sim": self.sim.state_dict()}
+
+    def load_state_dict(self, d: dict) -> None:
+        """Continue exactly from a :meth:`state_dict` of a batch of the same task and view."""
+        for i, body in enumerate(d["bodies"]):
+            if not np.array_equal(self.bodies[i], np.asarray(body)):
+                self.set_body(i, body)
+        self.sim.load_state_dict(d["sim"])
+        self.t[:] = np.asarray(d["t"])
+        self.state = self._observe()
 
     def set_body(self, i: int, body) -> None:
         """Put a new body in env ``i`` (reset there); the other envs keep their state."""

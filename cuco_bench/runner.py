@@ -201,6 +201,7 @@ def run_job(job: Job, report=None) -> dict:
                    "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": step,
                    "wall_time": time.perf_counter() - start,
                    "best_body": None if body is None else np.asarray(body).tolist()}
+        summary.update(algo.summary())  # what an algorithm keeps beside its final score
         atomic_write_json(rd.summary_path, summary)
         return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except ValueError as exc:

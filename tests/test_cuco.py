@@ -159,19 +159,122 @@ def test_cppn_variant_draws_the_whole_body_in_one_step():
     assert algo.policy.nca.coords.shape == (25, 3)                                     # a new CPPN
 
 
-def test_cuco_state_round_trip():
-    import pickle
+def _weights_only_round_trip(obj):
+    import io
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    buf.seek(0)
+    return torch.load(buf, weights_only=True)
+
+
+def test_cuco_state_round_trip_continues_exactly():
+    """Through torch.save / torch.load(weights_only=True), mid-episode: the next iteration is the same."""
     cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=32, stage_sizes="3", epochs=1, minibatches=1)
     a = CuCo("walker", cfg, 0, Context("walker", 10 ** 6, "smoke"))
     a.step()
-    state = pickle.loads(pickle.dumps(a.state_dict()))
+    state = _weights_only_round_trip(a.state_dict())
     b = CuCo("walker", cfg, 5, Context("walker", 10 ** 6, "smoke"))
     b.load_state_dict(state)
     assert b.iteration == 1 and b.ppo.update_idx == a.ppo.update_idx
     for k, v in a.policy.state_dict().items():
         assert torch.equal(v, b.policy.state_dict()[k])
     assert np.array_equal(a.norm.tok.mean, b.norm.tok.mean)
-    b.step()  # and it goes on
+    assert np.array_equal(a.env.t, b.env.t) and np.array_equal(a.env.batch.sim.pos, b.env.batch.sim.pos)
+    rng = torch.get_rng_state()        # the two runs share torch's global generator in this process
+    ra = a.step()
+    torch.set_rng_state(rng)
+    rb = b.step()
+    keep = lambda r: repr({k: v for k, v in r.items() if k not in ("rollout_s", "update_s")})  # noqa: E731
+    assert keep(ra) == keep(rb)
+    for k, v in a.policy.state_dict().items():
+        assert torch.equal(v, b.policy.state_dict()[k])
+
+
+def test_each_task_draws_its_own_initial_networks():
+    """Every generator derives from (task, algorithm, seed): seed 0 on Walker and on Pusher (and CuCo
+    and CuCo-NCU on one task) start from different NCAs."""
+    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=32, stage_sizes="3")
+    nca = lambda algo, task: algo(task, cfg, 0, Context(task, 10 ** 6, "smoke")).policy.nca.net[0].weight  # noqa: E731
+    w = nca(CuCo, "walker")
+    assert not torch.equal(w, nca(CuCo, "pusher"))
+    assert not torch.equal(w, nca(resolve_algorithm("cuco-ncu"), "walker"))
+    assert torch.equal(w, nca(CuCo, "walker"))                         # and the same run draws the same
+
+
+def test_the_nca_reads_raw_type_ids_and_its_critic_a_third_of_them():
+    env = DesignControlEnv("walker", 1, 3, seed_grid=np.array([[0, 4, 0], [3, 1, 2], [0, 0, 0]]))
+    obs, _ = env.reset()
+    assert obs["design"][0, 4].tolist() == [0, 4, 0, 3, 1, 2, 0, 0, 0]   # the centre cell's neighbourhood
+    policy = CuCoPolicy(3, obs["task"].shape[1])
+    seen = {}
+    real = policy.critic.forward
+
+    def spy(tokens, task, mask=None):
+        seen["x"] = tokens
+        return real(tokens, task, mask)
+
+    policy.critic.forward = spy
+    policy.act({k: torch.as_tensor(v) for k, v in obs.items()})
+    assert torch.allclose(seen["x"][0, 4], torch.tensor([0, 4, 0, 3, 1, 2, 0, 0, 0]) / 3.0)
+
+
+def test_networks_are_initialised_and_activated_as_the_official_ones():
+    torch.manual_seed(0)
+    p = CuCoPolicy(7, 8, task_mlp=True, learn_std=True, init_std=1.0)
+    for net in (p.actor, p.critic):
+        assert 0.9 < net.pos.std().item() < 1.1                           # N(0, 1)
+        assert net.embed.weight.abs().max() <= 0.1
+        last = net.decoder[-1]
+        assert last.weight.abs().max() <= 0.1 and torch.count_nonzero(last.bias) == 0
+        assert isinstance(net.task_mlp[-1], torch.nn.ReLU)                 # the task-obs MLP ends in a ReLU
+    assert isinstance(p.actor.decoder[1], torch.nn.Tanh) and isinstance(p.critic.decoder[1], torch.nn.ReLU)
+    assert p.log_std.shape == (49,) and torch.all(p.log_std == 0)        # Jumper: one learnable std per token
+
+
+def _small_cuco(task="walker", stage_sizes="3,5"):
+    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=32, stage_sizes=stage_sizes, epochs=1,
+                              minibatches=1)
+    return CuCo(task, cfg, 0, Context(task, 10 ** 6, "smoke"))
+
+
+def _force_design(algo, material):
+    """Make the NCA's argmax ``material`` everywhere (rigid: every design fails, no actuator)."""
+    with torch.no_grad():
+        last = algo.policy.nca.net[-1]
+        last.weight.zero_()
+        last.bias.fill_(-10.0)
+        last.bias[material] = 10.0
+
+
+def test_a_failed_evaluation_scores_zero_and_the_next_stage_starts_from_the_plain_seed():
+    algo = _small_cuco()
+    _force_design(algo, 3)                          # all horizontal actuators: a valid design
+    score, design = algo._evaluate()
+    assert design is not None
+    _force_design(algo, 1)                          # all rigid: fails
+    algo.iters_per_stage = 1
+    rec = algo.step()                               # the stage's final evaluation fails ...
+    assert rec["eval_score"] == 0.0 and rec["design"] is None
+    assert algo.stage == 1 and np.array_equal(algo.seed_grid, seed_design(5))  # ... so: the plain seed
+
+
+def test_final_performance_is_the_final_evaluation_and_its_test_counts_the_design_steps():
+    from cuco_bench.envs import play_episode
+    from tasks.walker import Walker
+    algo = _small_cuco(stage_sizes="3")
+    _force_design(algo, 3)
+    algo.iters_per_stage = 1
+    rec = algo.step()
+    body, controller = algo.best()
+    assert np.array_equal(body, np.array(rec["design"]))
+    assert controller.max_steps == Walker.max_steps - algo.config.design_steps
+    total, steps = play_episode("walker", body, controller)
+    assert steps == Walker.max_steps - algo.config.design_steps and abs(total - rec["eval_score"]) < 1e-9
+    assert algo.summary()["final_eval_score"] == rec["eval_score"]
+    _force_design(algo, 1)                          # the next final evaluation fails: the run scores 0
+    algo.step()
+    assert algo.best() == (None, None) and algo.summary()["final_eval_score"] == 0.0
+    assert algo.summary()["best_eval_score"] == max(rec["eval_score"], 0.0)
 
 
 def _smoke_run(task, iterations, seed=0):

@@ -20,7 +20,7 @@ import torch
 
 from cuco_bench.algorithm import AlgoConfig, Algorithm, check_scale
 from cuco_bench.rl.normalize import RunningMeanStd
-from cuco_bench.rl.ppo import PPO, PPOConfig
+from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
 
 from .design_env import DESIGN_STEPS, DesignControlEnv, centre, seed_design
 from .policy import CuCoPolicy
@@ -107,7 +107,8 @@ class CuCoObsNorm:
 
 
 def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS, rule="nca"):
-    """One deterministic episode (argmax design, mean control): (return, final design, success)."""
+    """One deterministic episode (argmax design, mean control) within the task's step limit, design
+    steps included: (return, final design, success). A failed design scores 0, the official rule."""
     env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule)
     obs, _ = env.reset()
     total = 0.0
@@ -123,14 +124,22 @@ def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESI
     return (total if success else 0.0), (env.batch.bodies[0].copy() if success else None), success
 
 
+CONTROLLER_FORMAT = "cuco-bench-cuco/1"
+
+
 class CuCoController:
-    """The final policy as the runner tests it: modular observations of a body on the stage's grid."""
+    """The final policy as the runner tests it: modular observations of a body on the stage's grid.
+
+    ``max_steps`` is the task's step limit less the design steps: a CuCo episode designs first, inside
+    the same limit, so the runner's test episodes control for exactly as long as training evaluations.
+    """
 
     obs_view = "modular"
 
-    def __init__(self, policy: CuCoPolicy, norm: CuCoObsNorm, size: int, body=None):
+    def __init__(self, policy: CuCoPolicy, norm: CuCoObsNorm, size: int, body=None, max_steps=None):
         self.policy, self.norm, self.size, self.body = policy, norm, size, body
         self.design_shape = (size, size)
+        self.max_steps = None if max_steps is None else int(max_steps)
 
     def __call__(self, obs):
         n, G = obs["tokens"].shape[:2]
@@ -146,27 +155,43 @@ class CuCoController:
         from cuco_bench.store import atomic_write_bytes
         import io
         buf = io.BytesIO()
-        torch.save({"format": "cuco-bench-cuco/1", "spec": self.policy.spec_kw, "state_dict": self.policy.state_dict(),
-                    "norm": self.norm.state_dict(), "size": self.size,
+        torch.save({"format": CONTROLLER_FORMAT, "spec": dict(self.policy.spec_kw),
+                    "state_dict": self.policy.state_dict(), "norm": plain(self.norm.state_dict()),
+                    "size": int(self.size), "max_steps": self.max_steps,
                     "body": None if self.body is None else np.asarray(self.body).tolist()}, buf)
         atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path):
-        data = torch.load(path, weights_only=False)
-        policy = CuCoPolicy(**data["spec"])
-        policy.load_state_dict(data["state_dict"])
-        norm = CuCoObsNorm(data["spec"]["task_dim"])
-        norm.load_state_dict(data["norm"])
-        return cls(policy, norm, data["size"], data["body"])
+        """A controller written by :meth:`save`. Never runs code from the file: tensors and plain
+        containers only (``weights_only=True``), the format tag checked before anything is used."""
+        try:
+            data = torch.load(path, weights_only=True)
+        except Exception as exc:
+            raise ValueError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
+                             f"({exc.__class__.__name__})") from None
+        if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
+            raise ValueError(f"{str(path)!r} is not a cuco-bench CuCo controller file")
+        try:
+            policy = CuCoPolicy(**data["spec"])
+            policy.load_state_dict(data["state_dict"])
+            norm = CuCoObsNorm(data["spec"]["task_dim"])
+            norm.load_state_dict(unplain(data["norm"]))
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise ValueError(f"CuCo controller file {str(path)!r} is damaged "
+                             f"({exc.__class__.__name__}: {str(exc).splitlines()[0][:120]})") from None
+        return cls(policy, norm, int(data["size"]), data["body"], data.get("max_steps"))
 
 
 class CuCo(Algorithm):
+    """CuCo and its variants; its Table 1 number is the final performance: the last stage's final
+    deterministic evaluation (the runner re-tests that design and policy), a failed design scoring 0."""
+
     Config = CuCoConfig
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        torch.manual_seed(self.seed)
+        torch.manual_seed(self.run_seed)
         sizes = [int(x) for x in config.stage_sizes.split(",") if x.strip()] or [s[0] for s in self.task.curriculum]
         if max(sizes) > self.task.design_space[0]:
             raise ValueError(f"stage_sizes {config.stage_sizes!r} exceed {self.task.__name__}'s design space "
@@ -178,10 +203,18 @@ class CuCo(Algorithm):
         self.rule = "direct" if config.design_policy == "cppn" else "nca"
         self.stage, self.iter_in_stage, self.iteration = 0, 0, 0
         self.seed_grid = seed_design(self.stages[0])
-        self.last_design = None      # the latest deterministic design (the next stage's seed)
-        self.best_by_size = {}       # stage size -> (score, body, policy state, norm state, policy spec)
+        # the latest deterministic evaluation: (iteration, stage size, score, design or None if it failed);
+        # at a stage's end it is the stage's final evaluation, whose design seeds the next stage
+        self.last_eval = None
+        self.best_by_size = {}       # stage size -> (best evaluation score, its design)
+        self.best_eval = None        # (score, design, size) of the best evaluation of any stage, failed ones included
         self.ppo = self.env = self.policy = None
         self._start_stage(inherit_from=None)
+
+    @property
+    def last_design(self):
+        """The latest deterministic design, None if it failed (or before the first evaluation)."""
+        return None if self.last_eval is None else self.last_eval[3]
 
     # ------------------------------------------------------------------ stages
     def _new_policy(self, size):
@@ -193,7 +226,9 @@ class CuCo(Algorithm):
         env = DesignControlEnv(self.task, 1, size)
         return env.single_observation_space["task"].shape[0]
 
-    def _start_stage(self, inherit_from):
+    def _start_stage(self, inherit_from, ppo_seed=None):
+        """Build the stage's env, policy (inheriting from ``inherit_from``) and PPO. ``ppo_seed`` None:
+        draw it from the run's generator (a new stage); given: a rebuild that a checkpoint then overwrites."""
         size = self.stages[self.stage]
         if self.env is not None:
             self.ctx.retire(self.env)
@@ -217,12 +252,14 @@ class CuCo(Algorithm):
             policy.load_state_dict(keep, strict=False)
         self.policy = policy
         self.norm = CuCoObsNorm(policy.task_dim)
-        self.ppo = PPO(self.env, policy, self.config.ppo(), seed=int(self.rng.integers(2 ** 31)), obs_norm=self.norm)
+        seed = int(self.rng.integers(2 ** 31)) if ppo_seed is None else int(ppo_seed)
+        self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm)
         self.iter_in_stage = 0
 
     def _next_stage(self):
         self.stage += 1
         size = self.stages[self.stage]
+        # the next stage starts from the stage's final evaluation's design, or the plain seed if it failed
         if self.config.inherit_morphology and not self.jumper and self.last_design is not None:
             self.seed_grid = centre(self.last_design, size)
         else:
@@ -246,59 +283,85 @@ class CuCo(Algorithm):
                "update_s": self.ppo.timings.update, "entropy": stats["entropy"], "approx_kl": stats["approx_kl"]}
         stage_end = self.iter_in_stage >= self.iters_per_stage
         if self.iter_in_stage % self.config.eval_interval == 0 or stage_end or self.ctx.remaining == 0:
-            score, design, ok = rollout_deterministic(self.task, size, self.seed_grid, self.policy, self.norm,
-                                                      self.config.design_steps, self.rule)
+            score, design = self._evaluate()
             rec["eval_score"] = score
-            rec["design"] = design.tolist() if ok else None
-            if ok:
-                self.last_design = design
-                if size not in self.best_by_size or score > self.best_by_size[size][0]:
-                    self.best_by_size[size] = (score, design, copy.deepcopy(self.policy.state_dict()),
-                                               copy.deepcopy(self.norm.state_dict()), dict(self.policy.spec_kw))
-        best = self._best_entry()
+            rec["design"] = None if design is None else design.tolist()
+        best = self.best_by_size.get(max(self.best_by_size)) if self.best_by_size else None
         rec["best_score"] = best[0] if best else float("nan")
-        rec["best_body"] = best[1].tolist() if best else None
+        rec["best_body"] = None if best is None or best[1] is None else best[1].tolist()
         if stage_end and self.stage < len(self.stages) - 1:
             self._next_stage()
         return rec
 
+    def _evaluate(self):
+        """The deterministic evaluation (a failed design scores 0 and counts); returns (score, design)."""
+        size = self.stages[self.stage]
+        score, design, ok = rollout_deterministic(self.task, size, self.seed_grid, self.policy, self.norm,
+                                                  self.config.design_steps, self.rule)
+        self.last_eval = (self.iteration, size, score, design if ok else None)
+        if size not in self.best_by_size or score > self.best_by_size[size][0]:
+            self.best_by_size[size] = (score, design if ok else None)
+        if self.best_eval is None or score > self.best_eval[0]:
+            self.best_eval = (score, design if ok else None, size)
+        return score, (design if ok else None)
+
     # ------------------------------------------------------------------ state
     def state_dict(self):
-        return {"rng": self.rng_state(), "torch_rng": torch.get_rng_state(), "stage": self.stage,
-                "iter_in_stage": self.iter_in_stage, "iteration": self.iteration, "seed_grid": self.seed_grid,
-                "last_design": self.last_design, "best_by_size": self.best_by_size, "ppo": self.ppo.state_dict(),
-                "env": {"designs_done": self.env.designs_done, "designs_failed": self.env.designs_failed}}
+        """Everything the run continues from, as tensors and plain containers: the generators, the
+        stage, the evaluations so far, PPO (weights, optimiser, normalisers, the rollout's position) and
+        the envs mid-episode (grids, bodies, simulator state)."""
+        def arr(x):
+            return None if x is None else np.asarray(x).tolist()
+        return plain({
+            "rng": self.rng_state(), "torch_rng": torch.get_rng_state(), "stage": self.stage,
+            "iter_in_stage": self.iter_in_stage, "iteration": self.iteration, "seed_grid": arr(self.seed_grid),
+            "last_eval": None if self.last_eval is None else [*self.last_eval[:3], arr(self.last_eval[3])],
+            "best_by_size": {int(k): [v[0], arr(v[1])] for k, v in self.best_by_size.items()},
+            "best_eval": None if self.best_eval is None else [self.best_eval[0], arr(self.best_eval[1]),
+                                                              self.best_eval[2]],
+            "ppo": self.ppo.state_dict(), "env": self.env.state_dict()})
 
     def load_state_dict(self, s):
+        def arr(x):
+            return None if x is None else np.asarray(x, dtype=np.int64)
+        self.stage, self.seed_grid = int(s["stage"]), arr(s["seed_grid"])
+        self._start_stage(inherit_from=None, ppo_seed=0)  # rebuilt, then overwritten below: draws nothing
+        self.iter_in_stage, self.iteration = int(s["iter_in_stage"]), int(s["iteration"])
+        le = s["last_eval"]
+        self.last_eval = None if le is None else (int(le[0]), int(le[1]), float(le[2]), arr(le[3]))
+        self.best_by_size = {int(k): (float(v[0]), arr(v[1])) for k, v in s["best_by_size"].items()}
+        be = s["best_eval"]
+        self.best_eval = None if be is None else (float(be[0]), arr(be[1]), int(be[2]))
+        self.ppo.load_state_dict(s["ppo"])
+        self.env.load_state_dict(unplain(s["env"]))
         self.set_rng_state(s["rng"])
-        self.stage, self.seed_grid = s["stage"], s["seed_grid"]
-        self._start_stage(inherit_from=None)
-        self.iter_in_stage, self.iteration = s["iter_in_stage"], s["iteration"]
-        self.last_design, self.best_by_size = s["last_design"], s["best_by_size"]
-        p = s["ppo"]
-        self.policy.load_state_dict(p["policy"])
-        self.ppo.optimizer.load_state_dict(p["optimizer"])
-        self.norm.load_state_dict(p["obs_norm"])
-        if p["rew_norm"] is not None:
-            self.ppo.rew_norm.load_state_dict(p["rew_norm"])
-        self.ppo.update_idx = p["update_idx"]
-        self.env.designs_done, self.env.designs_failed = s["env"]["designs_done"], s["env"]["designs_failed"]
         torch.set_rng_state(s["torch_rng"])
 
-    def _best_entry(self):
-        """The best evaluation of the largest stage reached (the target design space, at the end)."""
-        return self.best_by_size[max(self.best_by_size)] if self.best_by_size else None
+    def summary(self) -> dict:
+        """What the run's summary.json keeps beside the final score: the best evaluation of any stage."""
+        le, be = self.last_eval, self.best_eval
+        return {"final_eval_score": None if le is None else le[2],
+                "final_eval_iteration": None if le is None else le[0],
+                "best_eval_score": None if be is None else be[0],
+                "best_eval_size": None if be is None else be[2],
+                "best_eval_body": None if be is None or be[1] is None else be[1].tolist()}
 
     def best(self):
-        if not self.best_by_size:  # no deterministic design was ever valid: that policy scores 0
+        """The final design and the current policy: the last stage's final evaluation, re-run if the
+        run stopped on an iteration without one. ``(None, None)`` when that design failed: it scores 0."""
+        if self.last_eval is None or self.last_eval[0] != self.iteration or self.last_eval[1] != self.stages[self.stage]:
+            self._evaluate()
+        design = self.last_eval[3]
+        if design is None:
             return None, None
-        size = max(self.best_by_size)
-        score, body, state, norm_state, spec = self.best_by_size[size]
-        policy = CuCoPolicy(**spec)
-        policy.load_state_dict(state)
+        size = self.stages[self.stage]
+        policy = CuCoPolicy(**self.policy.spec_kw)
+        policy.load_state_dict(copy.deepcopy(self.policy.state_dict()))
         norm = CuCoObsNorm(policy.task_dim)
-        norm.load_state_dict(norm_state)
-        return np.asarray(body), CuCoController(policy, norm, size, body)
+        norm.load_state_dict(copy.deepcopy(self.norm.state_dict()))
+        limit = DesignControlEnv(self.task, 1, size, design_steps=self.config.design_steps).max_steps
+        return np.asarray(design), CuCoController(policy, norm, size, design,
+                                                  max_steps=limit - self.config.design_steps)
 
 
 # variant name -> the settings it switches (everything else is CuCo's)

@@ -11,8 +11,8 @@ design steps count toward the task's step limit and earn 0.
 Observations (a dict, the same keys in both phases):
 
 - ``phase``: Ψ, 1 during design, 0 during control;
-- ``design``: (S*S, 9) every cell's Moore neighbourhood of types, divided by 4 (what the NCA and the
-  design-step critic read);
+- ``design``: (S*S, 9) every cell's Moore neighbourhood of types, the raw ids 0-4: the NCA reads them
+  as they are and the design-step critic divides them by 3, as the official code does;
 - ``tokens``, ``mask``, ``task``: the task's modular view (zeros during design);
 - ``act_mask``: 1 where the cell is an actuator (the control outputs that drive something).
 
@@ -90,7 +90,7 @@ class DesignControlEnv(VectorEnv):
         G, k = size * size, self.batch.single_observation_space["task"].shape[0]
         self.single_observation_space = spaces.Dict({
             "phase": spaces.Box(0.0, 1.0, (1,), np.float32),
-            "design": spaces.Box(0.0, 1.0, (G, 9), np.float32),
+            "design": spaces.Box(0.0, 4.0, (G, 9), np.float32),
             "tokens": spaces.Box(-OBS_BOUND, OBS_BOUND, (G, 9), np.float32),
             "mask": spaces.MultiBinary(G),
             "act_mask": spaces.MultiBinary(G),
@@ -114,7 +114,7 @@ class DesignControlEnv(VectorEnv):
         act[design_phase] = 0
         obs["act_mask"] = act
         obs["phase"] = design_phase.astype(np.float32)[:, None]
-        obs["design"] = (neighbourhoods(self.grids) / 4.0).astype(np.float32)
+        obs["design"] = neighbourhoods(self.grids).astype(np.float32)
         return obs
 
     def batch_types(self) -> np.ndarray:
@@ -174,6 +174,18 @@ class DesignControlEnv(VectorEnv):
             self._reset_envs(idx)
             obs = self._observations()
         return obs, reward, term, trunc, info
+
+    def state_dict(self) -> dict:
+        """Where every episode stands (grids, steps, the worlds' bodies and simulator state) and the
+        design counters: a rebuilt env continues bit-identically after :meth:`load_state_dict`."""
+        return {"grids": self.grids.copy(), "t": self.t.copy(), "designs_done": self.designs_done,
+                "designs_failed": self.designs_failed, "batch": self.batch.state_dict()}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.grids[...] = np.asarray(d["grids"], dtype=np.int64)
+        self.t[...] = np.asarray(d["t"], dtype=np.int64)
+        self.designs_done, self.designs_failed = int(d["designs_done"]), int(d["designs_failed"])
+        self.batch.load_state_dict(d["batch"])
 
     def design_success_rate(self) -> float:
         total = self.designs_done + self.designs_failed

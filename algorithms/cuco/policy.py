@@ -1,22 +1,29 @@
-"""CuCo's networks (DESIGN §5): the NCA design policy, the transformer control policy, and the critic.
+"""CuCo's networks (paper §4, Appendix B): the NCA design policy, the transformer control policy, and
+the critic, with the official code's initialisations and activations.
 
 Control: tokens (one per grid cell, 9 numbers) -> Linear(9, 64) * sqrt(64) -> + a learnable position
 embedding indexed by the token's cell -> one pre-LayerNorm transformer encoder layer (1 head, d 64,
 ff 128, ReLU, no dropout, empty cells masked as keys) -> per token, a decoder MLP (64 hidden, tanh)
-over [encoder output, task obs, the token's own input] -> mean action through tanh. Output k drives
-the voxel of token k. Gaussian with a fixed std 0.2 (Jumper: a learnable one, initially 1.0).
-With ``attention=False`` (CuCo-NAT) the encoder is a per-token MLP instead.
+over [encoder output, task obs, the token's own input] -> mean action through tanh. Gaussian with a
+fixed std 0.2 per token (Jumper: a learnable one per token, initially 1.0). With ``attention=False``
+(CuCo-NAT) the encoder is a per-token MLP instead. Initialisation: token embedding weight and the
+decoder's last layer U(-0.1, 0.1) (the latter with a zero bias), position embedding N(0, 1).
 
-Critic: the same architecture with its own weights; a control step's value is the mean of the
-per-voxel values over non-empty voxels; a design step's value reads the design grid's neighbourhood
-tokens with the task obs set to zero, no mask, mean over all cells. The per-voxel values pass through a
-ReLU, as in the official code (``value_head="relu"``), so no state is valued below a failed design's 0:
-with a linear head (``value_head="linear"``) the critic learns V < 0 while early control loses ground,
-an invalid design (return 0) then earns a positive advantage, and the NCA learns to fail (see
-:class:`algorithms.cuco.algorithm.CuCoConfig`).
+Critic: the same architecture with its own weights, its decoder's hidden activation ReLU; a control
+step's value is the mean of the per-voxel values over non-empty voxels; a design step's value reads the
+design grid's neighbourhood tokens (type ids / 3) with the task obs set to zero, no mask, mean over all
+cells. The per-voxel values pass through a ReLU, as in the official code (``value_head="relu"``), so no
+state is valued below a failed design's 0: with a linear head (``value_head="linear"``) the critic
+learns V < 0 while early control loses ground, an invalid design (return 0) then earns a positive
+advantage, and the NCA learns to fail (see :class:`algorithms.cuco.algorithm.CuCoConfig`).
 
-Design: the NCA, a shared MLP 9 -> 64 -> 64 (tanh) -> 5 logits per cell over its Moore neighbourhood.
-A design step's log-probability and entropy sum over all cells.
+Design: the NCA, a shared MLP 9 -> 64 -> 64 (tanh) -> 5 logits per cell over its Moore neighbourhood
+of raw type ids 0-4. A design step's log-probability and entropy sum over all cells.
+
+Two departures from the official code, on purpose (the third, bootstrapping at time-limit cuts, is in
+:mod:`cuco_bench.rl.gae`): tokens stay in the grid's row-major order and output k drives the voxel of
+token k (the official code orders tokens non-empty-first but maps its outputs by grid cell, so outputs
+drive the wrong voxels), and the position embedding is indexed by the cell (see :class:`TokenNet`).
 """
 
 from __future__ import annotations
@@ -71,17 +78,28 @@ class TokenNet(nn.Module):
         if out not in OUTPUTS:
             raise ValueError(f"output {out!r} is not valid; valid: {', '.join(OUTPUTS)}")
         self.d, self.attention, self.out = d, attention, out
+        # initialisations and activations as the official TransformerModel: the token embedding's weight
+        # U(-0.1, 0.1) (its bias keeps torch's default), the position embedding N(0, 1)
         self.embed = nn.Linear(9, d)
-        self.pos = nn.Parameter(torch.zeros(n_cells, d))
-        nn.init.normal_(self.pos, std=0.02)
+        nn.init.uniform_(self.embed.weight, -0.1, 0.1)
+        # Departure from the official code, on purpose: the embedding is indexed by the token's cell in
+        # the design grid (the official one by the token's place among non-empty-first tokens), so a
+        # voxel keeps its embedding when other cells change.
+        self.pos = nn.Parameter(torch.randn(n_cells, d))
         if attention:
             self.encoder = nn.TransformerEncoderLayer(d, nhead=1, dim_feedforward=ff, dropout=0.0,
                                                       activation="relu", batch_first=True, norm_first=True)
         else:
             self.encoder = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, ff), nn.ReLU(), nn.Linear(ff, d))
-        self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim)) \
+        # Jumper's and Thrower's task-observation encoder: task obs -> 32 -> task obs, ReLU after both
+        self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU()) \
             if task_mlp and task_dim else None
-        self.decoder = nn.Sequential(nn.Linear(d + task_dim + 9, 64), nn.Tanh(), nn.Linear(64, 1))
+        # the decoder's hidden activation: tanh for the actor, ReLU for the critic; its last layer
+        # U(-0.1, 0.1) with a zero bias
+        hidden_act = nn.Tanh() if out == "tanh" else nn.ReLU()
+        self.decoder = nn.Sequential(nn.Linear(d + task_dim + 9, 64), hidden_act, nn.Linear(64, 1))
+        nn.init.uniform_(self.decoder[-1].weight, -0.1, 0.1)
+        nn.init.zeros_(self.decoder[-1].bias)
 
     def forward(self, tokens, task, mask=None):
         """tokens (B, G, 9), task (B, k), mask (B, G) True where empty (or None) -> (B, G)."""
@@ -123,7 +141,7 @@ class CuCoPolicy(nn.Module):
         self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)  # "nca": the design policy
         self.actor = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out="tanh")
         self.critic = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out=value_head)
-        log_std = torch.full((1,), math.log(init_std))
+        log_std = torch.full((G,), math.log(init_std))  # one per token (output), as the official
         if learn_std:
             self.log_std = nn.Parameter(log_std)
         else:
@@ -147,7 +165,8 @@ class CuCoPolicy(nn.Module):
     def _design_value(self, obs):
         design = obs["design"]
         zeros = torch.zeros(design.shape[0], self.task_dim, dtype=design.dtype)
-        return self.critic(design, zeros, None).mean(-1)
+        # the official design critic reads the type ids divided by 3 (the NCA reads them raw)
+        return self.critic(design / 3.0, zeros, None).mean(-1)
 
     def _gauss_logp(self, x, mean, act_mask):
         ls = self.log_std

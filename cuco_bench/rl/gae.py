@@ -3,6 +3,10 @@
 At a true termination the next value is 0; at a time-limit cut (truncation) it is the value of the
 final observation of the cut episode, V(s_T), because the episode could have gone on; elsewhere it
 is the value of the next observation. The recursion never crosses an episode boundary.
+
+Departure from both official implementations, on purpose and for every method: CuCo's code gives a
+time-limit cut zero advantage and EvoGym's baselines treat it as a termination; bootstrapping from
+V(s_T) is the correct estimator of the return of a cut episode.
 """
 
 from __future__ import annotations
@@ -38,3 +42,9 @@ def compute_gae(rewards, values, next_values, terminated, truncated, gamma: floa
          np.ascontiguousarray(terminated, dtype=np.bool_), np.ascontiguousarray(truncated, dtype=np.bool_),
          float(gamma), float(lam), adv)
     return adv, adv + values
+
+
+def normalise_advantages(adv, eps: float = 1e-5):
+    """Advantages scaled to mean 0 and standard deviation 1 over the whole rollout (torch's unbiased
+    std, eps 1e-5), once per update, as EvoGym's and CuCo's PPO do, not per minibatch."""
+    return (adv - adv.mean()) / (adv.std() + eps)

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from . import gae
 from .gae import compute_gae
 from .normalize import ObsNormalizer, RewardNormalizer
 
@@ -205,6 +206,7 @@ class PPO:
         b_act = torch.as_tensor(_flat(ro["actions"]))
         b_logp = torch.as_tensor(_flat(ro["logprobs"]))
         b_adv = torch.as_tensor(_flat(adv), dtype=torch.float32)
+        b_adv = gae.normalise_advantages(b_adv)  # once over the whole rollout, as both official implementations
         b_ret = torch.as_tensor(_flat(ret), dtype=torch.float32)
         b_val = torch.as_tensor(_flat(ro["values"]))
         n = len(b_act)
@@ -222,7 +224,6 @@ class PPO:
                     approx_kl = ((ratio - 1) - logratio).mean()
                     clipfracs.append(((ratio - 1.0).abs() > cfg.clip_coef).float().mean())
                 mb_adv = b_adv[mb_inds]
-                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
                 pg_loss = torch.max(-mb_adv * ratio,
                                     -mb_adv * torch.clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
                 if cfg.clip_value_loss:
@@ -249,8 +250,54 @@ class PPO:
         self.update_idx += 1
         return {"update": self.update_idx, "lr": lr, **stats}
 
+    # the episodes kept in a checkpoint: enough for every running mean of recent returns read from them
+    KEEP_FINISHED = 100
+
     def state_dict(self) -> dict:
+        """Everything the next iteration depends on, as tensors and plain containers (safe to load with
+        ``weights_only=True``): weights, optimiser, normalisers, the schedule, and the rollout's position
+        (the normalised next observation, the running episodes). The env's own state is the env's."""
         return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
-                "rew_norm": self.rew_norm.state_dict() if self.rew_norm is not None else None,
-                "update_idx": self.update_idx}
+                "obs_norm": plain(self.obs_norm.state_dict()) if self.obs_norm is not None else None,
+                "rew_norm": plain(self.rew_norm.state_dict()) if self.rew_norm is not None else None,
+                "update_idx": self.update_idx, "next_obs": plain(self.next_obs),
+                "ep_return": plain(self.ep_return), "ep_len": plain(self.ep_len),
+                "finished": [tuple(f) for f in self.finished[-self.KEEP_FINISHED:]]}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.policy.load_state_dict(d["policy"])
+        self.optimizer.load_state_dict(d["optimizer"])
+        if self.obs_norm is not None and d["obs_norm"] is not None:
+            self.obs_norm.load_state_dict(unplain(d["obs_norm"]))
+        if self.rew_norm is not None and d["rew_norm"] is not None:
+            self.rew_norm.load_state_dict(unplain(d["rew_norm"]))
+        self.update_idx = int(d["update_idx"])
+        if "next_obs" in d:
+            self.next_obs = unplain(d["next_obs"])
+            self.ep_return, self.ep_len = unplain(d["ep_return"]), unplain(d["ep_len"])
+            self.finished = [tuple(f) for f in d["finished"]]
+
+
+def plain(x):
+    """``x`` with every numpy array as a tensor (same dtype and values) and numpy scalars as Python
+    numbers, so that ``torch.load(..., weights_only=True)`` reads it back."""
+    if isinstance(x, dict):
+        return {k: plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(plain(v) for v in x)
+    if isinstance(x, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(x).copy())
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def unplain(x):
+    """The inverse of :func:`plain`: tensors back to numpy arrays."""
+    if isinstance(x, dict):
+        return {k: unplain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(unplain(v) for v in x)
+    if isinstance(x, torch.Tensor):
+        return x.numpy().copy()
+    return x

@@ -179,6 +179,23 @@ class BatchSim:
             t0 = self.w_spr[i]
             self.goal[t0:t0 + (s1 - s0)] = goal[s0:s1]
 
+    # the arrays that carry a batch's state from one environment step to the next (the rest is built from
+    # the worlds, or is scratch that every step overwrites)
+    STATE = ("pos", "vel", "vtrue", "goal", "_leq", "unstable")
+
+    def state_dict(self) -> dict:
+        """The batch's dynamic state (copies): with the same worlds, :meth:`load_state_dict` continues
+        bit-identically from here."""
+        return {k: getattr(self, k).copy() for k in self.STATE}
+
+    def load_state_dict(self, d: dict) -> None:
+        for k in self.STATE:
+            cur = getattr(self, k)
+            new = np.asarray(d[k], dtype=cur.dtype)
+            if new.shape != cur.shape:
+                raise ValueError(f"simulator state {k!r} has shape {new.shape}, these worlds need {cur.shape}")
+            cur[...] = new
+
     # ------------------------------------------------------------------ state access
     def _point_range(self, w: int) -> tuple[int, int]:
         a = int(self.w_pts[w])

@@ -1,0 +1,81 @@
+"""The resume contract, for every registered algorithm: a run killed after a checkpoint, committed,
+cloned elsewhere and resumed there ends exactly as the uninterrupted run does."""
+
+import json
+import shutil
+import subprocess
+
+import pytest
+
+import cuco_bench.runner as runner
+from cuco_bench.registry import algorithm_names, resolve_algorithm
+from cuco_bench.runner import Job, run_job
+from cuco_bench.store import RunDir
+
+TIMING = {"wall_time", "steps_per_s", "rollout_s", "update_s"}  # the only columns allowed to differ
+SUMMARY_TIMING = {"wall_time"}
+
+
+class Killed(BaseException):
+    """Stands for a kill: not an Exception, so the runner does not catch it (as with SIGKILL, the
+    progress row of the step is written, the step is not checkpointed)."""
+
+
+def kill_after(n_steps):
+    calls = {"n": -1}  # the runner reports once before its first step
+
+    def report(key, spent, budget):
+        calls["n"] += 1
+        if calls["n"] == n_steps:
+            raise Killed
+
+    return report
+
+
+def plan(algo):
+    """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 2 generations of 3 robots."""
+    cls = resolve_algorithm(algo)
+    if hasattr(cls.Config, "pop_size"):
+        return {"pop_size": "3"}, 2 * 3 * 4 * 512        # smoke: 4 PPO updates of 512 steps per robot
+    return {"num_steps": "128"}, 4 * 4 * 128              # 4 envs x 128 steps per iteration
+
+
+def git(*args, cwd):
+    subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True)
+
+
+def rows_without_timing(rd):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rd.read_progress()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", algorithm_names())
+def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path,
+                                                                                     monkeypatch):
+    overrides, steps = plan(algo)
+    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
+    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
+
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+
+    here = tmp_path / "here"
+    with pytest.raises(Killed):
+        run_job(Job(results=str(here), **kw), report=kill_after(2))  # killed in step 2, checkpoint at 1
+    assert not RunDir(Job(results=str(here), **kw).path).summary_path.exists()
+    # committed, and cloned on another machine
+    git("init", "-q", cwd=here)
+    git("add", "-A", cwd=here)
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "run", cwd=here)
+    there = tmp_path / "there"
+    git("clone", "-q", str(here), str(there), cwd=tmp_path)
+    shutil.rmtree(here)
+    resumed = Job(results=str(there), resume=True, **kw)
+    out = run_job(resumed)
+    assert out["status"] == "finished", out
+
+    a, b = RunDir(ref.path), RunDir(resumed.path)
+    assert rows_without_timing(b) == rows_without_timing(a)
+    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
+    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
+        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
