@@ -11,9 +11,14 @@ RESULTS ?= results
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
+# the paper-scale runs committed under reports/campaign/ and resumed session after session
+CAMPAIGN        := reports/campaign
+CAMPAIGN_ALGOS  ?= cuco,ga
+CAMPAIGN_TASKS  ?= pusher
+CAMPAIGN_SEEDS  ?= 0
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
@@ -66,3 +71,27 @@ gallery: install  ## each method's best body per task at SCALE, with its score
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +
 	find . -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
+	@if [ -f $(CAMPAIGN)/campaign.pid ] && kill -0 $$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null; then \
+		echo "the campaign is already running (pid $$(cat $(CAMPAIGN)/campaign.pid))"; exit 0; fi
+	@mkdir -p $(CAMPAIGN)
+	@OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 $(VENV)/bin/cuco-bench run \
+		--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
+		--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
+		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN)/campaign.pid
+	@echo "campaign started (pid $$(cat $(CAMPAIGN)/campaign.pid)); progress: tail -f $(CAMPAIGN)/campaign.log"
+	@echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"
+
+campaign-status:  ## the campaign's last progress line per run
+	@tac $(CAMPAIGN)/campaign.log 2>/dev/null | awk '!seen[$$2]++' | tac || echo "no campaign log yet"
+
+campaign-pause:  ## pause the campaign and its workers (kill -STOP to its process group), e.g. around a benchmark
+	@kill -STOP -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo paused || echo "no campaign running"
+
+campaign-continue:  ## continue a paused campaign (kill -CONT)
+	@kill -CONT -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo continued || echo "no campaign running"
+
+campaign-stop:  ## stop the campaign (its runs resume from their last checkpoint with make campaign)
+	@kill -CONT -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null; \
+		kill -TERM -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo stopped || echo "no campaign running"

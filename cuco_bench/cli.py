@@ -81,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--checkpoint-interval", type=float, default=30.0,
                     help="seconds between checkpoints (default 30; 0: after every step)")
     ru.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ru.add_argument("--log", default="", metavar="FILE",
+                    help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
     ru.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_run", a))
 
     sc = sub.add_parser("scales", help="each scale's budget and the settings it changes",

@@ -38,6 +38,7 @@ class Job:
     workers: int = 1                 # processes for the population's controller trainings
     checkpoint_interval: float = 30.0  # seconds between checkpoints (0: after every step)
     executor: str = "local"
+    log: str = ""                    # a file to append one line of progress per step to ("": none)
 
     @property
     def key(self) -> str:
@@ -64,7 +65,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
-              checkpoint_interval=30.0, executor="local") -> list[Job]:
+              checkpoint_interval=30.0, executor="local", log="") -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -77,7 +78,26 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         classes.append(cls)
     names = [short_name(resolve_task(task).__name__) for task in tasks]
     return [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                checkpoint_interval, executor) for seed in seeds for t in names for cls in classes]
+                checkpoint_interval, executor, str(log or "")) for seed in seeds for t in names for cls in classes]
+
+
+def log_line(job: Job, text: str) -> None:
+    """Append one time-stamped line about ``job`` to its log file (if it has one)."""
+    if not job.log:
+        return
+    Path(job.log).parent.mkdir(parents=True, exist_ok=True)
+    with open(job.log, "a") as f:
+        f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {job.key} {text}\n")
+
+
+def _progress_text(row: dict, budget: int) -> str:
+    parts = [f"step {row['step']}", f"env_steps {row['env_steps']}/{budget} ({100 * row['env_steps'] / budget:.1f}%)",
+             f"wall {row['wall_time'] / 3600:.2f}h"]
+    for k in ("stage", "generation", "eval_score", "best_score", "design_success"):
+        v = row.get(k)
+        if v is not None and v == v:  # skip NaN
+            parts.append(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}")
+    return " ".join(parts)
 
 
 # ---------------------------------------------------------------------------------------- one job
@@ -160,8 +180,11 @@ def run_job(job: Job, report=None) -> dict:
                 ctx.largest_unit = payload.get("largest_unit", 0)
                 step, wall0 = payload["step"], payload["wall_time"]
                 rows = rd.read_progress()[:payload["n_rows"]]
+                log_line(job, f"resumed at step {step} ({ctx.spent} env steps)")
             else:
                 rows = []
+        if not rows:
+            log_line(job, f"started (scale {job.scale}, budget {budget} env steps)")
         rd.write_progress(rows)
         start = time.perf_counter() - wall0
         last_ckpt = time.perf_counter()
@@ -179,6 +202,7 @@ def run_job(job: Job, report=None) -> dict:
             row.update({k: v for k, v in rec.items() if k not in row})
             rows.append(row)
             rd.write_progress(rows)
+            log_line(job, _progress_text(row, budget))
             if report:
                 report(job.key, ctx.spent, budget)
             if now - last_ckpt >= job.checkpoint_interval or ctx.exhausted or algo.finished:
@@ -203,6 +227,7 @@ def run_job(job: Job, report=None) -> dict:
                    "best_body": None if body is None else np.asarray(body).tolist()}
         summary.update(algo.summary())  # what an algorithm keeps beside its final score
         atomic_write_json(rd.summary_path, summary)
+        log_line(job, f"finished: final score {summary['final_score']:.4f}")
         return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except ValueError as exc:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
