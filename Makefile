@@ -11,7 +11,7 @@ RESULTS ?= results
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop campaign-report
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session
@@ -82,6 +82,9 @@ campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the
 		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN)/campaign.pid
 	@echo "campaign started (pid $$(cat $(CAMPAIGN)/campaign.pid)); progress: tail -f $(CAMPAIGN)/campaign.log"
 	@echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"
+
+campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
+	$(PY) -m reports.campaign --results $(CAMPAIGN)
 
 campaign-status:  ## the campaign's last progress line per run
 	@tac $(CAMPAIGN)/campaign.log 2>/dev/null | awk '!seen[$$2]++' | tac || echo "no campaign log yet"

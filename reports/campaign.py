@@ -1,0 +1,196 @@
+"""The paper-scale campaign (reports/campaign/), read while its runs are still going.
+
+``python -m reports.campaign`` (``make campaign-report``) writes ``reports/out/paper/``:
+
+- ``cuco_pusher_stages.png``: CuCo's deterministic evaluation against the iteration of each curriculum
+  stage, beside the four official runs' curves of the same stage (``reports/data/official_cuco_pusher.csv``);
+- ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, with the
+  paper's GA result as a band;
+- ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
+  how far it got (iterations or generations, env steps, hours), and the official CuCo runs' evaluation
+  at the end of each stage.
+
+Our numbers come from paper-scale runs only (``--scale paper``); a run still going shows its latest
+evaluation and best score, never a final score.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+from .paper import METHOD_NAMES, METHODS, TABLE1
+
+OFFICIAL = Path(__file__).with_name("data") / "official_cuco_pusher.csv"
+SOURCE = "ModularEvoGym, examples/saved_data/Pusher-v0/CuCo_Pusher-v0_seed_*/stage_*/fitness_log*.csv"
+
+
+def official_runs(path=OFFICIAL) -> dict:
+    """seed -> stage size -> list of (iteration, eval_score, seconds) from the official logs."""
+    out: dict = {}
+    with open(path) as f:
+        for row in csv.DictReader(line for line in f if not line.startswith("#")):
+            out.setdefault(int(row["seed"]), {}).setdefault(int(row["stage_size"]), []).append(
+                (int(row["iteration"]), float(row["eval_score"]), float(row["seconds"])))
+    return out
+
+
+def _num(v):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return x
+
+
+def read_run(path: Path) -> dict | None:
+    """A run directory's config, progress rows and summary (None if it has not started)."""
+    path = Path(path)
+    if not (path / "progress.csv").exists():
+        return None
+    with open(path / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
+    config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
+    return {"rows": rows, "summary": summary, "config": config, "path": path}
+
+
+def progress_text(run: dict) -> str:
+    """How far a run got: its steps, env steps of its budget, and hours of wall time."""
+    last = run["rows"][-1] if run["rows"] else {}
+    budget = run["config"].get("budget") or 1
+    spent = int(_num(last.get("env_steps")) or 0)
+    unit = "iterations" if "iteration" in last else "generations"
+    n = int(_num(last.get("iteration", last.get("generation", last.get("step", 0)))) or 0)
+    if unit == "generations":
+        n += 1  # generations are counted from 0
+    hours = _num(last.get("wall_time")) / 3600
+    return f"{n} {unit}, {spent / 1e6:.2f} M of {budget / 1e6:.1f} M env steps ({100 * spent / budget:.0f} %), {hours:.1f} h"
+
+
+def cuco_stages(run: dict) -> dict:
+    """stage size -> list of (iteration within the stage, eval score) of a CuCo run's evaluations."""
+    out: dict = {}
+    first: dict = {}
+    for r in run["rows"]:
+        size, it, score = int(_num(r["size"])), int(_num(r["iteration"])), _num(r["eval_score"])
+        first.setdefault(size, it - 1)
+        if not math.isnan(score):
+            out.setdefault(size, []).append((it - first[size], score))
+    return out
+
+
+def ga_generations(run: dict) -> list:
+    """(env steps, best fitness so far, generation) per GA generation."""
+    return [(int(_num(r["env_steps"])), _num(r["best_score"]), int(_num(r["generation"]))) for r in run["rows"]]
+
+
+def draw_cuco(run, official, out):
+    import matplotlib.pyplot as plt
+
+    from .figures import save_figure
+    sizes = [3, 5, 7]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
+    ours = cuco_stages(run) if run else {}
+    for ax, size in zip(axes, sizes):
+        for seed, stages in sorted(official.items()):
+            pts = stages.get(size, [])
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], color="0.6", lw=0.9,
+                    label="official (4 seeds)" if seed == min(official) else None)
+        pts = ours.get(size, [])
+        if pts:
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], color="C0", lw=1.6, label="ours (seed 0)")
+        ax.set_title(f"{size}x{size} stage" + ("" if pts else " (not reached yet)"))
+        ax.set_xlabel("iteration in the stage")
+        ax.set_xlim(0, 1000)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("deterministic evaluation")
+    axes[0].legend(loc="upper left", fontsize=8)
+    fig.suptitle("CuCo on Pusher, paper scale: ours beside the official runs" +
+                 (f" — ours: {progress_text(run)}" if run and not run["summary"] else ""), fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out, "cuco_pusher_stages")
+
+
+def draw_ga(run, out):
+    import matplotlib.pyplot as plt
+
+    from .figures import save_figure
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    mean, se = TABLE1["pusher"]["ga"]
+    ax.axhspan(mean - se, mean + se, color="C1", alpha=0.15, label=f"paper: GA {mean:.2f} ± {se:.2f}")
+    ax.axhline(mean, color="C1", lw=1)
+    if run and run["rows"]:
+        g = ga_generations(run)
+        ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color="C0", ms=3, label="ours (seed 0): best so far")
+    ax.set_xlabel("env steps (M)")
+    ax.set_ylabel("best fitness so far")
+    ax.set_xlim(0, 24.6)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("GA on Pusher, paper scale" + (f" — {progress_text(run)}" if run and not run["summary"] else ""),
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out, "ga_pusher_generations")
+
+
+def pusher_table(runs: dict, official: dict) -> str:
+    lines = ["# Pusher at paper scale: our campaign beside the paper", "",
+             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: seed 0 of each method run "
+             "so far; the paper: mean ± standard error over 7 runs (Table 1).", "",
+             "| method | ours | how far | paper (Table 1) |", "|---|---|---|---|"]
+    for m in METHODS:
+        run = runs.get(m)
+        mean, se = TABLE1["pusher"][m]
+        if run is None:
+            ours, far = "—", "not started"
+        elif run["summary"]:
+            ours, far = f"{run['summary']['final_score']:.2f}", f"finished: {progress_text(run)}"
+        else:
+            last = run["rows"][-1]
+            best = _num(last.get("best_score"))
+            ours = f"running (best so far {best:.2f})" if not math.isnan(best) else "running"
+            far = progress_text(run)
+        lines.append(f"| {METHOD_NAMES[m]} | {ours} | {far} | {mean:.2f} ± {se:.2f} |")
+    lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
+              f"source: {SOURCE}), with their hours per stage:", "",
+              "| seed | 3x3 | 5x5 | 7x7 | hours per stage |", "|---|---|---|---|---|"]
+    for seed, stages in sorted(official.items()):
+        ends = [stages[s][-1] for s in (3, 5, 7)]
+        lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
+                     " / ".join(f"{e[2] / 3600:.1f}" for e in ends) + " |")
+    run = runs.get("cuco")
+    if run:
+        stages = cuco_stages(run)
+        lines += ["", "Ours (CuCo, seed 0), the latest evaluation of each stage reached:", ""]
+        for size in sorted(stages):
+            it, score = stages[size][-1]
+            lines.append(f"- {size}x{size}: {score:.2f} at iteration {it}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="Report the paper-scale campaign's runs (finished or not).")
+    p.add_argument("--results", default="reports/campaign", help="the campaign's results directory")
+    p.add_argument("--out", default="reports/out/paper", help="where to write the figures and the table")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    root = Path(a.results) / "paper" / "pusher"
+    runs = {m: read_run(root / m / f"seed-{a.seed}") for m in METHODS}
+    runs = {m: r for m, r in runs.items() if r is not None}
+    official = official_runs()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from cuco_bench.store import atomic_write_bytes
+    atomic_write_bytes(out / "pusher.md", pusher_table(runs, official).encode())
+    draw_cuco(runs.get("cuco"), official, out)
+    draw_ga(runs.get("ga"), out)
+    print(f"wrote {out / 'pusher.md'}, {out / 'cuco_pusher_stages.png'}, {out / 'ga_pusher_generations.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
