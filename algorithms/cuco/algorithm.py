@@ -1,12 +1,13 @@
 """CuCo (Wang et al., ICLR 2023): an NCA designs the body and a transformer controls it, trained
-together with PPO in one MDP, through a curriculum of growing design spaces (DESIGN §5, paper §4).
+together with PPO in one MDP, through a curriculum of growing design spaces (paper §4, Appendix B;
+the official code is ModularEvoGym's ``examples/CuCo``).
 
 Each runner step is one PPO iteration (Table 2: 2048 steps x 4 envs, 8 epochs, 8 minibatches, design
 and control transitions in one buffer). A stage runs for the budget's share of iterations; then the
-last deterministic design (or the plain seed, if it failed) is centred in the next, larger grid, the
-NCA and the actor/critic weights are inherited, and the position embeddings, the optimiser, the
-learning-rate schedule and the normalisers start afresh. The variants switch one thing each (see
-:data:`VARIANTS`).
+stage's final deterministic design (or the plain seed, if it failed) is centred in the next, larger
+grid, the NCA and the actor/critic weights are inherited, and the position embeddings, the optimiser,
+the learning-rate schedule and the normalisers start afresh. The run's score is its final performance:
+the last stage's final evaluation. The variants switch one thing each (see :data:`VARIANTS`).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ class CuCoConfig(AlgoConfig):
     inherit_control: bool = True     # False: a fresh actor and critic at every stage (CuCo-NIC)
     design_policy: str = "nca"       # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
     # The critic's per-voxel output. "relu" (the official code's) floors every value at a failed design's
-    # return, 0. With "linear" (DESIGN section 5) Walker 3x3 runs often collapse to designing invalid
+    # return, 0. With "linear" Walker 3x3 runs often collapse to designing invalid
     # bodies (smoke preset, seed 0: design success 0.13 -> 0.02 over 80 iterations; "relu": 0.28 -> 0.64).
     value_head: str = "relu"
     num_envs: int = 4

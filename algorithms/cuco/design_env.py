@@ -1,4 +1,4 @@
-"""CuCo's one MDP: design steps, then control, in one episode of a native vector env (DESIGN §5).
+"""CuCo's one MDP: design steps, then control, in one episode of a native vector env (paper §4.1).
 
 Every episode starts from a seed design on the stage's S x S grid (a single rigid voxel at the centre
 in the first stage). Each of the first ``design_steps`` steps applies the NCA's action: every cell
