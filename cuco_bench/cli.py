@@ -110,12 +110,24 @@ def _cmd(module: str, func: str, args):
 
 
 def main(argv=None) -> int:
+    import signal
+
+    from .runner import Stopped, _stop_on_signal
     args = build_parser().parse_args(argv)
+    # SIGTERM (timeout, schedulers) stops a command as Ctrl-C does: workers stopped, locks released
+    previous = signal.signal(signal.SIGTERM, _stop_on_signal)
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:  # bad input: one line naming the value and what would be valid
         print(f"cuco-bench: error: {exc}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Stopped):
+        hint = " (unfinished runs continue from their last checkpoint with the same command and --resume)" \
+            if args.command == "run" else ""
+        print(f"cuco-bench: stopped{hint}", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

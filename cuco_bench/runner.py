@@ -123,16 +123,70 @@ def _mapper(job: Job):
 
 def _worker_init():
     """One core per worker process: the pool is the parallelism. Several processes each running
-    numba's and torch's thread pools on the same cores slow each other down many times over."""
+    numba's and torch's thread pools on the same cores slow each other down many times over.
+
+    Signals: Ctrl-C reaches every process of the terminal's group, so a worker ignores SIGINT and
+    leaves the stopping to its parent; SIGTERM (what the parent sends to stop it) unwinds the worker
+    like an exception, so a job in it releases its run's lock on the way out."""
+    import signal
+
     import numba
     import torch
     numba.set_num_threads(1)
     torch.set_num_threads(1)
+    global _IN_WORKER
+    _IN_WORKER = True
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_on_signal)
+
+
+class Stopped(BaseException):
+    """A runner or worker told to stop (Ctrl-C, SIGTERM): not an ``Exception``, so it unwinds
+    through the job's cleanup without being reported as the job's failure."""
+
+
+_IN_WORK = False  # a worker process is inside a job or a training (its cleanup must run)
+
+
+def _stop_on_signal(signum, frame):
+    if _IN_WORKER and not _IN_WORK:  # an idle pool worker: nothing to clean up
+        os._exit(128 + signum)
+    raise Stopped(f"signal {signum}")
+
+
+_IN_WORKER = False
+
+
+def _in_worker(fn, *args, **kwargs):
+    """Run ``fn`` in a pool worker so that a SIGTERM unwinds it (cleanup runs) and then ends the worker."""
+    global _IN_WORK
+    _IN_WORK = True
+    try:
+        return fn(*args, **kwargs)
+    except Stopped:
+        os._exit(143)
+    finally:
+        _IN_WORK = False
+
+
+def stop_pool(pool) -> None:
+    """Stop a process pool now: its workers are terminated (SIGTERM, then SIGKILL after 10 s), not
+    waited for, and the pool is shut down without running what was queued."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _call(item):
     fn, kw = item
-    return fn(**kw)
+    return _in_worker(fn, **kw)
 
 
 def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> list[float]:
@@ -235,6 +289,11 @@ def run_job(job: Job, report=None) -> dict:
         (rd.path / "error.txt").write_text(traceback.format_exc())
         return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} "
                 f"(traceback in {rd.path / 'error.txt'})", "run_dir": str(rd.path)}
+    except BaseException:  # stopped (Ctrl-C, SIGTERM): stop the job's own workers at once
+        if pool is not None:
+            stop_pool(pool)
+            pool = None
+        raise
     finally:
         if pool is not None:
             pool.shutdown()
@@ -303,7 +362,8 @@ def _run_pool(jobs, n_parallel, report):
     ctx = mp.get_context("spawn")
     manager = ctx.Manager()
     queue = manager.Queue()
-    with ProcessPoolExecutor(n_parallel, mp_context=ctx, initializer=_worker_init) as pool:
+    pool = ProcessPoolExecutor(n_parallel, mp_context=ctx, initializer=_worker_init)
+    try:
         futures = [pool.submit(_run_job_reporting, j, queue) for j in jobs]
         while not all(f.done() for f in futures):
             _drain(queue, report)
@@ -316,12 +376,17 @@ def _run_pool(jobs, n_parallel, report):
             except Exception as exc:  # the worker process died
                 results.append({"job": j.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc}",
                                 "run_dir": str(j.path)})
-    manager.shutdown()
+        pool.shutdown()
+    except BaseException:  # Ctrl-C or SIGTERM in the parent: no worker outlives it
+        stop_pool(pool)
+        raise
+    finally:
+        manager.shutdown()
     return results
 
 
 def _run_job_reporting(job, queue):
-    return run_job(job, report=lambda *a: queue.put(a))
+    return _in_worker(run_job, job, report=lambda *a: queue.put(a))
 
 
 def _drain(queue, report):

@@ -134,3 +134,56 @@ def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("finished") == 2
     assert len(load_runs(tmp_path)) == 2
+
+
+def _descendants(pid):
+    """Every live process below ``pid`` (read from /proc)."""
+    kids = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        for k in kids.get(todo.pop(), []):
+            out.append(k)
+            todo.append(k)
+    return out
+
+
+def _alive(pid):
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
+def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
+    args = CLI + ["run", "--algo", "random-search", "--task", "walker,pusher", "--scale", "smoke", "--jobs", "2",
+                  "--workers", "1", "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    locks = [tmp_path / "smoke" / t / "random-search" / "seed-0" / ".lock" for t in ("walker", "pusher")]
+    deadline = time.time() + 120
+    while time.time() < deadline and not all(p.exists() for p in locks):
+        time.sleep(0.1)
+    assert all(p.exists() for p in locks), proc.communicate()
+    workers = _descendants(proc.pid)
+    assert len(workers) >= 2
+    if how == "sigterm":
+        proc.send_signal(signal.SIGTERM)
+    else:  # a terminal's Ctrl-C reaches the whole foreground process group
+        os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err, err
+    deadline = time.time() + 20
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)
+    assert not [w for w in workers if _alive(w)]
+    assert not any(p.exists() for p in locks)
