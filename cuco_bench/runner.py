@@ -71,14 +71,71 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
     a table drawn while a long batch runs has all its cells at the same number of seeds."""
     check_scale(scale)
+    algos, tasks = [a for a in algos if str(a).strip()], [t for t in tasks if str(t).strip()]
+    if not algos:
+        raise ValueError("no algorithm given (--algo); see 'cuco-bench algorithms'")
+    if not tasks:
+        raise ValueError("no task given (--task); see 'cuco-bench tasks'")
+    if not seeds:
+        raise ValueError("no seed given (--seeds)")
+    if int(workers) < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    ci = float(checkpoint_interval)
+    if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
+        raise ValueError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
     classes = []
-    for algo in algos:
+    for algo in dict.fromkeys(algos):
         cls = resolve_algorithm(algo)
         cls.Config.preset(scale).with_overrides(overrides or {})  # raises on a bad --set
-        classes.append(cls)
-    names = [short_name(resolve_task(task).__name__) for task in tasks]
-    return [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                checkpoint_interval, executor, str(log or "")) for seed in seeds for t in names for cls in classes]
+        if cls not in classes:
+            classes.append(cls)
+    names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
+    jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
+                ci, executor, str(log or "")) for seed in seeds for t in names for cls in classes]
+    for job in jobs:  # a run directory holding other settings is refused before anything runs
+        check_run_dir(job, job_config(job))
+    return jobs
+
+
+def job_config(job: Job) -> dict:
+    """What a job runs, as its config.json records it (raises ValueError on a bad setting)."""
+    cls = resolve_algorithm(job.algo)
+    task = resolve_task(job.task)
+    cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
+    return {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
+            "scale": job.scale, "budget": scale_budget(task, job.scale), "algo_config": _plain(cfg.to_dict()),
+            "test_episodes": TEST_EPISODES}
+
+
+def check_run_dir(job: Job, config: dict) -> str:
+    """What to do with the job's run directory: "new" (absent, or started but with no step done: it may
+    be replaced), "finished" (skip it), or "resume"; ValueError when it holds a run of other settings
+    or an unfinished run without ``--resume``."""
+    import json
+    rd = RunDir(job.path)
+    if not rd.config_path.exists():
+        return "new"
+    try:
+        old = json.loads(rd.config_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{rd.config_path} cannot be read ({exc.__class__.__name__}); delete the run directory "
+                         f"{rd.path} to start it again") from None
+    started = bool(rd.read_progress()) or bool(rd.checkpoints()) or rd.summary_path.exists()
+    if not started:
+        return "new"
+    differs = [k for k in ("algo_config", "budget") if old.get(k) != config[k]]
+    if differs:
+        a, b = old.get("algo_config") or {}, config["algo_config"]
+        keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)] if "algo_config" in differs else []
+        what = ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys) or \
+            f"budget {old.get('budget')} there, {config['budget']} now"
+        raise ValueError(f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
+                         f"({what}); use the same --scale and --set, another --results, or delete that directory")
+    if rd.is_finished():
+        return "finished"
+    if not job.resume:
+        raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, or delete it")
+    return "resume"
 
 
 def log_line(job: Job, text: str) -> None:
@@ -198,7 +255,12 @@ def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> li
 def run_job(job: Job, report=None) -> dict:
     """Run (or resume, or skip) one job; returns its outcome. ``report(key, spent, budget)`` gets progress."""
     rd = RunDir(job.path)
-    if rd.is_finished():
+    try:
+        config = job_config(job)
+        state = check_run_dir(job, config)
+    except ValueError as exc:
+        return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
+    if state == "finished":
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
     try:
         rd.lock()
@@ -209,24 +271,16 @@ def run_job(job: Job, report=None) -> dict:
         cls = resolve_algorithm(job.algo)
         task = resolve_task(job.task)
         cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
-        budget = scale_budget(task, job.scale)
-        config = {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
-                  "scale": job.scale, "budget": budget, "algo_config": cfg.to_dict(), "test_episodes": TEST_EPISODES}
-        if rd.config_path.exists():
-            import json
-            old = json.loads(rd.config_path.read_text())
-            if not job.resume:
-                raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, or delete it")
-            if old.get("algo_config") != _plain(config["algo_config"]) or old.get("budget") != budget:
-                raise ValueError(f"run {rd.path} was started with other settings; resume it with the same "
-                                 "--scale and --set, or delete it")
-        else:
-            atomic_write_json(rd.config_path, config)
+        budget = config["budget"]
         mapper, pool = _mapper(job)
         ctx = Context(task, budget, job.scale, mapper=mapper)
-        algo = cls(task, cfg, job.seed, ctx)
+        algo = cls(task, cfg, job.seed, ctx)  # before any file is written: a late bad value leaves nothing
+        if state == "new":
+            for stale in (rd.progress_path, rd.summary_path):
+                stale.unlink(missing_ok=True)
+            atomic_write_json(rd.config_path, config)
         rows, step, wall0 = [], 0, 0.0
-        if job.resume:
+        if state == "resume":
             payload = rd.load_latest_checkpoint(warn=lambda m: _warn(report, job, m))
             if payload is not None:
                 algo.load_state_dict(payload["algo"])
@@ -234,6 +288,13 @@ def run_job(job: Job, report=None) -> dict:
                 ctx.largest_unit = payload.get("largest_unit", 0)
                 step, wall0 = payload["step"], payload["wall_time"]
                 rows = rd.read_progress()[:payload["n_rows"]]
+                found = [int(float(r.get("step") or 0)) for r in rows]
+                if found != list(range(1, payload["n_rows"] + 1)):
+                    raise ValueError(
+                        f"{rd.progress_path} does not match the checkpoint of step {step}: the checkpoint needs "
+                        f"rows for steps 1-{payload['n_rows']}, the file has {len(found)} row(s)"
+                        f"{' (steps ' + _ranges(found) + ')' if found else ''}; restore the file (e.g. from git) "
+                        f"or delete {rd.path} to start the run again")
                 log_line(job, f"resumed at step {step} ({ctx.spent} env steps)")
             else:
                 rows = []
@@ -244,10 +305,12 @@ def run_job(job: Job, report=None) -> dict:
         last_ckpt = time.perf_counter()
         if report:
             report(job.key, ctx.spent, budget)
+        idle = 0  # steps in a row that spent no env step: a run that can never finish
         while not ctx.exhausted and not algo.finished:
             t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
             rec = algo.step()
             step += 1
+            idle = idle + 1 if ctx.spent == s0 else 0
             if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
                 ctx.unit_done(ctx.spent - s0)
             now = time.perf_counter()
@@ -257,6 +320,9 @@ def run_job(job: Job, report=None) -> dict:
             rows.append(row)
             rd.write_progress(rows)
             log_line(job, _progress_text(row, budget))
+            if idle >= MAX_IDLE_STEPS:
+                raise ValueError(f"{job.key}: {idle} steps in a row spent no env step, so the budget can never "
+                                 f"be spent; check the settings (--set {_fmt_sets(job.overrides) or '...'})")
             if report:
                 report(job.key, ctx.spent, budget)
             if now - last_ckpt >= job.checkpoint_interval or ctx.exhausted or algo.finished:
@@ -300,6 +366,25 @@ def run_job(job: Job, report=None) -> dict:
         rd.unlock()
 
 
+MAX_IDLE_STEPS = 20
+
+
+def _fmt_sets(overrides: dict) -> str:
+    return " ".join(f"{k}={v}" for k, v in overrides.items())
+
+
+def _ranges(steps: list[int]) -> str:
+    """[1, 2, 3, 5, 6] -> "1-3, 5-6"."""
+    out, start = [], None
+    for i, s in enumerate(steps):
+        if start is None:
+            start = s
+        if i + 1 == len(steps) or steps[i + 1] != s + 1:
+            out.append(f"{start}-{s}" if s != start else f"{s}")
+            start = None
+    return ", ".join(out)
+
+
 def _plain(d):
     import json
     return json.loads(json.dumps(d))
@@ -317,7 +402,7 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     """Run jobs, ``n_parallel`` at a time, with progress bars; returns each job's outcome in order."""
     from tqdm import tqdm
 
-    todo = [j for j in jobs if not RunDir(j.path).is_finished()]
+    todo = [j for j in jobs if not RunDir(j.path).is_finished()]  # (plan_jobs checked their settings)
     outcomes = {j.key: {"job": j.key, "status": "skipped (finished)", "run_dir": str(j.path)}
                 for j in jobs if j not in todo}
     if not todo:

@@ -187,3 +187,78 @@ def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
         time.sleep(0.2)
     assert not [w for w in workers if _alive(w)]
     assert not any(p.exists() for p in locks)
+
+
+def _run(tmp_path, *extra):
+    return subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke",
+                                 "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2", *extra],
+                          capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--algo", "", "--task", "walker"], "no algorithm given"),
+    (["--algo", "random-search", "--task", ","], "no task given"),
+    (["--algo", "random-search", "--task", "walker", "--workers", "0"], "--workers must be at least 1, got 0"),
+    (["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "-5"], "--checkpoint-interval must be"),
+    (["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "nan"], "--checkpoint-interval must be"),
+])
+def test_run_input_that_would_do_nothing_or_nonsense_is_refused(args, message, tmp_path):
+    r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+    assert not (tmp_path / "smoke").exists()
+
+
+def test_a_task_named_twice_is_one_job():
+    jobs = plan_jobs(["random-search", "random_search"], ["walker", "Walker-v0"], [0], "smoke", "r")
+    assert [j.key for j in jobs] == ["walker/random-search/seed-0"]
+
+
+def test_a_finished_run_asked_for_with_other_settings_is_refused(tmp_path):
+    assert _run(tmp_path).returncode == 0
+    r = _run(tmp_path, "--set", "controller_updates=2")
+    assert r.returncode == 2 and "was finished with other settings (controller_updates=4 there, 2 now)" in r.stderr, r.stderr
+    assert _run(tmp_path).stdout.strip().endswith("skipped (finished)")
+
+
+def test_a_run_directory_without_a_completed_step_may_be_replaced(tmp_path):
+    job = Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2})
+    rd = RunDir(job.path)
+    rd.path.mkdir(parents=True)
+    rd.config_path.write_text(json.dumps({"algo_config": {"mutation_rate": 5}, "budget": 1}))  # a failed start
+    assert _run(tmp_path).returncode == 0
+    assert json.loads(rd.config_path.read_text())["algo_config"]["pop_size"] == 2
+
+
+def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path):
+    job = Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2}, checkpoint_interval=0)
+    assert run_job(job)["status"] == "finished"
+    rd = RunDir(job.path)
+    rd.summary_path.unlink()              # as if killed after its last checkpoint
+    rows = rd.read_progress()
+    assert len(rows) >= 3
+    rd.write_progress([rows[0]] + rows[3:])   # rows deleted behind the runner's back
+    out = run_job(Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2}, resume=True))
+    assert out["status"] == "error" and "does not match the checkpoint" in out["message"], out
+    assert f"the file has {len(rows) - 2} row(s) (steps 1, 4-{len(rows)})" in out["message"], out["message"]
+
+
+class IdleAlgorithm:
+    """A plugin whose step spends nothing (what pop_size=0 did): the runner must stop it."""
+
+
+def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
+    from cuco_bench.algorithm import Algorithm, AlgoConfig
+    from cuco_bench.registry import algorithm_specs
+
+    class Idle(Algorithm):
+        Config = AlgoConfig
+
+        def step(self):
+            return {"best_score": float("nan"), "eval_score": float("nan"), "best_body": None}
+
+    import sys
+    monkeypatch.setattr(sys.modules[__name__], "IdleAlgorithm", Idle)
+    monkeypatch.setitem(algorithm_specs(), "idle", f"{__name__}:IdleAlgorithm")
+    out = run_job(Job("walker", "idle", 0, "smoke", str(tmp_path)))
+    assert out["status"] == "error" and "spent no env step" in out["message"], out
+    assert len(RunDir(Job("walker", "idle", 0, "smoke", str(tmp_path)).path).read_progress()) == 20
