@@ -50,13 +50,28 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .settings import check_settings
+
 SCALES = ("smoke", "small", "medium", "paper")  # cuco_bench.scales: what each one means
 
 
 @dataclass
 class AlgoConfig:
     """Base of every algorithm's config. Subclasses add fields (each with a default, the paper
-    value) and override :meth:`preset` for the smaller scales."""
+    value) and override :meth:`preset` for the smaller scales; ``LIMITS`` (name -> (low, high), None for
+    no bound) and ``CHOICES`` (name -> allowed values) give the valid values, checked whenever a config
+    is built from a preset or overrides."""
+
+    LIMITS: typing.ClassVar[dict] = {}
+    CHOICES: typing.ClassVar[dict] = {}
+
+    def validate(self) -> "AlgoConfig":
+        limits, choices = {}, {}
+        for cls in reversed(type(self).__mro__):
+            limits.update(getattr(cls, "LIMITS", {}))
+            choices.update(getattr(cls, "CHOICES", {}))
+        check_settings(self, limits, choices)
+        return self
 
     @classmethod
     def preset(cls, scale: str) -> "AlgoConfig":
@@ -74,7 +89,7 @@ class AlgoConfig:
                 raise ValueError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
                                  f"{', '.join(sorted(by_name))}")
             out[key] = _coerce(key, raw, hints.get(key, type(getattr(self, key))))
-        return dataclasses.replace(self, **out)
+        return dataclasses.replace(self, **out).validate()
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -56,6 +56,25 @@ class CuCoConfig(AlgoConfig):
     episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
     stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
 
+    LIMITS = {"num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None), "minibatches": (1, None),
+              "lr": (0.0, None), "lr_decay_updates": (1, None), "clip_coef": (0.0, None), "ent_coef": (0.0, None),
+              "vf_coef": (0.0, None), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "max_grad_norm": (0.0, None),
+              "eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
+    CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn")}
+
+    def validate(self):
+        super().validate()
+        try:
+            sizes = [int(x) for x in self.stage_sizes.split(",") if x.strip()]
+        except ValueError:
+            raise ValueError(f"setting 'stage_sizes' must be grid sizes like 3,5,7, got {self.stage_sizes!r}") from None
+        if any(x < 1 for x in sizes):
+            raise ValueError(f"setting 'stage_sizes' must be positive grid sizes, got {self.stage_sizes!r}")
+        if self.minibatches > self.num_envs * self.num_steps:
+            raise ValueError(f"setting 'minibatches' ({self.minibatches}) exceeds the rollout's "
+                             f"{self.num_envs * self.num_steps} samples")
+        return self
+
     @classmethod
     def preset(cls, scale):
         check_scale(scale)

@@ -9,12 +9,14 @@ clipping and Adam under a linearly decaying learning rate.
 from __future__ import annotations
 
 import time
+import typing
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
 from torch import nn
 
+from ..settings import check_settings
 from . import gae
 from .gae import compute_gae
 from .normalize import ObsNormalizer, RewardNormalizer
@@ -44,6 +46,18 @@ class PPOConfig:
     norm_clip: float = 10.0           # clip of normalised observations and rewards
     eval_interval: int = 50           # deterministic evaluation every this many updates
     eval_episodes: int = 1
+
+    LIMITS: typing.ClassVar[dict] = {
+        "num_envs": (1, None), "num_steps": (1, None), "num_updates": (1, None), "epochs": (1, None),
+        "minibatches": (1, None), "lr": (0.0, None), "lr_decay_updates": (1, None), "adam_eps": (0.0, None),
+        "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "clip_coef": (0.0, None), "vf_coef": (0.0, None),
+        "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None),
+        "eval_interval": (1, None), "eval_episodes": (1, None)}
+
+    def validate(self) -> "PPOConfig":
+        """ValueError naming the first setting outside its range (e.g. ``num_updates=0``)."""
+        check_settings(self, self.LIMITS, {})
+        return self
 
     @property
     def batch_size(self) -> int:
