@@ -1,9 +1,13 @@
 """CuCo against the official implementation's own learning curve: Table 2's settings on Pusher's
 first stage (3x3), evaluation and training score every 10 iterations beside the numbers of the
-official run ``CuCo_Pusher-v0_seed_101/stage_3/fitness_log3.csv`` (Yuxing-Wang-THU/ModularEvoGym).
+official run ``CuCo_Pusher-v0_seed_101/stage_3/fitness_log3.csv`` (Yuxing-Wang-THU/ModularEvoGym)
+and the mean of the four official seeds (``reports/data/official_cuco_pusher.csv``).
 
-``python -m reports.cuco_vs_official [--iterations 120]`` (about 25 minutes on one core here) prints
-the table and writes ``reports/out/validation/cuco_pusher_3x3.md``. docs/validation.md holds a run.
+``python -m reports.cuco_vs_official [--iterations 120]`` runs it (about 25 minutes on one core here);
+``--run reports/campaign/paper/pusher/cuco/seed-0`` reads the same numbers from the first stage of a
+paper-scale run instead (the campaign's run is this very computation: the same seed, settings and
+3x3 stage), so no compute is spent twice. Either way it prints the table and writes
+``reports/out/validation/cuco_pusher_3x3.md``. docs/validation.md holds a run.
 """
 
 from __future__ import annotations
@@ -37,19 +41,49 @@ def run(iterations: int = 120, seed: int = 0):
             yield i, rec, time.time() - t0
 
 
+def from_run(path, iterations: int):
+    """The same records, read from the 3x3 stage of a paper-scale CuCo run directory on Pusher."""
+    import json
+
+    from .campaign import read_run
+    run = read_run(Path(path))
+    if run is None:
+        raise SystemExit(f"{path} has no progress rows")
+    cfg = run["config"]
+    if cfg.get("task") != "pusher" or cfg.get("algo") != "cuco" or cfg.get("scale") != "paper":
+        raise SystemExit(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
+    rows = [r for r in run["rows"] if int(float(r["size"])) == 3]
+    for r in rows[:iterations]:
+        i = int(float(r["iteration"]))
+        if i % 10 == 0:
+            rec = {k: float(r[k]) for k in ("design_success", "eval_score", "train_score")}
+            yield i, rec, float(r["wall_time"])
+
+
+def official_mean(iteration: int) -> float:
+    """The four official seeds' mean deterministic evaluation at this iteration of the 3x3 stage."""
+    from .campaign import official_runs
+    vals = [dict((it, e) for it, e, _ in st[3]).get(iteration) for st in official_runs().values()]
+    vals = [v for v in vals if v is not None]
+    return sum(vals) / len(vals) if vals else float("nan")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="CuCo on Pusher 3x3 at Table 2's settings vs the official run's log.")
     p.add_argument("--iterations", type=int, default=120)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--run", default=None, help="read the first stage of this paper-scale CuCo Pusher run "
+                                               "directory instead of running it")
     p.add_argument("--out", default="reports/out/validation")
     a = p.parse_args(argv)
-    lines = ["| iteration | env steps | design success | eval (ours) | eval (official) | train (ours) | "
-             "train (official) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| iteration | env steps | design success | eval (ours) | eval (official 101) | eval (official, mean of 4) "
+             "| train (ours) | train (official 101) |", "|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
-    for i, rec, dt in run(a.iterations, a.seed):
+    records = from_run(a.run, a.iterations) if a.run else run(a.iterations, a.seed)
+    for i, rec, dt in records:
         off = OFFICIAL_PUSHER_3X3.get(i, (float("nan"), float("nan")))
         line = (f"| {i} | {i * 8192:,} | {rec['design_success']:.2f} | {rec['eval_score']:.3f} | {off[0]:.3f} | "
-                f"{rec['train_score']:.3f} | {off[1]:.3f} |")
+                f"{official_mean(i):.3f} | {rec['train_score']:.3f} | {off[1]:.3f} |")
         lines.append(line)
         print(line, f"({dt:.0f} s)", flush=True)
     from cuco_bench.store import atomic_write_bytes
