@@ -29,6 +29,8 @@ class BOConfig(PopulationConfig):
     n_parents: int = 5        # how many of the best bodies the local candidates come from
     xi: float = 0.01          # exploration margin of expected improvement
 
+    LIMITS = {"n_local": (0, None), "n_random": (0, None), "n_parents": (1, None), "xi": (0.0, None)}
+
 
 def one_hot(bodies) -> np.ndarray:
     b = np.asarray(bodies, dtype=np.int64)
@@ -109,10 +111,11 @@ class BO(PopulationAlgorithm):
         return self.record(results, data=len(self.scores))
 
     def state_dict(self):
-        return {"rng": self.rng_state(), "bodies": self.bodies, "scores": self.scores, "seen": sorted(self.seen),
-                "best": self.best_result, "evaluated": self.evaluated}
+        return {"rng": self.rng_state(), "bodies": [np.asarray(b).tolist() for b in self.bodies],
+                "scores": [float(x) for x in self.scores], "seen": sorted(self.seen), **self.base_state()}
 
     def load_state_dict(self, s):
         self.set_rng_state(s["rng"])
-        self.bodies, self.scores, self.seen = list(s["bodies"]), list(s["scores"]), set(s["seen"])
-        self.best_result, self.evaluated = s["best"], s["evaluated"]
+        self.bodies = [np.asarray(b, dtype=np.int64) for b in s["bodies"]]
+        self.scores, self.seen = [float(x) for x in s["scores"]], set(s["seen"])
+        self.load_base_state(s)

@@ -4,23 +4,29 @@ A population of 12 bodies, each with a controller trained by PPO (fitness: the b
 evaluation return during training). Each generation keeps the best ``max(2, ceil(12 * 0.6 * r))``
 robots, r the fraction of the budget still left, so selection tightens as the budget runs out; the
 survivors keep their fitness and controller, and the population is refilled with children made by
-mutation only (each cell redrawn with probability 0.1 from the sampling distribution), valid and
-never seen before. The first generation is random valid unique bodies.
+mutation only, as EvoGym's loop makes them: pick a survivor uniformly, mutate a copy of its body with
+EvoGym's ``mutate(..., num_attempts=50)`` (each attempt redraws every cell with probability 0.1 from
+the sampling distribution, *on top of the previous attempt*, until the child is valid:
+:func:`cuco_bench.bodies.try_mutate`), and keep the child if it is valid and was never seen before;
+otherwise (50 invalid attempts, or a body seen before) pick a survivor anew and start again. The
+first generation is random valid unique bodies.
 """
 
 import math
 from dataclasses import dataclass
 
+import numpy as np
 
-
-from cuco_bench.bodies import body_hash, mutate_body, sample_body
-from cuco_bench.population import PopulationAlgorithm, PopulationConfig
+from cuco_bench.bodies import MAX_TRIES, MUTATION_ATTEMPTS, body_hash, sample_body, try_mutate
+from cuco_bench.population import PopulationAlgorithm, PopulationConfig, result_from_state, result_state
 
 
 @dataclass
 class GAConfig(PopulationConfig):
     mutation_rate: float = 0.1       # per-cell redraw probability of a child
     max_survival: float = 0.6        # survivor fraction at the start of the budget
+
+    LIMITS = {"mutation_rate": (1e-9, 1.0), "max_survival": (0.0, 1.0)}
 
 
 def n_survivors(pop_size: int, remaining_fraction: float, max_survival: float = 0.6) -> int:
@@ -62,24 +68,38 @@ class GA(PopulationAlgorithm):
         rec = self.record(results, generation=self.generation, survivors=len(survivors),
                           population_fitness=[round(float(r.fitness), 4) for _, r in trained])
         # the next generation: survivors, then mutated children of uniformly chosen survivors
-        children = []
-        while len(survivors) + len(children) < self.config.pop_size and survivors:
-            parent = survivors[self.rng.integers(len(survivors))][0]
-            child = mutate_body(parent, self.rng, rate=self.config.mutation_rate, exclude=self.seen)
-            self.seen.add(body_hash(child))
-            children.append((child, None))
+        children = [(c, None) for c in self.children([b for b, _ in survivors],
+                                                     self.config.pop_size - len(survivors))]
         self.population = survivors + children
         self.generation += 1
         return rec
 
+    def children(self, parents, n: int) -> list:
+        """``n`` new bodies made from ``parents`` by EvoGym's GA loop (see the module docstring)."""
+        out = []
+        for _ in range(MAX_TRIES):
+            if len(out) >= n or not parents:
+                return out
+            parent = parents[self.rng.integers(len(parents))]
+            child = try_mutate(parent, self.rng, rate=self.config.mutation_rate, num_attempts=MUTATION_ATTEMPTS)
+            if child is None or body_hash(child) in self.seen:
+                continue
+            self.seen.add(body_hash(child))
+            out.append(child)
+        raise RuntimeError(f"GA: no new valid child of the {len(parents)} survivors in {MAX_TRIES} tries")
+
     def state_dict(self):
-        return {"rng": self.rng_state(), "seen": sorted(self.seen), "population": self.population,
-                "generation": self.generation, "best": self.best_result, "evaluated": self.evaluated}
+        return {"rng": self.rng_state(), "seen": sorted(self.seen),
+                "population": [{"body": np.asarray(b).tolist(), "result": result_state(r)}
+                               for b, r in self.population],
+                "generation": self.generation, **self.base_state()}
 
     def load_state_dict(self, s):
         self.set_rng_state(s["rng"])
-        self.seen, self.population, self.generation = set(s["seen"]), s["population"], s["generation"]
-        self.best_result, self.evaluated = s["best"], s["evaluated"]
+        self.seen, self.generation = set(s["seen"]), int(s["generation"])
+        self.population = [(np.asarray(p["body"], dtype=np.int64), result_from_state(p["result"]))
+                           for p in s["population"]]
+        self.load_base_state(s)
 
 
 __all__ = ["GA", "GAConfig", "n_survivors"]

@@ -37,9 +37,9 @@ class RandomSearch(PopulationAlgorithm):
         return self.record(results)
 
     def state_dict(self):
-        return {"rng": self.rng_state(), "seen": sorted(self.seen), "best": self.best_result,
-                "evaluated": self.evaluated}
+        return {"rng": self.rng_state(), "seen": sorted(self.seen), **self.base_state()}
 
     def load_state_dict(self, state):
         self.set_rng_state(state["rng"])
-        self.seen, self.best_result, self.evaluated = set(state["seen"]), state["best"], state["evaluated"]
+        self.seen = set(state["seen"])
+        self.load_base_state(state)

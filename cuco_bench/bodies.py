@@ -13,6 +13,7 @@ from .sim.body import EMPTY, as_body_array, is_valid_body, validate_body
 # EvoGym's sampling distribution per cell: empty 3/7, rigid, soft, H and V actuator 1/7 each
 CELL_PROBS = np.array([3, 1, 1, 1, 1], dtype=np.float64) / 7.0
 MAX_TRIES = 100_000
+MUTATION_ATTEMPTS = 50  # EvoGym's GA: mutate(..., num_attempts=50)
 
 
 def sample_body(shape: tuple[int, int], rng: np.random.Generator, probs=CELL_PROBS) -> np.ndarray:
@@ -27,21 +28,35 @@ def sample_body(shape: tuple[int, int], rng: np.random.Generator, probs=CELL_PRO
     raise RuntimeError(f"no valid body of shape {shape} in {MAX_TRIES} draws")
 
 
-def mutate_body(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
-                exclude=None) -> np.ndarray:
-    """A child of ``body``: each cell redrawn with probability ``rate``; valid, different from the parent
-    and (if given) not in ``exclude`` (a set of :func:`body_hash` values)."""
-    parent = validate_body(body)
+def try_mutate(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
+               num_attempts: int = MUTATION_ATTEMPTS) -> np.ndarray | None:
+    """EvoGym's ``mutate`` (``utils/algo_utils.py``): up to ``num_attempts`` attempts, each redrawing every
+    cell with probability ``rate`` from ``probs``; the attempts accumulate (each one mutates the previous
+    attempt's child again, not the parent) and the first valid child is returned, which may equal the
+    parent. ``None`` after ``num_attempts`` invalid children (EvoGym's GA then picks a parent anew)."""
+    child = validate_body(body).copy()
     if not 0.0 < rate <= 1.0:
         raise ValueError(f"mutation rate must be in (0, 1], got {rate}")
-    for _ in range(MAX_TRIES):
-        redraw = rng.random(parent.shape) < rate
-        child = np.where(redraw, rng.choice(5, size=parent.shape, p=probs), parent)
-        if np.array_equal(child, parent) or not is_valid_body(child):
+    for _ in range(int(num_attempts)):
+        redraw = rng.random(child.shape) < rate
+        child = np.where(redraw, rng.choice(5, size=child.shape, p=probs), child)
+        if is_valid_body(child):
+            return child.astype(np.int64)
+    return None
+
+
+def mutate_body(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
+                exclude=None, num_attempts: int = MUTATION_ATTEMPTS) -> np.ndarray:
+    """A child of ``body`` that is valid, different from the parent and (if given) not in ``exclude`` (a set
+    of :func:`body_hash` values): :func:`try_mutate` from the parent again until it gives one."""
+    parent = validate_body(body)
+    for _ in range(max(MAX_TRIES // max(int(num_attempts), 1), 1)):
+        child = try_mutate(parent, rng, rate, probs, num_attempts)
+        if child is None or np.array_equal(child, parent):
             continue
         if exclude is not None and body_hash(child) in exclude:
             continue
-        return child.astype(np.int64)
+        return child
     raise RuntimeError(f"no valid new child of this body in {MAX_TRIES} draws")
 
 

@@ -6,9 +6,6 @@ import json
 import sys
 from pathlib import Path
 
-
-
-
 import numpy as np
 
 
@@ -42,7 +39,8 @@ def main_run(args) -> int:
     workers = args.workers if args.workers is not None else default_workers(args.jobs)
     jobs = plan_jobs(_split(args.algo), _split(args.task), seeds, args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
-                     checkpoint_interval=args.checkpoint_interval, executor=args.executor)
+                     checkpoint_interval=args.checkpoint_interval, executor=args.executor,
+                     log=getattr(args, "log", "") or "")
     outcomes = run_jobs(jobs, n_parallel=args.jobs, executor=args.executor, progress=not args.no_progress)
     bad = 0
     for o in outcomes:
@@ -177,17 +175,20 @@ def attention_png(task, body, controller, step: int, path):
 
 
 def load_any_controller(path):
-    """A saved controller of any kind (an MLP of the baselines, or CuCo's policy)."""
-    import torch
-    data = torch.load(path, weights_only=False)
+    """A saved controller of any kind (an MLP of the baselines, or CuCo's policy).
+
+    The file is read with ``torch.load(..., weights_only=True)`` (tensors and plain containers only, so a
+    crafted file cannot run code) and its format tag checked before anything else; a file that is not
+    a cuco-bench controller gives a one-line ``ValueError`` naming it."""
+    from .rl.controller import CONTROLLER_FORMAT, controller_from_data, read_torch_file
+    data = read_torch_file(path)
     fmt = data.get("format") if isinstance(data, dict) else None
-    if fmt == "cuco-bench-controller/1":
-        from .rl.controller import MLPController
-        return MLPController.load(path)
+    if fmt == CONTROLLER_FORMAT:
+        return controller_from_data(data, path)
     if fmt == "cuco-bench-cuco/1":
         from algorithms.cuco import CuCoController
         return CuCoController.load(path)
-    raise ValueError(f"{path} is not a controller file cuco-bench knows")
+    raise ValueError(f"{str(path)!r} is not a controller file cuco-bench knows")
 
 
 def replay_gif(task, body, controller, path, every: int = 2):

@@ -1,5 +1,7 @@
 """What the population baselines (GA, CPPN-NEAT, BO, random search) share: a config with the
-population size and the inner PPO of each robot, and evaluation of bodies through the runner's map."""
+population size and the inner PPO of each robot, evaluation of bodies through the runner's map, and
+the plain-data form of their trained robots for checkpoints (``state_dict()`` holds only tensors and
+plain containers, so the runner reads it back with ``torch.load(..., weights_only=True)``)."""
 
 from __future__ import annotations
 
@@ -7,12 +9,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithm import AlgoConfig, Algorithm, check_scale
-from .rl.controller import MLPController, controller_config
+from .algorithm import SCALES, AlgoConfig, Algorithm, check_scale
+from .rl.controller import ControllerResult, MLPController, controller_config
 
 # PPO updates of 512 steps per robot at each scale, so that a run's budget trains about 24 robots (two
 # generations of 12) at small and about 48 at medium; paper: EvoGym's 1000 (512k steps per robot)
 CONTROLLER_UPDATES = {"smoke": 4, "small": 10, "medium": 40, "paper": 1000}
+
+
+def result_state(result) -> dict | None:
+    """A trained robot (:class:`~cuco_bench.rl.controller.ControllerResult`, or ``None``) as plain data."""
+    return None if result is None else result.to_dict()
+
+
+def result_from_state(d) -> ControllerResult | None:
+    """The inverse of :func:`result_state`."""
+    return None if d is None else ControllerResult.from_dict(d)
 
 
 @dataclass
@@ -20,6 +32,9 @@ class PopulationConfig(AlgoConfig):
     pop_size: int = 12               # robots per generation (paper §5.1)
     controller_scale: str = "paper"  # preset of the inner PPO (cuco_bench.rl.controller.controller_config)
     controller_updates: int = 1000   # PPO updates per robot
+
+    LIMITS = {"pop_size": (1, None), "controller_updates": (1, None)}
+    CHOICES = {"controller_scale": SCALES}
 
     @classmethod
     def preset(cls, scale):
@@ -47,6 +62,13 @@ class PopulationAlgorithm(Algorithm):
                 if self.best_result is None or r.fitness > self.best_result.fitness:
                     self.best_result = r
         return results
+
+    def base_state(self) -> dict:
+        """This class's part of a subclass's ``state_dict()`` (plain data)."""
+        return {"best": result_state(self.best_result), "evaluated": int(self.evaluated)}
+
+    def load_base_state(self, state: dict) -> None:
+        self.best_result, self.evaluated = result_from_state(state["best"]), int(state["evaluated"])
 
     def record(self, results, **extra) -> dict:
         scores = [r.fitness for r in results if r is not None]

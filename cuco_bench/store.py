@@ -13,6 +13,10 @@
 
 Every file is written atomically (a temporary file, then a rename), so a killed run never leaves a
 half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped.
+
+No file a run reads can run code: checkpoints and controllers hold only tensors and plain containers
+(dict, list, tuple, str, int, float, bool, None) and are read with ``torch.load(..., weights_only=True)``;
+:meth:`RunDir.save_checkpoint` refuses a payload holding anything else, naming where it is.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from pathlib import Path
 import numpy as np
 
 KEEP_CHECKPOINTS = 2
+CHECKPOINT_FORMAT = "cuco-bench-checkpoint/1"
+PLAIN_TYPES = (str, int, float, bool, type(None))
 
 
 def run_dir(results: Path, scale: str, task_short: str, algo: str, seed: int) -> Path:
@@ -67,6 +73,25 @@ def _jsonable(x):
 
 class LockedError(RuntimeError):
     pass
+
+
+def check_plain(x, where: str = "payload") -> None:
+    """Raise ``TypeError`` naming the first value in ``x`` that is not a tensor, a plain container (dict,
+    list, tuple, set) or a plain value (str, int, float, bool, None): what ``weights_only=True`` reads."""
+    import torch
+    if isinstance(x, torch.Tensor) or (type(x) in PLAIN_TYPES):
+        return
+    if type(x) is dict:
+        for k, v in x.items():
+            check_plain(k, f"{where}: the key {k!r}")
+            check_plain(v, f"{where}[{k!r}]")
+        return
+    if type(x) in (list, tuple, set):
+        for i, v in enumerate(x):
+            check_plain(v, f"{where}[{i}]")
+        return
+    raise TypeError(f"{where} is a {type(x).__module__}.{type(x).__qualname__}: a checkpoint holds only "
+                    "tensors and plain containers (dict, list, tuple, str, int, float, bool, None)")
 
 
 class RunDir:
@@ -146,9 +171,12 @@ class RunDir:
 
     # ---- checkpoints
     def save_checkpoint(self, step: int, payload: dict) -> Path:
+        """Write ``payload`` (tensors and plain containers only: see :func:`check_plain`) as checkpoint
+        ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`."""
         import torch
+        check_plain(payload, "checkpoint")
         buf = io.BytesIO()
-        torch.save(payload, buf)
+        torch.save({"format": CHECKPOINT_FORMAT, **payload}, buf)
         data = buf.getvalue()
         path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
         atomic_write_bytes(path, data)
@@ -162,7 +190,10 @@ class RunDir:
         return sorted(self.ckpt_dir.glob("ckpt-*.pt")) if self.ckpt_dir.exists() else []
 
     def load_latest_checkpoint(self, warn=print):
-        """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped)."""
+        """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped).
+
+        Read with ``weights_only=True``: a checkpoint holding anything but tensors and plain containers
+        (a crafted one, even with a matching checksum) is reported as damaged and never run."""
         import torch
         for path in reversed(self.checkpoints()):
             data = path.read_bytes()
@@ -174,9 +205,16 @@ class RunDir:
                 problem = "its checksum does not match (corrupted or half-written)"
             else:
                 try:
-                    return torch.load(io.BytesIO(data), weights_only=False)
+                    payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
                 except Exception as exc:
-                    problem = f"it cannot be read ({exc.__class__.__name__})"
+                    problem = (f"it cannot be read ({exc.__class__.__name__}): not a cuco-bench checkpoint, "
+                               "or it holds more than tensors and plain data")
+                else:
+                    if isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
+                                                      or ("format" not in payload and "algo" in payload)):
+                        # (a checkpoint written before the format tag, if it is plain data, still resumes)
+                        return {k: v for k, v in payload.items() if k != "format"}
+                    problem = "it is not a cuco-bench checkpoint"
             warn(f"checkpoint {path} is damaged: {problem}; falling back to the previous one")
         return None
 

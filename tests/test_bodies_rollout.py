@@ -76,8 +76,10 @@ def test_mutation_rate_and_validity():
         child = mutate_body(parent, rng, rate=0.1)
         assert is_valid_body(child) and not np.array_equal(child, parent)
         changed.append((child != parent).mean())
-    # a redrawn cell keeps its value with its own probability: expected change 0.1 * (1 - p(same))
-    assert 0.03 < np.mean(changed) < 0.12
+    # a redrawn cell keeps its value with its own probability: one attempt changes 0.1 * (1 - p(same))
+    # of the cells; an invalid attempt is mutated again (EvoGym's accumulating retries), so more in all
+    # (about 0.22 for this parent; tests/test_baselines.py checks the retries against EvoGym's loop)
+    assert 0.03 < np.mean(changed) < 0.35
     seen = {body_hash(parent)}
     for _ in range(20):
         c = mutate_body(parent, rng, exclude=seen)

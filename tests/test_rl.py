@@ -1,9 +1,12 @@
 """PPO's pieces: GAE, time limits, normalisers, the policy interface, and learning at smoke scale."""
 
+import math
+
 import numpy as np
 import pytest
 import torch
 
+from cuco_bench.rl import controller as controller_module
 from cuco_bench.rl.controller import controller_config, evaluate, load_controller, save_controller, train_controller
 from cuco_bench.rl.gae import compute_gae
 from cuco_bench.rl.normalize import ObsNormalizer, RewardNormalizer, RunningMeanStd
@@ -87,6 +90,88 @@ def test_policy_interface_and_fast_path_agree():
         p.log_std += 1.0  # an optimiser step changes the parameters: the fast path sees it
     _, logp3, _ = p.act_np(obs)
     assert not np.allclose(logp3, logp)
+
+
+def test_policy_initialisation_is_evogyms():
+    # EvoGym's a2c_ppo_acktr: orthogonal weights and zero biases; gain sqrt(2) for the hidden layers and
+    # the critic's output (MLPBase), gain 1 for the actor's output (DiagGaussian.fc_mean); log-std 0
+    torch.manual_seed(0)
+    p = MLPActorCritic(10, 4)
+    gram = lambda w: w @ w.T if w.shape[0] <= w.shape[1] else w.T @ w  # noqa: E731
+    for net in (p.actor, p.critic):
+        for layer in (net[0], net[2]):
+            assert torch.allclose(gram(layer.weight), 2 * torch.eye(min(layer.weight.shape)), atol=1e-5)
+    assert torch.allclose(gram(p.actor[4].weight), torch.eye(4), atol=1e-5)
+    assert p.critic[4].weight.norm().item() == pytest.approx(math.sqrt(2), abs=1e-5)
+    assert all(float(m.bias.detach().abs().max()) == 0.0 for net in (p.actor, p.critic) for m in net[::2])
+    assert float(p.log_std.detach().abs().max()) == 0.0
+    # the numpy fast path samples around the same mean
+    obs = np.random.default_rng(1).normal(size=(3, 10)).astype(np.float32)
+    with torch.no_grad():
+        p.log_std -= 30.0
+    a, _, v = p.act_np(obs)
+    mean, _, v2 = p.act(torch.as_tensor(obs), deterministic=True)
+    assert np.allclose(a, mean.detach().numpy(), atol=1e-5) and np.allclose(v, v2.detach().numpy(), atol=1e-5)
+
+
+class _ScriptedPPO:
+    """Stands in for PPO in train_controller: no physics; training episodes end when the script says."""
+
+    episodes_at: dict = {}
+
+    def __init__(self, env, policy, cfg, seed=0):
+        from cuco_bench.rl.ppo import Timings
+        self.obs_norm, self.finished, self.n, self.timings = None, [], 0, Timings()
+
+    def iteration(self):
+        self.n += 1
+        self.finished += [(1.0, 500)] * self.episodes_at.get(self.n, 0)
+        _ScriptedPPO.current = self.n
+        return {"update": self.n, "lr": 0.0}
+
+
+@pytest.mark.parametrize("scale, updates, interval, episodes_at, expected", [
+    # paper: EvoGym's rule exactly: after update j (0-indexed) when j % interval == 0 and >= 2 episodes ended
+    ("paper", 12, 5, {3: 1, 6: 1}, [6, 11]),
+    ("paper", 12, 5, {4: 1, 8: 1}, [11]),            # one episode at j = 5 is not enough
+    ("paper", 11, 5, {1: 2}, [1, 6, 11]),            # the rule itself picks the first and the last update
+    ("paper", 3, 5, {}, [3]),                        # the rule gives none: the last update, so a fitness exists
+    # the smaller scales: the same rule, and always after the last update
+    ("smoke", 12, 5, {1: 2}, [1, 6, 11, 12]),
+    ("small", 10, 6, {}, [10]),
+])
+def test_evaluation_schedule(monkeypatch, scale, updates, interval, episodes_at, expected):
+    monkeypatch.setattr(controller_module, "PPO", _ScriptedPPO)
+    monkeypatch.setattr(_ScriptedPPO, "episodes_at", episodes_at)
+    scores = {6: 3.0, 11: 5.0, 1: 1.0}
+    monkeypatch.setattr(controller_module, "evaluate",
+                        lambda task, body, policy, norm, episodes=1: (scores.get(_ScriptedPPO.current, 0.5), 7))
+    res = train_controller("walker", W5, controller_config(scale, num_updates=updates, eval_interval=interval))
+    assert [r["update"] for r in res.curve] == expected
+    assert res.fitness == max(r["eval_return"] for r in res.curve) and res.eval_steps == 7 * len(expected)
+    assert res.best_update == max(res.curve, key=lambda r: r["eval_return"])["update"]
+
+
+def test_result_is_plain_data_and_round_trips(tmp_path):
+    from cuco_bench.rl.controller import ControllerResult
+    from cuco_bench.store import check_plain
+    p = MLPActorCritic(74, 8)
+    norm = ObsNormalizer((74,))
+    norm(np.random.default_rng(0).normal(size=(5, 74)), update=True)
+    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.5, best_update=3, policy_spec=p.spec(),
+                           state_dict=p.state_dict(), obs_norm=controller_module.plain_data(norm.state_dict()),
+                           env_steps=10, eval_steps=5, curve=[{"update": np.int64(3), "eval_return": np.float64(1.5)}],
+                           config=controller_config("smoke").to_dict())
+    d = res.to_dict()
+    check_plain(d)
+    back = ControllerResult.from_dict(d)
+    assert back.fitness == 1.5 and back.curve == [{"update": 3, "eval_return": 1.5}]
+    path = save_controller(res, tmp_path / "c.pt")
+    data = torch.load(path, weights_only=True)
+    assert data["format"] == "cuco-bench-controller/1" and data["obs_norm"]["mean"] == norm.rms.mean.tolist()
+    policy, norm2, _ = load_controller(path)
+    assert np.array_equal(norm2.rms.var, norm.rms.var)
+    assert all(torch.equal(policy.state_dict()[k], v) for k, v in p.state_dict().items())
 
 
 @pytest.fixture(scope="module")

@@ -98,10 +98,17 @@ def test_a_second_runner_is_refused_clearly(tmp_path):
     (["--algo", "random-search", "--task", "walker", "--set", "nope=1"], "has no setting 'nope'; valid settings: controller_scale"),
     (["--algo", "random-search", "--task", "walker", "--set", "pop_size=1.5"], "setting 'pop_size' needs a value of type int"),
     (["--algo", "random-search", "--task", "walker", "--scale", "huge"], "unknown scale 'huge'; valid scales: smoke"),
+    (["--algo", "ga", "--task", "walker", "--set", "pop_size=0"], "setting 'pop_size' must be >= 1, got 0"),
+    (["--algo", "ga", "--task", "walker", "--set", "pop_size=-5"], "setting 'pop_size' must be >= 1, got -5"),
+    (["--algo", "ga", "--task", "walker", "--set", "controller_updates=0"], "'controller_updates' must be >= 1"),
+    (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=5"], "'mutation_rate' must be between"),
+    (["--algo", "bo", "--task", "walker", "--set", "controller_scale=huge"], "'controller_scale' must be one of smoke"),
+    (["--algo", "cuco", "--task", "walker", "--set", "lr=-1"], "setting 'lr' must be >= 0.0, got -1.0"),
 ])
 def test_bad_run_input(args, message, tmp_path):
     r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
     assert r.returncode == 2
+    assert not tmp_path.joinpath("small").exists()  # checked before the first file is written
     assert r.stderr.strip().splitlines() == [f"cuco-bench: error: {r.stderr.split('error: ', 1)[1].strip()}"]
     assert message in r.stderr
 

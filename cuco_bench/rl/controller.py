@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 import typing
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,20 +20,46 @@ from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
 
-def controller_config(scale: str = "paper", **overrides) -> PPOConfig:
+@dataclass
+class ControllerConfig(PPOConfig):
+    """The inner PPO of the population baselines: :class:`~cuco_bench.rl.ppo.PPOConfig` and when to
+    evaluate (see :func:`train_controller`)."""
+
+    final_eval: bool = False          # also evaluate after the last update (the smaller scales)
+
+
+def controller_config(scale: str = "paper", **overrides) -> ControllerConfig:
     """The inner PPO for a scale: ``paper`` is EvoGym's (1000 updates of 4 x 128 steps, evaluation every
-    50); ``small`` and ``smoke`` train for fewer updates and evaluate more often."""
-    presets = {"paper": {}, "medium": {"num_updates": 400, "eval_interval": 10},
-               "small": {"num_updates": 200, "eval_interval": 6}, "smoke": {"num_updates": 40, "eval_interval": 5}}
+    50, by EvoGym's rule); ``small`` and ``smoke`` train for fewer updates, evaluate more often, and
+    also evaluate after the last update (``final_eval``)."""
+    presets = {"paper": {}, "medium": {"num_updates": 400, "eval_interval": 10, "final_eval": True},
+               "small": {"num_updates": 200, "eval_interval": 6, "final_eval": True},
+               "smoke": {"num_updates": 40, "eval_interval": 5, "final_eval": True}}
     from ..algorithm import check_scale
     check_scale(scale)
-    cfg = replace(PPOConfig(), **presets[scale])
+    cfg = replace(ControllerConfig(), **presets[scale])
     from ..algorithm import _coerce  # the same --set parsing as the algorithms' configs
-    hints = typing.get_type_hints(PPOConfig)
+    hints = typing.get_type_hints(ControllerConfig)
     for k in overrides:
         if k not in hints:
             raise ValueError(f"PPO has no setting {k!r}; valid settings: {', '.join(sorted(hints))}")
-    return replace(cfg, **{k: _coerce(k, v, hints[k]) for k, v in overrides.items()})
+    return replace(cfg, **{k: _coerce(k, v, hints[k]) for k, v in overrides.items()}).validate()
+
+
+def evaluation_due(j: int, episodes_finished: int, cfg: PPOConfig, evaluations_so_far: int) -> bool:
+    """Whether :func:`train_controller` evaluates after update ``j`` (0-indexed, so update ``j + 1``).
+
+    EvoGym's rule (``examples/ppo/run.py``): when ``j % eval_interval == 0`` and at least two training
+    episodes have finished. Besides, after the last update: always if ``cfg.final_eval`` (the smaller
+    scales), and in any case if no evaluation has happened yet, so that every robot gets a fitness
+    (EvoGym's would keep -inf there; at paper scale it cannot happen on our tasks: their episodes end
+    within 1000 steps, so by update 51, 6528 steps per env, every env has finished several).
+    """
+    if j % cfg.eval_interval == 0 and episodes_finished >= 2:
+        return True
+    if j == cfg.num_updates - 1:
+        return bool(getattr(cfg, "final_eval", False)) or evaluations_so_far == 0
+    return False
 
 
 @dataclass
@@ -55,7 +81,34 @@ class ControllerResult:
     timings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """The result as tensors and plain containers only (what :func:`save_controller` writes and a
+        checkpoint holds: it loads with ``torch.load(..., weights_only=True)``)."""
+        return {f.name: plain_data(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ControllerResult":
+        """The inverse of :meth:`to_dict` (keys that are not fields, like a file's "format", are ignored)."""
+        names = {f.name for f in fields(cls)}
+        missing = {f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING} - set(d)
+        if missing:
+            raise ValueError(f"a trained controller needs {', '.join(sorted(missing))}")
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def plain_data(x):
+    """``x`` with numpy arrays as (nested) lists and numpy scalars as Python numbers; tensors, dicts,
+    lists and tuples are kept (their contents converted)."""
+    if isinstance(x, torch.Tensor):
+        return x
+    if isinstance(x, dict):
+        return {k: plain_data(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(plain_data(v) for v in x)
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
 
 
 def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int = 1) -> tuple[float, int]:
@@ -65,9 +118,16 @@ def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int =
 
 
 def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0, progress=None) -> ControllerResult:
-    """Train an MLP controller for ``body`` on ``task`` with PPO; fitness = best evaluation return.
+    """Train an MLP controller for ``body`` on ``task`` with PPO; fitness = the best evaluation return.
 
-    ``progress(record)``, if given, is called after every evaluation with the curve's newest record.
+    An evaluation is one deterministic episode (``eval_episodes``) of the current policy with the
+    observation statistics frozen, after the updates :func:`evaluation_due` picks: at ``paper`` scale
+    exactly EvoGym's schedule (after update j, 0-indexed, when ``j % 50 == 0`` and two training episodes
+    have finished: updates 51, 101, ..., 951 of 1000, and update 1 if two episodes ended within it), at
+    the smaller scales the same rule with their
+    ``eval_interval`` plus one evaluation after the last update; at any scale a training that the rule
+    gave no evaluation is evaluated after its last update. ``progress(record)``, if given, is called
+    after every evaluation with the curve's newest record.
     """
     cfg = config or controller_config("paper")
     cls = resolve_task(task)
@@ -80,59 +140,76 @@ def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0,
     ppo = PPO(env, policy, cfg, seed=seed)
     start = time.perf_counter()
     best, best_update, best_state, best_norm, eval_steps, curve = -np.inf, 0, None, None, 0, []
-    for u in range(1, cfg.num_updates + 1):
+    for j in range(cfg.num_updates):
         stats = ppo.iteration()
-        if u % cfg.eval_interval == 0 or u == cfg.num_updates or u == 1:
+        if evaluation_due(j, len(ppo.finished), cfg, len(curve)):
+            u = j + 1
             score, n = evaluate(cls, body, policy, ppo.obs_norm, cfg.eval_episodes)
             eval_steps += n
             recent = [r for r, _ in ppo.finished[-10:]]
-            rec = {"update": u, "env_steps": env.env_steps, "eval_return": score,
-                   "train_return": float(np.mean(recent)) if recent else float("nan"),
-                   "wall_time": time.perf_counter() - start,
-                   "env_steps_per_s": env.env_steps / max(time.perf_counter() - start, 1e-9), **stats}
+            rec = plain_data({"update": u, "env_steps": env.env_steps, "eval_return": score,
+                              "train_return": float(np.mean(recent)) if recent else float("nan"),
+                              "train_episodes": len(ppo.finished), "wall_time": time.perf_counter() - start,
+                              "env_steps_per_s": env.env_steps / max(time.perf_counter() - start, 1e-9),
+                              **stats})
             curve.append(rec)
             if score > best:
                 best, best_update = score, u
-                best_state = {k: v.clone() for k, v in policy.state_dict().items()}
-                best_norm = ppo.obs_norm.state_dict() if ppo.obs_norm is not None else None
+                best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+                best_norm = plain_data(ppo.obs_norm.state_dict()) if ppo.obs_norm is not None else None
             if progress is not None:
                 progress(rec)
     return ControllerResult(task=cls.world, body=np.asarray(body).tolist(), fitness=float(best),
                             best_update=best_update, policy_spec=policy.spec(), state_dict=best_state,
-                            obs_norm=best_norm, env_steps=env.env_steps, eval_steps=eval_steps, curve=curve,
-                            wall_time=time.perf_counter() - start, config=cfg.to_dict(),
-                            timings=ppo.timings.as_dict())
+                            obs_norm=best_norm, env_steps=int(env.env_steps), eval_steps=int(eval_steps),
+                            curve=curve, wall_time=time.perf_counter() - start, config=plain_data(cfg.to_dict()),
+                            timings=plain_data(ppo.timings.as_dict()))
+
+
+CONTROLLER_FORMAT = "cuco-bench-controller/1"
 
 
 def save_controller(result: ControllerResult, path) -> Path:
-    """Write a trained controller (weights, normalisation, body, task, fitness) atomically."""
+    """Write a trained controller (weights, normalisation, body, task, fitness) atomically, as tensors
+    and plain containers only."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save({"format": "cuco-bench-controller/1", **result.to_dict()}, tmp)
+    torch.save({"format": CONTROLLER_FORMAT, **result.to_dict()}, tmp)
     tmp.replace(path)
     return path
 
 
+def read_torch_file(path, what: str = "controller file"):
+    """The contents of a file written by ``torch.save``, read with ``weights_only=True``: tensors and plain
+    containers only, so a crafted file cannot run code. A ``ValueError`` of one line naming the file
+    if it is missing or cannot be read that way (not a cuco-bench file, damaged, or holding objects)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what} {str(path)!r} does not exist")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"{what} {str(path)!r} could not be read ({exc.__class__.__name__}): it is not a "
+                         "cuco-bench file, or it is damaged, or it holds more than tensors and plain data") from None
+
+
+def controller_from_data(data, path) -> "MLPController":
+    """An :class:`MLPController` from the contents of a controller file (checked: its format tag first)."""
+    if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
+        raise ValueError(f"{str(path)!r} is not a cuco-bench controller file")
+    try:
+        result = ControllerResult.from_dict(data)
+        return MLPController.from_result(result)
+    except Exception as exc:
+        raise ValueError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+
+
 def load_controller(path):
     """(policy, obs_norm, data) from a file written by :func:`save_controller`."""
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"controller file {str(path)!r} does not exist")
-    try:
-        data = torch.load(path, weights_only=False)
-    except Exception as exc:
-        raise ValueError(f"controller file {str(path)!r} could not be read ({exc.__class__.__name__})") from None
-    if not isinstance(data, dict) or data.get("format") != "cuco-bench-controller/1":
-        raise ValueError(f"{str(path)!r} is not a cuco-bench controller file")
-    policy = MLPActorCritic(**data["policy_spec"])
-    policy.load_state_dict(data["state_dict"])
-    policy.eval()
-    norm = None
-    if data["obs_norm"] is not None:
-        norm = ObsNormalizer(policy.obs_dim, clip=data["config"].get("norm_clip", 10.0))
-        norm.load_state_dict(data["obs_norm"])
-    return policy, norm, data
+    c = controller_from_data(read_torch_file(path), path)
+    return c.policy, c.obs_norm, c.data
 
 
 class MLPController:
@@ -147,6 +224,7 @@ class MLPController:
     def from_result(cls, result: ControllerResult) -> "MLPController":
         policy = MLPActorCritic(**result.policy_spec)
         policy.load_state_dict(result.state_dict)
+        policy.eval()
         norm = None
         if result.obs_norm is not None:
             norm = ObsNormalizer(policy.obs_dim, clip=result.config.get("norm_clip", 10.0))
@@ -155,8 +233,8 @@ class MLPController:
 
     @classmethod
     def load(cls, path) -> "MLPController":
-        policy, norm, data = load_controller(path)
-        return cls(policy, norm, data)
+        """A controller file written by :meth:`save` (read safely: see :func:`read_torch_file`)."""
+        return controller_from_data(read_torch_file(path), path)
 
     def __call__(self, obs):
         x = self.obs_norm(obs, update=False) if self.obs_norm is not None else obs
@@ -164,4 +242,4 @@ class MLPController:
             return self.policy.act(torch.as_tensor(x), deterministic=True)[0].numpy()
 
     def save(self, path) -> Path:
-        return save_controller(ControllerResult(**{k: self.data[k] for k in ControllerResult.__dataclass_fields__}), path)
+        return save_controller(ControllerResult.from_dict(self.data), path)

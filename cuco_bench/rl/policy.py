@@ -21,6 +21,8 @@ import torch
 from torch import nn
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+ACTOR_OUT_GAIN = 1.0             # EvoGym's DiagGaussian.fc_mean: orthogonal, gain 1
+CRITIC_OUT_GAIN = math.sqrt(2)   # EvoGym's MLPBase.critic_linear: orthogonal, gain sqrt(2)
 
 
 def gaussian_log_prob(x, mean, log_std):
@@ -62,14 +64,16 @@ def _np_mlp(w: dict, name: str, x: np.ndarray, n_layers: int) -> np.ndarray:
 
 
 class MLPActorCritic(nn.Module):
-    """Separate actor and critic MLPs (2 x 64, tanh, orthogonal init) and a learnable state-independent
-    log-std: EvoGym's baseline controller, on the flat observation."""
+    """Separate actor and critic MLPs (2 x 64, tanh) and a learnable state-independent log-std starting
+    at 0: EvoGym's baseline controller (its ``a2c_ppo_acktr`` ``MLPBase`` and ``DiagGaussian``), on the
+    flat observation. Initialisation as there: orthogonal weights, zero biases; gain sqrt(2) for the
+    hidden layers and the critic's output layer, gain 1 for the actor's output (the Gaussian's mean)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int = 64, init_log_std: float = 0.0):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = int(obs_dim), int(act_dim), int(hidden)
-        self.actor = mlp(obs_dim, act_dim, hidden, out_std=0.01)
-        self.critic = mlp(obs_dim, 1, hidden, out_std=1.0)
+        self.actor = mlp(obs_dim, act_dim, hidden, out_std=ACTOR_OUT_GAIN)
+        self.critic = mlp(obs_dim, 1, hidden, out_std=CRITIC_OUT_GAIN)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
         self._np, self._np_key, self._named = None, None, None
 

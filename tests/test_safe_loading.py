@@ -1,0 +1,192 @@
+"""No file cuco-bench reads can run code: crafted pickles through every entry point that loads one.
+
+Each crafted file is a ``torch.save`` of objects whose unpickling would create a marker file (through
+``builtins.open`` and through ``os.system``); a loader with ``weights_only=False`` would run them. Every
+entry point must leave the markers absent and say clearly what is wrong (or, for a checkpoint, report
+it as damaged and fall back).
+"""
+
+import hashlib
+import io
+import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+
+import pytest
+import torch
+
+W5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
+
+
+class OpensAFile:
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+class RunsAShellCommand:
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (os.system, (f"touch {shlex.quote(self.path)}",))
+
+
+def outcome(fn, *args, **kwargs):
+    """What ``fn`` returned, or the exception it raised (the markers are checked before the outcome)."""
+    try:
+        return fn(*args, **kwargs)
+    except Exception as exc:  # noqa: BLE001
+        return exc
+
+
+@pytest.fixture
+def evil(tmp_path):
+    """``evil(path, **fields)`` writes a crafted file; ``evil.markers`` are the files it would create."""
+    markers = [tmp_path / "opened-by-pickle", tmp_path / "touched-by-pickle"]
+
+    def write(path, **fields):
+        payload = {**fields, "x": OpensAFile(markers[0]), "y": [RunsAShellCommand(markers[1])]}
+        torch.save(payload, path)
+        return path
+
+    write.markers = markers
+    write.untouched = lambda: not any(m.exists() for m in markers)
+    return write
+
+
+def test_the_crafted_file_would_run_code(evil, tmp_path):
+    path = evil(tmp_path / "evil.pt", format="cuco-bench-controller/1")
+    torch.load(path, weights_only=False)  # what every loader did before
+    assert all(m.exists() for m in evil.markers)
+
+
+@pytest.mark.parametrize("fmt", ["cuco-bench-controller/1", "cuco-bench-cuco/1", None])
+def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
+    from cuco_bench.commands import load_any_controller
+    from cuco_bench.rl.controller import MLPController, load_controller
+    path = evil(tmp_path / "evil.pt", **({"format": fmt} if fmt else {}))
+    for load in (MLPController.load, load_controller, load_any_controller):
+        err = outcome(load, path)
+        assert evil.untouched(), f"{load.__qualname__} ran the crafted file's code"
+        assert isinstance(err, ValueError) and re.search(r"evil\.pt.*could not be read", str(err)), err
+        assert "\n" not in str(err)
+
+
+def test_controller_loaders_still_read_real_files(tmp_path):
+    from cuco_bench.commands import load_any_controller
+    from cuco_bench.rl.controller import ControllerResult, MLPController, save_controller
+    from cuco_bench.rl.policy import MLPActorCritic
+    p = MLPActorCritic(74, 16)
+    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.0, best_update=1, policy_spec=p.spec(),
+                           state_dict=p.state_dict(), obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
+                           env_steps=1, eval_steps=1)
+    path = save_controller(res, tmp_path / "c.pt")
+    c = load_any_controller(path)
+    assert isinstance(c, MLPController) and c(torch.zeros(1, 74).numpy()).shape == (1, 16)
+    torch.save({"format": "something-else/1", "w": torch.zeros(1)}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="is not a controller file cuco-bench knows"):
+        load_any_controller(tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="is not a cuco-bench controller file"):
+        MLPController.load(tmp_path / "other.pt")
+
+
+def test_rollout_command_refuses_a_crafted_controller(evil, tmp_path, capsys):
+    from cuco_bench.cli import main
+    path = evil(tmp_path / "evil.pt", format="cuco-bench-controller/1")
+    rc = outcome(main, ["rollout", "--task", "walker", "--controller", str(path)])
+    assert evil.untouched(), "cuco-bench rollout --controller ran the crafted file's code"
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.startswith("cuco-bench: error: controller file") and "evil.pt" in err and "\n" not in err
+    # and as a user runs it
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "rollout", "--task", "walker", "--controller", str(path),
+                        "--json"], capture_output=True, text=True)
+    assert evil.untouched()
+    assert r.returncode == 2 and "could not be read" in r.stderr and r.stdout == ""
+
+
+def test_show_command_refuses_a_crafted_controller(evil, tmp_path, capsys):
+    from cuco_bench.cli import main
+    run = tmp_path / "results" / "smoke" / "walker" / "ga" / "seed-0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke",
+                                                 "budget": 1000}))
+    (run / "summary.json").write_text(json.dumps({"status": "finished", "final_score": 1.0, "test_returns": [1.0] * 5,
+                                                  "env_steps": 1000, "overshoot": 0, "units": 1, "wall_time": 1.0,
+                                                  "best_body": W5}))
+    (run / "best_body.json").write_text(json.dumps(W5))
+    evil(run / "best_controller.pt", format="cuco-bench-controller/1")
+    rc = outcome(main, ["show", str(run), "--out", str(tmp_path)])
+    assert evil.untouched(), "cuco-bench show ran the crafted file's code"
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "best_controller.pt" in err and "could not be read" in err and "\n" not in err
+
+
+def _plant_checkpoint(rd, step, data: bytes):
+    path = rd.ckpt_dir / f"ckpt-{step:06d}.pt"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data)
+    path.with_suffix(".sha256").write_text(hashlib.sha256(data).hexdigest())
+    return path
+
+
+def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(evil, tmp_path):
+    from cuco_bench.store import RunDir
+    rd = RunDir(tmp_path / "run")
+    rd.save_checkpoint(1, {"algo": {"seen": [], "evaluated": 0}, "step": 1})
+    bad = _plant_checkpoint(rd, 2, evil(tmp_path / "evil.pt", algo={}, step=2).read_bytes())
+    warnings = []
+    payload = outcome(rd.load_latest_checkpoint, warn=warnings.append)
+    assert evil.untouched(), "loading the checkpoint ran the crafted file's code"
+    assert payload == {"algo": {"seen": [], "evaluated": 0}, "step": 1}   # the previous, intact one
+    assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]
+    # a plain checkpoint from before the format tag still resumes; a plain file of something else does not
+    legacy = io.BytesIO()
+    torch.save({"algo": {"evaluated": 3}, "step": 4}, legacy)
+    _plant_checkpoint(rd, 5, legacy.getvalue())
+    assert rd.load_latest_checkpoint(warn=warnings.append) == {"algo": {"evaluated": 3}, "step": 4}
+    other = io.BytesIO()
+    torch.save({"format": "cuco-bench-controller/1", "algo": {}}, other)
+    _plant_checkpoint(rd, 6, other.getvalue())
+    assert rd.load_latest_checkpoint(warn=warnings.append)["step"] == 4
+    assert "ckpt-000006.pt is damaged: it is not a cuco-bench checkpoint" in warnings[-1]
+    # a payload that is not plain data is refused when it is written, not found out at resume
+    import numpy as np
+    with pytest.raises(TypeError, match=r"checkpoint\['algo'\]\['bodies'\]\[0\] is a numpy.ndarray"):
+        rd.save_checkpoint(3, {"algo": {"bodies": [np.zeros(2)]}})
+
+
+def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
+    from cuco_bench.registry import resolve_algorithm, resolve_task
+    from cuco_bench.runner import TEST_EPISODES, Job, run_job
+    from cuco_bench.scales import budget
+    from cuco_bench.store import RunDir, atomic_write_json
+    job = Job("walker", "random-search", 0, "smoke", str(tmp_path / "results"), resume=True)
+    cls, task = resolve_algorithm(job.algo), resolve_task(job.task)
+    rd = RunDir(job.path)
+    atomic_write_json(rd.config_path, {  # what run_job wrote when the run started
+        "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
+        "scale": job.scale, "budget": budget(task, job.scale), "algo_config": cls.Config.preset(job.scale).to_dict(),
+        "test_episodes": TEST_EPISODES})
+    bad = _plant_checkpoint(rd, 1, evil(tmp_path / "evil.pt", algo={}, spent=0, units=0, step=1, wall_time=0.0,
+                                        n_rows=0).read_bytes())
+    warnings = []
+
+    class Stop(Exception):
+        pass
+
+    def report(key, value, extra):
+        if value is None:  # a warning
+            warnings.append(extra)
+            return
+        raise Stop("the run started: enough")  # it starts afresh; no need to train anything
+
+    out = run_job(job, report=report)
+    assert evil.untouched(), "resuming the run ran the crafted checkpoint's code"
+    assert out["status"] == "failed" and "Stop" in out["message"]  # it went on from scratch, and was stopped
+    assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]
