@@ -19,6 +19,7 @@ CAMPAIGN        := reports/campaign
 CAMPAIGN_ALGOS  ?= cuco,ga
 CAMPAIGN_TASKS  ?= pusher
 CAMPAIGN_SEEDS  ?= 0
+CAMPAIGN_PID    ?= $(CAMPAIGN)/campaign.pid
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
@@ -73,14 +74,14 @@ clean:  ## remove caches (keeps .venv)
 	find . -name '*.nbi' -delete -o -name '*.nbc' -delete
 
 campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
-	@if [ -f $(CAMPAIGN)/campaign.pid ] && kill -0 $$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null; then \
-		echo "the campaign is already running (pid $$(cat $(CAMPAIGN)/campaign.pid))"; exit 0; fi
+	@if [ -f $(CAMPAIGN_PID) ] && kill -0 $$(cat $(CAMPAIGN_PID)) 2>/dev/null; then \
+		echo "the campaign is already running (pid $$(cat $(CAMPAIGN_PID)))"; exit 0; fi
 	@mkdir -p $(CAMPAIGN)
 	@OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 $(VENV)/bin/cuco-bench run \
 		--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
 		--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
-		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN)/campaign.pid
-	@echo "campaign started (pid $$(cat $(CAMPAIGN)/campaign.pid)); progress: tail -f $(CAMPAIGN)/campaign.log"
+		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN_PID)
+	@echo "campaign started (pid $$(cat $(CAMPAIGN_PID))); progress: tail -f $(CAMPAIGN)/campaign.log"
 	@echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"
 
 campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
@@ -89,12 +90,12 @@ campaign-report: install  ## reports/out/paper/: the campaign's curves beside th
 campaign-status:  ## the campaign's last progress line per run
 	@tac $(CAMPAIGN)/campaign.log 2>/dev/null | awk '!seen[$$2]++' | tac || echo "no campaign log yet"
 
-campaign-pause:  ## pause the campaign and its workers (kill -STOP to its process group), e.g. around a benchmark
-	@kill -STOP -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo paused || echo "no campaign running"
+campaign-pause:  ## pause every campaign process and its workers (kill -STOP to each process group), e.g. around a benchmark
+	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s STOP -- -$$(cat $$f) 2>/dev/null && echo "paused $$f"; done; true
 
 campaign-continue:  ## continue a paused campaign (kill -CONT)
-	@kill -CONT -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo continued || echo "no campaign running"
+	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s CONT -- -$$(cat $$f) 2>/dev/null && echo "continued $$f"; done; true
 
 campaign-stop:  ## stop the campaign (its runs resume from their last checkpoint with make campaign)
-	@kill -CONT -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null; \
-		kill -TERM -- -$$(cat $(CAMPAIGN)/campaign.pid) 2>/dev/null && echo stopped || echo "no campaign running"
+	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s CONT -- -$$(cat $$f) 2>/dev/null; \
+		[ -f $$f ] && env kill -s TERM -- -$$(cat $$f) 2>/dev/null && echo "stopped $$f"; done; true
