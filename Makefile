@@ -8,10 +8,12 @@ SCALE   ?= small
 SEEDS   ?= 3
 JOBS    ?= 2
 RESULTS ?= results
+# where the reports go: beside the results by default; make publish writes the committed reports/out/<scale>/
+OUT     ?= $(RESULTS)/out/$(SCALE)
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop campaign-report
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session
@@ -45,29 +47,33 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench ppo --json
 	$(VENV)/bin/cuco-bench bench cuco --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2), then write the table
+table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2), then write the table to OUT (default RESULTS/out/SCALE)
 	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) $(TABLE1_FLAGS)
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(TABLE1_FLAGS)
 
 ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS), then draw them
 	-$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT)
 
 curves: install  ## learning curves, ablation figures, morphology gallery, IQM aggregate and CuCo stage times at SCALE
-	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS)
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
-	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS)
-	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS) --out $(OUT)
 
-publish: curves  ## write Table 1 and every figure of SCALE from the runs, and copy the runs' summaries next to them
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS)
-	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS)
+publish: install  ## write Table 1 and every figure of SCALE into the committed reports/out/SCALE/, and copy the runs' summaries next to them
+	$(MAKE) --no-print-directory curves OUT=reports/out/$(SCALE)
+	$(MAKE) --no-print-directory publish-table OUT=reports/out/$(SCALE)
+
+publish-table: install
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS) --out $(OUT)/runs
 
 gallery: install  ## each method's best body per task at SCALE, with its score
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS)
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT)
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +
