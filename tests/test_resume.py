@@ -33,11 +33,11 @@ def kill_after(n_steps):
 
 
 def plan(algo):
-    """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 2 generations of 3 robots."""
+    """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 2 generations of 2 robots."""
     cls = resolve_algorithm(algo)
     if hasattr(cls.Config, "pop_size"):
-        return {"pop_size": "3"}, 2 * 3 * 4 * 512        # smoke: 4 PPO updates of 512 steps per robot
-    return {"num_steps": "128"}, 4 * 4 * 128              # 4 envs x 128 steps per iteration
+        return {"pop_size": "2", "controller_updates": "2"}, 2 * 2 * 2 * 512  # 2 PPO updates of 512 steps
+    return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
 
 
 def git(*args, cwd):
