@@ -33,10 +33,11 @@ def kill_after(n_steps):
 
 
 def plan(algo):
-    """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 2 generations of 2 robots."""
+    """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 4 robots in two
+    generations of 3 (GA's second: one child beside its 2 survivors)."""
     cls = resolve_algorithm(algo)
     if hasattr(cls.Config, "pop_size"):
-        return {"pop_size": "2", "controller_updates": "2"}, 2 * 2 * 2 * 512  # 2 PPO updates of 512 steps
+        return {"pop_size": "3", "controller_updates": "2"}, 4 * 2 * 512  # 2 PPO updates of 512 steps
     return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
 
 
