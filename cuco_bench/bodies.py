@@ -83,19 +83,36 @@ def save_body(body, path) -> Path:
 
 
 def load_body(path) -> np.ndarray:
-    """Read a body from a JSON file (a nested list, or an object with a "body" key) or a ``.npy``."""
+    """Read a body from a JSON file (a nested list, or an object with a "body" key) or a ``.npy``.
+
+    Every problem (missing, a directory, unreadable, not JSON or numpy, not a valid body) is a
+    one-line ``ValueError`` naming the file."""
     path = Path(path)
+    name = f"body file {str(path)!r}"
     if not path.exists():
-        raise ValueError(f"body file {str(path)!r} does not exist")
-    if path.suffix == ".npy":
-        data = np.load(path, allow_pickle=False)
-    else:
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"body file {str(path)!r} is not valid JSON ({exc.msg}, line {exc.lineno})") from None
-        if isinstance(data, dict):
-            if "body" not in data:
-                raise ValueError(f"body file {str(path)!r} holds an object without a 'body' key")
-            data = data["body"]
-    return as_body_array(data)
+        raise ValueError(f"{name} does not exist")
+    if path.is_dir():
+        raise ValueError(f"{name} is a directory; give a JSON nested list or a .npy file")
+    try:
+        if path.suffix == ".npy":
+            data = np.load(path, allow_pickle=False)
+        else:
+            try:
+                data = json.loads(path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                where = f"{exc.msg}, line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else "not text"
+                raise ValueError(f"{name} is not valid JSON ({where})") from None
+            if isinstance(data, dict):
+                if "body" not in data:
+                    raise ValueError(f"{name} holds an object without a 'body' key")
+                data = data["body"]
+    except OSError as exc:
+        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise ValueError(msg if msg.startswith(name) else f"{name} could not be read: {msg}") from None
+    try:
+        return as_body_array(data)
+    except (ValueError, TypeError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise ValueError(f"{name} does not hold a valid body: {msg}") from None

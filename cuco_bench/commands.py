@@ -84,32 +84,55 @@ def main_algorithms(args) -> int:
     from .registry import algorithm_names, algorithm_specs, resolve_algorithm
 
     for name in algorithm_names():
-        cls = resolve_algorithm(name)
-        doc = (sys.modules[cls.__module__].__doc__ or cls.__doc__ or "").strip().splitlines()
-        print(f"{name:<16} {doc[0] if doc else ''}  [{algorithm_specs()[name]}]")
+        print(f"{name:<16} {algorithm_line(resolve_algorithm(name), name)}  [{algorithm_specs()[name]}]")
     return 0
+
+
+def algorithm_line(cls, name: str = "") -> str:
+    """One line describing an algorithm class: the first paragraph of its own docstring (else its
+    module's), without a leading "<name>:" and without references to sections of design notes."""
+    import re
+    doc = (cls.__dict__.get("__doc__") or sys.modules[cls.__module__].__doc__ or "").strip()
+    line = " ".join(doc.split("\n\n")[0].split())  # the first paragraph, on one line
+    line = re.sub(r"\s*\((?:see\s+)?DESIGN\s*§\s*[\d.]+\)", "", line)
+    line = re.sub(r"[,;]?\s*(?:see\s+)?DESIGN\s*§\s*[\d.]+", "", line)
+    if name and line.lower().startswith(f"{name.lower()}:"):
+        line = line[len(name) + 1:]
+    return line.strip()
 
 
 def main_show(args) -> int:
     from .bodies import load_body
     from .sim.render import body_image, save_png
-    from .store import RunDir
+    from .store import CONFIG_KEYS, RunDir, read_json
 
     rd = RunDir(args.run_dir)
+    if not rd.path.is_dir():
+        raise ValueError(f"{args.run_dir} is not a run directory (no such folder)")
     if not rd.config_path.exists():
         raise ValueError(f"{args.run_dir} is not a run directory (no config.json)")
-    cfg = json.loads(rd.config_path.read_text())
-    print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
-          f"budget {cfg['budget']:,} env steps")
+    out_dir = Path(args.out or rd.path)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {str(out_dir)!r} is a file; give a folder for the PNG and GIF")
+    cfg = read_json(rd.config_path, "run config", CONFIG_KEYS)
+    try:
+        print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
+              f"budget {int(cfg['budget']):,} env steps")
+    except (TypeError, ValueError):
+        raise ValueError(f"run config {str(rd.config_path)!r} is damaged: budget {cfg['budget']!r} is not a number") from None
     if not rd.summary_path.exists():
         prog = rd.read_progress()
         print(f"unfinished: {len(prog)} steps logged" + (f", {int(float(prog[-1]['env_steps'])):,} env steps, "
                                                          f"best score {prog[-1].get('best_score')}" if prog else ""))
         return 0
-    s = json.loads(rd.summary_path.read_text())
-    print(f"final score {s['final_score']:.4f} (mean of {len(s['test_returns'])} deterministic test episodes); "
-          f"{s['env_steps']:,} env steps (overshoot {s['overshoot']:,}), {s['units']} units of work, "
-          f"{s['wall_time']:.0f} s")
+    s = read_json(rd.summary_path, "run summary",
+                  ("final_score", "test_returns", "env_steps", "overshoot", "units", "wall_time"))
+    try:
+        print(f"final score {float(s['final_score']):.4f} (mean of {len(s['test_returns'])} deterministic test "
+              f"episodes); {int(s['env_steps']):,} env steps (overshoot {int(s['overshoot']):,}), {s['units']} "
+              f"units of work, {float(s['wall_time']):.0f} s")
+    except (TypeError, ValueError):
+        raise ValueError(f"run summary {str(rd.summary_path)!r} is damaged: a value has the wrong type") from None
     if s.get("best_body") is None:
         print("no valid body was found in this run (final score 0)")
         return 0
@@ -117,18 +140,26 @@ def main_show(args) -> int:
     print("best body (row 0 = top; 0 empty, 1 rigid, 2 soft, 3 H actuator, 4 V actuator):")
     for row in body:
         print("  " + " ".join(str(v) for v in row))
-    png = save_png(body_image(body), Path(args.out or rd.path) / "best_body.png")
+    png = save_png(body_image(body, legend=True, box=_has_box(cfg["task"])), out_dir / "best_body.png")
     print(f"wrote {png}")
     if not args.no_gif:
         controller = load_any_controller(rd.path / "best_controller.pt")
-        gif = Path(args.out or rd.path) / "best.gif"
+        gif = out_dir / "best.gif"
         total, steps = replay_gif(cfg["task"], body, controller, gif)
         print(f"wrote {gif} (replay: reward {total:.4f} over {steps} steps)")
         if getattr(controller, "obs_view", "flat") == "modular" and controller.policy.actor.attention:
             png = attention_png(cfg["task"], body, controller, args.attention_step,
-                                Path(args.out or rd.path) / f"attention-step{args.attention_step}.png")
+                                out_dir / f"attention-step{args.attention_step}.png")
             print(f"wrote {png} (the control policy's attention at step {args.attention_step})")
     return 0
+
+
+def _has_box(task) -> bool:
+    from .registry import resolve_task
+    try:
+        return bool(resolve_task(task).has_box)
+    except ValueError:
+        return False
 
 
 def attention_png(task, body, controller, step: int, path):
@@ -187,7 +218,13 @@ def load_any_controller(path):
         return controller_from_data(data, path)
     if fmt == "cuco-bench-cuco/1":
         from algorithms.cuco import CuCoController
-        return CuCoController.load(path)
+        try:
+            return CuCoController.load(path)
+        except ValueError:
+            raise
+        except Exception as exc:  # the right tag, a damaged spec
+            raise ValueError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
     raise ValueError(f"{str(path)!r} is not a controller file cuco-bench knows")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -66,19 +67,27 @@ def main_rollout(args) -> int:
     resolve_task(args.task)  # an unknown task is the first error to report
     if (args.actions is None) == (args.controller is None):
         raise ValueError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
+    if args.gif:
+        from .sim.render import check_output_file
+        check_output_file(args.gif, "--gif")  # before any work
     if args.controller is not None:
-        from .rl.controller import MLPController
-        controller = MLPController.load(args.controller)
-        body = load_body(args.body) if args.body else np.asarray(controller.data["body"])
-        actions = controller_actions(args.task, body, controller)
+        from .commands import load_any_controller
+        controller = load_any_controller(args.controller)
+        if getattr(controller, "obs_view", "flat") != "flat":
+            raise ValueError(f"controller file {str(args.controller)!r} is a CuCo policy; rollout --controller "
+                             "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
+        body = load_body(args.body) if args.body else _controller_body(controller, args.controller)
+        try:
+            actions = controller_actions(args.task, body, controller)
+        except (RuntimeError, IndexError) as exc:  # the network does not fit this body or task
+            raise ValueError(f"controller file {str(args.controller)!r} does not fit this body and task "
+                             f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                             "it was trained for its own body (--body left out) and task") from None
     else:
         if not args.body:
             raise ValueError("--body is required with --actions")
         body = load_body(args.body)
-        path = Path(args.actions)
-        if not path.exists():
-            raise ValueError(f"actions file {str(path)!r} does not exist")
-        actions = np.load(path, allow_pickle=False)
+        actions = load_actions(args.actions)
     out = rollout(args.task, body, actions, gif=args.gif)
     if args.json:
         print(json.dumps(out))
@@ -86,7 +95,39 @@ def main_rollout(args) -> int:
         print(f"{out['task']}: total reward {out['total_reward']:.4f} over {out['steps']} steps "
               f"(terminated {out['terminated']}, truncated {out['truncated']}); final robot COM "
               f"{np.round(out['robot_com'][-1], 4).tolist() if out['robot_com'] else None}")
+    if args.gif:
+        print(f"wrote {out['gif']}", file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def load_actions(path) -> np.ndarray:
+    """An actions ``.npy``; any problem is a one-line ``ValueError`` naming the file."""
+    path = Path(path)
+    name = f"actions file {str(path)!r}"
+    if not path.exists():
+        raise ValueError(f"{name} does not exist")
+    if path.is_dir():
+        raise ValueError(f"{name} is a directory; give a .npy of shape (steps, actuators)")
+    try:
+        actions = np.load(path, allow_pickle=False)
+    except OSError as exc:
+        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+    except (ValueError, EOFError) as exc:
+        raise ValueError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
+    if not isinstance(actions, np.ndarray) or not np.issubdtype(actions.dtype, np.number):
+        raise ValueError(f"{name} does not hold a numeric array")
+    return actions
+
+
+def _controller_body(controller, path) -> np.ndarray:
+    body = getattr(controller, "data", {}).get("body")
+    if body is None:
+        raise ValueError(f"controller file {str(path)!r} holds no body; give one with --body")
+    try:
+        from .sim.body import as_body_array
+        return as_body_array(np.asarray(body))
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
 
 
 def main_tasks(args) -> int:
@@ -122,8 +163,11 @@ def main_train(args) -> int:
 
     from .rl.controller import controller_config, save_controller, train_controller
 
+    from .sim.render import check_output_file
+
     task = resolve_task(args.task)
     body = load_body(args.body)
+    out_path = check_output_file(args.out, "--out")  # before the training, not after it
     from .commands import parse_sets
     overrides = parse_sets(args.set)
     cfg = controller_config(args.scale, **overrides)
@@ -137,7 +181,13 @@ def main_train(args) -> int:
     best: list = []
     res = train_controller(task, body, cfg, seed=args.seed, progress=progress)
     bar.close()
-    save_controller(res, args.out)
+    tmp = out_path.with_name(out_path.name + ".tmp")
+    try:
+        save_controller(res, out_path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        from .store import write_error
+        raise write_error(out_path, exc) from None
     print(json.dumps({"task": res.task, "fitness": res.fitness, "best_update": res.best_update,
                       "env_steps": res.env_steps, "wall_time": round(res.wall_time, 2), "controller": str(args.out)}))
     return 0

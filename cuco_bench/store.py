@@ -22,6 +22,7 @@ No file a run reads can run code: checkpoints and controllers hold only tensors 
 from __future__ import annotations
 
 import csv
+import errno
 import hashlib
 import io
 import json
@@ -40,15 +41,46 @@ def run_dir(results: Path, scale: str, task_short: str, algo: str, seed: int) ->
     return Path(results) / scale / task_short / algo / f"seed-{seed}"
 
 
+class WriteError(OSError, ValueError):
+    """A file of the store could not be written (a full disk, no permission, ...): one line naming it.
+    An ``OSError`` for code that handles those, and a ``ValueError`` so the CLI prints it as one line."""
+
+    def __str__(self):
+        return str(self.args[-1]) if self.args else ""
+
+
+def write_error(path, exc: OSError) -> WriteError:
+    """The :class:`WriteError` for ``exc`` raised while writing ``path``."""
+    if exc.errno == errno.ENOSPC:
+        return WriteError(exc.errno, f"no space left on {path}'s device")
+    why = exc.strerror or str(exc) or exc.__class__.__name__
+    return WriteError(exc.errno, f"could not write {path}: {why}")
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and a rename. On any ``OSError`` (a full disk, ...)
+    the temporary file is removed and a one-line :class:`WriteError` naming ``path`` is raised."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise IsADirectoryError(errno.EISDIR, "it is a directory")
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        _remove_quietly(tmp)
+        raise write_error(path, exc) from None
+
+
+def _remove_quietly(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def atomic_write_json(path: Path, obj) -> None:
@@ -127,24 +159,40 @@ class RunDir:
 
     # ---- lock
     def lock(self) -> None:
-        """Take the run's lock, or raise :class:`LockedError` naming the runner that holds it."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        """Take the run's lock, or raise :class:`LockedError` naming the runner that holds it.
+
+        A lock whose owner is gone is reclaimed: one naming a process of this host that no longer runs,
+        and an empty or unreadable one (a runner killed while writing it, or garbage). A lock naming
+        another host is taken as held (its process cannot be checked from here)."""
         lock = self.path / ".lock"
         me = f"{socket.gethostname()} {os.getpid()}"
-        for _ in range(2):
-            try:
-                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-                os.write(fd, me.encode())
-                os.close(fd)
-                return
-            except FileExistsError:
-                holder = lock.read_text().strip() if lock.exists() else ""
-                host, _, pid = holder.partition(" ")
-                if host == socket.gethostname() and pid.isdigit() and not _alive(int(pid)):
-                    lock.unlink(missing_ok=True)  # its runner died: a stale lock
+        tmp = self.path / f".lock.{os.getpid()}.tmp"
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            for _ in range(3):
+                # the lock appears with its content at once (a hard link of a written file), so a
+                # runner never sees a half-written lock of a live one
+                with open(tmp, "wb") as f:
+                    f.write(me.encode())
+                try:
+                    os.link(tmp, lock)
+                    return
+                except FileExistsError:
+                    pass
+                finally:
+                    _remove_quietly(tmp)
+                try:
+                    holder = lock.read_text(errors="replace").strip()
+                except FileNotFoundError:
+                    continue  # released meanwhile: try again
+                if _lock_is_stale(holder):
+                    lock.unlink(missing_ok=True)
                     continue
-                raise LockedError(f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
+                raise LockedError(f"run {self.path} is in use by another runner ({holder}); "
                                   f"wait for it, or delete {lock} if that runner is gone")
+        except OSError as exc:
+            _remove_quietly(tmp)
+            raise write_error(lock, exc) from None
         raise LockedError(f"could not lock run {self.path}")
 
     def unlock(self) -> None:
@@ -152,10 +200,20 @@ class RunDir:
 
     # ---- progress
     def read_progress(self) -> list[dict]:
+        """The progress rows; a damaged log is a one-line ``ValueError`` naming it."""
         if not self.progress_path.exists():
             return []
-        with open(self.progress_path, newline="") as f:
-            return list(csv.DictReader(f))
+        try:
+            with open(self.progress_path, newline="") as f:
+                rows = list(csv.DictReader(f))
+        except (OSError, csv.Error, UnicodeDecodeError) as exc:
+            raise ValueError(f"progress log {str(self.progress_path)!r} could not be read "
+                             f"({exc.__class__.__name__}): damaged?") from None
+        for i, r in enumerate(rows):
+            if None in r or "env_steps" not in r or not _is_number(r["env_steps"]):
+                raise ValueError(f"progress log {str(self.progress_path)!r} is damaged: row {i + 1} "
+                                 f"{'has no env_steps' if not _is_number(r.get('env_steps')) else 'has extra fields'}")
+        return rows
 
     def write_progress(self, rows: list[dict]) -> None:
         """Rewrite the whole progress log atomically (it is small), so it never holds a torn row."""
@@ -219,6 +277,38 @@ class RunDir:
         return None
 
 
+def _is_number(x) -> bool:
+    try:
+        float(x)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
+def read_json(path, what: str = "file", keys=()):
+    """The JSON object in ``path``; a file that is missing, unreadable, not JSON, not an object or
+    lacking one of ``keys`` is a one-line ``ValueError`` naming it."""
+    name = f"{what} {str(path)!r}"
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{name} does not exist") from None
+    except OSError as exc:
+        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        where = f"{exc.msg}, line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else "not text"
+        raise ValueError(f"{name} is damaged: not valid JSON ({where})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{name} is damaged: not a JSON object")
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise ValueError(f"{name} is damaged: it has no {', '.join(missing)}")
+    return data
+
+
+CONFIG_KEYS = ("task", "algo", "seed", "scale", "budget")
+
+
 def _csv_value(v):
     if isinstance(v, (list, tuple, np.ndarray)):
         return json.dumps(_jsonable(v))
@@ -227,10 +317,21 @@ def _csv_value(v):
     return v
 
 
+def _lock_is_stale(holder: str) -> bool:
+    """Whether a lock's content ``"<host> <pid>"`` names no live runner: empty or unparseable, or a
+    process of this host that is not running. Another host's runner is taken as alive."""
+    host, _, pid = holder.partition(" ")
+    if not host or not pid.strip().isdigit() or len(holder.split()) != 2:
+        return True
+    if host != socket.gethostname():
+        return False
+    return int(pid) <= 0 or not _alive(int(pid))
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
+    except (ProcessLookupError, OverflowError):
         return False
     except PermissionError:
         return True
@@ -247,12 +348,12 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
-            cfg = json.loads((d / "config.json").read_text())
+            cfg = read_json(d / "config.json", "run config", CONFIG_KEYS)
             row = {"run_dir": str(d), "task": cfg["task"], "algo": cfg["algo"], "seed": cfg["seed"],
                    "scale": cfg["scale"], "budget": cfg["budget"]}
             rd = RunDir(d)
             if rd.summary_path.exists():
-                s = json.loads(rd.summary_path.read_text())
+                s = read_json(rd.summary_path, "run summary")
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
                 # finished without a body: the algorithm never produced a valid one (scored 0)
                 row["no_body"] = "best_body" in s and s["best_body"] is None

@@ -57,7 +57,7 @@ def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> li
 def main(argv=None) -> int:
     p = report_parser("Draw the ablation figures (paper Figures 5, 6, 18) from run directories.", "smoke")
     a = p.parse_args(argv)
-    progress = read_results(a, load_progress)
+    progress = read_results(a, load_progress, make="ablations")
     for name in FIGURES:
         for path in plot(progress, a.scale, out_dir(a), name):
             print(f"wrote {path}")
@@ -65,4 +65,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from reports.figures import run_main
+    raise SystemExit(run_main(main))

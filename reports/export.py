@@ -35,6 +35,8 @@ def main(argv=None) -> int:
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>/runs")
     a = p.parse_args(argv)
+    from .figures import results_root
+    results_root(a)  # an unknown scale, or no runs: one line, nothing written
     out = Path(a.out or Path("reports") / "out" / a.scale / "runs")
     n = export(Path(a.results), a.scale, out)
     print(f"copied {n} runs' summaries to {out / a.scale}")
@@ -42,4 +44,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from reports.figures import run_main
+    raise SystemExit(run_main(main))

@@ -32,10 +32,41 @@ def report_parser(description: str, scale: str = "smoke"):
     return p
 
 
-def read_results(args, loader):
-    """``loader`` (``load_runs`` or ``load_progress``) over ``RESULTS/<scale>``; empty when it is absent."""
+def check_scale(scale: str) -> str:
+    """``scale``, or a one-line ``ValueError`` naming the valid ones."""
+    from cuco_bench.algorithm import SCALES
+    if scale not in SCALES:
+        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
+    return scale
+
+
+def results_root(args, make: str = "table1") -> Path:
+    """``RESULTS/<scale>``, checked: a one-line ``ValueError`` for an unknown scale, and for a folder that
+    is missing or holds no run (so a report never overwrites a committed one with an empty table)."""
+    check_scale(args.scale)
     root = Path(args.results) / args.scale
-    return loader(root) if root.exists() else loader([])
+    if not root.is_dir() or not any(root.rglob("config.json")):
+        raise ValueError(f"no runs under {root}: run `make {make}` first")
+    return root
+
+
+def read_results(args, loader, make: str = "table1"):
+    """``loader`` (``load_runs`` or ``load_progress``) over ``RESULTS/<scale>``; a ``ValueError`` (one
+    line) when it holds no run: see :func:`results_root`."""
+    return loader(results_root(args, make))
+
+
+def run_main(main, argv=None) -> int:
+    """``main(argv)`` as a command: a ``ValueError`` (bad input, no runs) is one line on stderr and
+    exit status 2, not a traceback."""
+    import sys
+    spec = getattr(sys.modules.get(main.__module__), "__spec__", None)
+    name = spec.name if spec is not None else main.__module__  # reports.table1, also under python -m
+    try:
+        return int(main(argv) or 0)
+    except ValueError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def out_dir(args) -> Path:

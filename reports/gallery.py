@@ -25,7 +25,11 @@ def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
         top = grp.sort_values("final_score", ascending=False).iloc[0]
         path = Path(top["run_dir"]) / "best_body.json"
         if path.exists():
-            out[(task, algo)] = (float(top["final_score"]), json.loads(path.read_text()), int(top["seed"]))
+            try:
+                body = json.loads(path.read_text())
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"best body {str(path)!r} could not be read ({exc.__class__.__name__})") from None
+            out[(task, algo)] = (float(top["final_score"]), body, int(top["seed"]))
     return out
 
 
@@ -67,4 +71,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from reports.figures import run_main
+    raise SystemExit(run_main(main))

@@ -56,4 +56,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from reports.figures import run_main
+    raise SystemExit(run_main(main))

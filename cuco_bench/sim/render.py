@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,8 @@ COLORS = {  # EvoGym's palette, roughly
     V_ACT: (109, 175, 232),
     FIXED: (110, 110, 110),
 }
+BOX = (176, 112, 52)  # boxes (Pusher, Thrower, Lifter ...): brown, unlike the robot's black rigid voxels
+NAMES = {RIGID: "rigid", SOFT: "soft", H_ACT: "H actuator", V_ACT: "V actuator", FIXED: "fixed"}
 BACKGROUND = (250, 250, 250)
 EDGE = (60, 60, 60)
 
@@ -56,16 +59,26 @@ def render_frame(sim, w: int = 0, size: tuple[int, int] = (480, 240), scale: flo
     for obj in range(len(world.obj_vox)):
         lo, hi = world.obj_vox[obj]
         corners = to_px(sim.voxel_corners(w, obj))
+        robot = world.obj_is_robot[obj] if hasattr(world, "obj_is_robot") else obj == 0
         for quad, t in zip(corners, world.vox_type[lo:hi]):
-            draw.polygon([tuple(q) for q in quad], fill=COLORS.get(int(t), (200, 0, 200)), outline=EDGE)
+            fill = COLORS.get(int(t), (200, 0, 200)) if robot else BOX
+            draw.polygon([tuple(q) for q in quad], fill=fill, outline=EDGE)
     return np.asarray(img)
 
 
-def body_image(body, cell: int = 24) -> np.ndarray:
-    """An RGB array of a body matrix (row 0 at the top), one ``cell``-pixel square per voxel."""
+def body_image(body, cell: int = 24, legend: bool = False, box: bool = False) -> np.ndarray:
+    """An RGB array of a body matrix (row 0 at the top), one ``cell``-pixel square per voxel; with
+    ``legend``, a key of the materials below it (and of the box, with ``box``: a task with one)."""
     body = as_body_array(body, allow_fixed=True)
     h, w = body.shape
-    img = Image.new("RGB", (w * cell + 2, h * cell + 2), BACKGROUND)
+    entries = []
+    if legend:
+        entries = [(COLORS[t], NAMES[t]) for t in (RIGID, SOFT, H_ACT, V_ACT)]
+        entries += [(COLORS[FIXED], NAMES[FIXED])] if (body == FIXED).any() else []
+        entries += [(BOX, "box (in the task)")] if box else []
+    row_h, sw = 14, 10
+    width = max(w * cell + 2, 130 if entries else 0)
+    img = Image.new("RGB", (width, h * cell + 2 + (len(entries) * row_h + 6 if entries else 0)), BACKGROUND)
     draw = ImageDraw.Draw(img)
     for r in range(h):
         for c in range(w):
@@ -73,17 +86,51 @@ def body_image(body, cell: int = 24) -> np.ndarray:
             if t != EMPTY:
                 draw.rectangle([c * cell + 1, r * cell + 1, (c + 1) * cell, (r + 1) * cell],
                                fill=COLORS[t], outline=EDGE)
+    y = h * cell + 2 + 4
+    for color, label in entries:
+        draw.rectangle([2, y + 1, 2 + sw, y + 1 + sw], fill=color, outline=EDGE)
+        draw.text((2 + sw + 5, y), label, fill=(20, 20, 20))
+        y += row_h
     return np.asarray(img)
+
+
+def check_output_file(path, what: str = "output file") -> Path:
+    """``path`` as a ``Path`` if a file can be written there: a one-line ``ValueError`` naming it if it
+    is a directory, or if its folder is a file."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {str(path)!r} is a directory; give a file name, e.g. {str(path / 'out')!r}")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{what} {str(path)!r}: {str(parent)!r} is a file, not a folder")
+            break
+    return path
+
+
+def _write_atomically(path: Path, write, what: str) -> Path:
+    """``write(tmp)``, then rename ``tmp`` to ``path``; on failure no temporary file is left behind and
+    the error is one line naming ``path``."""
+    path = check_output_file(path, what)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(tmp)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        from ..store import write_error
+        raise write_error(path, exc) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
 
 
 def save_png(frame: np.ndarray, path) -> Path:
     """Write an RGB array as a PNG (atomically: a temporary file, then a rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(tmp, format="PNG")
-    tmp.replace(path)
-    return path
+    img = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+    return _write_atomically(path, lambda tmp: img.save(tmp, format="PNG"), "PNG file")
 
 
 def save_gif(frames, path, fps: float = 30.0) -> Path:
@@ -91,10 +138,7 @@ def save_gif(frames, path, fps: float = 30.0) -> Path:
     frames = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
     if not frames:
         raise ValueError("save_gif needs at least one frame")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                   duration=max(int(1000 / fps), 20), loop=0)
-    tmp.replace(path)
-    return path
+    return _write_atomically(path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True,
+                                                             append_images=frames[1:],
+                                                             duration=max(int(1000 / fps), 20), loop=0),
+                             "GIF file")

@@ -1,0 +1,285 @@
+"""Bad input and a failing disk give one clear line (exit status 2 from the CLI), never a traceback, a
+hang or a silently wrong result."""
+
+from __future__ import annotations
+
+import builtins
+import errno
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cuco_bench.store import LockedError, RunDir, WriteError, atomic_write_bytes, atomic_write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+W3 = [[1, 1, 1], [3, 2, 3], [4, 0, 4]]
+
+
+def cli(*args, cwd=None):
+    """``cuco-bench ARGS`` in a subprocess: (exit status, stdout, stderr)."""
+    p = subprocess.run([sys.executable, "-m", "cuco_bench.cli", *map(str, args)], capture_output=True, text=True,
+                       cwd=cwd or ROOT, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return p.returncode, p.stdout, p.stderr
+
+
+def in_process(capsys, *args):
+    """``cuco-bench ARGS`` in this process: (exit status, stdout, stderr)."""
+    from cuco_bench.cli import main
+    rc = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def one_error_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("cuco-bench: error: "), err
+    return lines[0]
+
+
+# ---- 1. locks and full disks
+
+@pytest.mark.parametrize("content", ["", "   \n", "garbage", "\x00\xff\x10", f"{socket.gethostname()} notapid",
+                                     f"{socket.gethostname()} 999999999", f"{socket.gethostname()} 0",
+                                     f"{socket.gethostname()} 12 extra"])
+def test_a_lock_without_a_live_owner_is_reclaimed(tmp_path, content):
+    rd = RunDir(tmp_path / "run")
+    rd.path.mkdir()
+    (rd.path / ".lock").write_bytes(content.encode("latin-1"))
+    rd.lock()
+    assert (rd.path / ".lock").read_text() == f"{socket.gethostname()} {os.getpid()}"
+    assert not list(rd.path.glob(".*.tmp"))
+    rd.unlock()
+
+
+def test_a_live_or_foreign_lock_is_respected(tmp_path):
+    rd = RunDir(tmp_path / "run")
+    rd.path.mkdir()
+    for holder in (f"{socket.gethostname()} {os.getpid()}", "some-other-host 12345"):
+        (rd.path / ".lock").write_text(holder)
+        with pytest.raises(LockedError, match="in use by another runner"):
+            rd.lock()
+        assert (rd.path / ".lock").read_text() == holder
+
+
+def _failing_open(code):
+    real_open = builtins.open
+
+    def fake_open(file, mode="r", *a, **k):
+        f = real_open(file, mode, *a, **k)
+        if "w" in mode and str(file).endswith(".tmp"):
+            def write(_data):
+                raise OSError(code, os.strerror(code))
+            f.write = write
+        return f
+    return fake_open
+
+
+def test_a_full_disk_gives_one_line_and_leaves_no_temporary_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(builtins, "open", _failing_open(errno.ENOSPC))
+    target = tmp_path / "run" / "summary.json"
+    with pytest.raises(WriteError) as info:
+        atomic_write_json(target, {"a": 1})
+    assert str(info.value) == f"no space left on {target}'s device"
+    assert isinstance(info.value, ValueError) and isinstance(info.value, OSError)
+    assert info.value.__cause__ is None and info.value.__suppress_context__
+    assert not target.exists() and not list(target.parent.glob(".*.tmp"))
+    # a lock on a full disk: the same line, no leftovers
+    with pytest.raises(WriteError, match="no space left on .*\\.lock's device"):
+        RunDir(tmp_path / "run").lock()
+    assert not list((tmp_path / "run").glob(".*")), list((tmp_path / "run").iterdir())
+
+
+def test_other_write_errors_give_the_os_message(tmp_path, monkeypatch):
+    monkeypatch.setattr(builtins, "open", _failing_open(errno.EIO))
+    target = tmp_path / "x.bin"
+    with pytest.raises(WriteError, match=f"could not write {target}: Input/output error"):
+        atomic_write_bytes(target, b"x")
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+
+
+# ---- 2. tracebacks where a line is due
+
+def test_a_body_path_that_is_a_directory(tmp_path, capsys):
+    from cuco_bench.bodies import load_body
+    with pytest.raises(ValueError, match="is a directory"):
+        load_body(tmp_path)
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", tmp_path, "--actions", "x.npy")
+    assert rc == 2 and str(tmp_path) in one_error_line(err)
+
+
+@pytest.mark.parametrize("content, why", [(b"\xff\xfe\x00", "not valid JSON"), (b"[[1, 9]]", "valid body"),
+                                          (b'"text"', "valid body")])
+def test_a_damaged_body_file_names_itself(tmp_path, content, why):
+    from cuco_bench.bodies import load_body
+    path = tmp_path / "b.json"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=why) as info:
+        load_body(path)
+    assert str(path) in str(info.value)
+    bad_npy = tmp_path / "b.npy"
+    bad_npy.write_bytes(b"not numpy")
+    with pytest.raises(ValueError, match="b.npy") as info:
+        load_body(bad_npy)
+
+
+def test_a_damaged_actions_file_names_itself(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    acts = tmp_path / "a.npy"
+    acts.write_bytes(b"\x93NUMPY garbage")
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", acts)
+    assert rc == 2 and "actions file" in one_error_line(err) and str(acts) in err
+
+
+def test_gif_and_out_naming_a_directory_leave_no_temporary_files(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    np.save(tmp_path / "a.npy", np.zeros((3, 4)))
+    d = tmp_path / "x"
+    d.mkdir()
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy",
+                            "--gif", d)
+    assert rc == 2 and "--gif" in one_error_line(err) and "is a directory" in err
+    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
+                            "--set", "num_updates=1", "--out", d)
+    assert rc == 2 and "--out" in one_error_line(err) and "is a directory" in err
+    from cuco_bench.sim.render import body_image, save_gif, save_png
+    with pytest.raises(ValueError, match="is a directory"):
+        save_png(body_image(W3), d)
+    with pytest.raises(ValueError, match="is a directory"):
+        save_gif([body_image(W3)], d)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy", "b.json", "x"]
+
+
+def test_a_controller_with_the_right_tag_and_a_bad_spec(tmp_path, capsys):
+    import torch
+
+    from cuco_bench.rl.controller import CONTROLLER_FORMAT
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    for i, data in enumerate([{"format": CONTROLLER_FORMAT},
+                              {"format": CONTROLLER_FORMAT, "task": "walker", "body": W3, "fitness": 0.0,
+                               "policy_spec": {"obs_dim": 3, "act_dim": 2}, "state_dict": {"x": torch.zeros(2)},
+                               "obs_norm": None, "config": {}, "best_update": 0, "env_steps": 0,
+                               "wall_time": 0.0}]):
+        path = tmp_path / f"c{i}.pt"
+        torch.save(data, path)
+        rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
+        assert rc == 2 and str(path) in one_error_line(err)
+    path = tmp_path / "cuco.pt"
+    torch.save({"format": "cuco-bench-cuco/1", "spec": {"nonsense": 1}}, path)
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
+    assert rc == 2 and str(path) in one_error_line(err)
+
+
+def _fake_run(tmp_path):
+    d = tmp_path / "smoke" / "walker" / "ga" / "seed-0"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke",
+                                               "budget": 100}))
+    return d
+
+
+@pytest.mark.parametrize("name, content", [("config.json", "{not json"), ("config.json", '{"task": "walker"}'),
+                                           ("config.json", "[1, 2]"), ("summary.json", "{bad"),
+                                           ("summary.json", '{"final_score": 1}'),
+                                           ("progress.csv", "step,env_steps\n1,abc\n"),
+                                           ("progress.csv", "step,env_steps\n1,2,3,4\n"),
+                                           ("progress.csv", "step,env_steps\n1,\x00\x00\n")])
+def test_show_on_a_damaged_run_names_the_file(tmp_path, capsys, name, content):
+    d = _fake_run(tmp_path)
+    (d / name).write_text(content)
+    rc, _, err = in_process(capsys, "show", d, "--no-gif")
+    assert rc == 2 and str(d / name) in one_error_line(err), err
+
+
+def test_show_out_naming_a_file(tmp_path, capsys):
+    d = _fake_run(tmp_path)
+    f = tmp_path / "file"
+    f.write_text("x")
+    rc, _, err = in_process(capsys, "show", d, "--out", f)
+    assert rc == 2 and "is a file" in one_error_line(err)
+
+
+def test_load_runs_names_a_damaged_config(tmp_path):
+    from cuco_bench.store import load_runs
+    d = _fake_run(tmp_path)
+    (d / "config.json").write_text("{")
+    with pytest.raises(ValueError, match="config.json"):
+        load_runs(tmp_path)
+
+
+def test_a_report_at_an_unknown_scale_is_one_line(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "reports.table1", "--scale", "huge", "--results", tmp_path,
+                        "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert p.stderr.strip() == "reports.table1: error: unknown scale 'huge'; valid scales: smoke, small, medium, paper"
+
+
+# ---- 3. where things went
+
+def test_rollout_says_where_the_gif_went(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    np.save(tmp_path / "a.npy", np.zeros((3, 4)))
+    gif = tmp_path / "out" / "r.gif"
+    rc, out, _ = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy",
+                            "--gif", gif)
+    assert rc == 0 and gif.exists() and f"wrote {gif}" in out
+
+
+def test_each_algorithm_has_its_own_line(capsys):
+    rc, out, _ = in_process(capsys, "algorithms")
+    lines = out.strip().splitlines()
+    descriptions = [line.split(None, 1)[1].rsplit("  [", 1)[0] for line in lines]
+    assert rc == 0 and len(lines) >= 12 and len(set(descriptions)) == len(descriptions), out
+    assert "DESIGN" not in out and "§" not in out
+    assert any(line.startswith("cuco-ncu") and "curriculum" in line for line in lines)
+
+
+# ---- 4. reports do not overwrite committed results by accident
+
+@pytest.mark.parametrize("module", ["table1", "curves", "ablations", "aggregate", "gallery", "stage_times", "export"])
+@pytest.mark.parametrize("empty", [True, False])
+def test_a_report_without_runs_writes_nothing(tmp_path, module, empty):
+    import importlib
+    results = tmp_path / "results"
+    if empty:
+        (results / "smoke").mkdir(parents=True)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "table1.md").write_text("committed")
+    main = importlib.import_module(f"reports.{module}").main
+    with pytest.raises(ValueError) as info:
+        main(["--scale", "smoke", "--results", str(results), "--out", str(out)])
+    assert str(info.value) == f"no runs under {results / 'smoke'}: run `make " \
+                              f"{'ablations' if module == 'ablations' else 'table1'}` first"
+    assert [p.name for p in out.iterdir()] == ["table1.md"] and (out / "table1.md").read_text() == "committed"
+    from reports.figures import run_main
+    assert run_main(main, ["--scale", "smoke", "--results", str(results), "--out", str(out)]) == 2
+
+
+# ---- 5. show's body picture
+
+def test_the_body_picture_has_a_legend_and_the_box_its_own_colour():
+    from cuco_bench.envs import TaskBatch
+    from cuco_bench.registry import resolve_task
+    from cuco_bench.sim.render import BOX, COLORS, body_image, render_frame
+    from cuco_bench.sim.body import RIGID
+    plain = body_image(W3)
+    with_key = body_image(W3, legend=True, box=True)
+    assert with_key.shape[0] > plain.shape[0] + 5 * 12          # five legend rows under the body
+    colours = {tuple(c) for c in with_key.reshape(-1, 3)}
+    assert BOX in colours and BOX != COLORS[RIGID]
+    batch = TaskBatch(resolve_task("lifter"), [W3])
+    frame = render_frame(batch.sim, 0)
+    assert BOX in {tuple(c) for c in frame.reshape(-1, 3)}
