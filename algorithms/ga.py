@@ -26,7 +26,8 @@ class GAConfig(PopulationConfig):
     mutation_rate: float = 0.1       # per-cell redraw probability of a child
     max_survival: float = 0.6        # survivor fraction at the start of the budget
 
-    LIMITS = {"mutation_rate": (1e-9, 1.0), "max_survival": (0.0, 1.0)}
+    # at least 2 survivors are kept, so a generation needs 3 robots to make a child
+    LIMITS = {"pop_size": (3, None), "mutation_rate": (1e-9, 1.0), "max_survival": (0.0, 1.0)}
 
 
 def n_survivors(pop_size: int, remaining_fraction: float, max_survival: float = 0.6) -> int:

@@ -41,6 +41,11 @@ def main_run(args) -> int:
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor,
                      log=getattr(args, "log", "") or "")
+    from .scales import budget
+    budgets = sorted({(budget(j.task, j.scale), j.task) for j in jobs})
+    per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
+    print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
+          f"results under {Path(args.results) / args.scale}/", flush=True)
     outcomes = run_jobs(jobs, n_parallel=args.jobs, executor=args.executor, progress=not args.no_progress)
     bad = 0
     for o in outcomes:

@@ -321,7 +321,7 @@ def run_job(job: Job, report=None) -> dict:
             rd.write_progress(rows)
             log_line(job, _progress_text(row, budget))
             if idle >= MAX_IDLE_STEPS:
-                raise ValueError(f"{job.key}: {idle} steps in a row spent no env step, so the budget can never "
+                raise ValueError(f"{idle} steps in a row spent no env step, so the budget can never "
                                  f"be spent; check the settings (--set {_fmt_sets(job.overrides) or '...'})")
             if report:
                 report(job.key, ctx.spent, budget)
