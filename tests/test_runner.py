@@ -175,7 +175,10 @@ def _alive(pid):
 def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
     args = CLI + ["run", "--algo", "random-search", "--task", "walker,pusher", "--scale", "smoke", "--jobs", "2",
                   "--workers", "1", "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # as from a terminal: SIGINT at its default (a shell's background job, as CI may be, inherits it ignored,
+    # and Python then installs no KeyboardInterrupt handler)
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     locks = [tmp_path / "smoke" / t / "random-search" / "seed-0" / ".lock" for t in ("walker", "pusher")]
     deadline = time.time() + 120
     while time.time() < deadline and not all(p.exists() for p in locks):
