@@ -68,6 +68,10 @@ def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 
 def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
     """Run the simulator benchmark cases; returns one record per case."""
     out = []
+    known = [c[0] for c in SIM_CASES]
+    unknown = [c for c in (cases or []) if c not in known]
+    if unknown:
+        raise ValueError(f"unknown benchmark case {unknown[0]!r}; valid cases: {', '.join(known)}")
     all_threads = numba.config.NUMBA_NUM_THREADS
     for case, world, body, n_worlds, threads in SIM_CASES:
         if cases and case not in cases:
@@ -178,9 +182,55 @@ def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
             "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
 
 
+def matmul_rate(m: int = 1024 * 49, k: int = 64, n: int = 128, reps: int = 20) -> float:
+    """The machine's fp32 matrix-product rate (GFLOP/s) on torch's current threads: torch.mm of an
+    (m, k) by a (k, n) matrix, the shape of the update's widest products (a minibatch's 1,024 samples
+    x 49 tokens into the 128-wide feed-forward layer), into a preallocated output; the median of
+    ``reps`` products after a warm-up."""
+    import torch
+
+    a, b, c = torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)
+    for _ in range(3):
+        torch.mm(a, b, out=c)
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        torch.mm(a, b, out=c)
+        ts.append(time.perf_counter() - t)
+    return 2 * m * k * n / sorted(ts)[len(ts) // 2] / 1e9
+
+
+def update_flops(ppo, rollout) -> float:
+    """The floating-point operations of ``ppo``'s update on ``rollout``: torch's FLOP counter
+    (torch.utils.flop_counter.FlopCounterMode: the matrix products, 2 m n k each, forward and
+    backward; elementwise work is not counted, nor is the CPU flash-attention kernel, which CuCo's
+    update does not use) over one epoch of minibatches, replayed on a copy of the policy and
+    optimiser, times the epochs. The run itself is left as it was (torch's generator included)."""
+    import copy
+    import dataclasses
+
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    twin = copy.copy(ppo)
+    twin.policy = copy.deepcopy(ppo.policy)
+    twin.optimizer = torch.optim.Adam(twin.policy.parameters(), lr=ppo.cfg.lr, eps=ppo.cfg.adam_eps, foreach=True)
+    twin.cfg = dataclasses.replace(ppo.cfg, epochs=1)
+    twin.timings = type(ppo.timings)()
+    rng = torch.get_rng_state()
+    try:
+        with FlopCounterMode(display=False) as counter:
+            twin.update(rollout)
+    finally:
+        torch.set_rng_state(rng)
+    return float(counter.get_total_flops()) * ppo.cfg.epochs
+
+
 def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> list[dict]:
     """One CuCo iteration at paper settings (2048 steps x 4 envs, 8 epochs x 8 minibatches) at each stage
-    size: env steps per second, split into simulation, env overhead, policy inference and PPO update."""
+    size: env steps per second, split into simulation, env overhead, policy inference and PPO update;
+    and the update's achieved GFLOP/s (the last iteration's, FLOPs from :func:`update_flops`) beside
+    the machine's fp32 matrix-product rate on the same threads (:func:`matmul_rate`)."""
     import dataclasses
 
     import torch
@@ -194,14 +244,32 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> li
     for size in sizes:
         cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes=str(size))
         algo = CuCo(task, cfg, 0, Context(task, 10 ** 12, "paper"))
+        seen = {}
+        real_update = algo.ppo.update
+
+        def update(rollout, real_update=real_update, seen=seen):  # keep the last rollout for the FLOP count
+            seen["rollout"] = rollout
+            return real_update(rollout)
+
+        algo.ppo.update = update
         for _ in range(iterations):
+            before = algo.ppo.timings.update
             algo.step()
+            last_update_s = algo.ppo.timings.update - before
+        del algo.ppo.update
         t = algo.ppo.timings.as_dict()
         total = t["seconds"]
+        flops = update_flops(algo.ppo, seen["rollout"])
+        minibatches = cfg.epochs * cfg.minibatches
         out.append({"bench": "cuco", "case": f"{task}_{size}x{size}", "size": size, "iterations": iterations,
                     **t, "seconds_per_iteration": total / iterations,
                     **{f"{k[:-2]}_share": t[k] / total for k in
-                       ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}})
+                       ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")},
+                    "threads": torch.get_num_threads(), "update_minibatches": minibatches,
+                    "update_ms_per_minibatch": 1000 * last_update_s / minibatches,
+                    "update_gflop_per_minibatch": flops / minibatches / 1e9,
+                    "update_gflops_per_s": flops / last_update_s / 1e9,
+                    "matmul_gflops_per_s": matmul_rate()})
     return out
 
 
@@ -222,6 +290,12 @@ def main_bench(args) -> int:
                   f"{r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s")
             for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
                 print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
+            print(f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
+                  f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
+                  f"products, forward and backward), "
+                  f"{r['update_gflops_per_s']:.1f} GFLOP/s on {r['threads']} thread(s); fp32 torch.mm "
+                  f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
+                  f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it")
         elif r["bench"] == "ppo":
             print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates: "
                   f"{r['env_steps_per_s']:.0f} env steps/s")

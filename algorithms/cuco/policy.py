@@ -24,6 +24,12 @@ Two departures from the official code, on purpose (the third, bootstrapping at t
 :mod:`cuco_bench.rl.gae`): tokens stay in the grid's row-major order and output k drives the voxel of
 token k (the official code orders tokens non-empty-first but maps its outputs by grid cell, so outputs
 drive the wrong voxels), and the position embedding is indexed by the cell (see :class:`TokenNet`).
+
+How it is computed (see :class:`TokenNet` and :meth:`CuCoPolicy.evaluate`) is not what it computes:
+PPO's update reorders a control sample's tokens (actuators first), leaves out empty cells and computes
+outputs only where they are used, each token keeping its cell's position embedding and each output
+its cell; tests/test_cuco_update_equivalence.py checks the outputs, gradients and a whole iteration
+against the plain computation.
 """
 
 from __future__ import annotations
@@ -32,11 +38,19 @@ import math
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 from torch.distributions import Categorical
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 # a TokenNet's last activation: the actor's mean (tanh), the critic's per-voxel value (linear or relu)
 OUTPUTS = {"tanh": torch.tanh, "linear": lambda x: x, "relu": torch.relu}
+
+
+def _rows(table, index):
+    """``table[index]`` along the first dimension, with a deterministic backward: index_select's
+    (index_add), where advanced indexing's (index_put with accumulate) sums a row's gradients in an
+    order that varies from run to run with 2 threads."""
+    return table.index_select(0, index.reshape(-1)).view(*index.shape, *table.shape[1:])
 
 
 class NCA(nn.Module):
@@ -70,14 +84,38 @@ class CPPNDesign(nn.Module):
 
 
 class TokenNet(nn.Module):
-    """Tokens -> one output per token (the actor's mean, or the critic's per-voxel value)."""
+    """Tokens -> one output per token (the actor's mean, or the critic's per-voxel value).
+
+    The parameters are those of the plain modules (``embed``, ``pos``, an ``nn.TransformerEncoderLayer``
+    or the NAT MLP as ``encoder``, ``task_mlp``, ``decoder``), so checkpoints and inheritance find them
+    under the same names, and :meth:`attention_weights` runs the modules themselves. :meth:`forward`
+    computes the same function as the modules' plain path (kept in tests/test_cuco_update_equivalence.py)
+    while moving less memory, which is what PPO's update spends its time on:
+
+    - the decoder's first Linear over [encoder output x, task obs t, token tok] is split by its column
+      blocks, W_x x + W_[t,tok] [t, tok] + b: the 64-wide encoder output is not copied into a
+      concatenation, only the k + 9 numbers of task obs and token are;
+    - the encoder layer is written out: pre-LayerNorm, the Q, K and V projections, attention as two
+      batched matrix products around a softmax (``scaled_dot_product_attention`` when no gradient is
+      wanted), the empty cells masked as keys, no layout copies. Three constants fold away exactly: the
+      scores' 1/sqrt(d) into the query projection; the key bias, which adds q.b_k to all of a query's
+      scores and so leaves the softmax unchanged; and, a query's weights summing to 1, the value bias,
+      which adds b_v to its output and is taken into the output projection's bias as W_o b_v. A sample
+      whose every cell is masked keeps nn.MultiheadAttention's result: its queries attend to nothing
+      (attention output 0);
+    - ``cells`` lets a sample's tokens come in any order, each with its cell's position embedding, and
+      ``n_out`` asks for the outputs of the first tokens only: the update puts a control sample's
+      actuators first, then its other voxels, and leaves out the empty cells past the most voxels any
+      sample of the minibatch has (their keys are masked, their outputs unused), so the actor's queries
+      and everything after the attention run on the actuators alone and the critic's on the voxels.
+    """
 
     def __init__(self, n_cells: int, task_dim: int, attention: bool = True, d: int = 64, ff: int = 128,
                  task_mlp: bool = False, out: str = "tanh"):
         super().__init__()
         if out not in OUTPUTS:
             raise ValueError(f"output {out!r} is not valid; valid: {', '.join(OUTPUTS)}")
-        self.d, self.attention, self.out = d, attention, out
+        self.d, self.attention, self.out, self.task_dim = d, attention, out, task_dim
         # initialisations and activations as the official TransformerModel: the token embedding's weight
         # U(-0.1, 0.1) (its bias keeps torch's default), the position embedding N(0, 1)
         self.embed = nn.Linear(9, d)
@@ -101,18 +139,95 @@ class TokenNet(nn.Module):
         nn.init.uniform_(self.decoder[-1].weight, -0.1, 0.1)
         nn.init.zeros_(self.decoder[-1].bias)
 
-    def forward(self, tokens, task, mask=None):
-        """tokens (B, G, 9), task (B, k), mask (B, G) True where empty (or None) -> (B, G)."""
-        x = self.embed(tokens) * math.sqrt(self.d) + self.pos[None]
+    def forward(self, tokens, task, mask=None, cells=None, n_out=None):
+        """tokens (B, L, 9), task (B, k) (or (1, k): one task obs for every sample), mask (B, L) True
+        where a cell is empty (or None) -> (B, L). ``cells`` (B, L): the grid cell of each token, for
+        its position embedding (None: token j is cell j, L = G), so a sample's tokens may come in any
+        order and leave out empty cells. ``n_out``: the outputs of the first ``n_out`` tokens only,
+        (B, n_out): no work is done for the other tokens' outputs (they are still keys)."""
+        B, L, _ = tokens.shape
+        d = self.d
+        nq = L if n_out is None else int(n_out)
+        # embed(tokens) * sqrt(d) + pos, the embedding's bias taken into the position embedding
+        s = math.sqrt(d)
+        w_in, pos = self.embed.weight * s, self.pos + self.embed.bias * s
+
+        def embed(n):  # the first n tokens' embeddings
+            return F.linear(tokens[:, :n], w_in) + (pos[:n] if cells is None else _rows(pos, cells[:, :n]))
+
         if self.attention:
-            x = self.encoder(x, src_key_padding_mask=mask)
+            x = embed(L)
+            a = self._attend(x, mask, nq)                # (B * nq, d)
+            x = x if nq == L else embed(nq)              # the residual, recomputed: cheaper than a slice
+            y = self._feed_forward(a, x.reshape(B * nq, d))
+        else:  # the NAT encoder is per token: on the wanted tokens alone
+            x = embed(nq).reshape(B * nq, d)
+            ln, lin1, _, lin2 = self.encoder
+            h = F.layer_norm(x, (d,), ln.weight, ln.bias, ln.eps)
+            y = F.linear(F.relu_(F.linear(h, lin1.weight, lin1.bias)), lin2.weight, lin2.bias).add_(x)
+        return self._decode(y, tokens[:, :nq], task)
+
+    def _attend(self, x, mask, nq):
+        """The encoder layer's attention block on x (B, L, d), for the first ``nq`` tokens as queries:
+        W_o attention(LN1(x)) + b_o, (B * nq, d) (the residual not added)."""
+        enc = self.encoder
+        sa = enc.self_attn
+        B, L, d = x.shape
+        h = F.layer_norm(x, (d,), enc.norm1.weight, enc.norm1.bias, enc.norm1.eps)
+        w, b, wo, bo = sa.in_proj_weight, sa.in_proj_bias, sa.out_proj.weight, sa.out_proj.bias
+        alone = None if mask is None else mask.all(-1)      # samples whose every key is masked
+        if alone is not None and bool(alone.any()):
+            mask = mask.masked_fill(alone[:, None], False)  # finite scores; their outputs zeroed below
         else:
-            x = x + self.encoder(x)
+            alone = None
+        if not torch.is_grad_enabled() and nq == L:  # inference (the rollout): the fewest kernels
+            q, k, v = F.linear(h, w, b).view(B, 1, L, 3, d).unbind(3)
+            bias = None if mask is None else \
+                x.new_zeros(B, 1, 1, L).masked_fill_(mask.reshape(B, 1, 1, L), float("-inf"))
+            a = F.scaled_dot_product_attention(q, k, v, attn_mask=bias).view(B, L, d)
+        else:
+            scale = d ** -0.5                         # the scores' scale, taken into the query projection
+            q = F.linear(h if nq == L else h[:, :nq], w[:d] * scale, b[:d] * scale)
+            k = F.linear(h, w[d:2 * d])              # the key bias does not change the softmax
+            v = F.linear(h, w[2 * d:])
+            if alone is None:                         # every query attends to a key: fold b_v into b_o
+                bo = torch.addmv(bo, wo, b[2 * d:])
+            else:
+                v = v + b[2 * d:]
+            if mask is None:
+                sc = torch.bmm(q, k.transpose(1, 2))
+            else:
+                bias = x.new_zeros(B, 1, L).masked_fill_(mask.reshape(B, 1, L), float("-inf"))
+                sc = torch.baddbmm(bias, q, k.transpose(1, 2))
+            a = torch.bmm(torch.softmax(sc, -1), v)
+        if alone is not None:                          # as nn.MultiheadAttention: attends to nothing
+            a = a * alone.logical_not().to(a.dtype)[:, None, None]
+        return F.linear(a.reshape(B * nq, d), wo, bo)
+
+    def _feed_forward(self, a, x):
+        """The rest of the encoder layer (2-D tensors, not views: in-place ops stay cheap for autograd):
+        x + a, then its pre-LayerNorm feed-forward block."""
+        enc = self.encoder
+        x = a.add_(x)
+        h = F.layer_norm(x, (self.d,), enc.norm2.weight, enc.norm2.bias, enc.norm2.eps)
+        return F.linear(F.relu_(F.linear(h, enc.linear1.weight, enc.linear1.bias)),
+                        enc.linear2.weight, enc.linear2.bias).add_(x)
+
+    def _decode(self, y, tok, task):
+        """The decoder on encoder outputs y (B * n, d) of tokens tok (B, n, 9) -> (B, n): its first
+        Linear as W_x y + W_[t,tok] [t, tok] + b, the narrow [task obs, token] (k + 9 numbers, not
+        d + k + 9) the only concatenation."""
+        d = self.d
+        B, n, _ = tok.shape
         if self.task_mlp is not None:
-            task = self.task_mlp(task)
-        t = task[:, None, :].expand(-1, x.shape[1], -1)
-        out = self.decoder(torch.cat([x, t, tokens], dim=-1)).squeeze(-1)
-        return OUTPUTS[self.out](out)
+            m = self.task_mlp
+            task = F.relu(F.linear(F.relu(F.linear(task, m[0].weight, m[0].bias)), m[2].weight, m[2].bias))
+        lin, last = self.decoder[0], self.decoder[2]
+        w = lin.weight
+        small = torch.cat([task[:, None, :].expand(B, n, -1), tok], -1).reshape(B * n, -1)
+        pre = torch.addmm(F.linear(small, w[:, d:], lin.bias), y, w[:, :d].t())
+        hid = torch.tanh_(pre) if self.out == "tanh" else F.relu_(pre)
+        return OUTPUTS[self.out](F.linear(hid, last.weight, last.bias).view(B, n))
 
     def attention_weights(self, tokens, mask=None):
         """(B, G, G) the encoder's attention matrix (rows: queries) for these tokens."""
@@ -125,7 +240,14 @@ class TokenNet(nn.Module):
 
 
 class CuCoPolicy(nn.Module):
-    """The design and control policies and the critic, behind PPO's act / evaluate / value interface."""
+    """The design and control policies and the critic, behind PPO's act / evaluate / value interface.
+
+    :meth:`evaluate` (PPO's update) runs each network on the samples and tokens whose outputs it uses:
+    the NCA and the design critic on the design samples, the actor on the actuators and the critic on
+    the voxels of the control samples (see :class:`TokenNet` and :meth:`_compact`); the two phases'
+    results are put back in the minibatch's order with one permutation, not written into zeroed
+    buffers. :meth:`act` computes every cell's mean, as the actions hold one per cell.
+    """
 
     def __init__(self, size: int, task_dim: int, attention: bool = True, learn_std: bool = False,
                  task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca",
@@ -150,23 +272,35 @@ class CuCoPolicy(nn.Module):
     # ------------------------------------------------------------------ pieces
     @staticmethod
     def _split(obs):
-        return obs["phase"][:, 0] > 0.5
+        """(indices of the design samples, indices of the control samples)."""
+        d = obs["phase"][:, 0] > 0.5
+        return d.nonzero()[:, 0], d.logical_not().nonzero()[:, 0]
 
-    def _control_dist(self, obs):
-        mean = self.actor(obs["tokens"], obs["task"], obs["mask"].bool())
-        return mean, obs["act_mask"].float()
+    def _design_dist(self, design):
+        return Categorical(logits=self.nca(design), validate_args=False)
 
-    def _control_value(self, obs):
-        mask = obs["mask"].bool()
-        v = self.critic(obs["tokens"], obs["task"], mask)
-        keep = (~mask).float()
+    def _design_value(self, design):
+        # the official design critic reads the type ids divided by 3 (the NCA reads them raw), the task
+        # obs set to zero: one zero row, broadcast over the samples
+        return self.critic(design / 3.0, design.new_zeros(1, self.task_dim), None).mean(-1)
+
+    @staticmethod
+    def _compact(tokens, mask, act_mask):
+        """The control samples' tokens reordered per sample: its actuators, its other voxels, then its
+        empty cells (each in grid order), cut after the most voxels any sample has. Returns (tokens,
+        mask, cells (B, L) the tokens' grid cells, the most actuators any sample has)."""
+        act = act_mask.bool()
+        order = (mask.to(torch.int8) + act.logical_not().to(torch.int8)).argsort(dim=1, stable=True)
+        L = max(int(mask.logical_not().sum(-1).max()), 1)
+        cells = order[:, :L]
+        tokens = tokens.gather(1, cells[..., None].expand(-1, -1, tokens.shape[-1]))
+        return tokens, mask.gather(1, cells), cells, int(act.sum(-1).max())
+
+    def _control_value(self, tokens, task, mask, cells=None):
+        """The mean of the per-voxel values over the non-empty cells."""
+        v = self.critic(tokens, task, mask, cells)
+        keep = mask.logical_not().to(v.dtype)
         return (v * keep).sum(-1) / keep.sum(-1).clamp(min=1.0)
-
-    def _design_value(self, obs):
-        design = obs["design"]
-        zeros = torch.zeros(design.shape[0], self.task_dim, dtype=design.dtype)
-        # the official design critic reads the type ids divided by 3 (the NCA reads them raw)
-        return self.critic(design / 3.0, zeros, None).mean(-1)
 
     def _gauss_logp(self, x, mean, act_mask):
         ls = self.log_std
@@ -174,59 +308,73 @@ class CuCoPolicy(nn.Module):
         return (lp * act_mask).sum(-1)
 
     @staticmethod
-    def _take(obs, idx):
-        return {k: v[idx] for k, v in obs.items()}
+    def _cat(parts, inv):
+        """The design and control samples' results (in that order) back in the minibatch's order."""
+        return parts[0] if len(parts) == 1 else _rows(torch.cat(parts), inv)
 
     # ------------------------------------------------------------------ PPO's interface
     def act(self, obs, deterministic: bool = False):
-        d = self._split(obs)
+        di, ci = self._split(obs)
         B, G = obs["design"].shape[:2]
-        action = torch.zeros(B, G)
-        logp = torch.zeros(B)
-        value = torch.zeros(B)
-        if d.any():
-            o = self._take(obs, d)
-            dist = Categorical(logits=self.nca(o["design"]))
+        actions, logps, values = [], [], []
+        if len(di):
+            design = obs["design"] if len(ci) == 0 else obs["design"][di]
+            dist = self._design_dist(design)
             types = dist.probs.argmax(-1) if deterministic else dist.sample()
-            action[d] = types.float()
-            logp[d] = dist.log_prob(types).sum(-1)
-            value[d] = self._design_value(o)
-        c = ~d
-        if c.any():
-            o = self._take(obs, c)
-            mean, am = self._control_dist(o)
+            actions.append(types.float())
+            logps.append(dist.log_prob(types).sum(-1))
+            values.append(self._design_value(design))
+        if len(ci):
+            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
+            mask = o["mask"].bool()
+            mean = self.actor(o["tokens"], o["task"], mask)
             a = mean if deterministic else mean + self.log_std.exp() * torch.randn_like(mean)
-            action[c] = a
-            logp[c] = self._gauss_logp(a, mean, am)
-            value[c] = self._control_value(o)
-        return action, logp, value
+            actions.append(a)
+            logps.append(self._gauss_logp(a, mean, o["act_mask"].float()))
+            keep = mask.logical_not().to(mean.dtype)
+            v = self.critic(o["tokens"], o["task"], mask)
+            values.append((v * keep).sum(-1) / keep.sum(-1).clamp(min=1.0))
+        inv = torch.cat([di, ci]).argsort() if len(di) and len(ci) else None
+        return self._cat(actions, inv), self._cat(logps, inv), self._cat(values, inv)
 
     def evaluate(self, obs, action):
-        d = self._split(obs)
-        B = action.shape[0]
-        logp, ent, value = torch.zeros(B), torch.zeros(B), torch.zeros(B)
-        if d.any():
-            o = self._take(obs, d)
-            dist = Categorical(logits=self.nca(o["design"]))
-            types = action[d].round().long().clamp(0, 4)
-            logp = logp.index_put((d,), dist.log_prob(types).sum(-1))
-            ent = ent.index_put((d,), dist.entropy().sum(-1))
-            value = value.index_put((d,), self._design_value(o))
-        c = ~d
-        if c.any():
-            o = self._take(obs, c)
-            mean, am = self._control_dist(o)
-            logp = logp.index_put((c,), self._gauss_logp(action[c], mean, am))
-            per_cell = (0.5 + LOG_SQRT_2PI + self.log_std).expand_as(mean)
-            ent = ent.index_put((c,), (per_cell * am).sum(-1))
-            value = value.index_put((c,), self._control_value(o))
-        return logp, ent, value
+        di, ci = self._split(obs)
+        logps, ents, values = [], [], []
+        if len(di):
+            design = obs["design"] if len(ci) == 0 else obs["design"][di]
+            dist = self._design_dist(design)
+            types = (action if len(ci) == 0 else action[di]).round().long().clamp(0, 4)
+            logps.append(dist.log_prob(types).sum(-1))
+            ents.append(dist.entropy().sum(-1))
+            values.append(self._design_value(design))
+        if len(ci):
+            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
+            a = action if len(di) == 0 else action[ci]
+            am = o["act_mask"].float()
+            tokens, mask, cells, n_act = self._compact(o["tokens"], o["mask"].bool(), am)
+            # the actor's mean only where it drives an actuator (elsewhere its log-probability is
+            # masked), the critic's value only at the voxels
+            if n_act:
+                sel = cells[:, :n_act]
+                mean = self.actor(tokens, o["task"], mask, cells, n_out=n_act)
+                ls = _rows(self.log_std, sel)
+                lp = -0.5 * ((a.gather(1, sel) - mean) / ls.exp()) ** 2 - ls - LOG_SQRT_2PI
+                logps.append((lp * am.gather(1, sel)).sum(-1))
+            else:
+                logps.append(am.new_zeros(len(ci)))
+            ents.append(((0.5 + LOG_SQRT_2PI + self.log_std) * am).sum(-1))
+            values.append(self._control_value(tokens, o["task"], mask, cells))
+        inv = torch.cat([di, ci]).argsort() if len(di) and len(ci) else None
+        return self._cat(logps, inv), self._cat(ents, inv), self._cat(values, inv)
 
     def value(self, obs):
-        d = self._split(obs)
-        value = torch.zeros(obs["design"].shape[0])
-        if d.any():
-            value[d] = self._design_value(self._take(obs, d))
-        if (~d).any():
-            value[~d] = self._control_value(self._take(obs, ~d))
-        return value
+        di, ci = self._split(obs)
+        values = []
+        if len(di):
+            values.append(self._design_value(obs["design"] if len(ci) == 0 else obs["design"][di]))
+        if len(ci):
+            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
+            tokens, mask, cells, _ = self._compact(o["tokens"], o["mask"].bool(), o["act_mask"])
+            values.append(self._control_value(tokens, o["task"], mask, cells))
+        inv = torch.cat([di, ci]).argsort() if len(di) and len(ci) else None
+        return self._cat(values, inv)
