@@ -283,3 +283,11 @@ def test_the_body_picture_has_a_legend_and_the_box_its_own_colour():
     batch = TaskBatch(resolve_task("lifter"), [W3])
     frame = render_frame(batch.sim, 0)
     assert BOX in {tuple(c) for c in frame.reshape(-1, 3)}
+
+
+def test_an_unknown_benchmark_case_is_one_line():
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--case", "nosuch"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "unknown benchmark case 'nosuch'; valid cases: walker_W3" in r.stderr, r.stderr
