@@ -291,3 +291,17 @@ def test_an_unknown_benchmark_case_is_one_line():
     r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--case", "nosuch"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "unknown benchmark case 'nosuch'; valid cases: walker_W3" in r.stderr, r.stderr
+
+
+def test_ga_bo_and_random_search_draw_their_own_first_bodies():
+    """At smoke they used to give identical scores: one random generation from the same seed."""
+    from algorithms.bo import BO
+    from algorithms.ga import GA
+    from algorithms.random_search import RandomSearch
+    from cuco_bench.algorithm import Context
+    from cuco_bench.bodies import sample_body
+    firsts = set()
+    for cls in (GA, BO, RandomSearch):
+        algo = cls("walker", cls.Config.preset("smoke"), 0, Context("walker", 10 ** 6, "smoke"))
+        firsts.add(sample_body((5, 5), algo.rng).tobytes())
+    assert len(firsts) == 3
