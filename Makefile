@@ -46,6 +46,7 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json
 	$(VENV)/bin/cuco-bench bench ppo --json
 	$(VENV)/bin/cuco-bench bench cuco --json
+	$(VENV)/bin/cuco-bench bench load --json
 
 table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2), then write the table to OUT (default RESULTS/out/SCALE)
 	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \

@@ -32,8 +32,9 @@ SIM_CASES = [  # (case, world, body, number of worlds, threads: 1 or all)
 ]
 
 
-def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 0) -> dict:
+def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 0, parallel=None) -> dict:
     sim = BatchSim([task_world(world, BODIES[body]) for _ in range(n_worlds)])
+    sim.parallel = parallel
     rng = np.random.default_rng(seed)
     n_act = sim.n_actuators(0)
     phases = rng.uniform(0, 2 * np.pi, size=(n_worlds, n_act))
@@ -155,9 +156,10 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
     return out
 
 
-def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
+def bench_ppo(updates: int = 20, seed: int = 0, parallel=None) -> dict:
     """The baselines' inner loop at paper settings (4 envs x 128 steps, 4 epochs x 4 minibatches) on
-    Walker W5: env steps per second, and where the time goes."""
+    Walker W5: env steps per second, and where the time goes. ``parallel``: the simulator's choice of
+    threads (None: from the work, see :data:`cuco_bench.sim.batch.PARALLEL_MIN_WORK`)."""
     import torch
 
     from .envs import VoxelVectorEnv
@@ -168,6 +170,7 @@ def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
     torch.set_num_threads(1)
     cfg = controller_config("paper")
     env = VoxelVectorEnv("walker", [BODIES["W5"]] * cfg.num_envs)
+    env.batch.sim.parallel = parallel
     policy = MLPActorCritic(env.single_observation_space.shape[0], env.single_action_space.shape[0])
     ppo = PPO(env, policy, cfg, seed=seed)
     ppo.iteration()  # warm-up (compilation, allocator)
@@ -180,6 +183,43 @@ def bench_ppo(updates: int = 20, seed: int = 0) -> dict:
               ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}
     return {"bench": "ppo", "case": "walker_W5_paper_inner_loop", "updates": updates,
             "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
+
+
+LOAD_MODES = (  # (label, numba threads: 0 = all, the simulator's choice of threads)
+    ("default", 0, None), ("one_thread", 1, None), ("forced_parallel", 0, True))
+
+
+def bench_load(seconds: float = 2.0, updates: int = 5) -> list[dict]:
+    """A busy machine: with one competing CPU-bound process running (started here, stopped at the end),
+    ``bench ppo`` and ``bench sim``'s one-world Walker and Pusher W5 cases with numba's default threads
+    (the simulator choosing from the work), with one thread, and with the parallel kernel forced (what
+    every call did before the choice): env steps per second of each, in the same conditions."""
+    import subprocess
+    import sys
+
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    all_threads = numba.config.NUMBA_NUM_THREADS
+    out = []
+    try:
+        time.sleep(0.5)
+        cases = [("sim", c) for c in ("walker_W5", "pusher_W5")] + [("ppo", "walker_W5_paper_inner_loop")]
+        for what, case in cases:
+            rec = {"bench": "load", "what": what, "case": case, "threads": all_threads}
+            for label, threads, parallel in LOAD_MODES:
+                numba.set_num_threads(all_threads if threads == 0 else threads)
+                if what == "sim":
+                    _, world, body, n_worlds, _ = next(c for c in SIM_CASES if c[0] == case)
+                    rec[label] = _run_case(world, body, n_worlds, seconds, parallel=parallel)["env_steps_per_s"]
+                else:
+                    rec[label] = bench_ppo(updates, parallel=parallel)["env_steps_per_s"]
+            rec["default_vs_one_thread"] = rec["default"] / rec["one_thread"]
+            rec["forced_parallel_vs_one_thread"] = rec["forced_parallel"] / rec["one_thread"]
+            out.append(rec)
+    finally:
+        hog.kill()
+        hog.wait()
+        numba.set_num_threads(all_threads)
+    return out
 
 
 def matmul_rate(m: int = 1024 * 49, k: int = 64, n: int = 128, reps: int = 20) -> float:
@@ -278,6 +318,8 @@ def main_bench(args) -> int:
         records = [bench_ppo(updates=args.updates or 20)]
     elif args.what == "cuco":
         records = bench_cuco(iterations=args.updates or 1)
+    elif args.what == "load":
+        records = bench_load(seconds=args.seconds, updates=args.updates or 5)
     else:
         records = bench_sim(seconds=args.seconds, cases=args.case)
         if args.profile:
@@ -301,6 +343,11 @@ def main_bench(args) -> int:
                   f"{r['env_steps_per_s']:.0f} env steps/s")
             for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
                 print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
+        elif r["bench"] == "load":
+            print(f"{r['what']} {r['case']} beside one competing process: {r['default']:.0f} env steps/s with "
+                  f"numba's {r['threads']} threads (the simulator choosing), {r['one_thread']:.0f} with one "
+                  f"thread: {100 * r['default_vs_one_thread']:.0f} %; parallel kernel forced "
+                  f"{r['forced_parallel']:.0f} ({100 * r['forced_parallel_vs_one_thread']:.0f} %)", flush=True)
         elif r["bench"] == "sim":
             print(f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
                   f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)", flush=True)

@@ -21,14 +21,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "W5 in the Pusher and Climber worlds, and 64 Walker W5 worlds in one batch. "
                                    "'ppo': the baselines' PPO inner loop at paper settings on Walker W5, split "
                                    "into simulation, env overhead, policy inference and updates. 'cuco': one CuCo "
-                                   "iteration at paper settings at each stage size (3x3, 5x5, 7x7).")
-    b.add_argument("what", choices=["sim", "ppo", "cuco"], help="what to benchmark")
+                                   "iteration at paper settings at each stage size (3x3, 5x5, 7x7). 'load': a busy machine: "
+                                   "'ppo' and sim's one-world W5 cases beside a competing CPU-bound process it "
+                                   "starts, with numba's default threads, one thread, and the parallel kernel "
+                                   "forced.")
+    b.add_argument("what", choices=["sim", "ppo", "cuco", "load"], help="what to benchmark")
     b.add_argument("--json", action="store_true", help="one JSON object per line")
     b.add_argument("--seconds", type=float, default=2.0, help="time per case (default 2)")
     b.add_argument("--case", action="append", help="run only this case (repeatable), e.g. walker_W5")
     b.add_argument("--profile", action="store_true", help="sim: also time each phase of the substep kernel")
     b.add_argument("--updates", type=int, default=None,
-                   help="ppo: PPO updates to time (default 20); cuco: iterations per stage size (default 1)")
+                   help="ppo: PPO updates to time (default 20); cuco: iterations per stage size (default 1); "
+                        "load: PPO updates per mode (default 5)")
     b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
 
     t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")

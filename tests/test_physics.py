@@ -93,6 +93,27 @@ def test_batched_equals_one_at_a_time():
         assert np.array_equal(batch.velocities(i), s.velocities(0))
 
 
+def test_threads_are_chosen_from_the_work_and_change_no_number():
+    import numba
+
+    from cuco_bench.sim.batch import PARALLEL_MIN_WORK
+
+    worlds = [walker_world(W5), walker_world([[3, 3], [4, 4]]), box_world(2, y=3)]
+    small = BatchSim(worlds)
+    assert not small.uses_threads(1)  # an environment step of three worlds: the calling thread
+    assert small.uses_threads(PARALLEL_MIN_WORK) == (numba.get_num_threads() > 1)
+    runs = []
+    for parallel in (False, True, None):
+        sim = BatchSim(worlds)
+        sim.parallel = parallel
+        for k in range(40):
+            sim.step([actions(k, sim.n_actuators(i)) for i in range(sim.n_worlds)], n_steps=1 + k % 3)
+        runs.append((sim.pos.copy(), sim.vel.copy(), sim.vtrue.copy()))
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other):
+            assert np.array_equal(a, b)
+
+
 def test_bad_actions_get_clear_errors():
     sim = BatchSim([walker_world(W5)])
     with pytest.raises(ValueError, match=r"shape \(16,\)"):

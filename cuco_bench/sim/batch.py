@@ -13,11 +13,19 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from . import constants as C
-from .kernels import step_batch
+from .kernels import step_batch, step_batch_serial
 from .world import World
+
+# A call with less work than this (springs x environment steps, over the whole batch: about 40 Walker W5
+# world-steps, some 7 ms of one core) runs on the calling thread alone. A parallel region waits at its
+# end for every thread; one environment step of a few worlds is a fraction of a millisecond of work,
+# and on a busy machine a thread the OS has descheduled makes that wait many times longer than the
+# work (with one competing process, 4 worlds ran 4x slower on 2 threads than on one).
+PARALLEL_MIN_WORK = 4096
 
 
 def _cat(arrays, width_shape, dtype):
@@ -33,6 +41,10 @@ def _offsets(sizes):
 
 class BatchSim:
     """A batch of independent worlds (any mix of bodies and terrains) with flat struct-of-arrays state."""
+
+    # None: each call runs on numba's threads only if its work pays for it (PARALLEL_MIN_WORK);
+    # True / False: always / never (benchmarks). The numbers are the same either way.
+    parallel: bool | None = None
 
     def __init__(self, worlds: list[World]):
         if len(worlds) == 0:
@@ -137,8 +149,9 @@ class BatchSim:
         if actions is not None:
             self.set_actions(actions)
         sx = self._scratch
+        kernel = step_batch if self.uses_threads(n_steps) else step_batch_serial
         t0 = time.perf_counter()
-        step_batch(int(n_steps), self._actions, self.unstable,
+        kernel(int(n_steps), self._actions, self.unstable,
                    self.pos, self.vel, self.vtrue, self._snap_pos, self._snap_vel,
                    sx[0], sx[1], sx[2], sx[3], sx[4], sx[5], sx[6], sx[7], self._bb, self.goal, self._leq,
                    self._act_count,
@@ -150,6 +163,12 @@ class BatchSim:
                    self.cell_tvox, self.w_vert, self.vert_start, self.vert_items)
         self.kernel_seconds += time.perf_counter() - t0
         return self.unstable.copy()
+
+    def uses_threads(self, n_steps: int = 1) -> bool:
+        """Does a call of ``n_steps`` environment steps spread the worlds over numba's threads?"""
+        if self.parallel is not None:
+            return self.parallel
+        return len(self.L0) * int(n_steps) >= PARALLEL_MIN_WORK and numba.get_num_threads() > 1
 
     def reset(self, worlds=None) -> None:
         """Return the given worlds (all by default) to their initial state (at rest, goals at rest length)."""

@@ -2,8 +2,9 @@
 
 Every array is flat over the whole batch and every index in it is global; ``w_*`` arrays hold each
 world's range (world ``w`` owns points ``w_pts[w] .. w_pts[w+1]``, of which the first ``w_nmov[w]``
-move and the rest are its fixed terrain points). Worlds are independent, so they run in parallel
-(``prange``) and a world's numbers do not depend on what else is in the batch.
+move and the rest are its fixed terrain points). Worlds are independent: :func:`step_batch` spreads
+them over numba's threads (``prange``), :func:`step_batch_serial` runs them on the calling thread,
+and a world's numbers depend neither on what else is in the batch nor on which of the two ran it.
 
 One substep (DESIGN §3), in EvoGym's order:
 contact forces (held over the RK4 stages) -> rest-length relaxation -> RK4 (springs, drag, gravity,
@@ -349,6 +350,76 @@ def _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
         _project(pos, pos, sa[s], sb[s], L0[s], C.RIGID_STRAIN_MAX, C.RIGID_GAIN)
 
 
+@njit(cache=True, error_model="numpy")
+def _step_world(w, n_steps, actions, unstable,
+                pos, vel, vtrue, snap_pos, snap_vel,
+                scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count,
+                w_pts, w_nmov, w_spr, w_act, w_rig, w_vox, w_obj,
+                sa, sb, L0, ks, act_springs, rigid,
+                vox_pts, vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf,
+                tvox_pts, tvox_surf, tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+    """World ``w`` of the batch: its actuation goals, then ``n_steps`` environment steps (see :func:`step_batch`)."""
+    unstable[w] = False
+    p0 = w_pts[w]
+    p1 = p0 + w_nmov[w]
+    s0 = w_spr[w]
+    s1 = w_spr[w + 1]
+    # actuation goals: a driven side takes the mean of its actuators' ratios times its rest length
+    for j in range(w_act[w], w_act[w + 1]):
+        for q in range(2):
+            goal[act_springs[j, q]] = 0.0
+            act_count[act_springs[j, q]] = 0
+    for j in range(w_act[w], w_act[w + 1]):
+        for q in range(2):
+            goal[act_springs[j, q]] += actions[j]
+            act_count[act_springs[j, q]] += 1
+    for j in range(w_act[w], w_act[w + 1]):
+        for q in range(2):
+            s = act_springs[j, q]
+            if act_count[s] > 0:
+                goal[s] = goal[s] * L0[s] / act_count[s]
+                act_count[s] = 0
+    for step in range(n_steps):
+        for i in range(p0, p1):
+            for d in range(2):
+                snap_pos[i, d] = pos[i, d]
+                snap_vel[i, d] = vel[i, d]
+        ok = True
+        for sub in range(C.SUBSTEPS):
+            for i in range(p0, w_pts[w + 1]):
+                cf[i, 0] = 0.0
+                cf[i, 1] = 0.0
+            if not _contacts(w, pos, vtrue, cf, bb, w_vox, w_obj, vox_pts, vox_surf, vox_ab, vox_rc,
+                             vox_surface, obj_vox, obj_robot, obj_nsurf, tvox_pts, tvox_surf, tvox_ab,
+                             w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+                ok = False
+                break
+            for s in range(s0, s1):  # rest-length relaxation toward the goal
+                a = sa[s]
+                b = sb[s]
+                dx = pos[a, 0] - pos[b, 0]
+                dy = pos[a, 1] - pos[b, 1]
+                d = math.sqrt(dx * dx + dy * dy)
+                leq[s] = d + (goal[s] - d) * C.RELAX
+            for i in range(p0, p1):
+                start[i, 0] = pos[i, 0]
+                start[i, 1] = pos[i, 1]
+            _rk4(p0, p1, pos, vel, scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf,
+                 s0, s1, sa, sb, leq, ks)
+            _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, w_rig[w], w_rig[w + 1], rigid)
+            for i in range(p0, p1):
+                vtrue[i, 0] = (pos[i, 0] - start[i, 0]) / C.DT
+                vtrue[i, 1] = (pos[i, 1] - start[i, 1]) / C.DT
+        if not ok:
+            for i in range(p0, p1):
+                for d in range(2):
+                    pos[i, d] = snap_pos[i, d]
+                    vel[i, d] = snap_vel[i, d]
+                    vtrue[i, d] = snap_vel[i, d]
+            unstable[w] = True
+            break
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_batch(n_steps, actions, unstable,
                pos, vel, vtrue, snap_pos, snap_vel,
@@ -357,69 +428,33 @@ def step_batch(n_steps, actions, unstable,
                sa, sb, L0, ks, act_springs, rigid,
                vox_pts, vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf,
                tvox_pts, tvox_surf, tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
-    """Advance every world by ``n_steps`` environment steps under ``actions`` (clipped ratios per actuator).
+    """Advance every world by ``n_steps`` environment steps under ``actions`` (clipped ratios per actuator),
+    the worlds spread over numba's threads.
 
     ``unstable[w]`` is set when world w's step was unstable; that world is then left at the state of
     its last completed step and its remaining steps in this call are skipped.
     """
-    nw = len(w_pts) - 1
-    for w in prange(nw):
-        unstable[w] = False
-        p0 = w_pts[w]
-        p1 = p0 + w_nmov[w]
-        s0 = w_spr[w]
-        s1 = w_spr[w + 1]
-        # actuation goals: a driven side takes the mean of its actuators' ratios times its rest length
-        for j in range(w_act[w], w_act[w + 1]):
-            for q in range(2):
-                goal[act_springs[j, q]] = 0.0
-                act_count[act_springs[j, q]] = 0
-        for j in range(w_act[w], w_act[w + 1]):
-            for q in range(2):
-                goal[act_springs[j, q]] += actions[j]
-                act_count[act_springs[j, q]] += 1
-        for j in range(w_act[w], w_act[w + 1]):
-            for q in range(2):
-                s = act_springs[j, q]
-                if act_count[s] > 0:
-                    goal[s] = goal[s] * L0[s] / act_count[s]
-                    act_count[s] = 0
-        for step in range(n_steps):
-            for i in range(p0, p1):
-                for d in range(2):
-                    snap_pos[i, d] = pos[i, d]
-                    snap_vel[i, d] = vel[i, d]
-            ok = True
-            for sub in range(C.SUBSTEPS):
-                for i in range(p0, w_pts[w + 1]):
-                    cf[i, 0] = 0.0
-                    cf[i, 1] = 0.0
-                if not _contacts(w, pos, vtrue, cf, bb, w_vox, w_obj, vox_pts, vox_surf, vox_ab, vox_rc,
-                                 vox_surface, obj_vox, obj_robot, obj_nsurf, tvox_pts, tvox_surf, tvox_ab,
-                                 w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
-                    ok = False
-                    break
-                for s in range(s0, s1):  # rest-length relaxation toward the goal
-                    a = sa[s]
-                    b = sb[s]
-                    dx = pos[a, 0] - pos[b, 0]
-                    dy = pos[a, 1] - pos[b, 1]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    leq[s] = d + (goal[s] - d) * C.RELAX
-                for i in range(p0, p1):
-                    start[i, 0] = pos[i, 0]
-                    start[i, 1] = pos[i, 1]
-                _rk4(p0, p1, pos, vel, scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf,
-                     s0, s1, sa, sb, leq, ks)
-                _limits(p0, p1, pos, delta, s0, s1, sa, sb, L0, w_rig[w], w_rig[w + 1], rigid)
-                for i in range(p0, p1):
-                    vtrue[i, 0] = (pos[i, 0] - start[i, 0]) / C.DT
-                    vtrue[i, 1] = (pos[i, 1] - start[i, 1]) / C.DT
-            if not ok:
-                for i in range(p0, p1):
-                    for d in range(2):
-                        pos[i, d] = snap_pos[i, d]
-                        vel[i, d] = snap_vel[i, d]
-                        vtrue[i, d] = snap_vel[i, d]
-                unstable[w] = True
-                break
+    for w in prange(len(w_pts) - 1):
+        _step_world(w, n_steps, actions, unstable, pos, vel, vtrue, snap_pos, snap_vel, scratch_x, scratch_v,
+                    scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count, w_pts,
+                    w_nmov, w_spr, w_act, w_rig, w_vox, w_obj, sa, sb, L0, ks, act_springs, rigid, vox_pts,
+                    vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf, tvox_pts, tvox_surf,
+                    tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items)
+
+
+@njit(cache=True, error_model="numpy")
+def step_batch_serial(n_steps, actions, unstable,
+                      pos, vel, vtrue, snap_pos, snap_vel,
+                      scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count,
+                      w_pts, w_nmov, w_spr, w_act, w_rig, w_vox, w_obj,
+                      sa, sb, L0, ks, act_springs, rigid,
+                      vox_pts, vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf,
+                      tvox_pts, tvox_surf, tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
+    """:func:`step_batch` on the calling thread alone: the same numbers, world by world (worlds are
+    independent). For calls too small to pay for a parallel region (see ``BatchSim.step``)."""
+    for w in range(len(w_pts) - 1):
+        _step_world(w, n_steps, actions, unstable, pos, vel, vtrue, snap_pos, snap_vel, scratch_x, scratch_v,
+                    scratch_a, scratch_kx, scratch_kv, cf, delta, start, bb, goal, leq, act_count, w_pts,
+                    w_nmov, w_spr, w_act, w_rig, w_vox, w_obj, sa, sb, L0, ks, act_springs, rigid, vox_pts,
+                    vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, obj_robot, obj_nsurf, tvox_pts, tvox_surf,
+                    tvox_ab, w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items)

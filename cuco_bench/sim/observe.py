@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 PI_EVOGYM = 3.1415926  # EvoGym's own value of pi in its orientation estimate
 
@@ -76,11 +76,12 @@ def _mean_state(pos, vel, a, b, com, cvel, w):
     cvel[w, 1] = vy / n
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def observe_batch(pos, vel, pos0, rob, box, ter, floor_d, com, cvel, theta, bcom, bvel, btheta, floor):
     """Per world w: robot COM, mean velocity and orientation; the same for its box (``box[w, 0] < 0``:
-    none); and the floor view h(floor_d) under the robot's COM from the terrain points ``ter[w]``."""
-    for w in prange(rob.shape[0]):
+    none); and the floor view h(floor_d) under the robot's COM from the terrain points ``ter[w]``.
+    On the calling thread: a microsecond or so per world never pays for a parallel region."""
+    for w in range(rob.shape[0]):
         _mean_state(pos, vel, rob[w, 0], rob[w, 1], com, cvel, w)
         theta[w] = _orientation(pos, pos0, rob[w, 0], rob[w, 1])
         if box[w, 0] >= 0:
