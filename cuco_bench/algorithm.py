@@ -218,9 +218,11 @@ class Context:
     envs counted, and envs made by ``vector_env`` are read at every :meth:`sync`.
     """
 
-    def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0):
+    def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0, device="cpu"):
         from .registry import resolve_task
+        from .rl.device import resolve_device
         self.task = resolve_task(task)
+        self.device = resolve_device(device)  # where the run's networks learn (simulation: the CPU)
         self.budget = int(budget)
         self.scale = scale
         self._mapper = mapper  # callable(fn, list of kwargs) -> list of results, in order
@@ -277,7 +279,7 @@ class Context:
         fit = max(math.ceil(self.remaining / unit), 0) if unit > 0 else len(bodies)
         todo = list(range(min(fit, len(bodies))))
         jobs = [dict(task=self.task.world, body=np.asarray(bodies[i]).tolist(), config=controller_config,
-                     seed=int(seeds[i])) for i in todo]
+                     seed=int(seeds[i]), device=str(self.device)) for i in todo]
         if self._mapper is None:
             results = [train_controller(**kw) for kw in jobs]
         else:

@@ -156,7 +156,7 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
     return out
 
 
-def bench_ppo(updates: int = 20, seed: int = 0, parallel=None) -> dict:
+def bench_ppo(updates: int = 20, seed: int = 0, parallel=None, device="cpu") -> dict:
     """The baselines' inner loop at paper settings (4 envs x 128 steps, 4 epochs x 4 minibatches) on
     Walker W5: env steps per second, and where the time goes. ``parallel``: the simulator's choice of
     threads (None: from the work, see :data:`cuco_bench.sim.batch.PARALLEL_MIN_WORK`)."""
@@ -172,7 +172,7 @@ def bench_ppo(updates: int = 20, seed: int = 0, parallel=None) -> dict:
     env = VoxelVectorEnv("walker", [BODIES["W5"]] * cfg.num_envs)
     env.batch.sim.parallel = parallel
     policy = MLPActorCritic(env.single_observation_space.shape[0], env.single_action_space.shape[0])
-    ppo = PPO(env, policy, cfg, seed=seed)
+    ppo = PPO(env, policy, cfg, seed=seed, device=device)
     ppo.iteration()  # warm-up (compilation, allocator)
     ppo.timings = type(ppo.timings)()
     for _ in range(updates):
@@ -181,7 +181,7 @@ def bench_ppo(updates: int = 20, seed: int = 0, parallel=None) -> dict:
     total = t["seconds"]
     shares = {f"{k[:-2]}_share": t[k] / total for k in
               ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}
-    return {"bench": "ppo", "case": "walker_W5_paper_inner_loop", "updates": updates,
+    return {"bench": "ppo", "case": "walker_W5_paper_inner_loop", "updates": updates, "device": str(ppo.device),
             "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
 
 
@@ -222,20 +222,25 @@ def bench_load(seconds: float = 2.0, updates: int = 5) -> list[dict]:
     return out
 
 
-def matmul_rate(m: int = 1024 * 49, k: int = 64, n: int = 128, reps: int = 20) -> float:
-    """The machine's fp32 matrix-product rate (GFLOP/s) on torch's current threads: torch.mm of an
-    (m, k) by a (k, n) matrix, the shape of the update's widest products (a minibatch's 1,024 samples
-    x 49 tokens into the 128-wide feed-forward layer), into a preallocated output; the median of
+def matmul_rate(m: int = 1024 * 49, k: int = 64, n: int = 128, reps: int = 20, device="cpu") -> float:
+    """The machine's fp32 matrix-product rate (GFLOP/s) on torch's current threads (or a GPU): torch.mm
+    of an (m, k) by a (k, n) matrix, the shape of the update's widest products (a minibatch's 1,024
+    samples x 49 tokens into the 128-wide feed-forward layer), into a preallocated output; the median of
     ``reps`` products after a warm-up."""
     import torch
 
-    a, b, c = torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)
+    dev = torch.device(device)
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
+    a, b = torch.randn(m, k, device=dev), torch.randn(k, n, device=dev)
+    c = torch.empty(m, n, device=dev)
     for _ in range(3):
         torch.mm(a, b, out=c)
     ts = []
     for _ in range(reps):
+        sync()
         t = time.perf_counter()
         torch.mm(a, b, out=c)
+        sync()
         ts.append(time.perf_counter() - t)
     return 2 * m * k * n / sorted(ts)[len(ts) // 2] / 1e9
 
@@ -266,7 +271,7 @@ def update_flops(ppo, rollout) -> float:
     return float(counter.get_total_flops()) * ppo.cfg.epochs
 
 
-def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> list[dict]:
+def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", device="cpu") -> list[dict]:
     """One CuCo iteration at paper settings (2048 steps x 4 envs, 8 epochs x 8 minibatches) at each stage
     size: env steps per second, split into simulation, env overhead, policy inference and PPO update;
     and the update's achieved GFLOP/s (the last iteration's, FLOPs from :func:`update_flops`) beside
@@ -283,7 +288,7 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> li
     out = []
     for size in sizes:
         cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes=str(size))
-        algo = CuCo(task, cfg, 0, Context(task, 10 ** 12, "paper"))
+        algo = CuCo(task, cfg, 0, Context(task, 10 ** 12, "paper", device=device))
         seen = {}
         real_update = algo.ppo.update
 
@@ -302,6 +307,7 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> li
         flops = update_flops(algo.ppo, seen["rollout"])
         minibatches = cfg.epochs * cfg.minibatches
         out.append({"bench": "cuco", "case": f"{task}_{size}x{size}", "size": size, "iterations": iterations,
+                    "device": str(algo.ppo.device),
                     **t, "seconds_per_iteration": total / iterations,
                     **{f"{k[:-2]}_share": t[k] / total for k in
                        ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")},
@@ -309,15 +315,15 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker") -> li
                     "update_ms_per_minibatch": 1000 * last_update_s / minibatches,
                     "update_gflop_per_minibatch": flops / minibatches / 1e9,
                     "update_gflops_per_s": flops / last_update_s / 1e9,
-                    "matmul_gflops_per_s": matmul_rate()})
+                    "matmul_gflops_per_s": matmul_rate(device=algo.ppo.device)})
     return out
 
 
 def main_bench(args) -> int:
     if args.what == "ppo":
-        records = [bench_ppo(updates=args.updates or 20)]
+        records = [bench_ppo(updates=args.updates or 20, device=args.device)]
     elif args.what == "cuco":
-        records = bench_cuco(iterations=args.updates or 1)
+        records = bench_cuco(iterations=args.updates or 1, device=args.device)
     elif args.what == "load":
         records = bench_load(seconds=args.seconds, updates=args.updates or 5)
     else:
@@ -328,18 +334,21 @@ def main_bench(args) -> int:
         if args.json:
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
         elif r["bench"] == "cuco":
-            print(f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches): "
+            print(f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches, "
+                  f"networks on {r['device']}): "
                   f"{r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s")
             for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
                 print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
             print(f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
                   f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
                   f"products, forward and backward), "
-                  f"{r['update_gflops_per_s']:.1f} GFLOP/s on {r['threads']} thread(s); fp32 torch.mm "
+                  f"{r['update_gflops_per_s']:.1f} GFLOP/s on "
+                  f"{r['device'] if r['device'] != 'cpu' else str(r['threads']) + ' thread(s)'}; fp32 torch.mm "
                   f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
                   f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it")
         elif r["bench"] == "ppo":
-            print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates: "
+            print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates, "
+                  f"update on {r['device']}: "
                   f"{r['env_steps_per_s']:.0f} env steps/s")
             for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
                 print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")

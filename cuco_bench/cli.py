@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+DEVICE_HELP = ("where the networks learn and act: auto (a GPU if torch sees one), cpu (default) or "
+               "cuda[:N]; the simulator always runs on the CPU")
+
 
 def build_parser() -> argparse.ArgumentParser:
     from .algorithm import SCALES
@@ -33,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--updates", type=int, default=None,
                    help="ppo: PPO updates to time (default 20); cuco: iterations per stage size (default 1); "
                         "load: PPO updates per mode (default 5)")
+    b.add_argument("--device", default="cpu", help="ppo, cuco: " + DEVICE_HELP)
     b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
 
     t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")
@@ -61,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--scale", default="paper", help=f"{scales} (default paper)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
+    tr.add_argument("--device", default="cpu", help=DEVICE_HELP)
     tr.add_argument("--out", default="controller.pt", help="where to save the controller (default controller.pt)")
     tr.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_train", a))
 
@@ -79,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="processes per job for population training (default: cores / jobs)")
     ru.add_argument("--executor", default="local", help="local (process pool, default) or ray "
                                                          "(connects to RAY_ADDRESS, or starts a local Ray)")
+    ru.add_argument("--device", default="cpu", help=DEVICE_HELP + " (a GPU run is seeded but not bit-reproducible)")
     ru.add_argument("--results", default="results", help="results directory (default ./results)")
     ru.add_argument("--resume", action="store_true", help="continue unfinished runs from their last checkpoint")
     ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")

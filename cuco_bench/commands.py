@@ -40,7 +40,7 @@ def main_run(args) -> int:
     jobs = plan_jobs(_split(args.algo), _split(args.task), seeds, args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor,
-                     log=getattr(args, "log", "") or "")
+                     log=getattr(args, "log", "") or "", device=getattr(args, "device", "cpu"))
     from .scales import budget
     budgets = sorted({(budget(j.task, j.scale), j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")

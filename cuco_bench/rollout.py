@@ -171,6 +171,8 @@ def main_train(args) -> int:
     from .commands import parse_sets
     overrides = parse_sets(args.set)
     cfg = controller_config(args.scale, **overrides)
+    from .rl.device import resolve_device
+    device = resolve_device(args.device)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True, desc=f"{task.world} seed {args.seed}")
 
     def progress(rec):
@@ -179,7 +181,7 @@ def main_train(args) -> int:
         bar.refresh()
 
     best: list = []
-    res = train_controller(task, body, cfg, seed=args.seed, progress=progress)
+    res = train_controller(task, body, cfg, seed=args.seed, progress=progress, device=device)
     bar.close()
     tmp = out_path.with_name(out_path.name + ".tmp")
     try:

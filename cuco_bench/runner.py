@@ -39,6 +39,7 @@ class Job:
     checkpoint_interval: float = 30.0  # seconds between checkpoints (0: after every step)
     executor: str = "local"
     log: str = ""                    # a file to append one line of progress per step to ("": none)
+    device: str = "cpu"              # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
 
     @property
     def key(self) -> str:
@@ -65,7 +66,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
-              checkpoint_interval=30.0, executor="local", log="") -> list[Job]:
+              checkpoint_interval=30.0, executor="local", log="", device="cpu") -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -80,6 +81,8 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         raise ValueError("no seed given (--seeds)")
     if int(workers) < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
+    from .rl.device import resolve_device
+    device = str(resolve_device(device))  # "auto" decided here, once for every job; a bad name refused
     ci = float(checkpoint_interval)
     if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
         raise ValueError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
@@ -91,7 +94,7 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
             classes.append(cls)
     names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
     jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                ci, executor, str(log or "")) for seed in seeds for t in names for cls in classes]
+                ci, executor, str(log or ""), device) for seed in seeds for t in names for cls in classes]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         check_run_dir(job, job_config(job))
     return jobs
@@ -273,7 +276,7 @@ def run_job(job: Job, report=None) -> dict:
         cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
         budget = config["budget"]
         mapper, pool = _mapper(job)
-        ctx = Context(task, budget, job.scale, mapper=mapper)
+        ctx = Context(task, budget, job.scale, mapper=mapper, device=job.device)
         algo = cls(task, cfg, job.seed, ctx)  # before any file is written: a late bad value leaves nothing
         if state == "new":
             for stale in (rd.progress_path, rd.summary_path):

@@ -119,7 +119,7 @@ class _ScriptedPPO:
 
     episodes_at: dict = {}
 
-    def __init__(self, env, policy, cfg, seed=0):
+    def __init__(self, env, policy, cfg, seed=0, device="cpu"):
         from cuco_bench.rl.ppo import Timings
         self.obs_norm, self.finished, self.n, self.timings = None, [], 0, Timings()
 

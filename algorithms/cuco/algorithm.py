@@ -126,6 +126,14 @@ class CuCoObsNorm:
         self.task.load_state_dict(d["task"])
 
 
+def act_deterministic(policy, obs) -> np.ndarray:
+    """The policy's deterministic action for a batch of (normalised) observations, on the policy's device."""
+    device = next(policy.parameters()).device
+    with torch.no_grad():
+        a, _, _ = policy.act({k: torch.as_tensor(v, device=device) for k, v in obs.items()}, deterministic=True)
+    return a.cpu().numpy()
+
+
 def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS, rule="nca"):
     """One deterministic episode (argmax design, mean control) within the task's step limit, design
     steps included: (return, final design, success). A failed design scores 0, the official rule."""
@@ -133,10 +141,8 @@ def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESI
     obs, _ = env.reset()
     total = 0.0
     while True:
-        x = norm(obs, update=False)
-        with torch.no_grad():
-            a, _, _ = policy.act({k: torch.as_tensor(v) for k, v in x.items()}, deterministic=True)
-        obs, r, term, trunc, _ = env.step(a.numpy())
+        a = act_deterministic(policy, norm(obs, update=False))
+        obs, r, term, trunc, _ = env.step(a)
         total += float(r[0])
         if term[0] or trunc[0]:
             break
@@ -166,17 +172,15 @@ class CuCoController:
         full = {"phase": np.zeros((n, 1), np.float32), "design": np.zeros((n, G, 9), np.float32),
                 "tokens": obs["tokens"], "mask": obs["mask"], "task": obs["task"],
                 "act_mask": np.isin(np.rint(obs["tokens"][..., 8]), (3, 4)).astype(np.int8)}
-        x = self.norm(full, update=False)
-        with torch.no_grad():
-            a, _, _ = self.policy.act({k: torch.as_tensor(v) for k, v in x.items()}, deterministic=True)
-        return a.numpy()
+        return act_deterministic(self.policy, self.norm(full, update=False))
 
     def save(self, path):
         from cuco_bench.store import atomic_write_bytes
         import io
         buf = io.BytesIO()
         torch.save({"format": CONTROLLER_FORMAT, "spec": dict(self.policy.spec_kw),
-                    "state_dict": self.policy.state_dict(), "norm": plain(self.norm.state_dict()),
+                    "state_dict": {k: v.cpu() for k, v in self.policy.state_dict().items()},
+                    "norm": plain(self.norm.state_dict()),
                     "size": int(self.size), "max_steps": self.max_steps,
                     "body": None if self.body is None else np.asarray(self.body).tolist()}, buf)
         atomic_write_bytes(path, buf.getvalue())
@@ -186,7 +190,7 @@ class CuCoController:
         """A controller written by :meth:`save`. Never runs code from the file: tensors and plain
         containers only (``weights_only=True``), the format tag checked before anything is used."""
         try:
-            data = torch.load(path, weights_only=True)
+            data = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:
             raise ValueError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
                              f"({exc.__class__.__name__})") from None
@@ -273,7 +277,7 @@ class CuCo(Algorithm):
         self.policy = policy
         self.norm = CuCoObsNorm(policy.task_dim)
         seed = int(self.rng.integers(2 ** 31)) if ppo_seed is None else int(ppo_seed)
-        self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm)
+        self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm, device=self.ctx.device)
         self.iter_in_stage = 0
 
     def _next_stage(self):

@@ -117,7 +117,8 @@ def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int =
     return float(np.mean([r for r, _ in runs])), sum(n for _, n in runs)
 
 
-def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0, progress=None) -> ControllerResult:
+def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0, progress=None,
+                     device="cpu") -> ControllerResult:
     """Train an MLP controller for ``body`` on ``task`` with PPO; fitness = the best evaluation return.
 
     An evaluation is one deterministic episode (``eval_episodes``) of the current policy with the
@@ -127,7 +128,9 @@ def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0,
     the smaller scales the same rule with their
     ``eval_interval`` plus one evaluation after the last update; at any scale a training that the rule
     gave no evaluation is evaluated after its last update. ``progress(record)``, if given, is called
-    after every evaluation with the curve's newest record.
+    after every evaluation with the curve's newest record. ``device``: where the policy learns (PPO's
+    update and the evaluations; the rollout takes the MLP's numpy fast path on the CPU); the result's
+    weights are on the CPU.
     """
     cfg = config or controller_config("paper")
     cls = resolve_task(task)
@@ -137,7 +140,7 @@ def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0,
     env = VoxelVectorEnv(cls, [body] * cfg.num_envs)
     obs_dim = env.single_observation_space.shape[0]
     policy = MLPActorCritic(obs_dim, env.single_action_space.shape[0])
-    ppo = PPO(env, policy, cfg, seed=seed)
+    ppo = PPO(env, policy, cfg, seed=seed, device=device)
     start = time.perf_counter()
     best, best_update, best_state, best_norm, eval_steps, curve = -np.inf, 0, None, None, 0, []
     for j in range(cfg.num_updates):
@@ -155,7 +158,7 @@ def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0,
             curve.append(rec)
             if score > best:
                 best, best_update = score, u
-                best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+                best_state = {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()}
                 best_norm = plain_data(ppo.obs_norm.state_dict()) if ppo.obs_norm is not None else None
             if progress is not None:
                 progress(rec)
@@ -238,8 +241,9 @@ class MLPController:
 
     def __call__(self, obs):
         x = self.obs_norm(obs, update=False) if self.obs_norm is not None else obs
+        device = next(self.policy.parameters()).device
         with torch.no_grad():
-            return self.policy.act(torch.as_tensor(x), deterministic=True)[0].numpy()
+            return self.policy.act(torch.as_tensor(x, device=device), deterministic=True)[0].cpu().numpy()
 
     def save(self, path) -> Path:
         return save_controller(ControllerResult.from_dict(self.data), path)

@@ -104,7 +104,7 @@ class MLPActorCritic(nn.Module):
             self._named = list(self.named_parameters())
         key = tuple(p._version for _, p in self._named)
         if self._np_key != key:
-            self._np = {n: p.detach().numpy().copy() for n, p in self._named}
+            self._np = {n: p.detach().cpu().numpy().copy() for n, p in self._named}
             self._np_key = key
         w = self._np
         mean = _np_mlp(w, "actor", obs, len(self.actor))

@@ -85,10 +85,14 @@ def _put(buf, t, obs):
         buf[t] = obs
 
 
-def to_torch(obs):
+def to_torch(obs, device=None):
     if isinstance(obs, dict):
-        return {k: torch.as_tensor(v) for k, v in obs.items()}
-    return torch.as_tensor(obs)
+        return {k: torch.as_tensor(v, device=device) for k, v in obs.items()}
+    return torch.as_tensor(obs, device=device)
+
+
+def to_numpy(x: torch.Tensor) -> np.ndarray:
+    return x.detach().cpu().numpy()
 
 
 def _flat(buf, idx=None):
@@ -123,10 +127,14 @@ class PPO:
 
     ``obs_norm`` defaults to a running normaliser of the (array) observation; pass your own callable
     ``obs_norm(obs, update) -> obs`` for other observation kinds, or ``None`` with ``cfg.norm_obs=False``.
+    ``device``: where the policy, its rollout inference and the update run (:mod:`cuco_bench.rl.device`);
+    the policy is moved there. The minibatch permutations come from torch's CPU generator on any device.
     """
 
-    def __init__(self, env, policy: nn.Module, cfg: PPOConfig, seed: int = 0, obs_norm=None):
-        self.env, self.policy, self.cfg = env, policy, cfg
+    def __init__(self, env, policy: nn.Module, cfg: PPOConfig, seed: int = 0, obs_norm=None, device="cpu"):
+        from .device import resolve_device
+        self.device = resolve_device(device)
+        self.env, self.policy, self.cfg = env, policy.to(self.device), cfg
         torch.manual_seed(seed)
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
         if obs_norm is None and cfg.norm_obs:
@@ -161,6 +169,7 @@ class PPO:
         term_buf, trunc_buf = np.zeros((T, N), dtype=bool), np.zeros((T, N), dtype=bool)
         sim = env.batch.sim
         fast = getattr(self.policy, "act_np", None) if not isinstance(self.next_obs, dict) else None
+        dev = self.device
         for t in range(T):
             t0 = time.perf_counter()
             _put(obs_buf, t, self.next_obs)
@@ -168,7 +177,7 @@ class PPO:
                 action, logp, value = fast(self.next_obs)
             else:
                 with torch.inference_mode():
-                    action, logp, value = (x.numpy() for x in self.policy.act(to_torch(self.next_obs)))
+                    action, logp, value = (to_numpy(x) for x in self.policy.act(to_torch(self.next_obs, dev)))
             t1 = time.perf_counter()
             k0 = sim.kernel_seconds
             raw, reward, term, trunc, info = env.step(action)
@@ -189,14 +198,14 @@ class PPO:
                 idx = np.flatnonzero(trunc)
                 final = self._norm(self._stack([info["final_obs"][i] for i in idx]), update=False)
                 with torch.inference_mode():
-                    nval_buf[t, idx] = self.policy.value(to_torch(final)).numpy()
+                    nval_buf[t, idx] = to_numpy(self.policy.value(to_torch(final, dev)))
             tm.policy += (t1 - t0) + (time.perf_counter() - t3)
             tm.env += t2 - t1
             tm.other += t3 - t2
         # elsewhere the value that follows step t is that of the observation at t + 1
         t0 = time.perf_counter()
         with torch.inference_mode():
-            last = self.policy.value(to_torch(self.next_obs)).numpy()
+            last = to_numpy(self.policy.value(to_torch(self.next_obs, dev)))
         following = np.concatenate([val_buf[1:], last[None]], axis=0)
         nval_buf = np.where(trunc_buf, nval_buf, following)
         tm.policy += time.perf_counter() - t0
@@ -216,18 +225,19 @@ class PPO:
         t0 = time.perf_counter()
         adv, ret = compute_gae(ro["rewards"], ro["values"], ro["next_values"], ro["terminated"],
                                ro["truncated"], cfg.gamma, cfg.gae_lambda)
-        b_obs = to_torch(_flat(ro["obs"]))
-        b_act = torch.as_tensor(_flat(ro["actions"]))
-        b_logp = torch.as_tensor(_flat(ro["logprobs"]))
-        b_adv = torch.as_tensor(_flat(adv), dtype=torch.float32)
+        dev = self.device
+        b_obs = to_torch(_flat(ro["obs"]), dev)
+        b_act = torch.as_tensor(_flat(ro["actions"]), device=dev)
+        b_logp = torch.as_tensor(_flat(ro["logprobs"]), device=dev)
+        b_adv = torch.as_tensor(_flat(adv), dtype=torch.float32, device=dev)
         b_adv = gae.normalise_advantages(b_adv)  # once over the whole rollout, as both official implementations
-        b_ret = torch.as_tensor(_flat(ret), dtype=torch.float32)
-        b_val = torch.as_tensor(_flat(ro["values"]))
+        b_ret = torch.as_tensor(_flat(ret), dtype=torch.float32, device=dev)
+        b_val = torch.as_tensor(_flat(ro["values"]), device=dev)
         n = len(b_act)
         mb = max(n // cfg.minibatches, 1)
         clipfracs, stats = [], {}
         for _ in range(cfg.epochs):
-            perm = torch.randperm(n)
+            perm = torch.randperm(n).to(dev)  # the CPU generator: the same draws on any device
             for start in range(0, n, mb):
                 mb_inds = perm[start:start + mb]
                 mb_obs = {k: v[mb_inds] for k, v in b_obs.items()} if isinstance(b_obs, dict) else b_obs[mb_inds]
@@ -313,5 +323,5 @@ def unplain(x):
     if isinstance(x, (list, tuple)):
         return type(x)(unplain(v) for v in x)
     if isinstance(x, torch.Tensor):
-        return x.numpy().copy()
+        return x.cpu().numpy().copy()
     return x
