@@ -35,6 +35,9 @@ What an algorithm must do:
   ``obs_view`` attribute ("flat" or "modular"), a ``__call__(obs) -> action`` (deterministic, a batch
   of one) and a ``save(path)`` method; or ``(None, None)`` when the algorithm found no valid body at
   all (CuCo whose designs all failed): the run's final score is then 0, what a failed design earns.
+- ``Controller`` (optional class attribute): the class that loads the files its controllers'
+  ``save(path)`` writes, with a ``FORMAT`` (the files' format tag) and a ``load(path)`` classmethod;
+  ``cuco-bench show`` and the loaders find it by that tag (the baselines' MLP files need none).
 - ``summary()`` (optional) returns extra keys for the run's ``summary.json`` (CuCo: its best evaluation
   beside the final one).
 - Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
@@ -42,106 +45,19 @@ What an algorithm must do:
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
-import typing
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from .settings import check_settings
-
-SCALES = ("smoke", "small", "medium", "paper")  # cuco_bench.scales: what each one means
-
+from .settings import Settings
 
 @dataclass
-class AlgoConfig:
-    """Base of every algorithm's config. Subclasses add fields (each with a default, the paper
-    value) and override :meth:`preset` for the smaller scales; ``LIMITS`` (name -> (low, high), None for
-    no bound) and ``CHOICES`` (name -> allowed values) give the valid values, checked whenever a config
-    is built from a preset or overrides."""
-
-    LIMITS: typing.ClassVar[dict] = {}
-    CHOICES: typing.ClassVar[dict] = {}
-
-    def validate(self) -> "AlgoConfig":
-        limits, choices = {}, {}
-        for cls in reversed(type(self).__mro__):
-            limits.update(getattr(cls, "LIMITS", {}))
-            choices.update(getattr(cls, "CHOICES", {}))
-        check_settings(self, limits, choices)
-        return self
-
-    @classmethod
-    def preset(cls, scale: str) -> "AlgoConfig":
-        """The settings for a scale; ``paper`` is the dataclass defaults."""
-        check_scale(scale)
-        return cls()
-
-    def with_overrides(self, pairs: dict) -> "AlgoConfig":
-        """A copy with ``key -> value`` overrides; values given as strings are parsed to the field's type."""
-        by_name = {f.name: f for f in fields(self)}
-        hints = typing.get_type_hints(type(self))
-        out = {}
-        for key, raw in pairs.items():
-            if key not in by_name:
-                raise ValueError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
-                                 f"{', '.join(sorted(by_name))}")
-            out[key] = _coerce(key, raw, hints.get(key, type(getattr(self, key))))
-        return dataclasses.replace(self, **out).validate()
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def check_scale(scale: str) -> str:
-    if scale not in SCALES:
-        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
-    return scale
-
-
-def _coerce(key, raw, typ):
-    """Parse ``raw`` (a string from the CLI, or a value) to ``typ``; ValueError names what was expected."""
-    origin = typing.get_origin(typ)
-    if origin is typing.Union or str(origin) == "types.UnionType":
-        args = [a for a in typing.get_args(typ) if a is not type(None)]
-        if raw is None or (isinstance(raw, str) and raw.lower() in ("none", "null")):
-            return None
-        typ = args[0]
-    try:
-        if typ is bool:
-            if isinstance(raw, bool):
-                return raw
-            if str(raw).lower() in ("true", "1", "yes"):
-                return True
-            if str(raw).lower() in ("false", "0", "no"):
-                return False
-            raise ValueError
-        if typ is int:
-            if isinstance(raw, bool):
-                raise ValueError
-            f = float(raw)
-            if not f.is_integer():
-                raise ValueError
-            return int(f)
-        if typ is float:
-            if isinstance(raw, bool):
-                raise ValueError
-            v = float(raw)
-            if math.isnan(v):
-                raise ValueError
-            return v
-        if typ is str:
-            return str(raw)
-        if typing.get_origin(typ) is tuple or typ is tuple:
-            if isinstance(raw, str):
-                raw = [int(x) if x.strip().lstrip("-").isdigit() else float(x) for x in raw.strip("()[] ").split(",") if x.strip()]
-            return tuple(raw)
-    except (TypeError, ValueError):
-        name = getattr(typ, "__name__", str(typ))
-        raise ValueError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
-    return raw
+class AlgoConfig(Settings):
+    """Base of every algorithm's config: a dataclass whose fields each have a default (the paper value),
+    with :meth:`~cuco_bench.settings.Settings.preset` overridden for the smaller scales and ``LIMITS`` /
+    ``CHOICES`` giving the valid values (see :mod:`cuco_bench.settings`)."""
 
 
 def run_seed(task_world: str, algo: str, seed: int) -> int:

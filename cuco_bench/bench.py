@@ -280,15 +280,16 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", devic
 
     import torch
 
-    from algorithms.cuco import CuCo, CuCoConfig
-
     from .algorithm import Context
+    from .registry import resolve_algorithm
+
+    cuco = resolve_algorithm("cuco")  # the plugin, through the registry
 
     torch.set_num_threads(1)
     out = []
     for size in sizes:
-        cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes=str(size))
-        algo = CuCo(task, cfg, 0, Context(task, 10 ** 12, "paper", device=device))
+        cfg = dataclasses.replace(cuco.Config.preset("paper"), stage_sizes=str(size))
+        algo = cuco(task, cfg, 0, Context(task, 10 ** 12, "paper", device=device))
         seen = {}
         real_update = algo.ppo.update
 

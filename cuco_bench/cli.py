@@ -10,7 +10,7 @@ DEVICE_HELP = ("where the networks learn and act: auto (a GPU if torch sees one)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .algorithm import SCALES
+    from .scales import DEFAULT_SCALE, SCALES
     scales = ", ".join(SCALES)
     p = argparse.ArgumentParser(
         prog="cuco-bench",
@@ -58,11 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_rollout", a))
 
     tr = sub.add_parser("train", help="train one body's controller with PPO (the baselines' inner loop)",
-                        description="Train an MLP controller for BODY on TASK with PPO at a scale (paper: "
-                                    "EvoGym's 1000 updates of 4 x 128 steps) and save it for 'rollout --controller'.")
+                        description="Train an MLP controller for BODY on TASK with PPO at a scale: the inner "
+                                    "loop of the population baselines at that scale (paper: EvoGym's 1000 updates "
+                                    "of 4 x 128 steps; the others: cuco-bench scales), and save it for "
+                                    "'rollout --controller'.")
     tr.add_argument("--task", required=True, help="task name, e.g. walker")
     tr.add_argument("--body", required=True, help="body file: JSON nested list or .npy")
-    tr.add_argument("--scale", default="paper", help=f"{scales} (default paper)")
+    tr.add_argument("--scale", default=DEFAULT_SCALE, help=f"{scales} (default {DEFAULT_SCALE})")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
     tr.add_argument("--device", default="cpu", help=DEVICE_HELP)
@@ -78,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                                      "repeat or give a comma list")
     ru.add_argument("--task", action="append", required=True, help="task(s): see 'cuco-bench tasks'")
     ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0)")
-    ru.add_argument("--scale", default="small", help=f"{scales} (default small); budgets: cuco-bench scales")
+    ru.add_argument("--scale", default=DEFAULT_SCALE, help=f"{scales} (default {DEFAULT_SCALE}); budgets: cuco-bench scales")
     ru.add_argument("--jobs", type=int, default=1, help="jobs run at once (default 1)")
     ru.add_argument("--workers", type=int, default=None,
                     help="processes per job for population training (default: cores / jobs)")

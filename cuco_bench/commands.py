@@ -60,28 +60,27 @@ def main_run(args) -> int:
 
 
 def main_scales(args) -> int:
-    from algorithms.cuco import CuCoConfig
+    from .registry import resolve_algorithm, task_names, resolve_task
+    from .rl.controller import ControllerConfig
+    from .scales import ITERATION_STEPS, SCALES, budget, settings
 
-    from .algorithm import SCALES
-    from .population import CONTROLLER_UPDATES
-    from .registry import task_names, resolve_task
-    from .rl.controller import controller_config
-    from .scales import ITERATIONS_PER_STAGE, budget
-
-    paper = CuCoConfig.preset("paper")
+    cuco = resolve_algorithm("cuco").Config  # CuCo's own preset changes, read through the registry
+    paper = cuco.preset("paper")
+    by_stages = {}
+    for t in task_names():
+        by_stages.setdefault(len(resolve_task(t).curriculum), []).append(t)
     for scale in SCALES:
-        cuco = CuCoConfig.preset(scale)
-        changed = {k: v for k, v in cuco.to_dict().items() if v != getattr(paper, k)}
-        ppo = controller_config(scale, num_updates=CONTROLLER_UPDATES[scale])
-        by_stages = {}
-        for t in task_names():
-            by_stages.setdefault(len(resolve_task(t).curriculum), []).append(t)
-        print(f"{scale}: {ITERATIONS_PER_STAGE[scale]} CuCo iterations of 8192 steps per curriculum stage")
+        s = settings(scale)
+        changed = {k: v for k, v in cuco.preset(scale).to_dict().items() if v != getattr(paper, k)}
+        ppo = ControllerConfig.preset(scale)
+        print(f"{scale}: {s.iterations_per_stage} CuCo iterations of {ITERATION_STEPS} steps per curriculum stage, "
+              f"evaluated every {s.cuco_eval_interval}")
         for n, tasks in sorted(by_stages.items(), reverse=True):
             print(f"  budget {budget(tasks[0], scale):>12,} env steps  ({n} stages: {', '.join(tasks)})")
         print(f"  CuCo settings: {changed or 'Table 2 as in the paper'}")
-        print(f"  GA / CPPN-NEAT / BO: {ppo.num_updates} PPO updates of {ppo.num_envs} x {ppo.num_steps} steps "
-              f"per robot ({ppo.num_updates * ppo.num_envs * ppo.num_steps:,} steps)")
+        print(f"  GA / CPPN-NEAT / BO / random search and cuco-bench train: {ppo.num_updates} PPO updates of "
+              f"{ppo.num_envs} x {ppo.num_steps} steps per robot ({ppo.num_updates * ppo.num_envs * ppo.num_steps:,} "
+              f"steps), evaluated every {ppo.eval_interval}{' and after the last' if ppo.final_eval else ''}")
     return 0
 
 
@@ -211,7 +210,9 @@ def attention_png(task, body, controller, step: int, path):
 
 
 def load_any_controller(path):
-    """A saved controller of any kind (an MLP of the baselines, or CuCo's policy).
+    """A saved controller of any kind: an MLP of the baselines, or one a plugin saved (CuCo's policy),
+    loaded by the ``Controller`` class of the registered algorithm whose ``Controller.FORMAT`` is the
+    file's format tag.
 
     The file is read with ``torch.load(..., weights_only=True)`` (tensors and plain containers only, so a
     crafted file cannot run code) and its format tag checked before anything else; a file that is not
@@ -221,10 +222,13 @@ def load_any_controller(path):
     fmt = data.get("format") if isinstance(data, dict) else None
     if fmt == CONTROLLER_FORMAT:
         return controller_from_data(data, path)
-    if fmt == "cuco-bench-cuco/1":
-        from algorithms.cuco import CuCoController
+    from .registry import algorithm_names, resolve_algorithm
+    for name in algorithm_names():  # a plugin's saved controllers: its Controller class, by format tag
+        loader = getattr(resolve_algorithm(name), "Controller", None)
+        if loader is None or getattr(loader, "FORMAT", None) != fmt:
+            continue
         try:
-            return CuCoController.load(path)
+            return loader.load(path)
         except ValueError:
             raise
         except Exception as exc:  # the right tag, a damaged spec

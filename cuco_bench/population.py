@@ -9,12 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithm import SCALES, AlgoConfig, Algorithm, check_scale
+from .algorithm import AlgoConfig, Algorithm
 from .rl.controller import ControllerResult, MLPController, controller_config
-
-# PPO updates of 512 steps per robot at each scale, so that a run's budget trains about 24 robots (two
-# generations of 12) at small and about 48 at medium; paper: EvoGym's 1000 (512k steps per robot)
-CONTROLLER_UPDATES = {"smoke": 4, "small": 10, "medium": 40, "paper": 1000}
+from .scales import SCALES, settings
 
 
 def result_state(result) -> dict | None:
@@ -30,16 +27,15 @@ def result_from_state(d) -> ControllerResult | None:
 @dataclass
 class PopulationConfig(AlgoConfig):
     pop_size: int = 12               # robots per generation (paper §5.1)
-    controller_scale: str = "paper"  # preset of the inner PPO (cuco_bench.rl.controller.controller_config)
-    controller_updates: int = 1000   # PPO updates per robot
+    controller_scale: str = "paper"  # the scale whose inner PPO trains each robot (cuco_bench.scales.TABLE)
+    controller_updates: int = 1000   # PPO updates per robot (the scale's, unless set)
 
     LIMITS = {"pop_size": (1, None), "controller_updates": (1, None)}
     CHOICES = {"controller_scale": SCALES}
 
     @classmethod
     def preset(cls, scale):
-        check_scale(scale)
-        return cls(controller_scale=scale, controller_updates=CONTROLLER_UPDATES[scale])
+        return cls(controller_scale=scale, controller_updates=settings(scale).controller_updates)
 
     def ppo(self):
         return controller_config(self.controller_scale, num_updates=self.controller_updates)

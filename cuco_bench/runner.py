@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .algorithm import Context, check_scale
+from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
-from .scales import budget as scale_budget
+from .scales import budget as scale_budget, check_scale
 from .store import LockedError, RunDir, atomic_write_json, run_dir
 
 TEST_EPISODES = 5

@@ -55,7 +55,7 @@ def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> li
 
 
 def main(argv=None) -> int:
-    p = report_parser("Draw the ablation figures (paper Figures 5, 6, 18) from run directories.", "smoke")
+    p = report_parser("Draw the ablation figures (paper Figures 5, 6, 18) from run directories.")
     a = p.parse_args(argv)
     progress = read_results(a, load_progress, make="ablations")
     for name in FIGURES:

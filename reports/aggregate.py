@@ -51,7 +51,7 @@ def iqm_ci(per_task: dict, rng: np.random.Generator, reps: int = 2000) -> tuple[
 
 
 def main(argv=None) -> int:
-    p = report_parser("IQM of normalised scores over tasks, with bootstrap CIs.", "smoke")
+    p = report_parser("IQM of normalised scores over tasks, with bootstrap CIs.")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     a = p.parse_args(argv)
     runs = read_results(a, load_runs)

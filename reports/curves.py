@@ -77,7 +77,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[
 
 
 def main(argv=None) -> int:
-    p = report_parser("Draw learning curves from run directories.", "smoke")
+    p = report_parser("Draw learning curves from run directories.")
     a = p.parse_args(argv)
     progress = read_results(a, load_progress)
     for path in plot(progress, a.scale, out_dir(a)):

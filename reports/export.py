@@ -10,6 +10,8 @@ import argparse
 import shutil
 from pathlib import Path
 
+from cuco_bench.scales import DEFAULT_SCALE
+
 LIGHT_FILES = ("config.json", "progress.csv", "summary.json", "best_body.json")
 
 
@@ -31,7 +33,7 @@ def export(results: Path, scale: str, out: Path) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="Copy the runs' configs, progress logs, summaries and best bodies "
                                             "next to the reports.")
-    p.add_argument("--scale", default="small")
+    p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>/runs")
     a = p.parse_args(argv)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cuco_bench.scales import check_scale
+
 
 def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
     """Write ``fig`` to ``out/name.png`` and ``out/name.pdf`` (each via a temporary file), then close it."""
@@ -22,22 +24,16 @@ def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
     return paths
 
 
-def report_parser(description: str, scale: str = "smoke"):
-    """The arguments every report takes: ``--scale``, ``--results`` and ``--out``."""
+def report_parser(description: str):
+    """The arguments every report takes: ``--scale`` (default: the project's), ``--results`` and ``--out``."""
     import argparse
+
+    from cuco_bench.scales import DEFAULT_SCALE
     p = argparse.ArgumentParser(description=description)
-    p.add_argument("--scale", default=scale)
+    p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>")
     return p
-
-
-def check_scale(scale: str) -> str:
-    """``scale``, or a one-line ``ValueError`` naming the valid ones."""
-    from cuco_bench.algorithm import SCALES
-    if scale not in SCALES:
-        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
-    return scale
 
 
 def results_root(args, make: str = "table1") -> Path:

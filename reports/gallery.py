@@ -62,7 +62,7 @@ def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> lis
 
 
 def main(argv=None) -> int:
-    p = report_parser("Draw the morphology gallery from run directories.", "smoke")
+    p = report_parser("Draw the morphology gallery from run directories.")
     a = p.parse_args(argv)
     runs = read_results(a, load_runs)
     for path in plot(best_runs(runs), a.scale, out_dir(a)):

@@ -43,7 +43,7 @@ def table(progress) -> str:
 
 
 def main(argv=None) -> int:
-    p = report_parser("Wall time per CuCo iteration per stage, rollout vs update.", "small")
+    p = report_parser("Wall time per CuCo iteration per stage, rollout vs update.")
     a = p.parse_args(argv)
     progress = read_results(a, load_progress)
     md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"

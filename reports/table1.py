@@ -145,7 +145,7 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
 
 
 def main(argv=None) -> int:
-    p = report_parser("Write Table 1 from run directories.", "small")
+    p = report_parser("Write Table 1 from run directories.")
     p.add_argument("--require-complete", action="store_true",
                    help="exit with status 1 if any (task, method) cell has no finished run")
     a = p.parse_args(argv)

@@ -176,7 +176,7 @@ def test_result_is_plain_data_and_round_trips(tmp_path):
 
 @pytest.fixture(scope="module")
 def smoke_result():
-    return train_controller("walker", W5, controller_config("smoke"), seed=0)
+    return train_controller("walker", W5, controller_config("smoke", num_updates=40), seed=0)
 
 
 def test_learning_at_smoke_scale(smoke_result):
@@ -209,7 +209,7 @@ def test_save_load_and_replay(smoke_result, tmp_path):
 def test_config_errors():
     with pytest.raises(ValueError, match="unknown scale 'huge'; valid scales: smoke, small, medium, paper"):
         controller_config("huge")
-    with pytest.raises(ValueError, match="PPO has no setting 'lr_max'"):
+    with pytest.raises(ValueError, match="ControllerConfig has no setting 'lr_max'; valid settings: "):
         controller_config("smoke", lr_max=1)
 
 
@@ -232,4 +232,4 @@ def test_train_and_replay_from_the_cli(tmp_path):
     assert (tmp_path / "c.gif").exists()
     r = subprocess.run(cmd + ["train", "--task", "walker", "--body", str(tmp_path / "b.json"), "--set", "epochz=3"],
                        capture_output=True, text=True)
-    assert r.returncode == 2 and "PPO has no setting 'epochz'" in r.stderr
+    assert r.returncode == 2 and "ControllerConfig has no setting 'epochz'" in r.stderr

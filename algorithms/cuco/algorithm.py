@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from cuco_bench.algorithm import AlgoConfig, Algorithm, check_scale
+from cuco_bench.algorithm import AlgoConfig, Algorithm
 from cuco_bench.rl.normalize import RunningMeanStd
 from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
+from cuco_bench.scales import settings
 
 from .design_env import DESIGN_STEPS, DesignControlEnv, centre, seed_design
 from .policy import CuCoPolicy
@@ -77,16 +78,15 @@ class CuCoConfig(AlgoConfig):
 
     @classmethod
     def preset(cls, scale):
-        check_scale(scale)
+        # the evaluation interval is the scale's (cuco_bench.scales.TABLE); the lighter updates are CuCo's own
+        interval = settings(scale).cuco_eval_interval
         if scale == "smoke":  # 8 short iterations per stage with light updates: minutes, for tests and CI;
             # 100-step training episodes, so an iteration holds ~10 designs to learn from, not 2
             # (the deterministic evaluations run the task's whole episode)
-            return cls(num_steps=256, eval_interval=4, epochs=2, minibatches=4, episode_steps=100)
+            return cls(num_steps=256, eval_interval=interval, epochs=2, minibatches=4, episode_steps=100)
         if scale == "small":  # 5 iterations per stage; 2 epochs of 4 minibatches: a third of the time
-            return cls(eval_interval=2, epochs=2, minibatches=4)
-        if scale == "medium":  # 40 iterations per stage, Table 2's settings
-            return cls(eval_interval=5)
-        return cls()
+            return cls(eval_interval=interval, epochs=2, minibatches=4)
+        return cls(eval_interval=interval)  # medium and paper: Table 2's settings
 
     def ppo(self) -> PPOConfig:
         return PPOConfig(num_envs=self.num_envs, num_steps=self.num_steps, epochs=self.epochs,
@@ -161,6 +161,7 @@ class CuCoController:
     """
 
     obs_view = "modular"
+    FORMAT = CONTROLLER_FORMAT  # the tag of the files save() writes: cuco-bench's core finds load() by it
 
     def __init__(self, policy: CuCoPolicy, norm: CuCoObsNorm, size: int, body=None, max_steps=None):
         self.policy, self.norm, self.size, self.body = policy, norm, size, body
@@ -212,6 +213,7 @@ class CuCo(Algorithm):
     deterministic evaluation (the runner re-tests that design and policy), a failed design scoring 0."""
 
     Config = CuCoConfig
+    Controller = CuCoController  # loads the controllers best() saves
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)

@@ -7,8 +7,7 @@ config, same machine: same numbers), so it runs as well in a worker process or a
 from __future__ import annotations
 
 import time
-import typing
-from dataclasses import MISSING, dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -16,34 +15,30 @@ import torch
 
 from ..envs import VoxelVectorEnv, play_episode
 from ..registry import resolve_task
+from ..scales import DEFAULT_SCALE, settings
 from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
 
 @dataclass
 class ControllerConfig(PPOConfig):
-    """The inner PPO of the population baselines: :class:`~cuco_bench.rl.ppo.PPOConfig` and when to
-    evaluate (see :func:`train_controller`)."""
+    """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`
+    and when to evaluate (see :func:`train_controller`)."""
 
     final_eval: bool = False          # also evaluate after the last update (the smaller scales)
 
+    @classmethod
+    def preset(cls, scale: str) -> "ControllerConfig":
+        """EvoGym's inner loop (1000 updates of 4 x 128 steps, evaluated every 50 by EvoGym's rule) with
+        the updates and evaluations of ``scale`` (:data:`cuco_bench.scales.TABLE`)."""
+        s = settings(scale)
+        return cls(num_updates=s.controller_updates, eval_interval=s.controller_eval_interval,
+                   final_eval=s.controller_final_eval)
 
-def controller_config(scale: str = "paper", **overrides) -> ControllerConfig:
-    """The inner PPO for a scale: ``paper`` is EvoGym's (1000 updates of 4 x 128 steps, evaluation every
-    50, by EvoGym's rule); ``small`` and ``smoke`` train for fewer updates, evaluate more often, and
-    also evaluate after the last update (``final_eval``)."""
-    presets = {"paper": {}, "medium": {"num_updates": 400, "eval_interval": 10, "final_eval": True},
-               "small": {"num_updates": 200, "eval_interval": 6, "final_eval": True},
-               "smoke": {"num_updates": 40, "eval_interval": 5, "final_eval": True}}
-    from ..algorithm import check_scale
-    check_scale(scale)
-    cfg = replace(ControllerConfig(), **presets[scale])
-    from ..algorithm import _coerce  # the same --set parsing as the algorithms' configs
-    hints = typing.get_type_hints(ControllerConfig)
-    for k in overrides:
-        if k not in hints:
-            raise ValueError(f"PPO has no setting {k!r}; valid settings: {', '.join(sorted(hints))}")
-    return replace(cfg, **{k: _coerce(k, v, hints[k]) for k, v in overrides.items()}).validate()
+
+def controller_config(scale: str = DEFAULT_SCALE, **overrides) -> ControllerConfig:
+    """:meth:`ControllerConfig.preset` of ``scale`` with ``overrides`` (e.g. ``num_updates=50``)."""
+    return ControllerConfig.preset(scale).with_overrides(overrides)
 
 
 def evaluation_due(j: int, episodes_finished: int, cfg: PPOConfig, evaluations_so_far: int) -> bool:

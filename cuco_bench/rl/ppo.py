@@ -10,20 +10,20 @@ from __future__ import annotations
 
 import time
 import typing
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from torch import nn
 
-from ..settings import check_settings
+from ..settings import Settings
 from . import gae
 from .gae import compute_gae
 from .normalize import ObsNormalizer, RewardNormalizer
 
 
 @dataclass
-class PPOConfig:
+class PPOConfig(Settings):
     """PPO's hyperparameters (defaults: EvoGym's inner loop for the baselines, DESIGN §6)."""
 
     num_envs: int = 4                 # parallel envs in the rollout
@@ -54,11 +54,6 @@ class PPOConfig:
         "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None),
         "eval_interval": (1, None), "eval_episodes": (1, None)}
 
-    def validate(self) -> "PPOConfig":
-        """ValueError naming the first setting outside its range (e.g. ``num_updates=0``)."""
-        check_settings(self, self.LIMITS, {})
-        return self
-
     @property
     def batch_size(self) -> int:
         return self.num_envs * self.num_steps
@@ -67,8 +62,6 @@ class PPOConfig:
     def minibatch_size(self) -> int:
         return self.batch_size // self.minibatches
 
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def _zeros_like_obs(obs, T):
