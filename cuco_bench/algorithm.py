@@ -41,6 +41,9 @@ What an algorithm must do:
 - ``summary()`` (optional) returns extra keys for the run's ``summary.json`` (CuCo: its best evaluation
   beside the final one).
 - Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
+- ``partial_steps = True`` (the population methods): the runner may checkpoint inside a step, between
+  the trainings of ``ctx.map``, and a resumed run replays that step from the state it started with,
+  getting the finished trainings back; so ``step()`` must depend on nothing but ``state_dict()``.
 """
 
 from __future__ import annotations
@@ -58,6 +61,13 @@ class AlgoConfig(Settings):
     """Base of every algorithm's config: a dataclass whose fields each have a default (the paper value),
     with :meth:`~cuco_bench.settings.Settings.preset` overridden for the smaller scales and ``LIMITS`` /
     ``CHOICES`` giving the valid values (see :mod:`cuco_bench.settings`)."""
+
+
+def _map_key(jobs) -> str:
+    """A fingerprint of a map call's trainings (task, body, seed and config of each)."""
+    import json
+    text = json.dumps([[kw["task"], kw["body"], kw["seed"], kw["config"].to_dict()] for kw in jobs], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def run_seed(task_world: str, algo: str, seed: int) -> int:
@@ -86,6 +96,9 @@ class Algorithm:
 
     name: str = ""
     Config: type = AlgoConfig
+    # True: a step may be checkpointed between the trainings of its ctx.map (a generation of robots
+    # takes long), which needs step() to be a function of state_dict() up to its map calls
+    partial_steps: bool = False
 
     def __init__(self, task, config: AlgoConfig, seed: int, ctx: "Context"):
         from .registry import resolve_task
@@ -146,6 +159,10 @@ class Context:
         self._envs = []                   # live envs made through vector_env: (env, steps at adoption)
         self.units = 0                    # units of work (trainings, iterations) done
         self.largest_unit = 0             # env steps of the largest single unit: the allowed overshoot
+        self.chunk = 1                    # trainings handed to the mapper at a time (the runner: its workers)
+        self.on_chunk = None              # called between chunks of a map (the runner: a mid-step checkpoint)
+        self._maps = []                   # this step's map calls: [key, finished trainings as plain data]
+        self._replay = []                 # the same, from a mid-step checkpoint, for the step that resumes
 
     # ---- the ledger
     @property
@@ -189,17 +206,36 @@ class Context:
     def map(self, bodies, seeds, controller_config) -> list:
         """Train one controller per body (PPO, ``controller_config``) in parallel; returns the
         :class:`~cuco_bench.rl.controller.ControllerResult` of each, in order, or ``None`` for the
-        bodies the remaining budget does not cover (at most one training past the budget)."""
-        from .rl.controller import train_controller
+        bodies the remaining budget does not cover (at most one training past the budget).
+
+        The trainings go to the mapper ``chunk`` at a time; after each chunk but the last,
+        ``on_chunk()`` (the runner's mid-step checkpoint) may save :meth:`partial_state`. A step
+        resumed from such a checkpoint replays to this call and gets the trainings it had finished
+        back instead of running them again (:meth:`resume_partial`)."""
+        from .rl.controller import ControllerResult, train_controller
         unit = controller_config.num_updates * controller_config.batch_size
         fit = max(math.ceil(self.remaining / unit), 0) if unit > 0 else len(bodies)
         todo = list(range(min(fit, len(bodies))))
         jobs = [dict(task=self.task.world, body=np.asarray(bodies[i]).tolist(), config=controller_config,
                      seed=int(seeds[i]), device=str(self.device)) for i in todo]
-        if self._mapper is None:
-            results = [train_controller(**kw) for kw in jobs]
-        else:
-            results = self._mapper(train_controller, jobs)
+        key = _map_key(jobs)
+        done = []
+        if self._replay:  # the step was checkpointed inside this call: its finished trainings come back
+            stored_key, stored = self._replay.pop(0)
+            if stored_key != key:
+                raise ValueError("the checkpoint's unfinished step does not replay to the same trainings "
+                                 "(the algorithm's step is not a function of its state_dict)")
+            done = [ControllerResult.from_dict(d) for d in stored]
+        entry = [key, [r.to_dict() for r in done]]
+        self._maps.append(entry)
+        results = list(done)
+        while len(results) < len(jobs):
+            part = jobs[len(results):len(results) + self.chunk]
+            new = [train_controller(**kw) for kw in part] if self._mapper is None else self._mapper(train_controller, part)
+            results += new
+            entry[1] += [r.to_dict() for r in new]
+            if len(results) < len(jobs) and self.on_chunk is not None:
+                self.on_chunk()
         out = [None] * len(bodies)
         for i, r in zip(todo, results):
             self._spent_closed += int(r.env_steps)
@@ -207,3 +243,21 @@ class Context:
             self.largest_unit = max(self.largest_unit, int(r.env_steps))
             out[i] = r
         return out
+
+    # ---- a step checkpointed while it runs (the runner's, for algorithms with partial_steps = True)
+    def begin_step(self) -> None:
+        """A new step starts: forget the previous step's trainings."""
+        self._maps = []
+
+    def end_step(self) -> None:
+        if self._replay:
+            raise ValueError("the checkpoint's unfinished step made trainings its replay did not ask for "
+                             "(the algorithm's step is not a function of its state_dict)")
+
+    def partial_state(self) -> dict:
+        """The trainings the current step has finished so far (plain data), per :meth:`map` call."""
+        return {"maps": [[k, list(results)] for k, results in self._maps]}
+
+    def resume_partial(self, state: dict) -> None:
+        """Give the next step the trainings a mid-step checkpoint holds (see :meth:`map`)."""
+        self._replay = [[k, list(r)] for k, r in state.get("maps", [])]

@@ -124,10 +124,11 @@ def _cmd(module: str, func: str, args):
 def main(argv=None) -> int:
     import signal
 
-    from .runner import Stopped, _stop_on_signal
+    from .runner import Stopped, _stop_on_signal, catch_stops_in_callbacks
     args = build_parser().parse_args(argv)
     # SIGTERM (timeout, schedulers) stops a command as Ctrl-C does: workers stopped, locks released
     previous = signal.signal(signal.SIGTERM, _stop_on_signal)
+    catch_stops_in_callbacks()
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:  # bad input: one line naming the value and what would be valid

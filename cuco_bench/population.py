@@ -44,6 +44,8 @@ class PopulationConfig(AlgoConfig):
 class PopulationAlgorithm(Algorithm):
     """Bookkeeping common to population methods: the best robot so far and the robots evaluated."""
 
+    partial_steps = True  # a generation's trainings are checkpointed as they finish
+
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
         self.best_result = None

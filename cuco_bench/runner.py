@@ -9,6 +9,7 @@ every algorithm step, checkpoints now and then, and at the end tests the best bo
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 import time
@@ -161,6 +162,20 @@ def _progress_text(row: dict, budget: int) -> str:
 
 
 # ---------------------------------------------------------------------------------------- one job
+def _mid_step_checkpoint(rd, ctx, interval, clock, at_start: dict, start: float):
+    """``ctx.on_chunk`` for one step: when ``interval`` seconds have passed since the last checkpoint,
+    save the state the step started from (``at_start``: the algorithm, the ledger, the step and row
+    counts) with the trainings the step has finished (``ctx.partial_state()``); resumed, the step is
+    replayed from there and gets those trainings back (Context.map)."""
+    def save():
+        now = time.perf_counter()
+        if now - clock["last"] >= interval:
+            rd.save_checkpoint(at_start["step"], {**at_start, "wall_time": now - start,
+                                                  "partial": ctx.partial_state()})
+            clock["last"] = time.perf_counter()
+    return save
+
+
 def _mapper(job: Job):
     """How a job trains its population's controllers: in-process, a process pool, or Ray tasks."""
     if job.workers <= 1:
@@ -198,6 +213,34 @@ def _worker_init():
     _IN_WORKER = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_on_signal)
+    catch_stops_in_callbacks()
+
+
+def catch_stops_in_callbacks():
+    """A stop raised while Python code runs as a C callback (numba's compiler calls back into
+    llvmlite while it compiles a kernel) cannot unwind: Python prints "Exception ignored" with a
+    traceback and goes on. Such a stop is signalled again instead, silently, until it lands in
+    ordinary code (as SIGTERM, which the runner and its workers both turn into :class:`Stopped`)."""
+    import signal
+    import sys
+    import threading
+
+    default = sys.unraisablehook
+    if getattr(default, "resignals_stops", False):
+        return
+
+    def hook(u):
+        if not isinstance(u.exc_value, (Stopped, KeyboardInterrupt)):
+            return default(u)
+        while True:  # from another thread, a moment later: a signal sent from here would be handled here
+            try:
+                threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGTERM)).start()
+                return
+            except (Stopped, KeyboardInterrupt):  # one more stop came in meanwhile: still one re-signal
+                continue
+
+    hook.resignals_stops = True
+    sys.unraisablehook = hook
 
 
 class Stopped(BaseException):
@@ -277,6 +320,7 @@ def run_job(job: Job, report=None) -> dict:
         budget = config["budget"]
         mapper, pool = _mapper(job)
         ctx = Context(task, budget, job.scale, mapper=mapper, device=job.device)
+        ctx.chunk = max(1, int(job.workers))
         algo = cls(task, cfg, job.seed, ctx)  # before any file is written: a late bad value leaves nothing
         if state == "new":
             for stale in (rd.progress_path, rd.summary_path):
@@ -290,6 +334,7 @@ def run_job(job: Job, report=None) -> dict:
                 ctx._spent_closed, ctx.units = payload["spent"], payload["units"]
                 ctx.largest_unit = payload.get("largest_unit", 0)
                 step, wall0 = payload["step"], payload["wall_time"]
+                ctx.resume_partial(payload.get("partial") or {})  # a step checkpointed while it ran
                 rows = rd.read_progress()[:payload["n_rows"]]
                 found = [int(float(r.get("step") or 0)) for r in rows]
                 if found != list(range(1, payload["n_rows"] + 1)):
@@ -305,13 +350,19 @@ def run_job(job: Job, report=None) -> dict:
             log_line(job, f"started (scale {job.scale}, budget {budget} env steps)")
         rd.write_progress(rows)
         start = time.perf_counter() - wall0
-        last_ckpt = time.perf_counter()
+        clock = {"last": time.perf_counter()}  # when the last checkpoint was written
         if report:
             report(job.key, ctx.spent, budget)
         idle = 0  # steps in a row that spent no env step: a run that can never finish
         while not ctx.exhausted and not algo.finished:
             t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
+            ctx.begin_step()
+            if algo.partial_steps:  # checkpoints between the step's trainings: the state it started from
+                ctx.on_chunk = _mid_step_checkpoint(rd, ctx, job.checkpoint_interval, clock, {
+                    "algo": copy.deepcopy(algo.state_dict()), "spent": ctx.spent, "units": ctx.units,
+                    "largest_unit": ctx.largest_unit, "step": step, "n_rows": len(rows)}, start)
             rec = algo.step()
+            ctx.end_step()
             step += 1
             idle = idle + 1 if ctx.spent == s0 else 0
             if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
@@ -328,11 +379,11 @@ def run_job(job: Job, report=None) -> dict:
                                  f"be spent; check the settings (--set {_fmt_sets(job.overrides) or '...'})")
             if report:
                 report(job.key, ctx.spent, budget)
-            if now - last_ckpt >= job.checkpoint_interval or ctx.exhausted or algo.finished:
+            if now - clock["last"] >= job.checkpoint_interval or ctx.exhausted or algo.finished:
                 rd.save_checkpoint(step, {"algo": algo.state_dict(), "spent": ctx.spent, "units": ctx.units,
                                           "largest_unit": ctx.largest_unit,
                                           "step": step, "wall_time": now - start, "n_rows": len(rows)})
-                last_ckpt = time.perf_counter()
+                clock["last"] = time.perf_counter()
         body, controller = algo.best()
         from .bodies import save_body
         if body is None:  # no valid body found: every test episode ends at once with reward 0

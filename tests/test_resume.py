@@ -80,3 +80,48 @@ def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupt
     sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
     assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
         {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+
+
+POPULATION = [a for a in algorithm_names() if resolve_algorithm(a).partial_steps]
+
+
+def test_the_population_methods_checkpoint_inside_a_generation():
+    assert set(POPULATION) >= {"ga", "bo", "cppn_neat", "random-search"}
+
+
+@pytest.mark.parametrize("algo", POPULATION)
+def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice(algo, tmp_path, monkeypatch):
+    import cuco_bench.rl.controller as controller
+
+    overrides, steps = plan(algo)
+    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
+    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
+    real, calls = controller.train_controller, {"n": 0}
+
+    def counted(**k):
+        calls["n"] += 1
+        if calls["n"] == calls.get("die"):
+            raise Killed
+        return real(**k)
+
+    monkeypatch.setattr(controller, "train_controller", counted)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    trainings = calls["n"]
+
+    calls.update(n=0, die=2)  # killed in the first generation's second training
+    here = Job(results=str(tmp_path / "here"), **kw)
+    with pytest.raises(Killed):
+        run_job(here)
+    payload = RunDir(here.path).load_latest_checkpoint()
+    assert payload["step"] == 0 and [len(done) for _, done in payload["partial"]["maps"]] == [1]
+    calls.update(n=0, die=None)
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    assert out["status"] == "finished", out
+    assert calls["n"] == trainings - 1  # the finished training came back from the checkpoint
+
+    a, b = RunDir(ref.path), RunDir(here.path)
+    assert rows_without_timing(b) == rows_without_timing(a)
+    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
+    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
+        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}

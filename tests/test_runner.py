@@ -273,3 +273,22 @@ def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
     out = run_job(Job("walker", "idle", 0, "smoke", str(tmp_path)))
     assert out["status"] == "error" and "spent no env step" in out["message"], out
     assert len(RunDir(Job("walker", "idle", 0, "smoke", str(tmp_path)).path).read_progress()) == 20
+
+
+def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch):
+    """(numba's compiler calls back into Python; a stop raised there would only print a traceback)"""
+    import sys
+    import types
+
+    from cuco_bench import runner
+
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)
+    sent = []
+    monkeypatch.setattr(runner.os, "kill", lambda pid, sig: sent.append((pid, sig)))
+    runner.catch_stops_in_callbacks()
+    runner.catch_stops_in_callbacks()  # once is enough
+    sys.unraisablehook(types.SimpleNamespace(exc_value=runner.Stopped("signal 15")))
+    deadline = time.time() + 5
+    while not sent and time.time() < deadline:
+        time.sleep(0.01)
+    assert sent == [(os.getpid(), signal.SIGTERM)]
