@@ -60,7 +60,9 @@ def read_run(path: Path) -> dict | None:
 
 def progress_text(run: dict) -> str:
     """How far a run got: its steps, env steps of its budget, and hours of wall time."""
-    last = run["rows"][-1] if run["rows"] else {}
+    if not run["rows"]:
+        return "started; its first step has not finished yet"
+    last = run["rows"][-1]
     budget = run["config"].get("budget") or 1
     spent = int(_num(last.get("env_steps")) or 0)
     unit = "iterations" if "iteration" in last else "generations"
@@ -149,6 +151,8 @@ def pusher_table(runs: dict, official: dict) -> str:
             ours, far = "—", "not started"
         elif run["summary"]:
             ours, far = f"{run['summary']['final_score']:.2f}", f"finished: {progress_text(run)}"
+        elif not run["rows"]:  # started, its first step (a GA generation: 12 robots) still under way
+            ours, far = "running", progress_text(run)
         else:
             last = run["rows"][-1]
             best = _num(last.get("best_score"))

@@ -153,3 +153,25 @@ def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
     copied = tmp_path / "pub" / "smoke" / "walker" / "ga" / "seed-0"
     assert sorted(p.name for p in copied.iterdir()) == ["config.json", "summary.json"]
     assert aggregate(load_runs(tmp_path / "pub" / "smoke"))["walker"]["ga"][:3] == (1.5, 0.0, 1)
+
+
+def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path):
+    """A GA generation at paper scale is 12 robots: for a while its run has a header and no row."""
+    import csv
+
+    from reports.campaign import main as campaign_main
+
+    root = tmp_path / "paper" / "pusher"
+    cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
+    for algo, rows in [("cuco", [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]]), ("ga", [])]:
+        d = root / algo / "seed-0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+        with open(d / "progress.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols if algo == "cuco" else ["step", "env_steps", "wall_time", "generation", "best_score"])
+            w.writerows(rows)
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "pusher.md").read_text()
+    assert "| GA | running | started; its first step has not finished yet |" in table
+    assert "| CuCo | running (best so far 0.50) | 2 iterations" in table
