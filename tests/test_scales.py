@@ -33,3 +33,11 @@ def test_one_default_scale_for_commands_and_reports():
     assert parser.parse_args(["run", "--algo", "ga", "--task", "walker"]).scale == DEFAULT_SCALE
     assert parser.parse_args(["train", "--task", "walker", "--body", "b.json"]).scale == DEFAULT_SCALE
     assert report_parser("a report").parse_args([]).scale == DEFAULT_SCALE
+
+
+def test_a_config_goes_to_a_dict_and_back():
+    cls = resolve_algorithm("cuco").Config
+    cfg = cls.preset("small")
+    assert cls.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="has no setting 'epochz'"):
+        cls.from_dict({**cfg.to_dict(), "epochz": 3})
