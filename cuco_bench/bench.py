@@ -113,11 +113,7 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
     @njit
     def relax(n, pos, sa, sb, goal, leq, s0, s1):
         for _ in range(n):
-            for q in range(s0, s1):
-                dx = pos[sa[q], 0] - pos[sb[q], 0]
-                dy = pos[sa[q], 1] - pos[sb[q], 1]
-                d = np.sqrt(dx * dx + dy * dy)
-                leq[q] = d + (goal[q] - d) * 0.006
+            K._relax(pos, sa, sb, goal, leq, s0, s1)
 
     @njit
     def rk4(n, pos, vel, xs, vs, acc, kx, kv, cf, p0, p1, s0, s1, sa, sb, leq, ks):

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .sim.body import EMPTY, as_body_array, is_valid_body, validate_body
+from .store import atomic_write
+from .sim.body import as_body_array, is_valid_body, validate_body
 
 # EvoGym's sampling distribution per cell: empty 3/7, rigid, soft, H and V actuator 1/7 each
 CELL_PROBS = np.array([3, 1, 1, 1, 1], dtype=np.float64) / 7.0
@@ -67,19 +68,10 @@ def body_hash(body) -> str:
     return hashlib.sha1(f"{arr.shape}".encode() + arr.astype(np.int8).tobytes()).hexdigest()[:16]
 
 
-def n_voxels(body) -> int:
-    return int((np.asarray(body) != EMPTY).sum())
-
-
 def save_body(body, path) -> Path:
     """Write a body as JSON (a nested list, row 0 = top), atomically."""
-    path = Path(path)
-    arr = as_body_array(body)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(arr.tolist()) + "\n")
-    tmp.replace(path)
-    return path
+    text = json.dumps(as_body_array(body).tolist()) + "\n"
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def load_body(path) -> np.ndarray:

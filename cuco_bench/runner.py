@@ -14,7 +14,7 @@ import os
 import re
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -560,10 +560,6 @@ def _run_ray(jobs, report):
     while not queue.empty():
         report(*queue.get())
     return ray.get(refs)
-
-
-def job_as_dict(job: Job) -> dict:
-    return asdict(job)
 
 
 def default_workers(jobs: int) -> int:

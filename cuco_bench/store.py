@@ -57,23 +57,39 @@ def write_error(path, exc: OSError) -> WriteError:
     return WriteError(exc.errno, f"could not write {path}: {why}")
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and a rename. On any ``OSError`` (a full disk, ...)
-    the temporary file is removed and a one-line :class:`WriteError` naming ``path`` is raised."""
+def atomic_write(path, write) -> Path:
+    """The one way cuco-bench writes a file: ``write(tmp)`` writes a temporary file beside ``path``, which
+    is flushed to disk and renamed onto ``path``, so a reader sees the old file or the new one, never a
+    part. On failure the temporary file is removed; an ``OSError`` (a full disk, no permission, a folder
+    of that name) becomes a one-line :class:`WriteError` naming ``path``. Returns ``path``."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():
             raise IsADirectoryError(errno.EISDIR, "it is a directory")
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except OSError as exc:
         _remove_quietly(tmp)
         raise write_error(path, exc) from None
+    except BaseException:
+        _remove_quietly(tmp)
+        raise
+    return path
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_write`)."""
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+    atomic_write(path, write)
 
 
 def _remove_quietly(path) -> None:

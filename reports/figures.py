@@ -6,20 +6,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from cuco_bench.scales import check_scale
+from cuco_bench.store import atomic_write
 
 
 def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
     """Write ``fig`` to ``out/name.png`` and ``out/name.pdf`` (each via a temporary file), then close it."""
     import matplotlib.pyplot as plt
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        path, tmp = out / f"{name}.{ext}", out / f".{name}.tmp.{ext}"
-        fig.savefig(tmp, dpi=dpi)
-        tmp.replace(path)
-        paths.append(path)
+    paths = [atomic_write(Path(out) / f"{name}.{ext}", lambda tmp, ext=ext: fig.savefig(tmp, dpi=dpi, format=ext))
+             for ext in ("png", "pdf")]
     plt.close(fig)
     return paths
 

@@ -92,8 +92,7 @@ class CuCoConfig(AlgoConfig):
         return PPOConfig(num_envs=self.num_envs, num_steps=self.num_steps, epochs=self.epochs,
                          minibatches=self.minibatches, lr=self.lr, lr_decay_updates=self.lr_decay_updates,
                          clip_coef=self.clip_coef, ent_coef=self.ent_coef, vf_coef=self.vf_coef,
-                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm,
-                         eval_interval=self.eval_interval)
+                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm)
 
 
 class CuCoObsNorm:

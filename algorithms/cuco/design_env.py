@@ -186,7 +186,3 @@ class DesignControlEnv(VectorEnv):
         self.t[...] = np.asarray(d["t"], dtype=np.int64)
         self.designs_done, self.designs_failed = int(d["designs_done"]), int(d["designs_failed"])
         self.batch.load_state_dict(d["batch"])
-
-    def design_success_rate(self) -> float:
-        total = self.designs_done + self.designs_failed
-        return self.designs_done / total if total else float("nan")

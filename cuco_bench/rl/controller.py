@@ -7,6 +7,7 @@ config, same machine: same numbers), so it runs as well in a worker process or a
 from __future__ import annotations
 
 import time
+import typing
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 
@@ -16,16 +17,23 @@ import torch
 from ..envs import VoxelVectorEnv, play_episode
 from ..registry import resolve_task
 from ..scales import DEFAULT_SCALE, settings
+from ..store import atomic_write
 from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
 
 @dataclass
 class ControllerConfig(PPOConfig):
-    """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`
-    and when to evaluate (see :func:`train_controller`)."""
+    """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`,
+    how many updates, and when to evaluate (see :func:`train_controller`)."""
 
+    num_updates: int = 1000           # rollouts (policy iterations) in a training run
+    eval_interval: int = 50           # deterministic evaluation every this many updates (EvoGym's rule)
+    eval_episodes: int = 1
     final_eval: bool = False          # also evaluate after the last update (the smaller scales)
+
+    LIMITS: typing.ClassVar[dict] = {"num_updates": (1, None), "eval_interval": (1, None),
+                                     "eval_episodes": (1, None)}
 
     @classmethod
     def preset(cls, scale: str) -> "ControllerConfig":
@@ -41,7 +49,7 @@ def controller_config(scale: str = DEFAULT_SCALE, **overrides) -> ControllerConf
     return ControllerConfig.preset(scale).with_overrides(overrides)
 
 
-def evaluation_due(j: int, episodes_finished: int, cfg: PPOConfig, evaluations_so_far: int) -> bool:
+def evaluation_due(j: int, episodes_finished: int, cfg: ControllerConfig, evaluations_so_far: int) -> bool:
     """Whether :func:`train_controller` evaluates after update ``j`` (0-indexed, so update ``j + 1``).
 
     EvoGym's rule (``examples/ppo/run.py``): when ``j % eval_interval == 0`` and at least two training
@@ -53,7 +61,7 @@ def evaluation_due(j: int, episodes_finished: int, cfg: PPOConfig, evaluations_s
     if j % cfg.eval_interval == 0 and episodes_finished >= 2:
         return True
     if j == cfg.num_updates - 1:
-        return bool(getattr(cfg, "final_eval", False)) or evaluations_so_far == 0
+        return cfg.final_eval or evaluations_so_far == 0
     return False
 
 
@@ -112,7 +120,7 @@ def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int =
     return float(np.mean([r for r, _ in runs])), sum(n for _, n in runs)
 
 
-def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0, progress=None,
+def train_controller(task, body, config: ControllerConfig | None = None, seed: int = 0, progress=None,
                      device="cpu") -> ControllerResult:
     """Train an MLP controller for ``body`` on ``task`` with PPO; fitness = the best evaluation return.
 
@@ -131,7 +139,6 @@ def train_controller(task, body, config: PPOConfig | None = None, seed: int = 0,
     cls = resolve_task(task)
     torch.set_num_threads(1)  # small networks: one thread is fastest, and reproducible
     torch.manual_seed(seed)
-    np.random.seed(seed % (2 ** 32))
     env = VoxelVectorEnv(cls, [body] * cfg.num_envs)
     obs_dim = env.single_observation_space.shape[0]
     policy = MLPActorCritic(obs_dim, env.single_action_space.shape[0])
@@ -170,12 +177,8 @@ CONTROLLER_FORMAT = "cuco-bench-controller/1"
 def save_controller(result: ControllerResult, path) -> Path:
     """Write a trained controller (weights, normalisation, body, task, fitness) atomically, as tensors
     and plain containers only."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"format": CONTROLLER_FORMAT, **result.to_dict()}, tmp)
-    tmp.replace(path)
-    return path
+    data = {"format": CONTROLLER_FORMAT, **result.to_dict()}
+    return atomic_write(path, lambda tmp: torch.save(data, tmp))
 
 
 def read_torch_file(path, what: str = "controller file"):

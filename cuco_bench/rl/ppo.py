@@ -24,11 +24,12 @@ from .normalize import ObsNormalizer, RewardNormalizer
 
 @dataclass
 class PPOConfig(Settings):
-    """PPO's hyperparameters (defaults: EvoGym's inner loop for the baselines, DESIGN §6)."""
+    """The settings of PPO's iteration (rollout and update; defaults: EvoGym's inner loop for the
+    baselines, DESIGN §6). How many iterations to run and when to evaluate is the caller's
+    (:class:`~cuco_bench.rl.controller.ControllerConfig`, CuCo's config)."""
 
     num_envs: int = 4                 # parallel envs in the rollout
     num_steps: int = 128              # steps per env per rollout
-    num_updates: int = 1000           # rollouts (policy iterations) in a training run
     epochs: int = 4                   # passes over each rollout
     minibatches: int = 4              # minibatches per epoch
     lr: float = 2.5e-4                # Adam learning rate at the start
@@ -44,15 +45,12 @@ class PPOConfig(Settings):
     norm_obs: bool = True
     norm_reward: bool = True
     norm_clip: float = 10.0           # clip of normalised observations and rewards
-    eval_interval: int = 50           # deterministic evaluation every this many updates
-    eval_episodes: int = 1
 
     LIMITS: typing.ClassVar[dict] = {
-        "num_envs": (1, None), "num_steps": (1, None), "num_updates": (1, None), "epochs": (1, None),
+        "num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None),
         "minibatches": (1, None), "lr": (0.0, None), "lr_decay_updates": (1, None), "adam_eps": (0.0, None),
         "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "clip_coef": (0.0, None), "vf_coef": (0.0, None),
-        "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None),
-        "eval_interval": (1, None), "eval_episodes": (1, None)}
+        "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None)}
 
     @property
     def batch_size(self) -> int:

@@ -1,8 +1,9 @@
 """EvoGym's 2-D voxel physics, compiled with numba and batched over many worlds (DESIGN §3)."""
 
-from .batch import BatchSim, orientation
+from .batch import BatchSim
 from .body import (EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, actuator_cells, as_body_array, components,
                    has_actuator, is_connected, is_valid_body, validate_body)
+from .observe import orientation
 from .maps import load_map, map_placements, task_world, walker_world
 from .world import Placement, World, build_object, build_world
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import constants as C
 from .kernels import step_batch, step_batch_serial
+from .observe import orientation
 from .world import World
 
 # A call with less work than this (springs x environment steps, over the whole batch: about 40 Walker W5
@@ -253,31 +254,3 @@ class BatchSim:
         lo, hi = self.worlds[w].obj_vox[obj]
         pts = self.vox_pts[int(self.w_vox[w]) + lo:int(self.w_vox[w]) + hi]
         return self.pos[pts].copy()
-
-    def terrain_points(self, w: int) -> np.ndarray:
-        a = int(self.w_pts[w]) + int(self.w_nmov[w])
-        return self.pos[a:int(self.w_pts[w + 1])].copy()
-
-
-def orientation(pos: np.ndarray, pos0: np.ndarray) -> float:
-    """Mean rotation of points about their COM since ``pos0``, weighted by the initial distance to it.
-
-    In [0, 2*pi); a small clockwise tilt reads as nearly 2*pi (EvoGym's convention).
-    """
-    u = pos - pos.mean(axis=0)
-    u0 = pos0 - pos0.mean(axis=0)
-    m = np.linalg.norm(u, axis=1)
-    m0 = np.linalg.norm(u0, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        un = u / m[:, None]
-        u0n = u0 / m0[:, None]
-        dots = np.sum(un * u0n, axis=1)
-    dots = np.where(m * m0 < 0.0000001, 0.99999, dots)
-    dots = np.where(dots > 1.0, 0.99999, dots)
-    dots = np.where(dots < -1.0, -0.99999, dots)
-    ang = np.arccos(dots) * m0
-    theta = ang.sum() / m0.sum()
-    cross = np.nansum(un[:, 0] * u0n[:, 1] - un[:, 1] * u0n[:, 0])
-    if cross > 0:
-        theta = 2 * 3.1415926 - theta
-    return float(theta)

@@ -245,6 +245,18 @@ def _contacts(w, pos, vtrue, cf, bb,
     return stable
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _relax(pos, sa, sb, goal, leq, s0, s1):
+    """Rest-length relaxation of springs s0..s1 toward their goal: L_eq <- d + RELAX * (L_goal - d)."""
+    for s in range(s0, s1):
+        a = sa[s]
+        b = sb[s]
+        dx = pos[a, 0] - pos[b, 0]
+        dy = pos[a, 1] - pos[b, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        leq[s] = d + (goal[s] - d) * C.RELAX
+
+
 @njit(cache=True, error_model="numpy")
 def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
     """acc = force / mass for moving points p0..p1 at stage state (xs, vs)."""
@@ -394,13 +406,7 @@ def _step_world(w, n_steps, actions, unstable,
                              w_grid, w_gw, w_gh, cell_tvox, w_vert, vert_start, vert_items):
                 ok = False
                 break
-            for s in range(s0, s1):  # rest-length relaxation toward the goal
-                a = sa[s]
-                b = sb[s]
-                dx = pos[a, 0] - pos[b, 0]
-                dy = pos[a, 1] - pos[b, 1]
-                d = math.sqrt(dx * dx + dy * dy)
-                leq[s] = d + (goal[s] - d) * C.RELAX
+            _relax(pos, sa, sb, goal, leq, s0, s1)
             for i in range(p0, p1):
                 start[i, 0] = pos[i, 0]
                 start[i, 1] = pos[i, 1]

@@ -57,6 +57,14 @@ def _orientation(pos, pos0, a, b):
     return theta
 
 
+def orientation(pos, pos0) -> float:
+    """EvoGym's orientation estimate of one object, in [0, 2*pi): the mean rotation of its points about
+    their COM since ``pos0``, weighted by each point's initial distance to it; a small clockwise tilt reads
+    as nearly 2*pi (EvoGym's convention). The compiled kernel the tasks' observations use."""
+    pos, pos0 = np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(pos0, dtype=np.float64)
+    return float(_orientation(pos, pos0, 0, len(pos)))
+
+
 @njit(cache=True, error_model="numpy")
 def _mean_state(pos, vel, a, b, com, cvel, w):
     """COM (plain mean of the points) and mean velocity of points a..b into row w."""

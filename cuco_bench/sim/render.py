@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -109,22 +108,10 @@ def check_output_file(path, what: str = "output file") -> Path:
 
 
 def _write_atomically(path: Path, write, what: str) -> Path:
-    """``write(tmp)``, then rename ``tmp`` to ``path``; on failure no temporary file is left behind and
-    the error is one line naming ``path``."""
-    path = check_output_file(path, what)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write(tmp)
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        from ..store import write_error
-        raise write_error(path, exc) from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    """``write(tmp)`` to ``path`` via :func:`cuco_bench.store.atomic_write`, after checking that ``path``
+    can be a file."""
+    from ..store import atomic_write
+    return atomic_write(check_output_file(path, what), write)
 
 
 def save_png(frame: np.ndarray, path) -> Path:

@@ -13,7 +13,7 @@ concatenates many of them and steps them in one compiled call.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -177,19 +177,17 @@ class World:
     placements: list
     # moving points (robot first, then boxes)
     pos0: np.ndarray
-    point_obj: np.ndarray
     # springs between moving points
     spring_ab: np.ndarray
     spring_L0: np.ndarray
     spring_k: np.ndarray
     # moving voxels
     vox_pts: np.ndarray
-    vox_sides: np.ndarray
+    vox_sides: np.ndarray    # (v, 4) side springs top, right, bottom, left
     vox_side_surf: np.ndarray
     vox_side_ab: np.ndarray
     vox_rc: np.ndarray
     vox_type: np.ndarray
-    vox_obj: np.ndarray
     vox_surface: np.ndarray
     # moving objects
     obj_vox: np.ndarray      # (m, 2) voxel range [start, end)
@@ -209,8 +207,6 @@ class World:
     cell_tvox: np.ndarray     # (height, width): terrain surface voxel in that cell, or -1
     vert_start: np.ndarray    # ((height+1)*(width+1) + 1,) CSR over grid vertices
     vert_items: np.ndarray    # (n, 2): (terrain surface voxel, corner slot) at that vertex
-    robot: int = -1           # index of the robot object, -1 when there is none
-    extra: dict = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -273,14 +269,13 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
 
     # --- moving objects ---------------------------------------------------------------------------
     parts = [build_object(p.cells, p.x, p.y) for p in moving]
-    pos0, point_obj, spring_ab, L0, K = [], [], [], [], []
-    vox_fields = {k: [] for k in ("pts", "sides", "surf", "ab", "rc", "type", "obj")}
+    pos0, spring_ab, L0, K = [], [], [], []
+    vox_fields = {k: [] for k in ("pts", "sides", "surf", "ab", "rc", "type")}
     obj_vox, obj_points, obj_is_robot, obj_n_surface = [], [], [], []
     act_springs, act_cells, rigid_sides = [], [], []
     np_, ns_, nv_ = 0, 0, 0
-    for oi, (p, a) in enumerate(zip(moving, parts)):
+    for p, a in zip(moving, parts):
         pos0.append(a.pos)
-        point_obj.append(np.full(len(a.pos), oi, dtype=np.int64))
         spring_ab.append(a.spring_ab + np_)
         L0.append(a.spring_L0)
         K.append(a.spring_k)
@@ -290,7 +285,6 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         vox_fields["ab"].append(a.vox_side_ab + np_)
         vox_fields["rc"].append(a.vox_rc)
         vox_fields["type"].append(a.vox_type)
-        vox_fields["obj"].append(np.full(len(a.vox_type), oi, dtype=np.int64))
         obj_vox.append((nv_, nv_ + len(a.vox_type)))
         obj_points.append((np_, np_ + len(a.pos)))
         obj_is_robot.append(p.kind == KIND_ROBOT)
@@ -346,13 +340,13 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
 
     return World(
         width=int(width), height=int(height), placements=checked,
-        pos0=cat(pos0, (0, 2), np.float64), point_obj=cat(point_obj, (0,), np.int64),
+        pos0=cat(pos0, (0, 2), np.float64),
         spring_ab=cat(spring_ab, (0, 2), np.int64), spring_L0=cat(L0, (0,), np.float64),
         spring_k=cat(K, (0,), np.float64),
         vox_pts=cat(vox_fields["pts"], (0, 4), np.int64), vox_sides=cat(vox_fields["sides"], (0, 4), np.int64),
         vox_side_surf=vox_surf, vox_side_ab=cat(vox_fields["ab"], (0, 4, 2), np.int64),
         vox_rc=cat(vox_fields["rc"], (0, 2), np.int64), vox_type=cat(vox_fields["type"], (0,), np.int64),
-        vox_obj=cat(vox_fields["obj"], (0,), np.int64), vox_surface=vox_surf.any(axis=1) if len(vox_surf) else np.zeros(0, bool),
+        vox_surface=vox_surf.any(axis=1) if len(vox_surf) else np.zeros(0, bool),
         obj_vox=np.array(obj_vox, dtype=np.int64).reshape(-1, 2),
         obj_points=np.array(obj_points, dtype=np.int64).reshape(-1, 2),
         obj_is_robot=np.array(obj_is_robot, dtype=bool), obj_n_surface=np.array(obj_n_surface, dtype=np.int64),
@@ -363,5 +357,4 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         tvox_side_surf=np.array(tvox_surf, dtype=bool).reshape(-1, 4),
         tvox_side_ab=np.array(tvox_ab, dtype=np.int64).reshape(-1, 4, 2),
         cell_tvox=cell_tvox, vert_start=vert_start, vert_items=vert_items,
-        robot=0 if robots else -1,
     )
