@@ -88,6 +88,10 @@ campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the
 		--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
 		--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
 		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN_PID)
+	@# setsid gives the campaign its own scheduling autogroup, and the kernel shares the CPU fairly between
+	@# autogroups whatever their processes' nice values: without this line the campaign took as much CPU as
+	@# a foreground job. Nice 19 for the whole group makes it take only the cores nothing else wants.
+	@echo 19 > /proc/$$(cat $(CAMPAIGN_PID))/autogroup 2>/dev/null || true
 	@echo "campaign started (pid $$(cat $(CAMPAIGN_PID))); progress: tail -f $(CAMPAIGN)/campaign.log"
 	@echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"
 
