@@ -86,36 +86,25 @@ class BO(PopulationAlgorithm):
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        self.bodies, self.scores, self.seen = [], [], set()
+        self.bodies, self.scores = [], []   # the GP's data: trained bodies and their fitness
 
-    def _random_batch(self):
-        out = []
-        while len(out) < self.config.pop_size:
-            b = sample_body(self.task.design_space, self.rng)
-            if body_hash(b) not in self.seen and all(body_hash(b) != body_hash(o) for o in out):
-                out.append(b)
-        return out
-
-    def step(self):
+    def ask(self):
         if not self.bodies:
-            batch = self._random_batch()
-        else:
-            batch = propose_batch(self.bodies, self.scores, self.config.pop_size, self.task.design_space,
-                                  self.rng, self.seen, self.config)
-        results = self.evaluate(batch)
-        for b, r in zip(batch, results):
+            return self.draw_unique(self.config.pop_size)
+        return propose_batch(self.bodies, self.scores, self.config.pop_size, self.task.design_space,
+                             self.rng, self.seen, self.config)
+
+    def tell(self, bodies, results):
+        for b, r in zip(bodies, results):
             self.seen.add(body_hash(b))
             if r is not None:
                 self.bodies.append(np.asarray(b))
                 self.scores.append(float(r.fitness))
-        return self.record(results, data=len(self.scores))
+        return {"data": len(self.scores)}
 
-    def state_dict(self):
-        return {"rng": self.rng_state(), "bodies": [np.asarray(b).tolist() for b in self.bodies],
-                "scores": [float(x) for x in self.scores], "seen": sorted(self.seen), **self.base_state()}
+    def algo_state(self):
+        return {"bodies": [np.asarray(b).tolist() for b in self.bodies], "scores": [float(x) for x in self.scores]}
 
-    def load_state_dict(self, s):
-        self.set_rng_state(s["rng"])
+    def load_algo_state(self, s):
         self.bodies = [np.asarray(b, dtype=np.int64) for b in s["bodies"]]
-        self.scores, self.seen = [float(x) for x in s["scores"]], set(s["seen"])
-        self.load_base_state(s)
+        self.scores = [float(x) for x in s["scores"]]

@@ -237,9 +237,7 @@ class CPPNNEAT(PopulationAlgorithm):
         random.seed(int(self.rng.integers(2 ** 31)))
         self.pop = neat.Population(neat_config(config.pop_size))
         self._py_random = random.getstate()
-        self.seen: set = set()
         self._bodies: dict = {}   # genome key -> its body, for the generation being evaluated
-        self._last: list = []
         self.generation = 0
 
     @property
@@ -279,31 +277,30 @@ class CPPNNEAT(PopulationAlgorithm):
         pop.population = dict(valid)
         pop.species.speciate(cfg, pop.population, pop.generation)
 
-    def _fitness(self, genomes, config):
-        bodies = [self._bodies[k] if k in self._bodies else self.body(g) for k, g in genomes]
-        self._last = self.evaluate(bodies)
-        for (k, g), r in zip(genomes, self._last):
-            g.fitness = float(r.fitness) if r is not None else UNTRAINED_FITNESS
-
-    def step(self):
+    def ask(self):
+        """The bodies of the population's genomes, after :meth:`_refill` (NEAT's generator is this
+        run's from here to the end of :meth:`tell`)."""
         random.setstate(self._py_random)
         self._refill()
-        self.pop.run(self._fitness, 1)
+        return [self._bodies[k] for k in self.pop.population]
+
+    def tell(self, bodies, results):
+        """The results as the genomes' fitness, then one generation of NEAT (``Population.run``)."""
+        def assign(genomes, config):
+            for (_, g), r in zip(genomes, results):
+                g.fitness = float(r.fitness) if r is not None else UNTRAINED_FITNESS
+        self.pop.run(assign, 1)
         self._py_random = random.getstate()
         self._bodies = {}
         self.generation += 1
-        return self.record(self._last, generation=self.generation, species=len(self.pop.species.species))
+        return {"generation": self.generation, "species": len(self.pop.species.species)}
 
-    def state_dict(self):
+    def algo_state(self):
         version, internal, gauss_next = self._py_random
-        return {"rng": self.rng_state(),
-                "py_random": {"version": version, "internal": list(internal), "gauss_next": gauss_next},
-                "neat": population_state(self.pop), "seen": sorted(self.seen), "generation": self.generation,
-                **self.base_state()}
+        return {"py_random": {"version": version, "internal": list(internal), "gauss_next": gauss_next},
+                "neat": population_state(self.pop), "generation": self.generation}
 
-    def load_state_dict(self, s):
-        self.set_rng_state(s["rng"])
+    def load_algo_state(self, s):
         self.pop = population_from_state(s["neat"], self.config.pop_size)
         self._py_random = _random_state(s["py_random"])
-        self.seen, self.generation = set(s["seen"]), int(s["generation"])
-        self.load_base_state(s)
+        self.generation = int(s["generation"])

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cuco_bench.bodies import MAX_TRIES, MUTATION_ATTEMPTS, body_hash, sample_body, try_mutate
+from cuco_bench.bodies import MAX_TRIES, MUTATION_ATTEMPTS, body_hash, try_mutate
 from cuco_bench.population import PopulationAlgorithm, PopulationConfig, result_from_state, result_state
 
 
@@ -40,40 +40,32 @@ class GA(PopulationAlgorithm):
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        self.seen: set = set()
         self.population: list = []   # (body, result) of the current generation, result None = untrained
         self.generation = 0
 
-    def _initial(self):
-        bodies = []
-        while len(bodies) < self.config.pop_size:
-            b = sample_body(self.task.design_space, self.rng)
-            if body_hash(b) not in self.seen:
-                self.seen.add(body_hash(b))
-                bodies.append(b)
-        return bodies
-
-    def step(self):
+    def ask(self):
+        """The robots of the generation that have no controller yet (the survivors keep theirs)."""
         if not self.population:
-            self.population = [(b, None) for b in self._initial()]
-        # train the robots that have no controller yet (the survivors keep theirs)
-        todo = [i for i, (_, r) in enumerate(self.population) if r is None]
-        results = self.evaluate([self.population[i][0] for i in todo])
-        for i, r in zip(todo, results):
+            self.population = [(b, None) for b in self.draw_unique(self.config.pop_size)]
+        self._todo = [i for i, (_, r) in enumerate(self.population) if r is None]
+        return [self.population[i][0] for i in self._todo]
+
+    def tell(self, bodies, results):
+        for i, r in zip(self._todo, results):
             self.population[i] = (self.population[i][0], r)
         trained = [(b, r) for b, r in self.population if r is not None]
         trained.sort(key=lambda br: -br[1].fitness)
         keep = n_survivors(self.config.pop_size, self.ctx.remaining / max(self.ctx.budget, 1),
                            self.config.max_survival)
         survivors = trained[:keep]
-        rec = self.record(results, generation=self.generation, survivors=len(survivors),
-                          population_fitness=[round(float(r.fitness), 4) for _, r in trained])
+        extra = {"generation": self.generation, "survivors": len(survivors),
+                 "population_fitness": [round(float(r.fitness), 4) for _, r in trained]}
         # the next generation: survivors, then mutated children of uniformly chosen survivors
         children = [(c, None) for c in self.children([b for b, _ in survivors],
                                                      self.config.pop_size - len(survivors))]
         self.population = survivors + children
         self.generation += 1
-        return rec
+        return extra
 
     def children(self, parents, n: int) -> list:
         """``n`` new bodies made from ``parents`` by EvoGym's GA loop (see the module docstring)."""
@@ -89,18 +81,14 @@ class GA(PopulationAlgorithm):
             out.append(child)
         raise RuntimeError(f"GA: no new valid child of the {len(parents)} survivors in {MAX_TRIES} tries")
 
-    def state_dict(self):
-        return {"rng": self.rng_state(), "seen": sorted(self.seen),
-                "population": [{"body": np.asarray(b).tolist(), "result": result_state(r)}
-                               for b, r in self.population],
-                "generation": self.generation, **self.base_state()}
+    def algo_state(self):
+        return {"population": [{"body": np.asarray(b).tolist(), "result": result_state(r)}
+                               for b, r in self.population], "generation": self.generation}
 
-    def load_state_dict(self, s):
-        self.set_rng_state(s["rng"])
-        self.seen, self.generation = set(s["seen"]), int(s["generation"])
+    def load_algo_state(self, s):
+        self.generation = int(s["generation"])
         self.population = [(np.asarray(p["body"], dtype=np.int64), result_from_state(p["result"]))
                            for p in s["population"]]
-        self.load_base_state(s)
 
 
 __all__ = ["GA", "GAConfig", "n_survivors"]

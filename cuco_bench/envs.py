@@ -28,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .sim import BatchSim, task_world, validate_body
+from .sim import BatchSim, load_map, task_world, validate_body
 from .sim import constants as C
 from .sim.observe import observe_batch
 
@@ -58,12 +58,18 @@ class VoxelTaskEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / (C.DT * C.SUBSTEPS) / 10}
 
-    world: str = ""                        # map name in tasks/worlds
+    world: str = ""                        # the world's name (gymnasium id cuco_bench/<world>)
+    world_file: str = ""                   # its map, relative to the task's package (default worlds/<world>.json)
     design_space: tuple[int, int] = (7, 7)
     curriculum: tuple[tuple[int, int], ...] = ((3, 3), (5, 5), (7, 7))
     max_steps: int = 500
     has_box: bool = False
     floor_sight: int = 0                   # d of the floor view h(d); 0 = not observed
+
+    @classmethod
+    def world_map(cls) -> dict:
+        """The task's map (terrain, boxes, robot cell), read from ``world_file`` beside the task's module."""
+        return load_map(cls.world, cls.__module__, cls.world_file)
 
     # --- the task: override these two -------------------------------------------------------------
     @classmethod
@@ -168,7 +174,8 @@ class TaskBatch:
             if b.shape[0] > design_shape[0] or b.shape[1] > design_shape[1]:
                 raise ValueError(f"body of shape {b.shape} does not fit design_shape {design_shape}")
         self.design_shape = design_shape
-        self.sim = BatchSim([task_world(task.world, b) for b in self.bodies])
+        world = task.world_map()
+        self.sim = BatchSim([task_world(world, b) for b in self.bodies])
         self._index()
         self.t = np.zeros(len(self.bodies), dtype=np.int64)
         self.state = self._observe()
@@ -325,7 +332,7 @@ class TaskBatch:
         if body.shape[0] > self.design_shape[0] or body.shape[1] > self.design_shape[1]:
             raise ValueError(f"body of shape {body.shape} does not fit design_shape {self.design_shape}")
         self.bodies[i] = body
-        self.sim.replace_world(i, task_world(self.task.world, body))
+        self.sim.replace_world(i, task_world(self.task.world_map(), body))
         self._index()
         self.t[i] = 0
         self.state = self._observe()

@@ -1,7 +1,7 @@
 """What the population baselines (GA, CPPN-NEAT, BO, random search) share: a config with the
-population size and the inner PPO of each robot, evaluation of bodies through the runner's map, and
-the plain-data form of their trained robots for checkpoints (``state_dict()`` holds only tensors and
-plain containers, so the runner reads it back with ``torch.load(..., weights_only=True)``)."""
+population size and the inner PPO of each robot, and the loop ask -> evaluate -> tell, whose base keeps
+the state they all have (``state_dict()`` holds only tensors and plain containers, so the runner reads
+it back with ``torch.load(..., weights_only=True)``)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .algorithm import AlgoConfig, Algorithm
+from .bodies import MAX_TRIES, body_hash, sample_body
 from .rl.controller import ControllerResult, MLPController, controller_config
 from .scales import SCALES, settings
 
@@ -42,7 +43,11 @@ class PopulationConfig(AlgoConfig):
 
 
 class PopulationAlgorithm(Algorithm):
-    """Bookkeeping common to population methods: the best robot so far and the robots evaluated."""
+    """A population method as ask -> evaluate -> tell (evosax's shape): :meth:`ask` proposes the bodies to
+    train next, the base trains them (:meth:`evaluate`, through the runner's map), :meth:`tell` learns from
+    their results. The base keeps what every population method has and restores it: the generator, the
+    bodies seen (:meth:`draw_unique` and any ``self.seen.add``), the best robot and the count of robots
+    evaluated; a subclass adds its own state with :meth:`algo_state` / :meth:`load_algo_state`."""
 
     partial_steps = True  # a generation's trainings are checkpointed as they finish
 
@@ -50,23 +55,72 @@ class PopulationAlgorithm(Algorithm):
         super().__init__(task, config, seed, ctx)
         self.best_result = None
         self.evaluated = 0
+        self.seen: set = set()   # body_hash of every body this run drew or proposed
+
+    # ---- what a population method writes
+    def ask(self) -> list:
+        """The bodies to train in this step."""
+        raise NotImplementedError
+
+    def tell(self, bodies, results) -> dict:
+        """Learn from the trained ``bodies`` (their :class:`ControllerResult`, ``None`` where the budget
+        ran out); returns extra fields for the step's progress row."""
+        return {}
+
+    def algo_state(self) -> dict:
+        """The subclass's own state, as plain data (the base's is added to it)."""
+        return {}
+
+    def load_algo_state(self, state: dict) -> None:
+        pass
+
+    # ---- the loop and its state
+    def step(self) -> dict:
+        bodies = self.ask()
+        results = self.evaluate(bodies)
+        return self.record(results, **self.tell(bodies, results))
+
+    def state_dict(self) -> dict:
+        return {"rng": self.rng_state(), "seen": sorted(self.seen), **self.algo_state(),
+                "best": result_state(self.best_result), "evaluated": int(self.evaluated)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.set_rng_state(state["rng"])
+        self.seen = set(state["seen"])
+        self.best_result, self.evaluated = result_from_state(state["best"]), int(state["evaluated"])
+        self.load_algo_state(state)
+
+    # ---- helpers
+    def draw_unique(self, n: int) -> list:
+        """``n`` random valid bodies of the task's design space (EvoGym's sampler, from ``self.rng``),
+        none seen before in this run; they are then seen."""
+        out = []
+        for _ in range(MAX_TRIES):
+            if len(out) >= n:
+                return out
+            b = sample_body(self.task.design_space, self.rng)
+            h = body_hash(b)
+            if h not in self.seen:
+                self.seen.add(h)
+                out.append(b)
+        raise RuntimeError(f"{self.name or type(self).__name__}: no {n} unseen valid bodies in {MAX_TRIES} draws")
+
+    def controller_config(self):
+        """The inner PPO that trains each robot: the config's ``ppo()`` (:class:`PopulationConfig`), else
+        the run's scale's (:data:`cuco_bench.scales.TABLE`)."""
+        ppo = getattr(self.config, "ppo", None)
+        return ppo() if callable(ppo) else controller_config(self.ctx.scale)
 
     def evaluate(self, bodies) -> list:
         """Train a controller for each body (in parallel); ``None`` where the budget ran out."""
-        results = self.ctx.map([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)), self.config.ppo())
+        results = self.ctx.map([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)),
+                               self.controller_config())
         for r in results:
             if r is not None:
                 self.evaluated += 1
                 if self.best_result is None or r.fitness > self.best_result.fitness:
                     self.best_result = r
         return results
-
-    def base_state(self) -> dict:
-        """This class's part of a subclass's ``state_dict()`` (plain data)."""
-        return {"best": result_state(self.best_result), "evaluated": int(self.evaluated)}
-
-    def load_base_state(self, state: dict) -> None:
-        self.best_result, self.evaluated = result_from_state(state["best"]), int(state["evaluated"])
 
     def record(self, results, **extra) -> dict:
         scores = [r.fitness for r in results if r is not None]

@@ -1,9 +1,29 @@
 import json
+import os
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 DATA = Path(__file__).parent / "data"
+EXAMPLE_PLUGIN = Path(__file__).resolve().parents[1] / "examples" / "hill_climber"
+
+
+def pytest_configure(config):
+    """Install the example plugin (examples/hill_climber, docs/plugins.md) as a user would, with pip, into
+    a temporary folder put on the path of this process and of the processes it starts: the contract
+    tests, which run every registered algorithm, then run it beside the built-in ones."""
+    target = Path(tempfile.mkdtemp(prefix="cuco-bench-plugin-"))
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                        "--no-index", "--target", str(target), str(EXAMPLE_PLUGIN)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"could not install the example plugin {EXAMPLE_PLUGIN}: {r.stderr.strip()}")
+    sys.path.insert(0, str(target))
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(target), os.environ.get("PYTHONPATH")) if p)
+    from cuco_bench import registry
+    registry.algorithm_specs.cache_clear()
 
 
 @pytest.fixture(scope="session")

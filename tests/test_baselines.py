@@ -258,8 +258,13 @@ def test_cppn_neat_replaces_invalid_and_duplicate_genomes_by_fresh_ones():
     assert not is_valid_body(algo.body(pop.population[keys[1]]))
     pop.species.speciate(cfg, pop.population, pop.generation)
     evaluated = []
-    fitness = algo._fitness
-    algo._fitness = lambda genomes, config: (evaluated.extend(k for k, _ in genomes), fitness(genomes, config))
+    ask = algo.ask
+
+    def ask_and_note():  # the genomes asked for are the ones evaluated
+        bodies = ask()
+        evaluated.extend(algo.pop.population)
+        return bodies
+    algo.ask = ask_and_note
     algo.step()
     # the first copy is kept; the others are replaced by fresh random genomes (new keys, no parents)
     assert evaluated[0] == keys[0] and len(evaluated) == len(keys)

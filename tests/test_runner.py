@@ -32,12 +32,22 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     assert s["budget"] == budget("climber", "smoke")
     assert s["env_steps"] >= s["budget"]                             # it spent its budget
     assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
+    assert 0 < s["largest_unit"] <= s["budget"]                     # and no unit of work larger than the budget
     assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])
     rows = rd.read_progress()
     assert [int(r["step"]) for r in rows] == list(range(1, len(rows) + 1))
     assert int(rows[-1]["env_steps"]) == s["env_steps"]
     # a finished run is skipped
     assert run_job(job)["status"] == "skipped (finished)"
+
+
+def test_the_example_plugin_is_installed_and_registered():
+    """examples/hill_climber (docs/plugins.md's example), installed by tests/conftest.py with pip, is found
+    through its entry point, so every contract test above and in test_resume.py runs it."""
+    from cuco_bench.registry import resolve_algorithm
+    assert "hill-climber" in algorithm_names()
+    cls = resolve_algorithm("hill-climber")
+    assert cls.__module__ == "hill_climber" and cls.Config.preset("small").controller_updates == 10
 
 
 def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):

@@ -205,3 +205,31 @@ def test_wrong_action_shape():
     env.reset()
     with pytest.raises(ValueError, match=r"expected actions of shape \(1, 4\), got \(1, 5\)"):
         env.step(np.zeros(5))
+
+
+def test_a_third_party_task_brings_its_own_world(tmp_path, monkeypatch):
+    """A task outside this repository names its world, and its map is read from its own package."""
+    import json
+    import sys
+    pkg = tmp_path / "my_tasks"
+    (pkg / "worlds").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    world = {"name": "Hopper-v0", "width": 30, "height": 3, "robot_cell": [2, 1], "legend": {},
+             "objects": [{"name": "ground", "kind": "terrain", "x": 0, "y": 0, "rows": ["#" * 30]}]}
+    (pkg / "worlds" / "Hopper-v0.json").write_text(json.dumps(world))
+    (pkg / "hopper.py").write_text(
+        "from tasks.walker import Walker\n\n"
+        "class Hopper(Walker):\n"
+        "    world = 'Hopper-v0'\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from my_tasks.hopper import Hopper
+    env = VoxelVectorEnv(Hopper, [W3])
+    assert env.batch.sim.worlds[0].width == 30                     # its own map, not Walker's 100 cells
+    obs, _ = env.reset(seed=0)
+    obs, r, *_ = env.step(np.zeros(env.action_space.shape))
+    assert np.isfinite(r).all()
+    monkeypatch.setattr(Hopper, "world", "Nowhere-v0")
+    with pytest.raises(ValueError, match="world 'Nowhere-v0' has no map file .*Nowhere-v0.json"):
+        VoxelVectorEnv(Hopper, [W3])
+    sys.modules.pop("my_tasks.hopper", None)
+    sys.modules.pop("my_tasks", None)

@@ -28,6 +28,22 @@ from .design_env import DESIGN_STEPS, DesignControlEnv, centre, seed_design
 from .policy import CuCoPolicy
 
 
+@dataclass(frozen=True)
+class TaskSettings:
+    """What the official code sets for some tasks (DESIGN §5), looked up by the task's world name."""
+
+    learn_std: bool = False          # a learnable std per token (else fixed), fresh at every stage
+    init_std: float = 0.2
+    task_mlp: bool = False           # the task observation through task obs -> 32 -> task obs (ReLU)
+    inherit_morphology: bool = True  # False: every stage starts from the plain seed
+
+
+TASK_SETTINGS = {
+    "Jumper-v0": TaskSettings(learn_std=True, init_std=1.0, task_mlp=True, inherit_morphology=False),
+    "Thrower-v0": TaskSettings(task_mlp=True),
+}  # any other task: TaskSettings()
+
+
 @dataclass
 class CuCoConfig(AlgoConfig):
     curriculum: bool = True          # False: one stage at the target size (CuCo-NCU)
@@ -224,7 +240,7 @@ class CuCo(Algorithm):
         self.stages = sizes if config.curriculum else sizes[-1:]
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))
-        self.jumper = self.task.__name__ == "Jumper"
+        self.task_settings = TASK_SETTINGS.get(self.task.world, TaskSettings())
         self.rule = "direct" if config.design_policy == "cppn" else "nca"
         self.stage, self.iter_in_stage, self.iteration = 0, 0, 0
         self.seed_grid = seed_design(self.stages[0])
@@ -243,9 +259,10 @@ class CuCo(Algorithm):
 
     # ------------------------------------------------------------------ stages
     def _new_policy(self, size):
-        return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=self.jumper,
+        t = self.task_settings
+        return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=t.learn_std,
                           design_policy=self.config.design_policy, value_head=self.config.value_head,
-                          task_mlp=self.task.__name__ in ("Jumper", "Thrower"), init_std=1.0 if self.jumper else 0.2)
+                          task_mlp=t.task_mlp, init_std=t.init_std)
 
     def _task_dim(self, size):
         env = DesignControlEnv(self.task, 1, size)
@@ -271,7 +288,7 @@ class CuCo(Algorithm):
                     continue
                 if part in ("actor", "critic") and not self.config.inherit_control:
                     continue
-                if k.endswith(".pos") or k == "log_std":  # position embeddings and Jumper's std start afresh
+                if k.endswith(".pos") or k == "log_std":  # position embeddings and a learnt std start afresh
                     continue
                 keep[k] = v
             policy.load_state_dict(keep, strict=False)
@@ -285,7 +302,8 @@ class CuCo(Algorithm):
         self.stage += 1
         size = self.stages[self.stage]
         # the next stage starts from the stage's final evaluation's design, or the plain seed if it failed
-        if self.config.inherit_morphology and not self.jumper and self.last_design is not None:
+        inherit = self.config.inherit_morphology and self.task_settings.inherit_morphology
+        if inherit and self.last_design is not None:
             self.seed_grid = centre(self.last_design, size)
         else:
             self.seed_grid = seed_design(size)

@@ -1,10 +1,13 @@
-"""The task worlds (EvoGym's maps, transcribed into ``tasks/worlds/*.json``) as simulator worlds."""
+"""The task worlds (EvoGym's maps, transcribed into ``tasks/worlds/*.json``; a third-party task's beside
+its own module) as simulator worlds."""
 
 from __future__ import annotations
 
+import importlib
 import json
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -14,21 +17,35 @@ from .world import KIND_ROBOT, Placement, World, build_world
 _CHARS = {".": EMPTY, "#": FIXED, "S": SOFT, "R": RIGID}
 
 
+def world_path(name: str, module: str = "tasks", file: str = ""):
+    """Where a task's world lives: ``file`` (default ``worlds/<name>.json``) resolved against the package
+    of ``module``, the module that defines the task (so a third-party task brings its own world)."""
+    mod = importlib.import_module(module)
+    package = mod.__name__ if hasattr(mod, "__path__") else mod.__package__
+    root = resources.files(package) if package else Path(mod.__file__).parent
+    return root.joinpath(*(file or f"worlds/{name}.json").split("/"))
+
+
 @lru_cache(maxsize=None)
-def load_map(name: str) -> dict:
-    """The JSON map of a task world, e.g. ``load_map("Walker-v0")``."""
+def load_map(name: str, module: str = "tasks", file: str = "") -> dict:
+    """The JSON map of a world, e.g. ``load_map("Walker-v0")`` (a built-in one); a task's own is found
+    beside its module (:func:`world_path`)."""
+    path = world_path(name, module, file)
     try:
-        text = resources.files("tasks").joinpath("worlds", f"{name}.json").read_text()
-    except FileNotFoundError:
-        known = sorted(p.name[:-5] for p in resources.files("tasks").joinpath("worlds").iterdir()
-                       if p.name.endswith(".json"))
-        raise ValueError(f"unknown world {name!r}; known worlds: {', '.join(known)}") from None
+        text = path.read_text()
+    except (FileNotFoundError, NotADirectoryError):
+        folder = path.parent if hasattr(path, "parent") else None
+        known = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json")) \
+            if folder is not None and folder.is_dir() else []
+        raise ValueError(f"world {name!r} has no map file {str(path)!r}; maps there: "
+                         f"{', '.join(known) or 'none'}") from None
     return json.loads(text)
 
 
-def map_placements(name: str) -> list[Placement]:
-    """The terrain and boxes of a map as placements (cells row 0 = top)."""
-    m = load_map(name)
+def map_placements(world) -> list[Placement]:
+    """The terrain and boxes of a map (a dict from :func:`load_map`, or a built-in map's name) as
+    placements (cells row 0 = top)."""
+    m = load_map(world) if isinstance(world, str) else world
     out = []
     for o in m["objects"]:
         cells = np.array([[_CHARS[ch] for ch in row] for row in o["rows"]], dtype=np.int64)
@@ -36,12 +53,13 @@ def map_placements(name: str) -> list[Placement]:
     return out
 
 
-def task_world(name: str, body, cell: tuple[int, int] | None = None) -> World:
-    """The world of map ``name`` with ``body`` placed at the map's robot cell (or at ``cell``)."""
-    m = load_map(name)
+def task_world(world, body, cell: tuple[int, int] | None = None) -> World:
+    """The world of map ``world`` (a dict from :func:`load_map`, or a built-in map's name) with ``body``
+    placed at the map's robot cell (or at ``cell``)."""
+    m = load_map(world) if isinstance(world, str) else world
     x, y = m["robot_cell"] if cell is None else cell
     robot = Placement(np.asarray(body), int(x), int(y), KIND_ROBOT, "robot")
-    return build_world(m["width"], m["height"], [robot] + map_placements(name))
+    return build_world(m["width"], m["height"], [robot] + map_placements(m))
 
 
 def walker_world(body) -> World:
