@@ -176,7 +176,7 @@ def test_a_controller_with_the_right_tag_and_a_bad_spec(tmp_path, capsys):
         rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
         assert rc == 2 and str(path) in one_error_line(err)
     path = tmp_path / "cuco.pt"
-    torch.save({"format": "cuco-bench-cuco/1", "spec": {"nonsense": 1}}, path)
+    torch.save({"format": "cuco-bench-cuco/2", "spec": {"nonsense": 1}}, path)
     rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
     assert rc == 2 and str(path) in one_error_line(err)
 

@@ -66,7 +66,7 @@ def test_the_crafted_file_would_run_code(evil, tmp_path):
     assert all(m.exists() for m in evil.markers)
 
 
-@pytest.mark.parametrize("fmt", ["cuco-bench-controller/1", "cuco-bench-cuco/1", None])
+@pytest.mark.parametrize("fmt", ["cuco-bench-controller/1", "cuco-bench-cuco/2", None])
 def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
     from cuco_bench.commands import load_any_controller
     from cuco_bench.rl.controller import MLPController, load_controller

@@ -97,18 +97,22 @@ class CuCoConfig(AlgoConfig):
 
 
 class CuCoObsNorm:
-    """Running normalisation of the control tokens (per feature, non-empty cells) and task obs, updated
-    from control steps only; design observations are already in [0, 1] and pass unchanged."""
+    """Running normalisation of the control observations, as the official ``VecNormalize`` does it: one
+    mean and variance per token slot and feature (the official normalises its flat modular vector element
+    by element; our slots are the design grid's cells, DESIGN §5's departure 2, so for a full body the two
+    are the same computation), empty cells' zero tokens counted as the official counts its zero padding,
+    and one per task-observation feature; updated from control steps only. Design observations are
+    already in [0, 1] and pass unchanged. Empty cells' normalised tokens are set to 0 (they are masked as
+    keys and their outputs unused, so this changes nothing the policy computes)."""
 
-    def __init__(self, task_dim: int, clip: float = 10.0, eps: float = 1e-8):
-        self.tok, self.task = RunningMeanStd((9,)), RunningMeanStd((task_dim,))
+    def __init__(self, n_cells: int, task_dim: int, clip: float = 10.0, eps: float = 1e-8):
+        self.tok, self.task = RunningMeanStd((n_cells, 9)), RunningMeanStd((task_dim,))
         self.clip, self.eps = clip, eps
 
     def __call__(self, obs, update: bool = False):
         ctrl = obs["phase"][:, 0] < 0.5
         if update and ctrl.any():
-            filled = obs["mask"][ctrl] == 0
-            self.tok.update(obs["tokens"][ctrl][filled])
+            self.tok.update(obs["tokens"][ctrl])
             self.task.update(obs["task"][ctrl])
         out = dict(obs)
         tok = np.clip((obs["tokens"] - self.tok.mean) / np.sqrt(self.tok.var + self.eps), -self.clip, self.clip)
@@ -150,7 +154,7 @@ def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESI
     return (total if success else 0.0), (env.batch.bodies[0].copy() if success else None), success
 
 
-CONTROLLER_FORMAT = "cuco-bench-cuco/1"
+CONTROLLER_FORMAT = "cuco-bench-cuco/2"  # /2: token statistics per cell (/1 files: pooled, an older method)
 
 
 class CuCoController:
@@ -200,7 +204,7 @@ class CuCoController:
         try:
             policy = CuCoPolicy(**data["spec"])
             policy.load_state_dict(data["state_dict"])
-            norm = CuCoObsNorm(data["spec"]["task_dim"])
+            norm = CuCoObsNorm(data["spec"]["size"] ** 2, data["spec"]["task_dim"])
             norm.load_state_dict(unplain(data["norm"]))
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             raise ValueError(f"CuCo controller file {str(path)!r} is damaged "
@@ -277,7 +281,7 @@ class CuCo(Algorithm):
                 keep[k] = v
             policy.load_state_dict(keep, strict=False)
         self.policy = policy
-        self.norm = CuCoObsNorm(policy.task_dim)
+        self.norm = CuCoObsNorm(policy.size ** 2, policy.task_dim)
         seed = int(self.rng.integers(2 ** 31)) if ppo_seed is None else int(ppo_seed)
         self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm, device=self.ctx.device)
         self.iter_in_stage = 0
@@ -383,7 +387,7 @@ class CuCo(Algorithm):
         size = self.stages[self.stage]
         policy = CuCoPolicy(**self.policy.spec_kw)
         policy.load_state_dict(copy.deepcopy(self.policy.state_dict()))
-        norm = CuCoObsNorm(policy.task_dim)
+        norm = CuCoObsNorm(policy.size ** 2, policy.task_dim)
         norm.load_state_dict(copy.deepcopy(self.norm.state_dict()))
         limit = DesignControlEnv(self.task, 1, size, design_steps=self.config.design_steps).max_steps
         return np.asarray(design), CuCoController(policy, norm, size, design,
