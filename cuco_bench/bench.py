@@ -7,7 +7,6 @@ every 500 steps or at an unstable step. One world runs on one thread; the 64-wor
 
 from __future__ import annotations
 
-import json
 import time
 
 import numba
@@ -316,47 +315,50 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", devic
     return out
 
 
-def main_bench(args) -> int:
-    if args.what == "ppo":
-        records = [bench_ppo(updates=args.updates or 20, device=args.device)]
-    elif args.what == "cuco":
-        records = bench_cuco(iterations=args.updates or 1, device=args.device)
-    elif args.what == "load":
-        records = bench_load(seconds=args.seconds, updates=args.updates or 5)
-    else:
-        records = bench_sim(seconds=args.seconds, cases=args.case)
-        if args.profile:
-            records.append(profile_substep())
-    for r in records:
-        if args.json:
-            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
-        elif r["bench"] == "cuco":
-            print(f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches, "
-                  f"networks on {r['device']}): "
-                  f"{r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s")
-            for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
-                print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
-            print(f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
-                  f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
-                  f"products, forward and backward), "
-                  f"{r['update_gflops_per_s']:.1f} GFLOP/s on "
-                  f"{r['device'] if r['device'] != 'cpu' else str(r['threads']) + ' thread(s)'}; fp32 torch.mm "
-                  f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
-                  f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it")
-        elif r["bench"] == "ppo":
-            print(f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, {r['updates']} updates, "
-                  f"update on {r['device']}: "
-                  f"{r['env_steps_per_s']:.0f} env steps/s")
-            for k in ("simulation", "env_overhead", "policy_inference", "update", "other"):
-                print(f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %")
-        elif r["bench"] == "load":
-            print(f"{r['what']} {r['case']} beside one competing process: {r['default']:.0f} env steps/s with "
-                  f"numba's {r['threads']} threads (the simulator choosing), {r['one_thread']:.0f} with one "
-                  f"thread: {100 * r['default_vs_one_thread']:.0f} %; parallel kernel forced "
-                  f"{r['forced_parallel']:.0f} ({100 * r['forced_parallel_vs_one_thread']:.0f} %)", flush=True)
-        elif r["bench"] == "sim":
-            print(f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
-                  f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)", flush=True)
-        else:
-            print("  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
-    return 0
+def run_bench(what: str, seconds: float = 2.0, cases=None, profile: bool = False, updates=None,
+              device="cpu") -> list[dict]:
+    """The records of ``cuco-bench bench WHAT`` (sim, ppo, cuco or load)."""
+    if what == "ppo":
+        return [bench_ppo(updates=updates or 20, device=device)]
+    if what == "cuco":
+        return bench_cuco(iterations=updates or 1, device=device)
+    if what == "load":
+        return bench_load(seconds=seconds, updates=updates or 5)
+    if what != "sim":
+        raise ValueError(f"unknown benchmark {what!r}; valid: sim, ppo, cuco, load")
+    records = bench_sim(seconds=seconds, cases=cases)
+    if profile:
+        records.append(profile_substep())
+    return records
+
+
+def format_record(r: dict) -> str:
+    """A benchmark record as the lines ``cuco-bench bench`` prints."""
+    def shares():
+        return [f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %"
+                for k in ("simulation", "env_overhead", "policy_inference", "update", "other")]
+
+    if r["bench"] == "cuco":
+        return "\n".join([
+            f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches, "
+            f"networks on {r['device']}): {r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s",
+            *shares(),
+            f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
+            f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
+            f"products, forward and backward), {r['update_gflops_per_s']:.1f} GFLOP/s on "
+            f"{r['device'] if r['device'] != 'cpu' else str(r['threads']) + ' thread(s)'}; fp32 torch.mm "
+            f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
+            f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it"])
+    if r["bench"] == "ppo":
+        return "\n".join([f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, "
+                          f"{r['updates']} updates, update on {r['device']}: {r['env_steps_per_s']:.0f} env steps/s",
+                          *shares()])
+    if r["bench"] == "load":
+        return (f"{r['what']} {r['case']} beside one competing process: {r['default']:.0f} env steps/s with "
+                f"numba's {r['threads']} threads (the simulator choosing), {r['one_thread']:.0f} with one "
+                f"thread: {100 * r['default_vs_one_thread']:.0f} %; parallel kernel forced "
+                f"{r['forced_parallel']:.0f} ({100 * r['forced_parallel_vs_one_thread']:.0f} %)")
+    if r["bench"] == "sim":
+        return (f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
+                f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)")
+    return "  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items())

@@ -1,8 +1,10 @@
-"""The ``cuco-bench`` command line. ``cuco-bench --help`` lists the commands."""
+"""The ``cuco-bench`` command line, all of it: the parser, and one thin handler per command that reads
+its arguments, calls the library and prints. ``cuco-bench --help`` lists the commands."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 DEVICE_HELP = ("where the networks learn and act: auto (a GPU if torch sees one), cpu (default) or "
@@ -37,11 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ppo: PPO updates to time (default 20); cuco: iterations per stage size (default 1); "
                         "load: PPO updates per mode (default 5)")
     b.add_argument("--device", default="cpu", help="ppo, cuco: " + DEVICE_HELP)
-    b.set_defaults(func=lambda a: _cmd("cuco_bench.bench", "main_bench", a))
+    b.set_defaults(func=cmd_bench)
 
     t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")
     t.add_argument("--json", action="store_true", help="one JSON object per task")
-    t.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_tasks", a))
+    t.set_defaults(func=cmd_tasks)
 
     r = sub.add_parser("rollout", help="replay an action sequence on a body and print the outcome",
                        description="Replay ACTIONS (a .npy of shape steps x actuators, env units in [-1, 1]) "
@@ -55,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", help="a controller saved by 'cuco-bench train' (instead of --actions)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.add_argument("--gif", help="also write a GIF of the rollout here")
-    r.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_rollout", a))
+    r.set_defaults(func=cmd_rollout)
 
     tr = sub.add_parser("train", help="train one body's controller with PPO (the baselines' inner loop)",
                         description="Train an MLP controller for BODY on TASK with PPO at a scale: the inner "
@@ -69,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a PPO setting, e.g. num_updates=50")
     tr.add_argument("--device", default="cpu", help=DEVICE_HELP)
     tr.add_argument("--out", default="controller.pt", help="where to save the controller (default controller.pt)")
-    tr.set_defaults(func=lambda a: _cmd("cuco_bench.rollout", "main_train", a))
+    tr.set_defaults(func=cmd_train)
 
     ru = sub.add_parser("run", help="run co-design experiments: (task, algorithm, seed) jobs",
                         description="Run every (task, algorithm, seed) job, in parallel with --jobs, under the "
@@ -95,30 +97,273 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--no-progress", action="store_true", help="no progress bars")
     ru.add_argument("--log", default="", metavar="FILE",
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
-    ru.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_run", a))
+    ru.set_defaults(func=cmd_run)
 
     sc = sub.add_parser("scales", help="each scale's budget and the settings it changes",
                         description="Each scale's budget of env steps per task (the same for every algorithm) "
                                     "and what it changes: CuCo's iterations per stage and rollout settings, the "
                                     "population methods' PPO updates per robot.")
-    sc.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_scales", a))
+    sc.set_defaults(func=cmd_scales)
 
     al = sub.add_parser("algorithms", help="list the registered co-design algorithms")
-    al.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_algorithms", a))
+    al.set_defaults(func=cmd_algorithms)
 
     sh = sub.add_parser("show", help="a run's summary, a PNG of its best body and a GIF of it acting")
     sh.add_argument("run_dir", help="a run directory, e.g. results/small/walker/ga/seed-0")
     sh.add_argument("--out", help="where to write the PNG and GIF (default: the run directory)")
-    sh.add_argument("--no-gif", action="store_true", help="skip the GIF (and the attention map)")
+    sh.add_argument("--no-gif", action="store_true", help="skip the GIF (and the algorithm's own views)")
     sh.add_argument("--attention-step", type=int, default=50,
-                    help="CuCo runs: plot the control policy's attention matrix at this step (default 50)")
-    sh.set_defaults(func=lambda a: _cmd("cuco_bench.commands", "main_show", a))
+                    help="the step of the replay an algorithm's own view shows, e.g. CuCo's attention matrix "
+                         "(default 50)")
+    sh.set_defaults(func=cmd_show)
     return p
 
 
-def _cmd(module: str, func: str, args):
-    import importlib
-    return getattr(importlib.import_module(module), func)(args)
+# ---- the handlers: each reads its arguments, calls the library, prints -------------------------------
+def parse_sets(items) -> dict:
+    """``--set KEY=VALUE`` items as a dict of strings (each setting's type is checked where it is used)."""
+    out = {}
+    for kv in items or []:
+        if "=" not in kv:
+            raise ValueError(f"--set needs key=value, got {kv!r}")
+        k, v = kv.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _split(values) -> list[str]:
+    return [x.strip() for v in values for x in v.split(",") if x.strip()]
+
+
+def cmd_bench(args) -> int:
+    from .bench import format_record, run_bench
+    for r in run_bench(args.what, seconds=args.seconds, cases=args.case, profile=args.profile,
+                       updates=args.updates, device=args.device):
+        if args.json:
+            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+        else:
+            print(format_record(r), flush=True)
+    return 0
+
+
+def cmd_tasks(args) -> int:
+    from .envs import task_rows
+    rows = task_rows()
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        return 0
+    head = list(rows[0])
+    width = {h: max(len(h), *(len(str(r[h])) for r in rows)) for h in head}
+    print("  ".join(h.ljust(width[h]) for h in head))
+    for r in rows:
+        print("  ".join(str(r[h]).ljust(width[h]) for h in head))
+    print("N = number of robot points; modular view: one 9-number token per design-grid cell, plus the task obs")
+    return 0
+
+
+def cmd_rollout(args) -> int:
+    import numpy as np
+
+    from .bodies import load_body
+    from .registry import resolve_task
+    from .rl.controller import load_any_controller
+    from .rollout import controller_actions, controller_body, load_actions, rollout
+    from .sim.render import check_output_file
+
+    resolve_task(args.task)  # an unknown task is the first error to report
+    if (args.actions is None) == (args.controller is None):
+        raise ValueError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
+    if args.gif:
+        check_output_file(args.gif, "--gif")  # before any work
+    if args.controller is not None:
+        controller = load_any_controller(args.controller)
+        if getattr(controller, "obs_view", "flat") != "flat":
+            raise ValueError(f"controller file {str(args.controller)!r} is a CuCo policy; rollout --controller "
+                             "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
+        body = load_body(args.body) if args.body else controller_body(controller, args.controller)
+        try:
+            actions = controller_actions(args.task, body, controller)
+        except (RuntimeError, IndexError) as exc:  # the network does not fit this body or task
+            raise ValueError(f"controller file {str(args.controller)!r} does not fit this body and task "
+                             f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                             "it was trained for its own body (--body left out) and task") from None
+    else:
+        if not args.body:
+            raise ValueError("--body is required with --actions")
+        body = load_body(args.body)
+        actions = load_actions(args.actions)
+    out = rollout(args.task, body, actions, gif=args.gif)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{out['task']}: total reward {out['total_reward']:.4f} over {out['steps']} steps "
+              f"(terminated {out['terminated']}, truncated {out['truncated']}); final robot COM "
+              f"{np.round(out['robot_com'][-1], 4).tolist() if out['robot_com'] else None}")
+    if args.gif:
+        print(f"wrote {out['gif']}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def cmd_train(args) -> int:
+    from tqdm import tqdm
+
+    from .bodies import load_body
+    from .registry import resolve_task
+    from .rl.controller import controller_config, save_controller, train_controller
+    from .rl.device import resolve_device
+    from .sim.render import check_output_file
+
+    task = resolve_task(args.task)
+    body = load_body(args.body)
+    out_path = check_output_file(args.out, "--out")  # before the training, not after it
+    cfg = controller_config(args.scale, **parse_sets(args.set))
+    device = resolve_device(args.device)
+    bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True,
+               desc=f"{task.world} seed {args.seed}")
+    best = []
+
+    def progress(rec):
+        best.append(rec["eval_return"])
+        bar.n = rec["env_steps"]
+        bar.set_postfix(eval=f"{rec['eval_return']:.3f}", best=f"{max(best):.3f}")
+        bar.refresh()
+
+    res = train_controller(task, body, cfg, seed=args.seed, progress=progress, device=device)
+    bar.close()
+    save_controller(res, out_path)
+    print(json.dumps({"task": res.task, "fitness": res.fitness, "best_update": res.best_update,
+                      "env_steps": res.env_steps, "wall_time": round(res.wall_time, 2), "controller": str(args.out)}))
+    return 0
+
+
+def cmd_run(args) -> int:
+    from pathlib import Path
+
+    from .runner import default_workers, parse_seeds, plan_jobs, run_jobs
+    from .scales import budget
+
+    if args.executor not in ("local", "ray"):
+        raise ValueError(f"unknown executor {args.executor!r}; valid executors: local, ray")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError("--executor ray needs Ray: pip install 'cuco-bench[ray]'") from None
+    workers = args.workers if args.workers is not None else default_workers(args.jobs)
+    jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
+                     overrides=parse_sets(args.set), resume=args.resume, workers=workers,
+                     checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
+                     device=args.device)
+    budgets = sorted({(budget(j.task, j.scale), j.task) for j in jobs})
+    per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
+    print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
+          f"results under {Path(args.results) / args.scale}/", flush=True)
+    bad = 0
+    for o in run_jobs(jobs, n_parallel=args.jobs, executor=args.executor, progress=not args.no_progress):
+        line = f"{o['job']}: {o['status']}"
+        if "final_score" in o:
+            line += f", final score {o['final_score']:.4f}"
+        if "message" in o:
+            line += f": {o['message']}"
+        print(line, flush=True)
+        bad += o["status"] not in ("finished", "skipped (finished)")
+    return 1 if bad else 0
+
+
+def cmd_scales(args) -> int:
+    from .registry import resolve_algorithm, resolve_task, task_names
+    from .rl.controller import ControllerConfig
+    from .scales import ITERATION_STEPS, SCALES, budget, settings
+
+    cuco = resolve_algorithm("cuco").Config  # CuCo's own preset changes, read through the registry
+    paper = cuco.preset("paper")
+    by_stages = {}
+    for t in task_names():
+        by_stages.setdefault(len(resolve_task(t).curriculum), []).append(t)
+    for scale in SCALES:
+        s = settings(scale)
+        changed = {k: v for k, v in cuco.preset(scale).to_dict().items() if v != getattr(paper, k)}
+        ppo = ControllerConfig.preset(scale)
+        print(f"{scale}: {s.iterations_per_stage} CuCo iterations of {ITERATION_STEPS} steps per curriculum stage, "
+              f"evaluated every {s.cuco_eval_interval}")
+        for n, tasks in sorted(by_stages.items(), reverse=True):
+            print(f"  budget {budget(tasks[0], scale):>12,} env steps  ({n} stages: {', '.join(tasks)})")
+        print(f"  CuCo settings: {changed or 'Table 2 as in the paper'}")
+        print(f"  GA / CPPN-NEAT / BO / random search and cuco-bench train: {ppo.num_updates} PPO updates of "
+              f"{ppo.num_envs} x {ppo.num_steps} steps per robot ({ppo.num_updates * ppo.num_envs * ppo.num_steps:,} "
+              f"steps), evaluated every {ppo.eval_interval}{' and after the last' if ppo.final_eval else ''}")
+    return 0
+
+
+def cmd_algorithms(args) -> int:
+    from .registry import algorithm_names, algorithm_specs, describe_algorithm, resolve_algorithm
+    for name in algorithm_names():
+        print(f"{name:<16} {describe_algorithm(resolve_algorithm(name), name)}  [{algorithm_specs()[name]}]")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from pathlib import Path
+
+    from .bodies import load_body
+    from .registry import resolve_task
+    from .rl.controller import load_any_controller
+    from .rollout import replay_gif
+    from .sim.render import body_image, save_png
+    from .store import CONFIG_KEYS, RunDir, read_json
+
+    rd = RunDir(args.run_dir)
+    if not rd.path.is_dir():
+        raise ValueError(f"{args.run_dir} is not a run directory (no such folder)")
+    if not rd.config_path.exists():
+        raise ValueError(f"{args.run_dir} is not a run directory (no config.json)")
+    out_dir = Path(args.out or rd.path)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {str(out_dir)!r} is a file; give a folder for the PNG and GIF")
+    cfg = read_json(rd.config_path, "run config", CONFIG_KEYS)
+    try:
+        print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
+              f"budget {int(cfg['budget']):,} env steps")
+    except (TypeError, ValueError):
+        raise ValueError(f"run config {str(rd.config_path)!r} is damaged: budget {cfg['budget']!r} is not a number") from None
+    if not rd.summary_path.exists():
+        prog = rd.read_progress()
+        print(f"unfinished: {len(prog)} steps logged" + (f", {int(float(prog[-1]['env_steps'])):,} env steps, "
+                                                         f"best score {prog[-1].get('best_score')}" if prog else ""))
+        return 0
+    s = read_json(rd.summary_path, "run summary",
+                  ("final_score", "test_returns", "env_steps", "overshoot", "units", "wall_time"))
+    try:
+        print(f"final score {float(s['final_score']):.4f} (mean of {len(s['test_returns'])} deterministic test "
+              f"episodes); {int(s['env_steps']):,} env steps (overshoot {int(s['overshoot']):,}), {s['units']} "
+              f"units of work, {float(s['wall_time']):.0f} s")
+    except (TypeError, ValueError):
+        raise ValueError(f"run summary {str(rd.summary_path)!r} is damaged: a value has the wrong type") from None
+    if s.get("best_body") is None:
+        print("no valid body was found in this run (final score 0)")
+        return 0
+    body = load_body(rd.path / "best_body.json")
+    print("best body (row 0 = top; 0 empty, 1 rigid, 2 soft, 3 H actuator, 4 V actuator):")
+    for row in body:
+        print("  " + " ".join(str(v) for v in row))
+    try:
+        has_box = bool(resolve_task(cfg["task"]).has_box)
+    except ValueError:
+        has_box = False
+    png = save_png(body_image(body, legend=True, box=has_box), out_dir / "best_body.png")
+    print(f"wrote {png}")
+    if not args.no_gif:
+        controller = load_any_controller(rd.path / "best_controller.pt")
+        gif = out_dir / "best.gif"
+        total, steps = replay_gif(cfg["task"], body, controller, gif)
+        print(f"wrote {gif} (replay: reward {total:.4f} over {steps} steps)")
+        views = getattr(controller, "views", None)  # an algorithm's own views of its controller (CuCo: attention)
+        for path, what in (views(cfg["task"], body, out_dir, step=args.attention_step) if views else []):
+            print(f"wrote {path} ({what})")
+    return 0
 
 
 def main(argv=None) -> int:

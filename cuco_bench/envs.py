@@ -389,3 +389,21 @@ class VoxelVectorEnv(VectorEnv):
     def render(self):
         from .sim.render import render_frame
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
+
+
+def task_rows() -> list[dict]:
+    """One row per registered task for ``cuco-bench tasks``: id, design space, curriculum, episode length
+    and observation sizes (the flat view's for the body W5)."""
+    from .registry import resolve_task, task_names
+    w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
+    rows = []
+    for name in task_names():
+        cls = resolve_task(name)
+        batch = TaskBatch(cls, [w5], obs_view="flat")
+        n = 2 * int(batch.n_pts[0])
+        k = batch.single_observation_space.shape[0] - n
+        rows.append({"task": name, "id": f"cuco_bench/{cls.world}",
+                     "design_space": "x".join(map(str, cls.design_space)),
+                     "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
+                     "steps": cls.max_steps, "flat_obs": f"2N+{k}", "flat_obs_W5": n + k, "modular_task_obs": k})
+    return rows

@@ -356,3 +356,16 @@ def test_tokens_are_normalised_per_cell_and_feature_as_the_official_flat_vector(
     # each cell's features come out at unit scale, whatever the spread of the other cells
     always_full = np.arange(G) != 4
     assert np.allclose(out["tokens"][:, always_full].std(axis=0), 1.0, atol=0.05)  # the prior count of 1e-4 aside
+
+
+def test_show_draws_cucos_attention_through_the_controllers_views_hook(tmp_path):
+    from algorithms.cuco.algorithm import CuCoController, CuCoObsNorm
+    body = np.array([[3, 3, 3], [1, 2, 1], [4, 0, 4]])
+    views = {}
+    for attention in (True, False):
+        policy = CuCoPolicy(3, 2, attention=attention)
+        controller = CuCoController(policy, CuCoObsNorm(9, 2), 3, body, max_steps=100)
+        views[attention] = controller.views("walker", body, tmp_path, step=5)
+    [(path, what)] = views[True]
+    assert path == tmp_path / "attention-step5.png" and path.read_bytes()[:4] == b"\x89PNG" and "attention" in what
+    assert views[False] == []   # CuCo-NAT has no attention to show

@@ -23,7 +23,8 @@ LAYERS = [
     ["algorithm"],                                  # the plugin interface
     ["population"],
     ["runner"],
-    ["commands", "rollout", "bench", "cli", "__main__", ""],  # the command line ("": the package itself)
+    ["rollout", "bench"],                           # replays and benchmarks
+    ["cli", "__main__", ""],                        # the command line ("": the package itself)
 ]
 LAYER = {("cuco_bench." + m).rstrip("."): i for i, layer in enumerate(LAYERS) for m in layer}
 

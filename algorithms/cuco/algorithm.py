@@ -205,6 +205,17 @@ class CuCoController:
                     "body": None if self.body is None else np.asarray(self.body).tolist()}, buf)
         atomic_write_bytes(path, buf.getvalue())
 
+    def views(self, task, body, out_dir, step: int = 50) -> list:
+        """``cuco-bench show``'s hook: the attention matrix of the control policy at ``step`` of a replay
+        (with attention; CuCo-NAT has none), as [(path, what it shows)]."""
+        if not self.policy.actor.attention:
+            return []
+        from pathlib import Path
+
+        from .views import attention_png
+        path = attention_png(task, body, self, step, Path(out_dir) / f"attention-step{step}.png")
+        return [(path, f"the control policy's attention at step {step}")]
+
     @classmethod
     def load(cls, path):
         """A controller written by :meth:`save`. Never runs code from the file: tensors and plain

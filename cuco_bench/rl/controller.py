@@ -213,6 +213,33 @@ def load_controller(path):
     return c.policy, c.obs_norm, c.data
 
 
+def load_any_controller(path):
+    """A saved controller of any kind: an MLP of the baselines, or one a plugin saved (CuCo's policy),
+    loaded by the ``Controller`` class of the registered algorithm whose ``Controller.FORMAT`` is the
+    file's format tag.
+
+    The file is read with ``torch.load(..., weights_only=True)`` (tensors and plain containers only, so a
+    crafted file cannot run code) and its format tag checked before anything else; a file that is not
+    a cuco-bench controller gives a one-line ``ValueError`` naming it."""
+    data = read_torch_file(path)
+    fmt = data.get("format") if isinstance(data, dict) else None
+    if fmt == CONTROLLER_FORMAT:
+        return controller_from_data(data, path)
+    from ..registry import algorithm_names, resolve_algorithm
+    for name in algorithm_names():  # a plugin's saved controllers: its Controller class, by format tag
+        loader = getattr(resolve_algorithm(name), "Controller", None)
+        if loader is None or getattr(loader, "FORMAT", None) != fmt:
+            continue
+        try:
+            return loader.load(path)
+        except ValueError:
+            raise
+        except Exception as exc:  # the right tag, a damaged spec
+            raise ValueError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    raise ValueError(f"{str(path)!r} is not a controller file cuco-bench knows")
+
+
 class MLPController:
     """A trained MLP controller as the runner tests it: ``controller(obs) -> action`` (deterministic)."""
 
