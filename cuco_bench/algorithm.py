@@ -244,6 +244,18 @@ class Context:
             out[i] = r
         return out
 
+    # ---- the ledger in a checkpoint
+    def state_dict(self) -> dict:
+        """The ledger (steps spent, units of work, the largest unit), as a checkpoint keeps it."""
+        return {"spent": int(self.spent), "units": int(self.units), "largest_unit": int(self.largest_unit)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore the ledger of :meth:`state_dict` (after the algorithm's own state, whose envs it
+        counts from here on), and the trainings of a step checkpointed while it ran (``partial``)."""
+        self._spent_closed = int(state["spent"]) - sum(e.env_steps - s0 for e, s0 in self._envs)
+        self.units, self.largest_unit = int(state["units"]), int(state.get("largest_unit", 0))
+        self.resume_partial(state.get("partial") or {})
+
     # ---- a step checkpointed while it runs (the runner's, for algorithms with partial_steps = True)
     def begin_step(self) -> None:
         """A new step starts: forget the previous step's trainings."""

@@ -369,10 +369,10 @@ def cmd_show(args) -> int:
 def main(argv=None) -> int:
     import signal
 
-    from .runner import Stopped, _stop_on_signal, catch_stops_in_callbacks
+    from .executors import Stopped, catch_stops_in_callbacks, stop_on_signal
     args = build_parser().parse_args(argv)
     # SIGTERM (timeout, schedulers) stops a command as Ctrl-C does: workers stopped, locks released
-    previous = signal.signal(signal.SIGTERM, _stop_on_signal)
+    previous = signal.signal(signal.SIGTERM, stop_on_signal)
     catch_stops_in_callbacks()
     try:
         return int(args.func(args) or 0)

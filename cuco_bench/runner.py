@@ -22,6 +22,7 @@ import numpy as np
 from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
 from .scales import budget as scale_budget, check_scale
+from .executors import make_executor
 from .store import LockedError, RunDir, atomic_write_json, run_dir
 
 TEST_EPISODES = 5
@@ -142,15 +143,6 @@ def check_run_dir(job: Job, config: dict) -> str:
     return "resume"
 
 
-def log_line(job: Job, text: str) -> None:
-    """Append one time-stamped line about ``job`` to its log file (if it has one)."""
-    if not job.log:
-        return
-    Path(job.log).parent.mkdir(parents=True, exist_ok=True)
-    with open(job.log, "a") as f:
-        f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {job.key} {text}\n")
-
-
 def _progress_text(row: dict, budget: int) -> str:
     parts = [f"step {row['step']}", f"env_steps {row['env_steps']}/{budget} ({100 * row['env_steps'] / budget:.1f}%)",
              f"wall {row['wall_time'] / 3600:.2f}h"]
@@ -161,145 +153,254 @@ def _progress_text(row: dict, budget: int) -> str:
     return " ".join(parts)
 
 
+# ---------------------------------------------------------------------------------------- reporters
+class Reporter:
+    """An observer of one run (as neat-python's reporters): the runner calls each hook of each of its
+    reporters, in order. Progress rows, the log file, checkpoints and the progress bars are reporters;
+    a user's own (e.g. a tracker) is one more. ``run`` is the :class:`JobRun`."""
+
+    def start(self, run) -> None:
+        """The run begins or resumes (``run.resumed_at``: the step it resumes after, or None)."""
+
+    def before_step(self, run) -> None:
+        """A step is about to run."""
+
+    def step(self, run, row: dict) -> None:
+        """A step has run; ``row`` is its progress row (already in ``run.rows``)."""
+
+    def warning(self, run, message: str) -> None:
+        """Something the user should know (e.g. a damaged checkpoint skipped)."""
+
+    def finish(self, run, summary: dict) -> None:
+        """The run finished; ``summary`` is what summary.json holds."""
+
+
+class ProgressRows(Reporter):
+    """progress.csv: every row so far, rewritten atomically after each step."""
+
+    def start(self, run):
+        run.rd.write_progress(run.rows)
+
+    def step(self, run, row):
+        run.rd.write_progress(run.rows)
+
+
+class LogFile(Reporter):
+    """One time-stamped line per event in ``path`` (``--log``), for runs in the background."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def line(self, run, text: str) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a") as f:
+            f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {run.job.key} {text}\n")
+
+    def start(self, run):
+        if run.resumed_at is not None:
+            self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps)")
+        if not run.rows:
+            self.line(run, f"started (scale {run.job.scale}, budget {run.budget} env steps)")
+
+    def step(self, run, row):
+        self.line(run, _progress_text(row, run.budget))
+
+    def finish(self, run, summary):
+        self.line(run, f"finished: final score {summary['final_score']:.4f}")
+
+
+class Checkpoints(Reporter):
+    """A checkpoint when ``interval`` seconds have passed since the last one, and at the end; for
+    algorithms with ``partial_steps``, also between the trainings of a step (the state the step started
+    from, with the trainings it has finished: a resumed run replays the step and gets them back)."""
+
+    def __init__(self, interval: float):
+        self.interval = float(interval)
+
+    def start(self, run):
+        self.last = time.perf_counter()
+
+    def _due(self) -> bool:
+        return time.perf_counter() - self.last >= self.interval
+
+    def _save(self, run, step, payload):
+        run.rd.save_checkpoint(step, {**payload, "wall_time": run.wall_time()})
+        self.last = time.perf_counter()
+
+    def before_step(self, run):
+        if not run.algo.partial_steps:
+            return
+        at_start = {"algo": copy.deepcopy(run.algo.state_dict()), **run.ctx.state_dict(), "step": run.step,
+                    "n_rows": len(run.rows)}
+
+        def between_trainings():
+            if self._due():
+                self._save(run, at_start["step"], {**at_start, "partial": run.ctx.partial_state()})
+        run.ctx.on_chunk = between_trainings
+
+    def step(self, run, row):
+        if self._due() or run.done:
+            self._save(run, run.step, run.checkpoint())
+
+
+class Progress(Reporter):
+    """Progress and warnings as messages to ``sink``: ``("progress", key, spent, budget)`` and
+    ``("warning", key, message)`` (the progress bars of :func:`run_jobs`, through its executor)."""
+
+    def __init__(self, sink):
+        self.sink = sink
+
+    def start(self, run):
+        self.sink("progress", run.job.key, run.ctx.spent, run.budget)
+
+    def step(self, run, row):
+        self.sink("progress", run.job.key, run.ctx.spent, run.budget)
+
+    def warning(self, run, message):
+        self.sink("warning", run.job.key, message)
+
+
+class PrintWarnings(Reporter):
+    def warning(self, run, message):
+        print(f"warning: {run.job.key}: {message}")
+
+
 # ---------------------------------------------------------------------------------------- one job
-def _mid_step_checkpoint(rd, ctx, interval, clock, at_start: dict, start: float):
-    """``ctx.on_chunk`` for one step: when ``interval`` seconds have passed since the last checkpoint,
-    save the state the step started from (``at_start``: the algorithm, the ledger, the step and row
-    counts) with the trainings the step has finished (``ctx.partial_state()``); resumed, the step is
-    replayed from there and gets those trainings back (Context.map)."""
-    def save():
-        now = time.perf_counter()
-        if now - clock["last"] >= interval:
-            rd.save_checkpoint(at_start["step"], {**at_start, "wall_time": now - start,
-                                                  "partial": ctx.partial_state()})
-            clock["last"] = time.perf_counter()
-    return save
-
-
-def _mapper(job: Job):
-    """How a job trains its population's controllers: in-process, a process pool, or Ray tasks."""
-    if job.workers <= 1:
-        return None, None
-    if job.executor == "ray":
-        import ray
-
-        @ray.remote(num_cpus=1)
-        def remote(fn, kw):
-            _worker_init()
-            return fn(**kw)
-
-        return (lambda fn, jobs: ray.get([remote.remote(fn, kw) for kw in jobs])), None
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    pool = ProcessPoolExecutor(job.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
-    return (lambda fn, jobs: list(pool.map(_call, [(fn, kw) for kw in jobs]))), pool
-
-
-def _worker_init():
-    """One core per worker process: the pool is the parallelism. Several processes each running
-    numba's and torch's thread pools on the same cores slow each other down many times over.
-
-    Signals: Ctrl-C reaches every process of the terminal's group, so a worker ignores SIGINT and
-    leaves the stopping to its parent; SIGTERM (what the parent sends to stop it) unwinds the worker
-    like an exception, so a job in it releases its run's lock on the way out."""
-    import signal
-
-    import numba
-    import torch
-    numba.set_num_threads(1)
-    torch.set_num_threads(1)
-    global _IN_WORKER
-    _IN_WORKER = True
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _stop_on_signal)
-    catch_stops_in_callbacks()
-
-
-def catch_stops_in_callbacks():
-    """A stop raised while Python code runs as a C callback (numba's compiler calls back into
-    llvmlite while it compiles a kernel) cannot unwind: Python prints "Exception ignored" with a
-    traceback and goes on. Such a stop is signalled again instead, silently, until it lands in
-    ordinary code (as SIGTERM, which the runner and its workers both turn into :class:`Stopped`)."""
-    import signal
-    import sys
-    import threading
-
-    default = sys.unraisablehook
-    if getattr(default, "resignals_stops", False):
-        return
-
-    def hook(u):
-        if not isinstance(u.exc_value, (Stopped, KeyboardInterrupt)):
-            return default(u)
-        while True:  # from another thread, a moment later: a signal sent from here would be handled here
-            try:
-                threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGTERM)).start()
-                return
-            except (Stopped, KeyboardInterrupt):  # one more stop came in meanwhile: still one re-signal
-                continue
-
-    hook.resignals_stops = True
-    sys.unraisablehook = hook
-
-
-class Stopped(BaseException):
-    """A runner or worker told to stop (Ctrl-C, SIGTERM): not an ``Exception``, so it unwinds
-    through the job's cleanup without being reported as the job's failure."""
-
-
-_IN_WORK = False  # a worker process is inside a job or a training (its cleanup must run)
-
-
-def _stop_on_signal(signum, frame):
-    if _IN_WORKER and not _IN_WORK:  # an idle pool worker: nothing to clean up
-        os._exit(128 + signum)
-    raise Stopped(f"signal {signum}")
-
-
-_IN_WORKER = False
-
-
-def _in_worker(fn, *args, **kwargs):
-    """Run ``fn`` in a pool worker so that a SIGTERM unwinds it (cleanup runs) and then ends the worker."""
-    global _IN_WORK
-    _IN_WORK = True
-    try:
-        return fn(*args, **kwargs)
-    except Stopped:
-        os._exit(143)
-    finally:
-        _IN_WORK = False
-
-
-def stop_pool(pool) -> None:
-    """Stop a process pool now: its workers are terminated (SIGTERM, then SIGKILL after 10 s), not
-    waited for, and the pool is shut down without running what was queued."""
-    procs = list(getattr(pool, "_processes", {}).values())
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in procs:
-        proc.join(10)
-        if proc.is_alive():
-            proc.kill()
-            proc.join(5)
-    pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _call(item):
-    fn, kw = item
-    return _in_worker(fn, **kw)
-
-
 def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> list[float]:
     """Returns of deterministic test episodes of ``controller`` on ``body`` (not counted in any budget)."""
     from .envs import play_episode
     return [play_episode(task, body, controller)[0] for _ in range(episodes)]
 
 
-def run_job(job: Job, report=None) -> dict:
-    """Run (or resume, or skip) one job; returns its outcome. ``report(key, spent, budget)`` gets progress."""
+class JobRun:
+    """One job's run: :meth:`open` (settings, lock, algorithm, resume), :meth:`loop` (steps until the
+    budget is spent), :meth:`finish` (the test of the best body and controller, summary.json),
+    :meth:`close` (workers and lock released)."""
+
+    def __init__(self, job: Job, reporters=()):
+        self.job, self.rd = job, RunDir(job.path)
+        self.reporters = list(reporters)
+        self.executor, self.locked = None, False
+        self.rows, self.step, self.resumed_at = [], 0, None
+
+    def emit(self, hook: str, *args) -> None:
+        for r in self.reporters:
+            getattr(r, hook)(self, *args)
+
+    def wall_time(self) -> float:
+        return time.perf_counter() - self.started
+
+    @property
+    def done(self) -> bool:
+        return self.ctx.exhausted or self.algo.finished
+
+    def checkpoint(self) -> dict:
+        """What a checkpoint after the current step holds."""
+        return {"algo": self.algo.state_dict(), **self.ctx.state_dict(), "step": self.step,
+                "wall_time": self.wall_time(), "n_rows": len(self.rows)}
+
+    # ---- open
+    def open(self, state: str, config: dict) -> None:
+        """Lock the run directory, build the algorithm, and restore the latest checkpoint (``state``
+        "resume") or start afresh ("new")."""
+        job, rd = self.job, self.rd
+        rd.lock()
+        self.locked = True
+        self.cls, self.task = resolve_algorithm(job.algo), resolve_task(job.task)
+        cfg = self.cls.Config.preset(job.scale).with_overrides(job.overrides)
+        self.budget = config["budget"]
+        # the population's trainings: in this process, or over the job's workers (processes or Ray tasks)
+        self.executor = make_executor(job.executor if job.workers > 1 else "local", job.workers)
+        self.ctx = Context(self.task, self.budget, job.scale, mapper=self.executor, device=job.device)
+        self.ctx.chunk = max(1, int(job.workers))
+        self.algo = self.cls(self.task, cfg, job.seed, self.ctx)  # before any file is written
+        if state == "new":
+            for stale in (rd.progress_path, rd.summary_path):
+                stale.unlink(missing_ok=True)
+            atomic_write_json(rd.config_path, config)
+        wall0 = 0.0
+        if state == "resume":
+            payload = rd.load_latest_checkpoint(warn=lambda m: self.emit("warning", m))
+            if payload is not None:
+                self.algo.load_state_dict(payload["algo"])
+                self.ctx.load_state_dict(payload)
+                self.step, wall0 = payload["step"], payload["wall_time"]
+                self.rows = self._rows_of(payload)
+                self.resumed_at = self.step
+        self.started = time.perf_counter() - wall0
+        self.emit("start")
+
+    def _rows_of(self, payload) -> list:
+        rows = self.rd.read_progress()[:payload["n_rows"]]
+        found = [int(float(r.get("step") or 0)) for r in rows]
+        if found != list(range(1, payload["n_rows"] + 1)):
+            raise ValueError(
+                f"{self.rd.progress_path} does not match the checkpoint of step {payload['step']}: the checkpoint "
+                f"needs rows for steps 1-{payload['n_rows']}, the file has {len(found)} row(s)"
+                f"{' (steps ' + _ranges(found) + ')' if found else ''}; restore the file (e.g. from git) "
+                f"or delete {self.rd.path} to start the run again")
+        return rows
+
+    # ---- loop
+    def loop(self) -> None:
+        ctx, algo = self.ctx, self.algo
+        idle = 0  # steps in a row that spent no env step: a run that can never finish
+        while not self.done:
+            t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
+            ctx.begin_step()
+            self.emit("before_step")
+            rec = algo.step()
+            ctx.end_step()
+            self.step += 1
+            idle = idle + 1 if ctx.spent == s0 else 0
+            if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
+                ctx.unit_done(ctx.spent - s0)
+            now = time.perf_counter()
+            row = {"step": self.step, "env_steps": ctx.spent, "wall_time": round(now - self.started, 3),
+                   "steps_per_s": (ctx.spent - s0) / max(now - t0, 1e-9), "units": ctx.units}
+            row.update({k: v for k, v in rec.items() if k not in row})
+            self.rows.append(row)
+            self.emit("step", row)
+            if idle >= MAX_IDLE_STEPS:
+                raise ValueError(f"{idle} steps in a row spent no env step, so the budget can never "
+                                 f"be spent; check the settings (--set {_fmt_sets(self.job.overrides) or '...'})")
+
+    # ---- finish
+    def finish(self) -> dict:
+        from .bodies import save_body
+        job, rd, ctx = self.job, self.rd, self.ctx
+        body, controller = self.algo.best()
+        if body is None:  # no valid body found: every test episode ends at once with reward 0
+            returns = [0.0] * TEST_EPISODES
+        else:
+            returns = test_controller(self.task, body, controller)
+            save_body(body, rd.path / "best_body.json")
+            controller.save(rd.path / "best_controller.pt")
+        summary = {"status": "finished", "task": job.task, "algo": self.cls.name, "seed": job.seed,
+                   "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
+                   "best_train_score": self.rows[-1].get("best_score") if self.rows else None,
+                   "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),
+                   "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": self.step,
+                   "wall_time": self.wall_time(),
+                   "best_body": None if body is None else np.asarray(body).tolist()}
+        summary.update(self.algo.summary())  # what an algorithm keeps beside its final score
+        atomic_write_json(rd.summary_path, summary)
+        self.emit("finish", summary)
+        return summary
+
+    # ---- close
+    def close(self, stopped: bool = False) -> None:
+        if self.executor is not None:
+            self.executor.stop() if stopped else self.executor.close()
+            self.executor = None
+        if self.locked:
+            self.rd.unlock()
+            self.locked = False
+
+
+def run_job(job: Job, reporters=None) -> dict:
+    """Run (or resume, or skip) one job; returns its outcome. ``reporters``: observers of the run besides
+    its progress rows, log file and checkpoints (default: warnings printed)."""
     rd = RunDir(job.path)
     try:
         config = job_config(job)
@@ -308,101 +409,16 @@ def run_job(job: Job, report=None) -> dict:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
     if state == "finished":
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
+    extra = [PrintWarnings()] if reporters is None else list(reporters)
+    run = JobRun(job, [ProgressRows(), *([LogFile(job.log)] if job.log else []), *extra,
+                       Checkpoints(job.checkpoint_interval)])
     try:
-        rd.lock()
+        run.open(state, config)
+        run.loop()
+        summary = run.finish()
+        return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except LockedError as exc:
         return {"job": job.key, "status": "locked", "message": str(exc), "run_dir": str(rd.path)}
-    pool = None
-    try:
-        cls = resolve_algorithm(job.algo)
-        task = resolve_task(job.task)
-        cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
-        budget = config["budget"]
-        mapper, pool = _mapper(job)
-        ctx = Context(task, budget, job.scale, mapper=mapper, device=job.device)
-        ctx.chunk = max(1, int(job.workers))
-        algo = cls(task, cfg, job.seed, ctx)  # before any file is written: a late bad value leaves nothing
-        if state == "new":
-            for stale in (rd.progress_path, rd.summary_path):
-                stale.unlink(missing_ok=True)
-            atomic_write_json(rd.config_path, config)
-        rows, step, wall0 = [], 0, 0.0
-        if state == "resume":
-            payload = rd.load_latest_checkpoint(warn=lambda m: _warn(report, job, m))
-            if payload is not None:
-                algo.load_state_dict(payload["algo"])
-                ctx._spent_closed, ctx.units = payload["spent"], payload["units"]
-                ctx.largest_unit = payload.get("largest_unit", 0)
-                step, wall0 = payload["step"], payload["wall_time"]
-                ctx.resume_partial(payload.get("partial") or {})  # a step checkpointed while it ran
-                rows = rd.read_progress()[:payload["n_rows"]]
-                found = [int(float(r.get("step") or 0)) for r in rows]
-                if found != list(range(1, payload["n_rows"] + 1)):
-                    raise ValueError(
-                        f"{rd.progress_path} does not match the checkpoint of step {step}: the checkpoint needs "
-                        f"rows for steps 1-{payload['n_rows']}, the file has {len(found)} row(s)"
-                        f"{' (steps ' + _ranges(found) + ')' if found else ''}; restore the file (e.g. from git) "
-                        f"or delete {rd.path} to start the run again")
-                log_line(job, f"resumed at step {step} ({ctx.spent} env steps)")
-            else:
-                rows = []
-        if not rows:
-            log_line(job, f"started (scale {job.scale}, budget {budget} env steps)")
-        rd.write_progress(rows)
-        start = time.perf_counter() - wall0
-        clock = {"last": time.perf_counter()}  # when the last checkpoint was written
-        if report:
-            report(job.key, ctx.spent, budget)
-        idle = 0  # steps in a row that spent no env step: a run that can never finish
-        while not ctx.exhausted and not algo.finished:
-            t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
-            ctx.begin_step()
-            if algo.partial_steps:  # checkpoints between the step's trainings: the state it started from
-                ctx.on_chunk = _mid_step_checkpoint(rd, ctx, job.checkpoint_interval, clock, {
-                    "algo": copy.deepcopy(algo.state_dict()), "spent": ctx.spent, "units": ctx.units,
-                    "largest_unit": ctx.largest_unit, "step": step, "n_rows": len(rows)}, start)
-            rec = algo.step()
-            ctx.end_step()
-            step += 1
-            idle = idle + 1 if ctx.spent == s0 else 0
-            if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
-                ctx.unit_done(ctx.spent - s0)
-            now = time.perf_counter()
-            row = {"step": step, "env_steps": ctx.spent, "wall_time": round(now - start, 3),
-                   "steps_per_s": (ctx.spent - s0) / max(now - t0, 1e-9), "units": ctx.units}
-            row.update({k: v for k, v in rec.items() if k not in row})
-            rows.append(row)
-            rd.write_progress(rows)
-            log_line(job, _progress_text(row, budget))
-            if idle >= MAX_IDLE_STEPS:
-                raise ValueError(f"{idle} steps in a row spent no env step, so the budget can never "
-                                 f"be spent; check the settings (--set {_fmt_sets(job.overrides) or '...'})")
-            if report:
-                report(job.key, ctx.spent, budget)
-            if now - clock["last"] >= job.checkpoint_interval or ctx.exhausted or algo.finished:
-                rd.save_checkpoint(step, {"algo": algo.state_dict(), "spent": ctx.spent, "units": ctx.units,
-                                          "largest_unit": ctx.largest_unit,
-                                          "step": step, "wall_time": now - start, "n_rows": len(rows)})
-                clock["last"] = time.perf_counter()
-        body, controller = algo.best()
-        from .bodies import save_body
-        if body is None:  # no valid body found: every test episode ends at once with reward 0
-            returns = [0.0] * TEST_EPISODES
-        else:
-            returns = test_controller(task, body, controller)
-            save_body(body, rd.path / "best_body.json")
-            controller.save(rd.path / "best_controller.pt")
-        summary = {"status": "finished", "task": job.task, "algo": cls.name, "seed": job.seed, "scale": job.scale,
-                   "final_score": float(np.mean(returns)), "test_returns": returns,
-                   "best_train_score": rows[-1].get("best_score") if rows else None,
-                   "env_steps": ctx.spent, "budget": budget, "overshoot": max(ctx.spent - budget, 0),
-                   "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": step,
-                   "wall_time": time.perf_counter() - start,
-                   "best_body": None if body is None else np.asarray(body).tolist()}
-        summary.update(algo.summary())  # what an algorithm keeps beside its final score
-        atomic_write_json(rd.summary_path, summary)
-        log_line(job, f"finished: final score {summary['final_score']:.4f}")
-        return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except ValueError as exc:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
     except Exception as exc:  # keep the other jobs going; the traceback goes to the run directory
@@ -410,14 +426,10 @@ def run_job(job: Job, report=None) -> dict:
         return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} "
                 f"(traceback in {rd.path / 'error.txt'})", "run_dir": str(rd.path)}
     except BaseException:  # stopped (Ctrl-C, SIGTERM): stop the job's own workers at once
-        if pool is not None:
-            stop_pool(pool)
-            pool = None
+        run.close(stopped=True)
         raise
     finally:
-        if pool is not None:
-            pool.shutdown()
-        rd.unlock()
+        run.close()
 
 
 MAX_IDLE_STEPS = 20
@@ -444,16 +456,14 @@ def _plain(d):
     return json.loads(json.dumps(d))
 
 
-def _warn(report, job, message):
-    if report is not None:
-        report(job.key, None, message)
-    else:
-        print(f"warning: {job.key}: {message}")
-
-
 # ---------------------------------------------------------------------------------------- many jobs
 def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", progress: bool = True) -> list[dict]:
-    """Run jobs, ``n_parallel`` at a time, with progress bars; returns each job's outcome in order."""
+    """Run jobs, ``n_parallel`` at a time (``executor`` "local": in this process or a process pool;
+    "ray": Ray tasks), with progress bars; returns each job's outcome in order.
+
+    With Ray each job writes its run directory on the node that runs it, so ``--results`` must be
+    storage that every node sees at the same path (a shared file system): each job checks that it
+    sees a marker the head wrote there, and fails with a clear message if not."""
     from tqdm import tqdm
 
     todo = [j for j in jobs if not RunDir(j.path).is_finished()]  # (plan_jobs checked their settings)
@@ -466,25 +476,31 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
                    disable=not progress, position=0)
     bars, spent = {}, {k: 0 for k in budgets}
 
-    def report(key, value, total_or_msg):
-        if value is None:  # a warning
-            tqdm.write(f"warning: {key}: {total_or_msg}")
+    def handle(kind, key, *data):
+        if kind == "warning":
+            tqdm.write(f"warning: {key}: {data[0]}")
             return
+        value, total = data
         if key not in bars:
-            bars[key] = tqdm(total=total_or_msg, unit="step", unit_scale=True, desc=key, leave=False,
+            bars[key] = tqdm(total=total, unit="step", unit_scale=True, desc=key, leave=False,
                              disable=not progress, position=len(bars) + 1)
         bars[key].n = min(value, bars[key].total)
         bars[key].refresh()
         overall.update(min(value, budgets[key]) - spent[key])
         spent[key] = min(value, budgets[key])
 
+    ex = make_executor(executor, n_parallel)
     try:
-        if executor == "ray":
-            results = _run_ray(todo, report)
-        elif n_parallel <= 1:
-            results = [run_job(j, report) for j in todo]
-        else:
-            results = _run_pool(todo, n_parallel, report)
+        sink = ex.sink(handle)
+        shared = mark_shared_results(todo) if executor == "ray" else None
+        results = ex.map(_run_job_task, [{"job": j, "sink": sink, "shared": shared} for j in todo],
+                         on_error=lambda i, exc: {"job": todo[i].key, "status": "failed",
+                                                  "message": f"{exc.__class__.__name__}: {exc}",
+                                                  "run_dir": str(todo[i].path)})
+        ex.close()
+    except BaseException:  # Ctrl-C or SIGTERM in the parent: no worker outlives it
+        ex.stop()
+        raise
     finally:
         for b in bars.values():
             b.close()
@@ -494,76 +510,45 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     return [outcomes[j.key] for j in jobs]
 
 
-def _run_pool(jobs, n_parallel, report):
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    ctx = mp.get_context("spawn")
-    manager = ctx.Manager()
-    queue = manager.Queue()
-    pool = ProcessPoolExecutor(n_parallel, mp_context=ctx, initializer=_worker_init)
-    try:
-        futures = [pool.submit(_run_job_reporting, j, queue) for j in jobs]
-        while not all(f.done() for f in futures):
-            _drain(queue, report)
-            time.sleep(0.2)
-        _drain(queue, report)
-        results = []
-        for j, f in zip(jobs, futures):
-            try:
-                results.append(f.result())
-            except Exception as exc:  # the worker process died
-                results.append({"job": j.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc}",
-                                "run_dir": str(j.path)})
-        pool.shutdown()
-    except BaseException:  # Ctrl-C or SIGTERM in the parent: no worker outlives it
-        stop_pool(pool)
-        raise
-    finally:
-        manager.shutdown()
-    return results
-
-
-def _run_job_reporting(job, queue):
-    return _in_worker(run_job, job, report=lambda *a: queue.put(a))
-
-
-def _drain(queue, report):
-    while True:
+def _run_job_task(job, sink, shared=None):
+    if shared is not None:
         try:
-            item = queue.get_nowait()
-        except Exception:
-            return
-        report(*item)
+            check_shared_results(job, shared)
+        except ValueError as exc:
+            return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(job.path)}
+    return run_job(job, reporters=[Progress(sink)])
 
 
-def _run_ray(jobs, report):
-    import ray
-    from ray.util.queue import Queue
+SHARED_MARKER = ".cuco-bench-head"
 
-    if not ray.is_initialized():
-        ray.init(address=os.environ.get("RAY_ADDRESS") or None, include_dashboard=False,
-                 log_to_driver=False, ignore_reinit_error=True)
-    queue = Queue()
 
-    @ray.remote(num_cpus=1)
-    def remote_job(job, queue):
-        _worker_init()  # Ray gives each task one CPU: numba's threads must not oversubscribe it
-        return run_job(job, report=lambda *a: queue.put(a))
+def mark_shared_results(jobs) -> str:
+    """Write a marker with a fresh token into each results directory of ``jobs`` (on the head); returns
+    the token, which :func:`check_shared_results` looks for where the job runs."""
+    import uuid
+    token = uuid.uuid4().hex
+    for results in {Path(j.results) for j in jobs}:
+        atomic_write_json(results / SHARED_MARKER, {"token": token, "host": os.uname().nodename})
+    return token
 
-    refs = [remote_job.remote(j, queue) for j in jobs]
-    pending = list(refs)
-    while pending:
-        _, pending = ray.wait(pending, timeout=0.2)
-        while not queue.empty():
-            report(*queue.get())
-    while not queue.empty():
-        report(*queue.get())
-    return ray.get(refs)
+
+def check_shared_results(job: Job, token: str) -> None:
+    """``ValueError`` unless this node sees the head's marker in the job's results directory: a Ray
+    node that does not share the file system would write the run where the user never sees it."""
+    import json
+    marker = Path(job.results) / SHARED_MARKER
+    try:
+        ok = json.loads(marker.read_text()).get("token") == token
+    except (OSError, ValueError, AttributeError):
+        ok = False
+    if not ok:
+        raise ValueError(f"the results directory {job.results!r} is not shared with the Ray node "
+                         f"{os.uname().nodename!r} that runs {job.key}: with --executor ray, --results must be "
+                         "a shared file system mounted at the same path on every node (e.g. NFS)")
 
 
 def default_workers(jobs: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(jobs, 1))
 
 
-__all__ = ["Job", "parse_seeds", "plan_jobs", "run_job", "run_jobs", "test_controller"]
+__all__ = ["Job", "JobRun", "Reporter", "parse_seeds", "plan_jobs", "run_job", "run_jobs", "test_controller"]

@@ -3,7 +3,9 @@
 ``python -m reports.campaign`` (``make campaign-report``) writes ``reports/out/paper/``:
 
 - ``cuco_pusher_stages.png``: CuCo's deterministic evaluation against the iteration of each curriculum
-  stage, beside the four official runs' curves of the same stage (``reports/data/official_cuco_pusher.csv``);
+  stage, beside the four official runs' curves of the same stage (``reports/data/official_cuco_pusher.csv``)
+  and our first run's, whose control tokens were normalised with statistics pooled over cells
+  (``reports/data/cuco_pusher_seed0_pooled_tokens.csv``, superseded);
 - ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, with the
   paper's GA result as a band;
 - ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
@@ -25,16 +27,18 @@ from pathlib import Path
 from .paper import METHOD_NAMES, METHODS, TABLE1
 
 OFFICIAL = Path(__file__).with_name("data") / "official_cuco_pusher.csv"
+# our first run, before the control tokens were normalised per cell as the official's are (superseded)
+POOLED = Path(__file__).with_name("data") / "cuco_pusher_seed0_pooled_tokens.csv"
 SOURCE = "ModularEvoGym, examples/saved_data/Pusher-v0/CuCo_Pusher-v0_seed_*/stage_*/fitness_log*.csv"
 
 
 def official_runs(path=OFFICIAL) -> dict:
-    """seed -> stage size -> list of (iteration, eval_score, seconds) from the official logs."""
+    """seed -> stage size -> list of (iteration, eval_score, training episodes so far) from the official logs."""
     out: dict = {}
     with open(path) as f:
         for row in csv.DictReader(line for line in f if not line.startswith("#")):
             out.setdefault(int(row["seed"]), {}).setdefault(int(row["stage_size"]), []).append(
-                (int(row["iteration"]), float(row["eval_score"]), float(row["seconds"])))
+                (int(row["iteration"]), float(row["eval_score"]), int(row["episodes"])))
     return out
 
 
@@ -97,11 +101,19 @@ def draw_cuco(run, official, out):
     sizes = [3, 5, 7]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
     ours = cuco_stages(run) if run else {}
+    pooled = []
+    if POOLED.exists():
+        with open(POOLED) as f:
+            pooled = list(csv.DictReader(f))
     for ax, size in zip(axes, sizes):
         for seed, stages in sorted(official.items()):
             pts = stages.get(size, [])
             ax.plot([p[0] for p in pts], [p[1] for p in pts], color="0.6", lw=0.9,
                     label="official (4 seeds)" if seed == min(official) else None)
+        old = cuco_stages({"rows": pooled}).get(size, []) if pooled else []
+        if old:
+            ax.plot([p[0] for p in old], [p[1] for p in old], color="C1", lw=1.0, ls="--",
+                    label="ours before the per-cell token statistics (seed 0, superseded)")
         pts = ours.get(size, [])
         if pts:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], color="C0", lw=1.6, label="ours (seed 0)")
@@ -160,12 +172,12 @@ def pusher_table(runs: dict, official: dict) -> str:
             far = progress_text(run)
         lines.append(f"| {METHOD_NAMES[m]} | {ours} | {far} | {mean:.2f} ± {se:.2f} |")
     lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
-              f"source: {SOURCE}), with their hours per stage:", "",
-              "| seed | 3x3 | 5x5 | 7x7 | hours per stage |", "|---|---|---|---|---|"]
+              f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",
+              "| seed | 3x3 | 5x5 | 7x7 | training episodes per stage |", "|---|---|---|---|---|"]
     for seed, stages in sorted(official.items()):
         ends = [stages[s][-1] for s in (3, 5, 7)]
         lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
-                     " / ".join(f"{e[2] / 3600:.1f}" for e in ends) + " |")
+                     " / ".join(f"{e[2]:,}" for e in ends) + " |")
     run = runs.get("cuco")
     if run:
         stages = cuco_stages(run)

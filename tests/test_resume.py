@@ -9,7 +9,7 @@ import pytest
 
 import cuco_bench.runner as runner
 from cuco_bench.registry import algorithm_names, resolve_algorithm
-from cuco_bench.runner import Job, run_job
+from cuco_bench.runner import Job, Reporter, run_job
 from cuco_bench.store import RunDir
 
 TIMING = {"wall_time", "steps_per_s", "rollout_s", "update_s"}  # the only columns allowed to differ
@@ -21,15 +21,15 @@ class Killed(BaseException):
     progress row of the step is written, the step is not checkpointed)."""
 
 
-def kill_after(n_steps):
-    calls = {"n": -1}  # the runner reports once before its first step
+class KillAfter(Reporter):
+    """Kills the run once step ``n`` has run and written its progress row, before its checkpoint."""
 
-    def report(key, spent, budget):
-        calls["n"] += 1
-        if calls["n"] == n_steps:
+    def __init__(self, n):
+        self.n = n
+
+    def step(self, run, row):
+        if run.step == self.n:
             raise Killed
-
-    return report
 
 
 def plan(algo):
@@ -62,7 +62,7 @@ def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupt
 
     here = tmp_path / "here"
     with pytest.raises(Killed):
-        run_job(Job(results=str(here), **kw), report=kill_after(2))  # killed in step 2, checkpoint at 1
+        run_job(Job(results=str(here), **kw), reporters=[KillAfter(2)])  # killed in step 2, checkpoint at 1
     assert not RunDir(Job(results=str(here), **kw).path).summary_path.exists()
     # committed, and cloned on another machine
     git("init", "-q", cwd=here)

@@ -290,15 +290,27 @@ def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch):
     import sys
     import types
 
-    from cuco_bench import runner
+    from cuco_bench import executors
 
     monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)
     sent = []
-    monkeypatch.setattr(runner.os, "kill", lambda pid, sig: sent.append((pid, sig)))
-    runner.catch_stops_in_callbacks()
-    runner.catch_stops_in_callbacks()  # once is enough
-    sys.unraisablehook(types.SimpleNamespace(exc_value=runner.Stopped("signal 15")))
+    monkeypatch.setattr(executors.os, "kill", lambda pid, sig: sent.append((pid, sig)))
+    executors.catch_stops_in_callbacks()
+    executors.catch_stops_in_callbacks()  # once is enough
+    sys.unraisablehook(types.SimpleNamespace(exc_value=executors.Stopped("signal 15")))
     deadline = time.time() + 5
     while not sent and time.time() < deadline:
         time.sleep(0.01)
     assert sent == [(os.getpid(), signal.SIGTERM)]
+
+
+def test_a_ray_node_without_the_shared_results_directory_refuses_the_job(tmp_path):
+    from cuco_bench.runner import check_shared_results, mark_shared_results
+    job = Job("walker", "random-search", 0, "smoke", str(tmp_path / "shared"))
+    token = mark_shared_results([job])
+    check_shared_results(job, token)                  # a node that shares the file system: fine
+    elsewhere = Job("walker", "random-search", 0, "smoke", str(tmp_path / "not-shared"))
+    with pytest.raises(ValueError, match="not shared with the Ray node .*shared file system"):
+        check_shared_results(elsewhere, token)
+    with pytest.raises(ValueError, match="not shared"):  # an old marker of another run
+        check_shared_results(job, "another token")

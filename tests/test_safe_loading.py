@@ -180,13 +180,16 @@ def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
     class Stop(Exception):
         pass
 
-    def report(key, value, extra):
-        if value is None:  # a warning
-            warnings.append(extra)
-            return
-        raise Stop("the run started: enough")  # it starts afresh; no need to train anything
+    from cuco_bench.runner import Reporter
 
-    out = run_job(job, report=report)
+    class Watch(Reporter):
+        def warning(self, run, message):
+            warnings.append(message)
+
+        def start(self, run):
+            raise Stop("the run started: enough")  # it starts afresh; no need to train anything
+
+    out = run_job(job, reporters=[Watch()])
     assert evil.untouched(), "resuming the run ran the crafted checkpoint's code"
     assert out["status"] == "failed" and "Stop" in out["message"]  # it went on from scratch, and was stopped
     assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]

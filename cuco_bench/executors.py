@@ -1,0 +1,261 @@
+"""Where work runs: in this process, in a pool of worker processes, or as Ray tasks, behind one
+interface (:class:`Executor`) that the runner uses at both of its levels: for the jobs of a
+``cuco-bench run`` and for the controller trainings of a population method's generation.
+
+``executor.map(fn, kwargs_list)`` returns ``[fn(**kw) for kw in kwargs_list]`` in order, calling
+``poll()`` while it waits. ``executor.sink(handler)`` gives the tasks a picklable callable whose
+calls reach ``handler`` in this process (directly for the inline executor, through a queue that
+``map`` drains for the others): how a job in a worker reports progress to the bars of its parent.
+
+Workers run one thread each (:func:`worker_init`): the pool is the parallelism. Stopping: Ctrl-C
+and SIGTERM become :class:`Stopped`, which unwinds a job's cleanup (its lock is released), and a pool
+is stopped at once (:meth:`ProcessPool.stop`), no worker outliving its parent.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+class Stopped(BaseException):
+    """A runner or worker told to stop (Ctrl-C, SIGTERM): not an ``Exception``, so it unwinds
+    through the job's cleanup without being reported as the job's failure."""
+
+
+_IN_WORKER = False  # this process is a pool worker
+_IN_WORK = False    # a worker process is inside a task (its cleanup must run)
+
+
+def stop_on_signal(signum, frame):
+    """The SIGTERM handler of the command line and its workers: raise :class:`Stopped` (an idle
+    worker just exits: it has nothing to clean up)."""
+    if _IN_WORKER and not _IN_WORK:
+        os._exit(128 + signum)
+    raise Stopped(f"signal {signum}")
+
+
+def catch_stops_in_callbacks():
+    """A stop raised while Python code runs as a C callback (numba's compiler calls back into
+    llvmlite while it compiles a kernel) cannot unwind: Python prints "Exception ignored" with a
+    traceback and goes on. Such a stop is signalled again instead, silently, until it lands in
+    ordinary code (as SIGTERM, which the runner and its workers both turn into :class:`Stopped`)."""
+    import signal
+    import sys
+    import threading
+
+    default = sys.unraisablehook
+    if getattr(default, "resignals_stops", False):
+        return
+
+    def hook(u):
+        if not isinstance(u.exc_value, (Stopped, KeyboardInterrupt)):
+            return default(u)
+        while True:  # from another thread, a moment later: a signal sent from here would be handled here
+            try:
+                threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGTERM)).start()
+                return
+            except (Stopped, KeyboardInterrupt):  # one more stop came in meanwhile: still one re-signal
+                continue
+
+    hook.resignals_stops = True
+    sys.unraisablehook = hook
+
+
+def worker_init():
+    """One core per worker process: the pool is the parallelism. Several processes each running
+    numba's and torch's thread pools on the same cores slow each other down many times over.
+
+    Signals: Ctrl-C reaches every process of the terminal's group, so a worker ignores SIGINT and
+    leaves the stopping to its parent; SIGTERM (what the parent sends to stop it) unwinds the worker
+    like an exception, so a job in it releases its run's lock on the way out."""
+    import signal
+
+    import numba
+    import torch
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
+    global _IN_WORKER
+    _IN_WORKER = True
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, stop_on_signal)
+    catch_stops_in_callbacks()
+
+
+def _in_worker(fn, kw):
+    """Run ``fn(**kw)`` in a pool worker so that a SIGTERM unwinds it (cleanup runs) and then ends the worker."""
+    global _IN_WORK
+    _IN_WORK = True
+    try:
+        return fn(**kw)
+    except Stopped:
+        os._exit(143)
+    finally:
+        _IN_WORK = False
+
+
+def _results(futures_or_refs, get, on_error):
+    out = []
+    for i, f in enumerate(futures_or_refs):
+        try:
+            out.append(get(f))
+        except Exception as exc:
+            if on_error is None:
+                raise
+            out.append(on_error(i, exc))
+    return out
+
+
+class Executor:
+    """Runs tasks ``fn(**kw)``; see the module docstring."""
+
+    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+        """``[fn(**kw) for kw in kwargs_list]``, in order. ``poll()`` is called while waiting;
+        ``on_error(i, exc)`` gives the result of a task that raised (None: the error propagates)."""
+        raise NotImplementedError
+
+    def sink(self, handler):
+        """A picklable callable for the tasks: ``sink(*item)`` calls ``handler(*item)`` here."""
+        return handler
+
+    def close(self) -> None:
+        """Release the workers, letting what runs finish."""
+
+    def stop(self) -> None:
+        """Stop now: running tasks are ended, queued ones dropped."""
+        self.close()
+
+    def __call__(self, fn, kwargs_list):  # the mapper a Context takes
+        return self.map(fn, kwargs_list)
+
+
+class Inline(Executor):
+    """In this process, one task after the other."""
+
+    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+        out = []
+        for i, kw in enumerate(kwargs_list):
+            try:
+                out.append(fn(**kw))
+            except Exception as exc:
+                if on_error is None:
+                    raise
+                out.append(on_error(i, exc))
+        return out
+
+
+class _QueueSink:
+    def __init__(self, queue):
+        self.queue = queue
+
+    def __call__(self, *item):
+        self.queue.put(item)
+
+
+class ProcessPool(Executor):
+    """``workers`` spawned processes of one thread each."""
+
+    def __init__(self, workers: int):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        self._mp = mp.get_context("spawn")
+        self.pool = ProcessPoolExecutor(int(workers), mp_context=self._mp, initializer=worker_init)
+        self._manager = self._queue = self._handler = None
+
+    def sink(self, handler):
+        if self._manager is None:
+            self._manager = self._mp.Manager()
+            self._queue = self._manager.Queue()
+        self._handler = handler
+        return _QueueSink(self._queue)
+
+    def _drain(self):
+        while self._queue is not None:
+            try:
+                item = self._queue.get_nowait()
+            except Exception:
+                return
+            self._handler(*item)
+
+    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+        from concurrent.futures import wait
+        futures = [self.pool.submit(_in_worker, fn, kw) for kw in kwargs_list]
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.2)
+            self._drain()
+            if poll is not None:
+                poll()
+        self._drain()
+        return _results(futures, lambda f: f.result(), on_error)
+
+    def close(self) -> None:
+        self.pool.shutdown()
+        if self._manager is not None:
+            self._manager.shutdown()
+            self._manager = None
+
+    def stop(self) -> None:
+        """Its workers are terminated (SIGTERM, then SIGKILL after 10 s), not waited for, and the pool
+        is shut down without running what was queued."""
+        procs = list(getattr(self.pool, "_processes", {}).values())
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in procs:
+            proc.join(10)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(5)
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        if self._manager is not None:
+            self._manager.shutdown()
+            self._manager = None
+
+
+def _ray_task(fn, kw):
+    worker_init()  # Ray gives each task one CPU: numba's and torch's threads must not oversubscribe it
+    return fn(**kw)
+
+
+class Ray(Executor):
+    """Ray tasks of one CPU each, on the cluster at ``RAY_ADDRESS`` (or a local Ray started here)."""
+
+    def __init__(self):
+        import ray
+        if not ray.is_initialized():
+            ray.init(address=os.environ.get("RAY_ADDRESS") or None, include_dashboard=False,
+                     log_to_driver=False, ignore_reinit_error=True)
+        self._ray = ray
+        self._remote = ray.remote(num_cpus=1)(_ray_task)
+        self._queue = self._handler = None
+
+    def sink(self, handler):
+        from ray.util.queue import Queue
+        if self._queue is None:
+            self._queue = Queue()
+        self._handler = handler
+        return _QueueSink(self._queue)
+
+    def _drain(self):
+        while self._queue is not None and not self._queue.empty():
+            self._handler(*self._queue.get())
+
+    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+        refs = [self._remote.remote(fn, kw) for kw in kwargs_list]
+        pending = list(refs)
+        while pending:
+            _, pending = self._ray.wait(pending, timeout=0.2)
+            self._drain()
+            if poll is not None:
+                poll()
+        self._drain()
+        return _results(refs, self._ray.get, on_error)
+
+
+def make_executor(kind: str = "local", workers: int = 1) -> Executor:
+    """``local`` with one worker: :class:`Inline`; ``local``: a :class:`ProcessPool`; ``ray``: :class:`Ray`."""
+    if kind == "ray":
+        return Ray()
+    if kind != "local":
+        raise ValueError(f"unknown executor {kind!r}; valid executors: local, ray")
+    return Inline() if int(workers) <= 1 else ProcessPool(workers)
