@@ -13,7 +13,10 @@ def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
     """Write ``fig`` to ``out/name.png`` and ``out/name.pdf`` (each via a temporary file), then close it."""
     import matplotlib.pyplot as plt
 
-    paths = [atomic_write(Path(out) / f"{name}.{ext}", lambda tmp, ext=ext: fig.savefig(tmp, dpi=dpi, format=ext))
+    # no creation date in the PDF, so regenerating a figure from the same runs gives the same bytes
+    meta = {"png": None, "pdf": {"CreationDate": None}}
+    paths = [atomic_write(Path(out) / f"{name}.{ext}",
+                          lambda tmp, ext=ext: fig.savefig(tmp, dpi=dpi, format=ext, metadata=meta[ext]))
              for ext in ("png", "pdf")]
     plt.close(fig)
     return paths
