@@ -93,9 +93,10 @@ def _in_worker(fn, kw):
         _IN_WORK = False
 
 
-def _results(futures_or_refs, get, on_error):
+def _results(items, get, on_error):
+    """``[get(item) for item in items]``; ``on_error(i, exc)`` stands in for an item whose ``get`` raised."""
     out = []
-    for i, f in enumerate(futures_or_refs):
+    for i, f in enumerate(items):
         try:
             out.append(get(f))
         except Exception as exc:
@@ -132,15 +133,7 @@ class Inline(Executor):
     """In this process, one task after the other."""
 
     def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
-        out = []
-        for i, kw in enumerate(kwargs_list):
-            try:
-                out.append(fn(**kw))
-            except Exception as exc:
-                if on_error is None:
-                    raise
-                out.append(on_error(i, exc))
-        return out
+        return _results(kwargs_list, lambda kw: fn(**kw), on_error)
 
 
 class _QueueSink:
