@@ -376,6 +376,10 @@ def main(argv=None) -> int:
     catch_stops_in_callbacks()
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # the output went to a pipe that closed early (| head): not an error
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except ValueError as exc:  # bad input: one line naming the value and what would be valid
         print(f"cuco-bench: error: {exc}", file=sys.stderr)
         return 2

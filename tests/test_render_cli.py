@@ -42,3 +42,14 @@ def test_bench_sim_json_lines():
 def test_cli_bad_input_is_one_clear_line():
     r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "nope"], capture_output=True, text=True)
     assert r.returncode != 0 and "invalid choice: 'nope'" in r.stderr
+
+
+def test_output_into_a_pipe_that_closed_is_not_an_error():
+    """``cuco-bench algorithms | head -1``: the reader goes away; no traceback, exit 0."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, "-m", "cuco_bench", "algorithms"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()  # before the command writes anything: its first print meets a closed pipe
+    err = p.stderr.read().decode()
+    assert p.wait() == 0 and "Traceback" not in err, err
