@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train one body's controller with PPO (the baselines' inner loop)",
                         description="Train an MLP controller for BODY on TASK with PPO at a scale: the inner "
-                                    "loop of the population baselines at that scale (paper: EvoGym's 1000 updates "
+                                    "loop of the population baselines at that scale (paper: EvoGym's 1001 updates "
                                     "of 4 x 128 steps; the others: cuco-bench scales), and save it for "
                                     "'rollout --controller'.")
     tr.add_argument("--task", required=True, help="task name, e.g. walker")

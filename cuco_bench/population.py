@@ -29,7 +29,7 @@ def result_from_state(d) -> ControllerResult | None:
 class PopulationConfig(AlgoConfig):
     pop_size: int = 12               # robots per generation (paper §5.1)
     controller_scale: str = "paper"  # the scale whose inner PPO trains each robot (cuco_bench.scales.TABLE)
-    controller_updates: int = 1000   # PPO updates per robot (the scale's, unless set)
+    controller_updates: int = 1001   # PPO updates per robot (the scale's, unless set; paper: EvoGym's 0..1000)
 
     LIMITS = {"pop_size": (1, None), "controller_updates": (1, None)}
     CHOICES = {"controller_scale": SCALES}

@@ -33,7 +33,9 @@ class Scale:
 
 # calibrated on a 2-core machine (README, "Scales"): Table 1 (8 tasks x 5 methods x 3 seeds) takes some
 # hours at small and about a day at medium; at small a run's budget trains about 24 robots (two
-# generations of 12), at medium about 48; paper: EvoGym's 1000 updates per robot (512k steps)
+# generations of 12), at medium about 48; paper: EvoGym's loop, which runs updates j = 0..1000 (its
+# termination test, j >= 1000, comes after the update and the evaluation of j): 1001 updates per robot,
+# the last one evaluated
 TABLE = {
     "smoke": Scale(iterations_per_stage=1, cuco_eval_interval=4, controller_updates=4,
                    controller_eval_interval=5, controller_final_eval=True),
@@ -41,7 +43,7 @@ TABLE = {
                    controller_eval_interval=6, controller_final_eval=True),
     "medium": Scale(iterations_per_stage=40, cuco_eval_interval=5, controller_updates=40,
                     controller_eval_interval=10, controller_final_eval=True),
-    "paper": Scale(iterations_per_stage=1000, cuco_eval_interval=10, controller_updates=1000,
+    "paper": Scale(iterations_per_stage=1000, cuco_eval_interval=10, controller_updates=1001,
                    controller_eval_interval=50, controller_final_eval=False),
 }
 

@@ -233,3 +233,14 @@ def test_train_and_replay_from_the_cli(tmp_path):
     r = subprocess.run(cmd + ["train", "--task", "walker", "--body", str(tmp_path / "b.json"), "--set", "epochz=3"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "ControllerConfig has no setting 'epochz'" in r.stderr
+
+
+def test_paper_scale_trains_a_robot_as_evogyms_loop_does():
+    """EvoGym's examples/ppo/run.py runs updates j = 0..1000 (its termination test, j >= 1000, comes after
+    the update and the evaluation of j), so the last update is evaluated: 1001 updates, evaluations after
+    updates 1, 51, ..., 1001 (given two finished training episodes)."""
+    from cuco_bench.rl.controller import evaluation_due
+    cfg = controller_config("paper")
+    assert cfg.num_updates == 1001 and not cfg.final_eval
+    due = [j for j in range(cfg.num_updates) if evaluation_due(j, 10, cfg, 1)]
+    assert due == list(range(0, 1001, 50)) and due[-1] == cfg.num_updates - 1

@@ -27,7 +27,7 @@ class ControllerConfig(PPOConfig):
     """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`,
     how many updates, and when to evaluate (see :func:`train_controller`)."""
 
-    num_updates: int = 1000           # rollouts (policy iterations) in a training run
+    num_updates: int = 1001           # rollouts (policy iterations) in a training run
     eval_interval: int = 50           # deterministic evaluation every this many updates (EvoGym's rule)
     eval_episodes: int = 1
     final_eval: bool = False          # also evaluate after the last update (the smaller scales)
@@ -37,7 +37,7 @@ class ControllerConfig(PPOConfig):
 
     @classmethod
     def preset(cls, scale: str) -> "ControllerConfig":
-        """EvoGym's inner loop (1000 updates of 4 x 128 steps, evaluated every 50 by EvoGym's rule) with
+        """EvoGym's inner loop (updates 0..1000 of 4 x 128 steps, evaluated every 50 by EvoGym's rule) with
         the updates and evaluations of ``scale`` (:data:`cuco_bench.scales.TABLE`)."""
         s = settings(scale)
         return cls(num_updates=s.controller_updates, eval_interval=s.controller_eval_interval,
@@ -126,8 +126,9 @@ def train_controller(task, body, config: ControllerConfig | None = None, seed: i
 
     An evaluation is one deterministic episode (``eval_episodes``) of the current policy with the
     observation statistics frozen, after the updates :func:`evaluation_due` picks: at ``paper`` scale
-    exactly EvoGym's schedule (after update j, 0-indexed, when ``j % 50 == 0`` and two training episodes
-    have finished: updates 51, 101, ..., 951 of 1000, and update 1 if two episodes ended within it), at
+    exactly EvoGym's loop (``examples/ppo/run.py``: updates j = 0..1000, 0-indexed, each followed by an
+    evaluation when ``j % 50 == 0`` and two training episodes have finished, then its termination test
+    ``j >= 1000``: updates 51, 101, ..., 951 and 1001 of 1001, and update 1 if two episodes ended within it), at
     the smaller scales the same rule with their
     ``eval_interval`` plus one evaluation after the last update; at any scale a training that the rule
     gave no evaluation is evaluated after its last update. ``progress(record)``, if given, is called
