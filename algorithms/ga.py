@@ -47,11 +47,11 @@ class GA(PopulationAlgorithm):
         """The robots of the generation that have no controller yet (the survivors keep theirs)."""
         if not self.population:
             self.population = [(b, None) for b in self.draw_unique(self.config.pop_size)]
-        self._todo = [i for i, (_, r) in enumerate(self.population) if r is None]
-        return [self.population[i][0] for i in self._todo]
+        return [b for b, r in self.population if r is None]
 
     def tell(self, bodies, results):
-        for i, r in zip(self._todo, results):
+        todo = [i for i, (_, r) in enumerate(self.population) if r is None]  # what ask() returned
+        for i, r in zip(todo, results):
             self.population[i] = (self.population[i][0], r)
         trained = [(b, r) for b, r in self.population if r is not None]
         trained.sort(key=lambda br: -br[1].fitness)

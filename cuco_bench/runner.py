@@ -224,7 +224,7 @@ class Checkpoints(Reporter):
         return time.perf_counter() - self.last >= self.interval
 
     def _save(self, run, step, payload):
-        run.rd.save_checkpoint(step, {**payload, "wall_time": run.wall_time()})
+        run.rd.save_checkpoint(step, payload)
         self.last = time.perf_counter()
 
     def before_step(self, run):
@@ -235,7 +235,8 @@ class Checkpoints(Reporter):
 
         def between_trainings():
             if self._due():
-                self._save(run, at_start["step"], {**at_start, "partial": run.ctx.partial_state()})
+                self._save(run, at_start["step"], {**at_start, "wall_time": run.wall_time(),
+                                                   "partial": run.ctx.partial_state()})
         run.ctx.on_chunk = between_trainings
 
     def step(self, run, row):
