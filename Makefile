@@ -107,6 +107,6 @@ campaign-pause:  ## pause every campaign process and its workers (kill -STOP to 
 campaign-continue:  ## continue a paused campaign (kill -CONT)
 	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s CONT -- -$$(cat $$f) 2>/dev/null && echo "continued $$f"; done; true
 
-campaign-stop:  ## stop the campaign (its runs resume from their last checkpoint with make campaign)
+campaign-stop:  ## stop the campaign: SIGTERM, on which each run saves a checkpoint of what it has done since its last one; make campaign resumes from there
 	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s CONT -- -$$(cat $$f) 2>/dev/null; \
 		[ -f $$f ] && env kill -s TERM -- -$$(cat $$f) 2>/dev/null && echo "stopped $$f"; done; true

@@ -14,6 +14,7 @@ is stopped at once (:meth:`ProcessPool.stop`), no worker outliving its parent.
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 
@@ -24,14 +25,30 @@ class Stopped(BaseException):
 
 _IN_WORKER = False  # this process is a pool worker
 _IN_WORK = False    # a worker process is inside a task (its cleanup must run)
+_HOLDING = False    # a stop's own cleanup is saving work: a later SIGTERM must not cut it short
 
 
 def stop_on_signal(signum, frame):
     """The SIGTERM handler of the command line and its workers: raise :class:`Stopped` (an idle
-    worker just exits: it has nothing to clean up)."""
+    worker just exits: it has nothing to clean up). While a stop saves its work
+    (:func:`holding_stops`) a further SIGTERM, such as the one a stopping parent sends its workers
+    after the terminal's, is ignored: the stop under way ends the process anyway."""
     if _IN_WORKER and not _IN_WORK:
         os._exit(128 + signum)
+    if _HOLDING:
+        return
     raise Stopped(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def holding_stops():
+    """Inside this block, SIGTERM does not interrupt (the runner saves a stopped run's checkpoint in one)."""
+    global _HOLDING
+    before, _HOLDING = _HOLDING, True
+    try:
+        yield
+    finally:
+        _HOLDING = before
 
 
 def catch_stops_in_callbacks():

@@ -22,7 +22,7 @@ import numpy as np
 from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
 from .scales import budget as scale_budget, check_scale
-from .executors import make_executor
+from .executors import Stopped, holding_stops, make_executor
 from .store import LockedError, RunDir, atomic_write_json, run_dir
 
 TEST_EPISODES = 5
@@ -174,6 +174,9 @@ class Reporter:
     def finish(self, run, summary: dict) -> None:
         """The run finished; ``summary`` is what summary.json holds."""
 
+    def stop(self, run) -> None:
+        """The run is being stopped (Ctrl-C, SIGTERM) before its end, inside a step or between two."""
+
 
 class ProgressRows(Reporter):
     """progress.csv: every row so far, rewritten atomically after each step."""
@@ -212,10 +215,16 @@ class LogFile(Reporter):
 class Checkpoints(Reporter):
     """A checkpoint when ``interval`` seconds have passed since the last one, and at the end; for
     algorithms with ``partial_steps``, also between the trainings of a step (the state the step started
-    from, with the trainings it has finished: a resumed run replays the step and gets them back)."""
+    from, with the trainings it has finished: a resumed run replays the step and gets them back).
+
+    A run stopped by Ctrl-C or SIGTERM (``make campaign-stop``, a cluster's preemption notice) saves
+    what it has done since the last checkpoint before it goes: the end of its last step, or the
+    trainings its step has finished. A SIGKILL loses that, up to ``interval`` seconds of work."""
 
     def __init__(self, interval: float):
         self.interval = float(interval)
+        self.last = time.perf_counter()
+        self.unsaved = None  # (step, payload or a callable giving it): done since the last checkpoint
 
     def start(self, run):
         self.last = time.perf_counter()
@@ -226,6 +235,7 @@ class Checkpoints(Reporter):
     def _save(self, run, step, payload):
         run.rd.save_checkpoint(step, payload)
         self.last = time.perf_counter()
+        self.unsaved = None
 
     def before_step(self, run):
         if not run.algo.partial_steps:
@@ -233,15 +243,26 @@ class Checkpoints(Reporter):
         at_start = {"algo": copy.deepcopy(run.algo.state_dict()), **run.ctx.state_dict(), "step": run.step,
                     "n_rows": len(run.rows)}
 
+        def mid_step():
+            return {**at_start, "wall_time": run.wall_time(), "partial": run.ctx.partial_state()}
+
         def between_trainings():
             if self._due():
-                self._save(run, at_start["step"], {**at_start, "wall_time": run.wall_time(),
-                                                   "partial": run.ctx.partial_state()})
+                self._save(run, at_start["step"], mid_step())
+            else:
+                self.unsaved = (at_start["step"], mid_step)
         run.ctx.on_chunk = between_trainings
 
     def step(self, run, row):
         if self._due() or run.done:
             self._save(run, run.step, run.checkpoint())
+        else:  # a copy: the algorithm's next step changes its state in place
+            self.unsaved = (run.step, copy.deepcopy(run.checkpoint()))
+
+    def stop(self, run):
+        if self.unsaved is not None:
+            step, payload = self.unsaved
+            self._save(run, step, payload() if callable(payload) else payload)
 
 
 class Progress(Reporter):
@@ -283,6 +304,8 @@ class JobRun:
         self.reporters = list(reporters)
         self.executor, self.locked = None, False
         self.rows, self.step, self.resumed_at = [], 0, None
+        self.started = None  # perf_counter at the run's start (after open)
+        self.threads = None  # torch's threads before the job, restored by close
 
     def emit(self, hook: str, *args) -> None:
         for r in self.reporters:
@@ -304,9 +327,15 @@ class JobRun:
     def open(self, state: str, config: dict) -> None:
         """Lock the run directory, build the algorithm, and restore the latest checkpoint (``state``
         "resume") or start afresh ("new")."""
+        import torch
         job, rd = self.job, self.rd
         rd.lock()
         self.locked = True
+        # One torch thread, wherever the job runs (inline for --jobs 1, in a pool worker otherwise, on
+        # any number of cores): a product's sums split over threads come out in a different order, and
+        # one such difference changes every later update. Parallelism is across jobs and --workers.
+        self.threads = torch.get_num_threads()
+        torch.set_num_threads(1)
         self.cls, self.task = resolve_algorithm(job.algo), resolve_task(job.task)
         cfg = self.cls.Config.preset(job.scale).with_overrides(job.overrides)
         self.budget = config["budget"]
@@ -397,6 +426,10 @@ class JobRun:
         if self.locked:
             self.rd.unlock()
             self.locked = False
+        if self.threads is not None:
+            import torch
+            torch.set_num_threads(self.threads)
+            self.threads = None
 
 
 def run_job(job: Job, reporters=None) -> dict:
@@ -426,7 +459,15 @@ def run_job(job: Job, reporters=None) -> dict:
         (rd.path / "error.txt").write_text(traceback.format_exc())
         return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} "
                 f"(traceback in {rd.path / 'error.txt'})", "run_dir": str(rd.path)}
-    except BaseException:  # stopped (Ctrl-C, SIGTERM): stop the job's own workers at once
+    except (Stopped, KeyboardInterrupt):  # Ctrl-C, SIGTERM: save what is unsaved, stop the workers at once
+        try:
+            if run.started is not None:
+                with holding_stops():  # the stopping parent's own SIGTERM to its workers follows at once
+                    run.emit("stop")
+        finally:
+            run.close(stopped=True)
+        raise
+    except BaseException:
         run.close(stopped=True)
         raise
     finally:

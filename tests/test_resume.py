@@ -8,6 +8,7 @@ import subprocess
 import pytest
 
 import cuco_bench.runner as runner
+from cuco_bench.executors import Stopped
 from cuco_bench.registry import algorithm_names, resolve_algorithm
 from cuco_bench.runner import Job, Reporter, run_job
 from cuco_bench.store import RunDir
@@ -125,3 +126,84 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
     assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
         {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+
+
+class StopBefore(Reporter):
+    """A SIGTERM (as ``make campaign-stop`` sends) arriving as step ``n`` starts."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def before_step(self, run):
+        if run.step + 1 == self.n:
+            raise Stopped("signal 15")
+
+
+@pytest.mark.parametrize("algo", ["cuco", "ga"])
+def test_a_stopped_run_saves_what_its_last_checkpoint_lacks_and_resumes_exactly(algo, tmp_path, monkeypatch):
+    """Checkpoints far apart (never due): a run stopped by SIGTERM saves the state of its last step on
+    the way out (CuCo, stopped as its third iteration starts), or the trainings its generation has
+    finished (GA, stopped inside the first generation's second training), and resumes from there to
+    the uninterrupted run's numbers."""
+    import cuco_bench.rl.controller as controller
+
+    overrides, steps = plan(algo)
+    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
+    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides,
+              checkpoint_interval=10 ** 9)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+
+    here = Job(results=str(tmp_path / "here"), **kw)
+    if algo == "ga":
+        real, calls = controller.train_controller, {"n": 0}
+
+        def stopped_in_the_second(**k):
+            calls["n"] += 1
+            if calls["n"] == 2:
+                raise Stopped("signal 15")
+            return real(**k)
+
+        monkeypatch.setattr(controller, "train_controller", stopped_in_the_second)
+        with pytest.raises(Stopped):
+            run_job(here)
+        monkeypatch.setattr(controller, "train_controller", real)
+    else:
+        with pytest.raises(Stopped):
+            run_job(here, reporters=[StopBefore(3)])
+    payload = RunDir(here.path).load_latest_checkpoint()
+    assert payload is not None, "the stop saved no checkpoint"
+    if algo == "ga":
+        assert payload["step"] == 0 and [len(done) for _, done in payload["partial"]["maps"]] == [1]
+    else:
+        assert payload["step"] == 2 and payload["n_rows"] == 2
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    assert out["status"] == "finished", out
+    a, b = RunDir(ref.path), RunDir(here.path)
+    assert rows_without_timing(b) == rows_without_timing(a)
+    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
+    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
+        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+
+
+def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_path, monkeypatch):
+    """A job runs its networks on one torch thread wherever it runs (inline for --jobs 1 on a
+    many-core machine, or in a pool worker), so its numbers are the same either way: on two threads
+    a product's sums come out in another order and the next updates drift apart."""
+    import torch
+
+    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: 2 * 4 * 512)
+    kw = dict(task="climber", algo="cuco", seed=0, scale="smoke", overrides={"num_steps": "512"},
+              checkpoint_interval=0)
+    before = torch.get_num_threads()
+    rows = []
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            job = Job(results=str(tmp_path / f"threads-{threads}"), **kw)
+            assert run_job(job)["status"] == "finished"
+            assert torch.get_num_threads() == threads  # restored after the job
+            rows.append(rows_without_timing(RunDir(job.path)))
+    finally:
+        torch.set_num_threads(before)
+    assert rows[0] == rows[1]

@@ -277,6 +277,9 @@ def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
         def step(self):
             return {"best_score": float("nan"), "eval_score": float("nan"), "best_body": None}
 
+        def state_dict(self):
+            return {}
+
     import sys
     monkeypatch.setattr(sys.modules[__name__], "IdleAlgorithm", Idle)
     monkeypatch.setitem(algorithm_specs(), "idle", f"{__name__}:IdleAlgorithm")
