@@ -110,3 +110,7 @@ campaign-continue:  ## continue a paused campaign (kill -CONT)
 campaign-stop:  ## stop the campaign: SIGTERM, on which each run saves a checkpoint of what it has done since its last one; make campaign resumes from there
 	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s CONT -- -$$(cat $$f) 2>/dev/null; \
 		[ -f $$f ] && env kill -s TERM -- -$$(cat $$f) 2>/dev/null && echo "stopped $$f"; done; true
+	@# wait (up to a minute) until every process of each group is gone: their checkpoints are written then
+	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] || continue; g=$$(cat $$f); \
+		for i in $$(seq 60); do env kill -0 -- -$$g 2>/dev/null || break; sleep 1; done; \
+		env kill -0 -- -$$g 2>/dev/null && echo "$$f: still running after a minute" || echo "$$f: exited"; done; true
