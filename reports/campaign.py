@@ -9,8 +9,8 @@
 - ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, with the
   paper's GA result as a band;
 - ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
-  how far it got (iterations or generations, env steps, hours), and the official CuCo runs' evaluation
-  at the end of each stage.
+  how far it got (iterations or generations, env steps, hours), the wall time of each CuCo stage and
+  GA generation, and the official CuCo runs' evaluation at the end of each stage.
 
 Our numbers come from paper-scale runs only (``--scale paper``); a run still going shows its latest
 evaluation and best score, never a final score.
@@ -73,6 +73,7 @@ def progress_text(run: dict) -> str:
     n = int(_num(last.get("iteration", last.get("generation", last.get("step", 0)))) or 0)
     if unit == "generations":
         n += 1  # generations are counted from 0
+    unit = unit if n != 1 else unit[:-1]
     hours = _num(last.get("wall_time")) / 3600
     return f"{n} {unit}, {spent / 1e6:.2f} M of {budget / 1e6:.1f} M env steps ({100 * spent / budget:.0f} %), {hours:.1f} h"
 
@@ -86,6 +87,22 @@ def cuco_stages(run: dict) -> dict:
         first.setdefault(size, it - 1)
         if not math.isnan(score):
             out.setdefault(size, []).append((it - first[size], score))
+    return out
+
+
+def hours_per(run: dict, key: str) -> list:
+    """[value, steps, hours] per run of equal ``key`` in the progress rows (CuCo's stage ``size``, GA's
+    ``generation``): the wall time its steps took (a resumed run's clock continues from its
+    checkpoint, so the time between sessions is not counted)."""
+    out, before = [], 0.0
+    for r in run["rows"]:
+        value, t = int(_num(r[key])), _num(r["wall_time"])
+        if out and out[-1][0] == value:
+            out[-1][1] += 1
+            out[-1][2] += (t - before) / 3600
+        else:
+            out.append([value, 1, (t - before) / 3600])
+        before = t
     return out
 
 
@@ -178,6 +195,15 @@ def pusher_table(runs: dict, official: dict) -> str:
         ends = [stages[s][-1] for s in (3, 5, 7)]
         lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
                      " / ".join(f"{e[2]:,}" for e in ends) + " |")
+    timed = [(m, k, u) for m, k, u in (("cuco", "size", "stage"), ("ga", "generation", "generation"))
+             if runs.get(m) and runs[m]["rows"]]
+    if timed:
+        lines += ["", "Wall time per stage and per generation, from our progress rows (the time the run was "
+                  "running, on 2-core machines it shared with other work; unfinished ones so far):", ""]
+        for m, key, unit in timed:
+            for value, steps, hours in hours_per(runs[m], key):
+                name = f"{value}x{value} stage" if unit == "stage" else f"generation {value}"
+                lines.append(f"- {METHOD_NAMES[m]} {name}: {steps} step{'s' if steps != 1 else ''}, {hours:.2f} h")
     run = runs.get("cuco")
     if run:
         stages = cuco_stages(run)

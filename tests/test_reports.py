@@ -175,3 +175,27 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
     table = (tmp_path / "out" / "pusher.md").read_text()
     assert "| GA | running | started; its first step has not finished yet |" in table
     assert "| CuCo | running (best so far 0.50) | 2 iterations" in table
+
+
+def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
+    import csv
+
+    from reports.campaign import main as campaign_main
+
+    root = tmp_path / "paper" / "pusher"
+    runs = {"cuco": (["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"],
+                     [[1, 8192, 1800.0, 1, 3, 1, 0.1, 0.1], [2, 16384, 3600.0, 1, 3, 2, "", 0.1],
+                      [3, 24576, 9000.0, 2, 5, 3, 0.2, 0.2]]),
+            "ga": (["step", "env_steps", "wall_time", "generation", "best_score"],
+                   [[1, 6150144, 5400.0, 0, 8.5], [2, 12300288, 12600.0, 1, 9.0]])}
+    for algo, (cols, rows) in runs.items():
+        d = root / algo / "seed-0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+        with open(d / "progress.csv", "w", newline="") as f:
+            csv.writer(f).writerows([cols, *rows])
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "pusher.md").read_text()
+    for line in ["- CuCo 3x3 stage: 2 steps, 1.00 h", "- CuCo 5x5 stage: 1 step, 1.50 h",
+                 "- GA generation 0: 1 step, 1.50 h", "- GA generation 1: 1 step, 2.00 h", "| 2 generations, "]:
+        assert line in table, line
