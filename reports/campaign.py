@@ -78,6 +78,20 @@ def progress_text(run: dict) -> str:
     return f"{n} {unit}, {spent / 1e6:.2f} M of {budget / 1e6:.1f} M env steps ({100 * spent / budget:.0f} %), {hours:.1f} h"
 
 
+def running_text(run: dict) -> str:
+    """An unfinished run's cell: its best score so far; for CuCo, whose best score is its stage's, also
+    the stage it is in and the last evaluation of each stage before it."""
+    last = run["rows"][-1]
+    best = _num(last.get("best_score"))
+    text = f"best so far {best:.2f}" if not math.isnan(best) else ""
+    if "size" in last:
+        size = int(_num(last["size"]))
+        ended = [f"{s}x{s} stage ended at {pts[-1][1]:.2f}" for s, pts in cuco_stages(run).items()
+                 if s != size and pts]
+        text = "; ".join([f"{size}x{size} stage" + (f", {text}" if text else "")] + ended)
+    return f"running ({text})" if text else "running"
+
+
 def cuco_stages(run: dict) -> dict:
     """stage size -> list of (iteration within the stage, eval score) of a CuCo run's evaluations."""
     out: dict = {}
@@ -183,10 +197,7 @@ def pusher_table(runs: dict, official: dict) -> str:
         elif not run["rows"]:  # started, its first step (a GA generation: 12 robots) still under way
             ours, far = "running", progress_text(run)
         else:
-            last = run["rows"][-1]
-            best = _num(last.get("best_score"))
-            ours = f"running (best so far {best:.2f})" if not math.isnan(best) else "running"
-            far = progress_text(run)
+            ours, far = running_text(run), progress_text(run)
         lines.append(f"| {METHOD_NAMES[m]} | {ours} | {far} | {mean:.2f} ± {se:.2f} |")
     lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
               f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",

@@ -174,7 +174,7 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
     assert "| GA | running | started; its first step has not finished yet |" in table
-    assert "| CuCo | running (best so far 0.50) | 2 iterations" in table
+    assert "| CuCo | running (3x3 stage, best so far 0.50) | 2 iterations" in table
 
 
 def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
@@ -197,5 +197,7 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
     for line in ["- CuCo 3x3 stage: 2 steps, 1.00 h", "- CuCo 5x5 stage: 1 step, 1.50 h",
-                 "- GA generation 0: 1 step, 1.50 h", "- GA generation 1: 1 step, 2.00 h", "| 2 generations, "]:
+                 "- GA generation 0: 1 step, 1.50 h", "- GA generation 1: 1 step, 2.00 h", "| 2 generations, ",
+                 # CuCo's best score is its stage's: the cell names the stage and how the last one ended
+                 "| CuCo | running (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
         assert line in table, line
