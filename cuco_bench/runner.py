@@ -202,7 +202,7 @@ class LogFile(Reporter):
     def start(self, run):
         if run.resumed_at is not None:
             self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps)")
-        if not run.rows:
+        else:
             self.line(run, f"started (scale {run.job.scale}, budget {run.budget} env steps)")
 
     def step(self, run, row):

@@ -111,15 +111,20 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     trainings = calls["n"]
 
     calls.update(n=0, die=2)  # killed in the first generation's second training
-    here = Job(results=str(tmp_path / "here"), **kw)
+    log = tmp_path / "campaign.log"
+    here = Job(results=str(tmp_path / "here"), log=str(log), **kw)
     with pytest.raises(Killed):
         run_job(here)
     payload = RunDir(here.path).load_latest_checkpoint()
     assert payload["step"] == 0 and [len(done) for _, done in payload["partial"]["maps"]] == [1]
     calls.update(n=0, die=None)
-    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, log=str(log), **kw))
     assert out["status"] == "finished", out
     assert calls["n"] == trainings - 1  # the finished training came back from the checkpoint
+    # the log tells a start from a resumption, also one before the first progress row
+    events = [line.split(" ", 2)[2] for line in log.read_text().splitlines()]
+    assert events[0].startswith("started (scale smoke") and events[1].startswith("resumed at step 0 (")
+    assert sum(e.startswith("started") for e in events) == 1 and events[-1].startswith("finished")
 
     a, b = RunDir(ref.path), RunDir(here.path)
     assert rows_without_timing(b) == rows_without_timing(a)
