@@ -50,6 +50,15 @@ def rows_without_timing(rd):
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rd.read_progress()]
 
 
+def assert_same_run(ref, other):
+    """The two finished runs' progress rows and summaries are equal but for their timings."""
+    a, b = RunDir(ref.path), RunDir(other.path)
+    assert rows_without_timing(b) == rows_without_timing(a)
+    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
+    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
+        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", algorithm_names())
 def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path,
@@ -76,11 +85,7 @@ def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupt
     out = run_job(resumed)
     assert out["status"] == "finished", out
 
-    a, b = RunDir(ref.path), RunDir(resumed.path)
-    assert rows_without_timing(b) == rows_without_timing(a)
-    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
-    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
-        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+    assert_same_run(ref, resumed)
 
 
 POPULATION = [a for a in algorithm_names() if resolve_algorithm(a).partial_steps]
@@ -126,11 +131,7 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     assert events[0].startswith("started (scale smoke") and events[1].startswith("resumed at step 0 (")
     assert sum(e.startswith("started") for e in events) == 1 and events[-1].startswith("finished")
 
-    a, b = RunDir(ref.path), RunDir(here.path)
-    assert rows_without_timing(b) == rows_without_timing(a)
-    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
-    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
-        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+    assert_same_run(ref, here)
 
 
 class StopBefore(Reporter):
@@ -184,11 +185,7 @@ def test_a_stopped_run_saves_what_its_last_checkpoint_lacks_and_resumes_exactly(
         assert payload["step"] == 2 and payload["n_rows"] == 2
     out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
     assert out["status"] == "finished", out
-    a, b = RunDir(ref.path), RunDir(here.path)
-    assert rows_without_timing(b) == rows_without_timing(a)
-    sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
-    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
-        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+    assert_same_run(ref, here)
 
 
 def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_path, monkeypatch):
