@@ -376,7 +376,7 @@ class JobRun:
         ctx, algo = self.ctx, self.algo
         idle = 0  # steps in a row that spent no env step: a run that can never finish
         while not self.done:
-            t0, s0, u0 = time.perf_counter(), ctx.spent, ctx.units
+            s0, u0 = ctx.spent, ctx.units
             ctx.begin_step()
             self.emit("before_step")
             rec = algo.step()
@@ -385,9 +385,12 @@ class JobRun:
             idle = idle + 1 if ctx.spent == s0 else 0
             if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
                 ctx.unit_done(ctx.spent - s0)
-            now = time.perf_counter()
-            row = {"step": self.step, "env_steps": ctx.spent, "wall_time": round(now - self.started, 3),
-                   "steps_per_s": (ctx.spent - s0) / max(now - t0, 1e-9), "units": ctx.units}
+            wall = time.perf_counter() - self.started
+            # the step's rate over its whole wall time: a step resumed from a checkpoint inside it
+            # began before the resumption (the checkpoint's wall time holds its earlier part)
+            step_wall = wall - (float(self.rows[-1]["wall_time"]) if self.rows else 0.0)
+            row = {"step": self.step, "env_steps": ctx.spent, "wall_time": round(wall, 3),
+                   "steps_per_s": (ctx.spent - s0) / max(step_wall, 1e-9), "units": ctx.units}
             row.update({k: v for k, v in rec.items() if k not in row})
             self.rows.append(row)
             self.emit("step", row)
