@@ -7,6 +7,8 @@ STAMP  := $(VENV)/.installed
 SCALE   ?= small
 SEEDS   ?= 3
 JOBS    ?= 2
+# pytest workers for make test (pytest-xdist): auto = one per core
+TEST_WORKERS ?= auto
 RESULTS ?= results
 # where the reports go: beside the results by default; make publish writes the committed reports/out/<scale>/
 OUT     ?= $(RESULTS)/out/$(SCALE)
@@ -36,11 +38,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## create .venv (if missing) and install the project into it
 
-test: install  ## run the test suite (sets everything up on a fresh clone)
-	$(PY) -m pytest -q
+test: install  ## run the test suite (sets everything up on a fresh clone), one worker per core (TEST_WORKERS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 
 test-fast: install  ## the tests without the slow marker
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(TEST_WORKERS) -m "not slow"
 
 bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json
