@@ -130,8 +130,9 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     rows = RunDir(here.path).read_progress()
     walls = [0.0] + [float(r["wall_time"]) for r in rows]
     spent = [0] + [int(float(r["env_steps"])) for r in rows]
-    for i, r in enumerate(rows):
-        assert float(r["steps_per_s"]) * (walls[i + 1] - walls[i]) == pytest.approx(spent[i + 1] - spent[i], rel=0.01)
+    for i, r in enumerate(rows):  # (wall times are rounded to the millisecond)
+        rate = float(r["steps_per_s"])
+        assert rate * (walls[i + 1] - walls[i]) == pytest.approx(spent[i + 1] - spent[i], rel=0.01, abs=rate * 2e-3)
     # the log tells a start from a resumption, also one before the first progress row
     events = [line.split(" ", 2)[2] for line in log.read_text().splitlines()]
     assert events[0].startswith("started (scale smoke") and events[1].startswith("resumed at step 0 (")
