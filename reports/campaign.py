@@ -8,6 +8,8 @@
   (``reports/data/cuco_pusher_seed0_pooled_tokens.csv``, superseded);
 - ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, with the
   paper's GA result as a band;
+- ``pusher_bodies.png``: the bodies behind those numbers: CuCo's design at the last evaluation of each
+  stage reached (a finished stage's is the one it hands on) and each other method's best body so far;
 - ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
   how far it got (iterations or generations, env steps, hours), the wall time of each CuCo stage and
   GA generation, and the official CuCo runs' evaluation at the end of each stage.
@@ -123,6 +125,78 @@ def hours_per(run: dict, key: str) -> list:
 def ga_generations(run: dict) -> list:
     """(env steps, best fitness so far, generation) per GA generation."""
     return [(int(_num(r["env_steps"])), _num(r["best_score"]), int(_num(r["generation"]))) for r in run["rows"]]
+
+
+def _matrix(text):
+    """A body matrix from a progress row's cell (JSON text, or a list), or None."""
+    if isinstance(text, str):
+        try:
+            text = json.loads(text)
+        except ValueError:
+            return None
+    rows = text if isinstance(text, list) and text else None
+    return rows if rows and all(isinstance(r, list) and len(r) == len(rows[0]) for r in rows) else None
+
+
+def bodies(runs: dict) -> list:
+    """(title, body, caption) per panel of ``pusher_bodies.png``, in METHODS order: for a curriculum
+    run (rows with a ``size``), the design of the last evaluation of each stage reached; for the
+    others, the best body so far (the summary's once finished)."""
+    out = []
+    for m in METHODS:
+        run = runs.get(m)
+        if not run or not run["rows"]:
+            continue
+        name, rows = METHOD_NAMES[m], run["rows"]
+        if "size" in rows[-1]:
+            last, first = {}, {}
+            for r in rows:
+                size, it = int(_num(r["size"])), int(_num(r["iteration"]))
+                first.setdefault(size, it - 1)
+                design, score = _matrix(r.get("design")), _num(r.get("eval_score"))
+                if design is not None and not math.isnan(score):
+                    last[size] = (it - first[size], score, design)
+            current = int(_num(rows[-1]["size"]))
+            for size, (it, score, design) in sorted(last.items()):
+                going = size == current and not run["summary"]
+                out.append((f"{name}, {size}x{size} stage" + (" (running)" if going else ""), design,
+                            f"{score:.2f} at iteration {it}"))
+        else:
+            done = run["summary"]
+            body = _matrix(done.get("best_body")) if done else _matrix(rows[-1].get("best_body"))
+            score = done["final_score"] if done else _num(rows[-1].get("best_score"))
+            if body is not None:
+                out.append((f"{name}, best body" + ("" if done else " so far"), body,
+                            f"{score:.2f}" + (" (final test)" if done else "")))
+    return out
+
+
+def draw_bodies(runs, out):
+    """The panels of :func:`bodies`, one voxel the same size in each (smaller bodies centred)."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from cuco_bench.sim.render import body_image
+
+    from .figures import save_figure
+    panels = bodies(runs)
+    if not panels:
+        return []
+    n = max(max(len(b), len(b[0])) for _, b, _ in panels)
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.6 * len(panels), 3.0), squeeze=False)
+    for ax, (title, body, caption) in zip(axes[0], panels):
+        h, w = len(body), len(body[0])
+        grid = np.zeros((n, n), dtype=int)  # empty voxels around a smaller body
+        top, left = (n - h) // 2, (n - w) // 2
+        grid[top:top + h, left:left + w] = body
+        ax.imshow(body_image(grid.tolist(), cell=16))
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(caption, fontsize=9)
+    fig.suptitle("Pusher at paper scale: the bodies behind the numbers (seed 0)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out, "pusher_bodies")
 
 
 def draw_cuco(run, official, out):
@@ -241,7 +315,10 @@ def main(argv=None) -> int:
     atomic_write_bytes(out / "pusher.md", pusher_table(runs, official).encode())
     draw_cuco(runs.get("cuco"), official, out)
     draw_ga(runs.get("ga"), out)
-    print(f"wrote {out / 'pusher.md'}, {out / 'cuco_pusher_stages.png'}, {out / 'ga_pusher_generations.png'}")
+    wrote = [out / "pusher.md", out / "cuco_pusher_stages.png", out / "ga_pusher_generations.png"]
+    if draw_bodies(runs, out):
+        wrote.append(out / "pusher_bodies.png")
+    print("wrote " + ", ".join(map(str, wrote)))
     return 0
 
 

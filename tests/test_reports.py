@@ -201,3 +201,35 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
                  # CuCo's best score is its stage's: the cell names the stage and how the last one ended
                  "| CuCo | running (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
         assert line in table, line
+
+
+def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
+    """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
+    stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
+    import csv
+
+    from reports.campaign import bodies, main as campaign_main, read_run
+
+    root = tmp_path / "paper" / "pusher"
+    s3, s3_late, s5 = [[3, 3, 4]] * 3, [[3, 4, 4]] * 3, [[0, 1, 1, 1, 0]] + [[3, 3, 4, 3, 3]] * 4
+    cuco_cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score", "design"]
+    cuco_rows = [[1, 8192, 10.0, 1, 3, 1, 0.5, 0.5, json.dumps(s3_late)],
+                 [2, 16384, 20.0, 1, 3, 2, 0.7, 0.7, json.dumps(s3)],
+                 [3, 24576, 30.0, 1, 3, 3, "", 0.7, ""],           # no evaluation: no design
+                 [4, 32768, 40.0, 2, 5, 4, 0.1, 0.1, json.dumps(s5)]]
+    ga_best = [[1, 0, 3], [2, 3, 1], [0, 1, 0]]
+    for algo, cols, rows in [("cuco", cuco_cols, cuco_rows),
+                             ("ga", ["step", "env_steps", "wall_time", "generation", "best_score", "best_body"],
+                              [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best)]])]:
+        d = root / algo / "seed-0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+        with open(d / "progress.csv", "w", newline="") as f:
+            csv.writer(f).writerows([cols, *rows])
+    (root / "ga" / "seed-0" / "summary.json").write_text(json.dumps({"final_score": 12.5, "best_body": ga_best}))
+    runs = {m: read_run(root / m / "seed-0") for m in ("cuco", "ga")}
+    assert bodies(runs) == [("CuCo, 3x3 stage", s3, "0.70 at iteration 2"),
+                            ("CuCo, 5x5 stage (running)", s5, "0.10 at iteration 1"),
+                            ("GA, best body", ga_best, "12.50 (final test)")]
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "pusher_bodies.png").stat().st_size > 0
