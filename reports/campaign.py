@@ -6,8 +6,8 @@
   stage, beside the four official runs' curves of the same stage (``reports/data/official_cuco_pusher.csv``)
   and our first run's, whose control tokens were normalised with statistics pooled over cells
   (``reports/data/cuco_pusher_seed0_pooled_tokens.csv``, superseded);
-- ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, with the
-  paper's GA result as a band;
+- ``ga_pusher_generations.png``: GA's best fitness so far per generation against env steps, each
+  robot the generation trained as a dot, and the paper's GA result as a band;
 - ``pusher_bodies.png``: the bodies behind those numbers: CuCo's design at the last evaluation of each
   stage reached (a finished stage's is the one it hands on) and each other method's best body so far;
 - ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
@@ -138,6 +138,15 @@ def _matrix(text):
     return rows if rows and all(isinstance(r, list) and len(r) == len(rows[0]) for r in rows) else None
 
 
+def _numbers(text) -> list:
+    """The numbers of a progress row's list cell (JSON text such as GA's ``scores``); [] if none."""
+    try:
+        values = json.loads(text) if isinstance(text, str) else text
+    except ValueError:
+        return []
+    return [float(v) for v in values] if isinstance(values, list) else []
+
+
 def bodies(runs: dict) -> list:
     """(title, body, caption) per panel of ``pusher_bodies.png``, in METHODS order: for a curriculum
     run (rows with a ``size``), the design of the last evaluation of each stage reached; for the
@@ -244,12 +253,17 @@ def draw_ga(run, out):
     ax.axhline(mean, color="C1", lw=1)
     if run and run["rows"]:
         g = ga_generations(run)
+        trained = [(_num(r["env_steps"]) / 1e6, _numbers(r.get("scores"))) for r in run["rows"]]
+        xs = [x for x, scores in trained for _ in scores]
+        if xs:
+            ax.plot(xs, [v for _, scores in trained for v in scores], ".", color="0.55", ms=4,
+                    label="ours: each robot trained in the generation")
         ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color="C0", ms=3, label="ours (seed 0): best so far")
     ax.set_xlabel("env steps (M)")
-    ax.set_ylabel("best fitness so far")
+    ax.set_ylabel("fitness")
     ax.set_xlim(0, 24.6)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left")
     ax.set_title("GA on Pusher, paper scale" + (f" — {progress_text(run)}" if run and not run["summary"] else ""),
                  fontsize=10)
     fig.tight_layout()

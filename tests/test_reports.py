@@ -208,7 +208,7 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
     import csv
 
-    from reports.campaign import bodies, main as campaign_main, read_run
+    from reports.campaign import _numbers, bodies, main as campaign_main, read_run
 
     root = tmp_path / "paper" / "pusher"
     s3, s3_late, s5 = [[3, 3, 4]] * 3, [[3, 4, 4]] * 3, [[0, 1, 1, 1, 0]] + [[3, 3, 4, 3, 3]] * 4
@@ -219,8 +219,8 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
                  [4, 32768, 40.0, 2, 5, 4, 0.1, 0.1, json.dumps(s5)]]
     ga_best = [[1, 0, 3], [2, 3, 1], [0, 1, 0]]
     for algo, cols, rows in [("cuco", cuco_cols, cuco_rows),
-                             ("ga", ["step", "env_steps", "wall_time", "generation", "best_score", "best_body"],
-                              [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best)]])]:
+                             ("ga", ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"],
+                              [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best), "[8.5, 3.25]"]])]:
         d = root / algo / "seed-0"
         d.mkdir(parents=True)
         (d / "config.json").write_text(json.dumps({"budget": 24576000}))
@@ -233,3 +233,4 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
                             ("GA, best body", ga_best, "12.50 (final test)")]
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "pusher_bodies.png").stat().st_size > 0
+    assert _numbers(runs["ga"]["rows"][0]["scores"]) == [8.5, 3.25] and _numbers("") == []
