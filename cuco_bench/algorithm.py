@@ -270,6 +270,11 @@ class Context:
         """The trainings the current step has finished so far (plain data), per :meth:`map` call."""
         return {"maps": [[k, list(results)] for k, results in self._maps]}
 
+    @property
+    def kept_trainings(self) -> int:
+        """How many finished trainings of the current step a mid-step checkpoint gave back (0 if none)."""
+        return sum(len(results) for _, results in self._replay)
+
     def resume_partial(self, state: dict) -> None:
         """Give the next step the trainings a mid-step checkpoint holds (see :meth:`map`)."""
         self._replay = [[k, list(r)] for k, r in state.get("maps", [])]

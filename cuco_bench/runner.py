@@ -201,7 +201,9 @@ class LogFile(Reporter):
 
     def start(self, run):
         if run.resumed_at is not None:
-            self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps)")
+            kept = run.ctx.kept_trainings  # a checkpoint inside a step: the trainings it had finished
+            step = f"; {kept} training{'s' if kept != 1 else ''} of step {run.resumed_at + 1} kept" if kept else ""
+            self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps{step})")
         else:
             self.line(run, f"started (scale {run.job.scale}, budget {run.budget} env steps)")
 

@@ -135,7 +135,8 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
         assert rate * (walls[i + 1] - walls[i]) == pytest.approx(spent[i + 1] - spent[i], rel=0.01, abs=rate * 2e-3)
     # the log tells a start from a resumption, also one before the first progress row
     events = [line.split(" ", 2)[2] for line in log.read_text().splitlines()]
-    assert events[0].startswith("started (scale smoke") and events[1].startswith("resumed at step 0 (")
+    assert events[0].startswith("started (scale smoke")
+    assert events[1] == "resumed at step 0 (0 env steps; 1 training of step 1 kept)"
     assert sum(e.startswith("started") for e in events) == 1 and events[-1].startswith("finished")
 
     assert_same_run(ref, here)
