@@ -15,7 +15,7 @@ OUT     ?= $(RESULTS)/out/$(SCALE)
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session
@@ -83,19 +83,36 @@ clean:  ## remove caches (keeps .venv)
 	find . -name '*.nbi' -delete -o -name '*.nbc' -delete
 
 campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
-	@if [ -f $(CAMPAIGN_PID) ] && kill -0 $$(cat $(CAMPAIGN_PID)) 2>/dev/null; then \
-		echo "the campaign is already running (pid $$(cat $(CAMPAIGN_PID)))"; exit 0; fi
-	@mkdir -p $(CAMPAIGN)
-	@OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 $(VENV)/bin/cuco-bench run \
-		--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
-		--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
-		--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN_PID)
 	@# setsid gives the campaign its own scheduling autogroup, and the kernel shares the CPU fairly between
-	@# autogroups whatever their processes' nice values: without this line the campaign took as much CPU as
-	@# a foreground job. Nice 19 for the whole group makes it take only the cores nothing else wants.
-	@echo 19 > /proc/$$(cat $(CAMPAIGN_PID))/autogroup 2>/dev/null || true
-	@echo "campaign started (pid $$(cat $(CAMPAIGN_PID))); progress: tail -f $(CAMPAIGN)/campaign.log"
-	@echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"
+	@# autogroups whatever their processes' nice values: without the autogroup's nice 19 the campaign took as
+	@# much CPU as a foreground job; with it, it takes only the cores nothing else wants.
+	@if [ -f $(CAMPAIGN_PID) ] && kill -0 $$(cat $(CAMPAIGN_PID)) 2>/dev/null; then \
+		echo "the campaign is already running (pid $$(cat $(CAMPAIGN_PID)))"; \
+	else \
+		mkdir -p $(CAMPAIGN); \
+		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 $(VENV)/bin/cuco-bench run \
+			--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
+			--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
+			--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN_PID); \
+		echo 19 > /proc/$$(cat $(CAMPAIGN_PID))/autogroup 2>/dev/null || true; \
+		echo "campaign started (pid $$(cat $(CAMPAIGN_PID))); progress: tail -f $(CAMPAIGN)/campaign.log"; \
+		echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"; \
+	fi
+
+campaign-small: install  ## resume the small-scale Table 1 and ablation runs under reports/campaign/small/ in the background, as make campaign does (a line per step in reports/campaign/small.log)
+	@if [ -f $(CAMPAIGN)/small.pid ] && kill -0 $$(cat $(CAMPAIGN)/small.pid) 2>/dev/null; then \
+		echo "the small runs are already running (pid $$(cat $(CAMPAIGN)/small.pid))"; \
+	else \
+		mkdir -p $(CAMPAIGN); \
+		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 sh -c '\
+			$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) --scale small \
+				--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(CAMPAIGN)/small.log && \
+			$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+				--scale small --results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress \
+				--log $(CAMPAIGN)/small.log' >> $(CAMPAIGN)/small.out 2>&1 & echo $$! > $(CAMPAIGN)/small.pid; \
+		echo 19 > /proc/$$(cat $(CAMPAIGN)/small.pid)/autogroup 2>/dev/null || true; \
+		echo "small runs started (pid $$(cat $(CAMPAIGN)/small.pid)); progress: tail -f $(CAMPAIGN)/small.log; stop: make campaign-stop"; \
+	fi
 
 campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
 	$(PY) -m reports.campaign --results $(CAMPAIGN)
