@@ -99,14 +99,14 @@ campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the
 		echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"; \
 	fi
 
-campaign-small: install  ## resume the small-scale Table 1 and ablation runs under reports/campaign/small/ in the background, as make campaign does (a line per step in reports/campaign/small.log)
+campaign-small: install  ## resume the small-scale Table 1 runs, then the ablation variants', under reports/campaign/small/ in the background as make campaign does (a line per step in reports/campaign/small.log)
 	@if [ -f $(CAMPAIGN)/small.pid ] && kill -0 $$(cat $(CAMPAIGN)/small.pid) 2>/dev/null; then \
 		echo "the small runs are already running (pid $$(cat $(CAMPAIGN)/small.pid))"; \
 	else \
 		mkdir -p $(CAMPAIGN); \
 		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 sh -c '\
 			$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) --scale small \
-				--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(CAMPAIGN)/small.log && \
+				--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(CAMPAIGN)/small.log; \
 			$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 				--scale small --results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress \
 				--log $(CAMPAIGN)/small.log' >> $(CAMPAIGN)/small.out 2>&1 & echo $$! > $(CAMPAIGN)/small.pid; \
