@@ -94,15 +94,21 @@ def running_text(run: dict) -> str:
     return f"running ({text})" if text else "running"
 
 
+def _evaluations(run: dict):
+    """(stage size, iteration within the stage, eval score, row) of each evaluation of a CuCo run."""
+    first: dict = {}
+    for r in run["rows"]:
+        size, it, score = int(_num(r["size"])), int(_num(r["iteration"])), _num(r.get("eval_score"))
+        first.setdefault(size, it - 1)
+        if not math.isnan(score):
+            yield size, it - first[size], score, r
+
+
 def cuco_stages(run: dict) -> dict:
     """stage size -> list of (iteration within the stage, eval score) of a CuCo run's evaluations."""
     out: dict = {}
-    first: dict = {}
-    for r in run["rows"]:
-        size, it, score = int(_num(r["size"])), int(_num(r["iteration"])), _num(r["eval_score"])
-        first.setdefault(size, it - 1)
-        if not math.isnan(score):
-            out.setdefault(size, []).append((it - first[size], score))
+    for size, it, score, _ in _evaluations(run):
+        out.setdefault(size, []).append((it, score))
     return out
 
 
@@ -158,13 +164,11 @@ def bodies(runs: dict) -> list:
             continue
         name, rows = METHOD_NAMES[m], run["rows"]
         if "size" in rows[-1]:
-            last, first = {}, {}
-            for r in rows:
-                size, it = int(_num(r["size"])), int(_num(r["iteration"]))
-                first.setdefault(size, it - 1)
-                design, score = _matrix(r.get("design")), _num(r.get("eval_score"))
-                if design is not None and not math.isnan(score):
-                    last[size] = (it - first[size], score, design)
+            last = {}
+            for size, it, score, r in _evaluations(run):
+                design = _matrix(r.get("design"))
+                if design is not None:
+                    last[size] = (it, score, design)
             current = int(_num(rows[-1]["size"]))
             for size, (it, score, design) in sorted(last.items()):
                 going = size == current and not run["summary"]
@@ -253,11 +257,9 @@ def draw_ga(run, out):
     ax.axhline(mean, color="C1", lw=1)
     if run and run["rows"]:
         g = ga_generations(run)
-        trained = [(_num(r["env_steps"]) / 1e6, _numbers(r.get("scores"))) for r in run["rows"]]
-        xs = [x for x, scores in trained for _ in scores]
-        if xs:
-            ax.plot(xs, [v for _, scores in trained for v in scores], ".", color="0.55", ms=4,
-                    label="ours: each robot trained in the generation")
+        robots = [(_num(r["env_steps"]) / 1e6, v) for r in run["rows"] for v in _numbers(r.get("scores"))]
+        if robots:
+            ax.plot(*zip(*robots), ".", color="0.55", ms=4, label="ours: each robot trained in the generation")
         ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color="C0", ms=3, label="ours (seed 0): best so far")
     ax.set_xlabel("env steps (M)")
     ax.set_ylabel("fitness")
