@@ -23,10 +23,9 @@ CAMPAIGN        := reports/campaign
 CAMPAIGN_ALGOS  ?= cuco,ga
 CAMPAIGN_TASKS  ?= pusher
 CAMPAIGN_SEEDS  ?= 0
-CAMPAIGN_PID    ?= $(CAMPAIGN)/campaign.pid
 
 help:  ## list the targets
-	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-10s %s\n", $$1, $$2}'
+	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-17s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -82,37 +81,38 @@ clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +
 	find . -name '*.nbi' -delete -o -name '*.nbc' -delete
 
-campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
-	@# setsid gives the campaign its own scheduling autogroup, and the kernel shares the CPU fairly between
-	@# autogroups whatever their processes' nice values: without the autogroup's nice 19 the campaign took as
-	@# much CPU as a foreground job; with it, it takes only the cores nothing else wants.
-	@if [ -f $(CAMPAIGN_PID) ] && kill -0 $$(cat $(CAMPAIGN_PID)) 2>/dev/null; then \
-		echo "the campaign is already running (pid $$(cat $(CAMPAIGN_PID)))"; \
+# One background start for the campaign's two targets: $(BG) names the pid file, log and output
+# ($(CAMPAIGN)/$(BG).pid, .log, .out), $(BG_CMD) is the shell command it runs (each run logs to $(BG_LOG)).
+# setsid gives it its own scheduling autogroup, and the kernel shares the CPU fairly between autogroups
+# whatever their processes' nice values: without the autogroup's nice 19 the campaign took as much CPU
+# as a foreground job; with it, it takes only the cores nothing else wants.
+BG_LOG = $(CAMPAIGN)/$(BG).log
+BG_RUN = --results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(BG_LOG)
+define background
+	@if [ -f $(CAMPAIGN)/$(BG).pid ] && kill -0 $$(cat $(CAMPAIGN)/$(BG).pid) 2>/dev/null; then \
+		echo "$(BG) is already running (pid $$(cat $(CAMPAIGN)/$(BG).pid))"; \
 	else \
 		mkdir -p $(CAMPAIGN); \
-		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 $(VENV)/bin/cuco-bench run \
-			--algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) --seeds $(CAMPAIGN_SEEDS) --scale paper \
-			--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --checkpoint-interval 600 \
-			--log $(CAMPAIGN)/campaign.log >> $(CAMPAIGN)/campaign.out 2>&1 & echo $$! > $(CAMPAIGN_PID); \
-		echo 19 > /proc/$$(cat $(CAMPAIGN_PID))/autogroup 2>/dev/null || true; \
-		echo "campaign started (pid $$(cat $(CAMPAIGN_PID))); progress: tail -f $(CAMPAIGN)/campaign.log"; \
+		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 sh -c '$(BG_CMD)' \
+			>> $(CAMPAIGN)/$(BG).out 2>&1 & echo $$! > $(CAMPAIGN)/$(BG).pid; \
+		echo 19 > /proc/$$(cat $(CAMPAIGN)/$(BG).pid)/autogroup 2>/dev/null || true; \
+		echo "$(BG) started (pid $$(cat $(CAMPAIGN)/$(BG).pid)); progress: tail -f $(BG_LOG)"; \
 		echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"; \
 	fi
+endef
 
+campaign: BG := campaign
+campaign: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) \
+	--seeds $(CAMPAIGN_SEEDS) --scale paper --checkpoint-interval 600 $(BG_RUN)
+campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
+	$(background)
+
+campaign-small: BG := small
+campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+	--scale small $(BG_RUN); $(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) \
+	--seeds 0-$$(($(SEEDS)-1)) --scale small $(BG_RUN)
 campaign-small: install  ## resume the small-scale Table 1 runs, then the ablation variants', under reports/campaign/small/ in the background as make campaign does (a line per step in reports/campaign/small.log)
-	@if [ -f $(CAMPAIGN)/small.pid ] && kill -0 $$(cat $(CAMPAIGN)/small.pid) 2>/dev/null; then \
-		echo "the small runs are already running (pid $$(cat $(CAMPAIGN)/small.pid))"; \
-	else \
-		mkdir -p $(CAMPAIGN); \
-		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 sh -c '\
-			$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) --scale small \
-				--results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(CAMPAIGN)/small.log; \
-			$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
-				--scale small --results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress \
-				--log $(CAMPAIGN)/small.log' >> $(CAMPAIGN)/small.out 2>&1 & echo $$! > $(CAMPAIGN)/small.pid; \
-		echo 19 > /proc/$$(cat $(CAMPAIGN)/small.pid)/autogroup 2>/dev/null || true; \
-		echo "small runs started (pid $$(cat $(CAMPAIGN)/small.pid)); progress: tail -f $(CAMPAIGN)/small.log; stop: make campaign-stop"; \
-	fi
+	$(background)
 
 campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
 	$(PY) -m reports.campaign --results $(CAMPAIGN)
