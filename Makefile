@@ -22,7 +22,7 @@ ABLATION_TASKS   := walker,pusher
 CAMPAIGN        := reports/campaign
 CAMPAIGN_ALGOS  ?= cuco,ga
 CAMPAIGN_TASKS  ?= pusher
-CAMPAIGN_SEEDS  ?= 0
+CAMPAIGN_SEEDS  ?= 0-1
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-17s %s\n", $$1, $$2}'
