@@ -14,8 +14,10 @@
   how far it got (iterations or generations, env steps, hours), the wall time of each CuCo stage and
   GA generation, and the official CuCo runs' evaluation at the end of each stage.
 
-Our numbers come from paper-scale runs only (``--scale paper``); a run still going shows its latest
-evaluation and best score, never a final score.
+Every seed under ``reports/campaign/paper/pusher/<method>/`` is read (``--seeds`` picks some): a curve,
+a body panel and a table row per seed, and in the table the mean ± standard error of a method's
+finished seeds once it has two. Our numbers come from paper-scale runs only (``--scale paper``); a
+run still going shows its latest evaluation and best score, never a final score.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from .paper import METHOD_NAMES, METHODS, TABLE1
 OFFICIAL = Path(__file__).with_name("data") / "official_cuco_pusher.csv"
 # our first run, before the control tokens were normalised per cell as the official's are (superseded)
 POOLED = Path(__file__).with_name("data") / "cuco_pusher_seed0_pooled_tokens.csv"
+OUR_COLOURS = ["C0", "C2", "C3", "C4", "C5"]  # C1 is the paper's band and our superseded run
 SOURCE = "ModularEvoGym, examples/saved_data/Pusher-v0/CuCo_Pusher-v0_seed_*/stage_*/fitness_log*.csv"
 
 
@@ -62,6 +65,36 @@ def read_run(path: Path) -> dict | None:
     summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
     config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
     return {"rows": rows, "summary": summary, "config": config, "path": path}
+
+
+def read_runs(root: Path, seeds=None) -> dict:
+    """method -> seed -> run, for every started ``<method>/seed-<n>`` under ``root`` (or the given seeds)."""
+    out: dict = {}
+    for m in METHODS:
+        dirs = sorted((root / m).glob("seed-*"), key=lambda d: int(d.name[5:]) if d.name[5:].isdigit() else -1)
+        for d in dirs:
+            if not d.name[5:].isdigit() or (seeds is not None and int(d.name[5:]) not in seeds):
+                continue
+            run = read_run(d)
+            if run is not None:
+                out.setdefault(m, {})[int(d.name[5:])] = run
+    return out
+
+
+def each_run(runs: dict):
+    """(method, seed, run) of :func:`read_runs`' result, in METHODS order, then by seed."""
+    for m in METHODS:
+        for seed, run in sorted(runs.get(m, {}).items()):
+            yield m, seed, run
+
+
+def _seeds(runs: dict) -> str:
+    seeds = sorted({seed for _, seed, _ in each_run(runs)})
+    return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(map(str, seeds))
+
+
+def _label(name: str, seed: int) -> str:
+    return f"{name} (seed {seed})"
 
 
 def progress_text(run: dict) -> str:
@@ -158,11 +191,10 @@ def bodies(runs: dict) -> list:
     run (rows with a ``size``), the design of the last evaluation of each stage reached; for the
     others, the best body so far (the summary's once finished)."""
     out = []
-    for m in METHODS:
-        run = runs.get(m)
-        if not run or not run["rows"]:
+    for m, seed, run in each_run(runs):
+        if not run["rows"]:
             continue
-        name, rows = METHOD_NAMES[m], run["rows"]
+        name, rows = _label(METHOD_NAMES[m], seed), run["rows"]
         if "size" in rows[-1]:
             last = {}
             for size, it, score, r in _evaluations(run):
@@ -207,18 +239,19 @@ def draw_bodies(runs, out):
         ax.set_yticks([])
         ax.set_title(title, fontsize=9)
         ax.set_xlabel(caption, fontsize=9)
-    fig.suptitle("Pusher at paper scale: the bodies behind the numbers (seed 0)", fontsize=10)
+    fig.suptitle(f"Pusher at paper scale: the bodies behind the numbers ({_seeds(runs)})", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out, "pusher_bodies")
 
 
-def draw_cuco(run, official, out):
+def draw_cuco(by_seed, official, out):
+    """``by_seed``: seed -> CuCo run (read_runs(...)["cuco"]), each seed a curve of its own colour."""
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
     sizes = [3, 5, 7]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
-    ours = cuco_stages(run) if run else {}
+    ours = {seed: cuco_stages(run) for seed, run in sorted(by_seed.items())}
     pooled = []
     if POOLED.exists():
         with open(POOLED) as f:
@@ -232,22 +265,28 @@ def draw_cuco(run, official, out):
         if old:
             ax.plot([p[0] for p in old], [p[1] for p in old], color="C1", lw=1.0, ls="--",
                     label="ours before the per-cell token statistics (seed 0, superseded)")
-        pts = ours.get(size, [])
-        if pts:
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], color="C0", lw=1.6, label="ours (seed 0)")
-        ax.set_title(f"{size}x{size} stage" + ("" if pts else " (not reached yet)"))
+        reached = False
+        for i, (seed, stages) in enumerate(ours.items()):
+            pts = stages.get(size, [])
+            if pts:
+                reached = True
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], color=OUR_COLOURS[i % len(OUR_COLOURS)],
+                        lw=1.6, label=f"ours (seed {seed})")
+        ax.set_title(f"{size}x{size} stage" + ("" if reached else " (not reached yet)"))
         ax.set_xlabel("iteration in the stage")
         ax.set_xlim(0, 1000)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("deterministic evaluation")
     axes[0].legend(loc="upper left", fontsize=8)
+    going = [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
     fig.suptitle("CuCo on Pusher, paper scale: ours beside the official runs" +
-                 (f" — ours: {progress_text(run)}" if run and not run["summary"] else ""), fontsize=10)
+                 (f"\nours, running: {'; '.join(going)}" if going else ""), fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out, "cuco_pusher_stages")
 
 
-def draw_ga(run, out):
+def draw_ga(by_seed, out):
+    """``by_seed``: seed -> GA run; each seed's best so far a line, every robot it trained a dot."""
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
@@ -255,40 +294,56 @@ def draw_ga(run, out):
     mean, se = TABLE1["pusher"]["ga"]
     ax.axhspan(mean - se, mean + se, color="C1", alpha=0.15, label=f"paper: GA {mean:.2f} ± {se:.2f}")
     ax.axhline(mean, color="C1", lw=1)
-    if run and run["rows"]:
+    robots = [(_num(r["env_steps"]) / 1e6, v) for run in by_seed.values() for r in run["rows"]
+              for v in _numbers(r.get("scores"))]
+    if robots:
+        ax.plot(*zip(*robots), ".", color="0.55", ms=4, label="ours: each robot trained in the generation")
+    for i, (seed, run) in enumerate(sorted(by_seed.items())):
         g = ga_generations(run)
-        robots = [(_num(r["env_steps"]) / 1e6, v) for r in run["rows"] for v in _numbers(r.get("scores"))]
-        if robots:
-            ax.plot(*zip(*robots), ".", color="0.55", ms=4, label="ours: each robot trained in the generation")
-        ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color="C0", ms=3, label="ours (seed 0): best so far")
+        if g:
+            ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color=OUR_COLOURS[i % len(OUR_COLOURS)],
+                    ms=3, label=f"ours (seed {seed}): best so far")
     ax.set_xlabel("env steps (M)")
     ax.set_ylabel("fitness")
     ax.set_xlim(0, 24.6)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    ax.set_title("GA on Pusher, paper scale" + (f" — {progress_text(run)}" if run and not run["summary"] else ""),
-                 fontsize=10)
+    going = [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
+    ax.set_title("GA on Pusher, paper scale" + (f"\nrunning: {'; '.join(going)}" if going else ""), fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out, "ga_pusher_generations")
 
 
+def _cell(run: dict) -> tuple:
+    """(ours, how far) of one run's row in pusher.md."""
+    if run["summary"]:
+        return f"{run['summary']['final_score']:.2f}", f"finished: {progress_text(run)}"
+    if not run["rows"]:  # started, its first step (a GA generation: 12 robots) still under way
+        return "running", progress_text(run)
+    return running_text(run), progress_text(run)
+
+
 def pusher_table(runs: dict, official: dict) -> str:
+    """``runs``: :func:`read_runs`' method -> seed -> run."""
     lines = ["# Pusher at paper scale: our campaign beside the paper", "",
-             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: seed 0 of each method run "
-             "so far; the paper: mean ± standard error over 7 runs (Table 1).", "",
-             "| method | ours | how far | paper (Table 1) |", "|---|---|---|---|"]
+             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each seed run so far "
+             f"({_seeds(runs)}); the paper: mean ± standard error over 7 runs (Table 1).", "",
+             "| method | seed | ours | how far | paper (Table 1) |", "|---|---|---|---|---|"]
     for m in METHODS:
-        run = runs.get(m)
         mean, se = TABLE1["pusher"][m]
-        if run is None:
-            ours, far = "—", "not started"
-        elif run["summary"]:
-            ours, far = f"{run['summary']['final_score']:.2f}", f"finished: {progress_text(run)}"
-        elif not run["rows"]:  # started, its first step (a GA generation: 12 robots) still under way
-            ours, far = "running", progress_text(run)
-        else:
-            ours, far = running_text(run), progress_text(run)
-        lines.append(f"| {METHOD_NAMES[m]} | {ours} | {far} | {mean:.2f} ± {se:.2f} |")
+        paper = f"{mean:.2f} ± {se:.2f}"
+        by_seed = runs.get(m, {})
+        if not by_seed:
+            lines.append(f"| {METHOD_NAMES[m]} | — | — | not started | {paper} |")
+        for seed, run in sorted(by_seed.items()):
+            ours, far = _cell(run)
+            lines.append(f"| {METHOD_NAMES[m]} | {seed} | {ours} | {far} | {paper} |")
+        done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
+        if len(done) > 1:
+            mu = sum(done) / len(done)
+            sd = math.sqrt(sum((x - mu) ** 2 for x in done) / (len(done) - 1))
+            lines.append(f"| {METHOD_NAMES[m]} | mean of {len(done)} finished | {mu:.2f} ± {sd / math.sqrt(len(done)):.2f} "
+                         f"| | {paper} |")
     lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
               f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",
               "| seed | 3x3 | 5x5 | 7x7 | training episodes per stage |", "|---|---|---|---|---|"]
@@ -296,19 +351,20 @@ def pusher_table(runs: dict, official: dict) -> str:
         ends = [stages[s][-1] for s in (3, 5, 7)]
         lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
                      " / ".join(f"{e[2]:,}" for e in ends) + " |")
-    timed = [(m, k, u) for m, k, u in (("cuco", "size", "stage"), ("ga", "generation", "generation"))
-             if runs.get(m) and runs[m]["rows"]]
+    keys = {"cuco": ("size", "stage"), "ga": ("generation", "generation")}
+    timed = [(m, seed, run) for m, seed, run in each_run(runs) if m in keys and run["rows"]]
     if timed:
         lines += ["", "Wall time per stage and per generation, from our progress rows (the time the run was "
                   "running, on 2-core machines it shared with other work; unfinished ones so far):", ""]
-        for m, key, unit in timed:
-            for value, steps, hours in hours_per(runs[m], key):
+        for m, seed, run in timed:
+            key, unit = keys[m]
+            for value, steps, hours in hours_per(run, key):
                 name = f"{value}x{value} stage" if unit == "stage" else f"generation {value}"
-                lines.append(f"- {METHOD_NAMES[m]} {name}: {steps} step{'s' if steps != 1 else ''}, {hours:.2f} h")
-    run = runs.get("cuco")
-    if run:
+                lines.append(f"- {_label(METHOD_NAMES[m], seed)} {name}: {steps} step{'s' if steps != 1 else ''}, "
+                             f"{hours:.2f} h")
+    for seed, run in sorted(runs.get("cuco", {}).items()):
         stages = cuco_stages(run)
-        lines += ["", "Ours (CuCo, seed 0), the latest evaluation of each stage reached:", ""]
+        lines += ["", f"Ours, CuCo seed {seed}: the latest evaluation of each stage reached:", ""]
         for size in sorted(stages):
             it, score = stages[size][-1]
             lines.append(f"- {size}x{size}: {score:.2f} at iteration {it}")
@@ -319,18 +375,17 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="Report the paper-scale campaign's runs (finished or not).")
     p.add_argument("--results", default="reports/campaign", help="the campaign's results directory")
     p.add_argument("--out", default="reports/out/paper", help="where to write the figures and the table")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                   help="only these seeds (default: every seed-N directory that has started)")
     a = p.parse_args(argv)
-    root = Path(a.results) / "paper" / "pusher"
-    runs = {m: read_run(root / m / f"seed-{a.seed}") for m in METHODS}
-    runs = {m: r for m, r in runs.items() if r is not None}
+    runs = read_runs(Path(a.results) / "paper" / "pusher", a.seeds)
     official = official_runs()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from cuco_bench.store import atomic_write_bytes
     atomic_write_bytes(out / "pusher.md", pusher_table(runs, official).encode())
-    draw_cuco(runs.get("cuco"), official, out)
-    draw_ga(runs.get("ga"), out)
+    draw_cuco(runs.get("cuco", {}), official, out)
+    draw_ga(runs.get("ga", {}), out)
     wrote = [out / "pusher.md", out / "cuco_pusher_stages.png", out / "ga_pusher_generations.png"]
     if draw_bodies(runs, out):
         wrote.append(out / "pusher_bodies.png")

@@ -173,8 +173,9 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
             w.writerows(rows)
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
-    assert "| GA | running | started; its first step has not finished yet |" in table
-    assert "| CuCo | running (3x3 stage, best so far 0.50) | 2 iterations" in table
+    assert "| GA | 0 | running | started; its first step has not finished yet |" in table
+    assert "| CuCo | 0 | running (3x3 stage, best so far 0.50) | 2 iterations" in table
+    assert "| CPPN-NEAT | — | — | not started |" in table
 
 
 def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
@@ -196,10 +197,11 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
             csv.writer(f).writerows([cols, *rows])
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
-    for line in ["- CuCo 3x3 stage: 2 steps, 1.00 h", "- CuCo 5x5 stage: 1 step, 1.50 h",
-                 "- GA generation 0: 1 step, 1.50 h", "- GA generation 1: 1 step, 2.00 h", "| 2 generations, ",
+    for line in ["- CuCo (seed 0) 3x3 stage: 2 steps, 1.00 h", "- CuCo (seed 0) 5x5 stage: 1 step, 1.50 h",
+                 "- GA (seed 0) generation 0: 1 step, 1.50 h", "- GA (seed 0) generation 1: 1 step, 2.00 h",
+                 "| 2 generations, ",
                  # CuCo's best score is its stage's: the cell names the stage and how the last one ended
-                 "| CuCo | running (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
+                 "| CuCo | 0 | running (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
         assert line in table, line
 
 
@@ -227,10 +229,46 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
         with open(d / "progress.csv", "w", newline="") as f:
             csv.writer(f).writerows([cols, *rows])
     (root / "ga" / "seed-0" / "summary.json").write_text(json.dumps({"final_score": 12.5, "best_body": ga_best}))
-    runs = {m: read_run(root / m / "seed-0") for m in ("cuco", "ga")}
-    assert bodies(runs) == [("CuCo, 3x3 stage", s3, "0.70 at iteration 2"),
-                            ("CuCo, 5x5 stage (running)", s5, "0.10 at iteration 1"),
-                            ("GA, best body", ga_best, "12.50 (final test)")]
+    runs = {m: {0: read_run(root / m / "seed-0")} for m in ("cuco", "ga")}
+    assert bodies(runs) == [("CuCo (seed 0), 3x3 stage", s3, "0.70 at iteration 2"),
+                            ("CuCo (seed 0), 5x5 stage (running)", s5, "0.10 at iteration 1"),
+                            ("GA (seed 0), best body", ga_best, "12.50 (final test)")]
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "pusher_bodies.png").stat().st_size > 0
-    assert _numbers(runs["ga"]["rows"][0]["scores"]) == [8.5, 3.25] and _numbers("") == []
+    assert _numbers(runs["ga"][0]["rows"][0]["scores"]) == [8.5, 3.25] and _numbers("") == []
+
+
+def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_ones(tmp_path):
+    import csv
+
+    from reports.campaign import bodies, main as campaign_main, read_runs
+
+    root = tmp_path / "paper" / "pusher"
+    ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
+    for seed, final in [(0, 12.0), (1, 10.0)]:
+        d = root / "ga" / f"seed-{seed}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+        with open(d / "progress.csv", "w", newline="") as f:
+            csv.writer(f).writerows([ga_cols, [1, 24576000, 3600.0, 0, final, json.dumps([[3, 3]]), f"[{final}]"]])
+        (d / "summary.json").write_text(json.dumps({"final_score": final, "best_body": [[3, 3]]}))
+    d = root / "cuco" / "seed-1"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+    with open(d / "progress.csv", "w", newline="") as f:
+        csv.writer(f).writerows([["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score",
+                                  "best_score", "design"], [1, 8192, 20.0, 1, 3, 1, 0.25, 0.25, json.dumps([[3, 4]])]])
+    (root / "ga" / "seed-x").mkdir()  # not a seed: ignored
+    runs = read_runs(root)
+    assert {m: sorted(s) for m, s in runs.items()} == {"cuco": [1], "ga": [0, 1]}
+    assert [t for t, _, _ in bodies(runs)] == ["CuCo (seed 1), 3x3 stage (running)", "GA (seed 0), best body",
+                                               "GA (seed 1), best body"]
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "pusher.md").read_text()
+    for line in ["| GA | 0 | 12.00 | finished: ", "| GA | 1 | 10.00 | finished: ",
+                 "| GA | mean of 2 finished | 11.00 ± 1.00 | |", "| CuCo | 1 | running (3x3 stage, best so far 0.25)",
+                 "Ours, CuCo seed 1: the latest evaluation", "(seeds 0, 1)"]:
+        assert line in table, line
+    assert "| CuCo | 0 |" not in table
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "one"), "--seeds", "1"]) == 0
+    assert "| GA | 0 |" not in (tmp_path / "one" / "pusher.md").read_text()
