@@ -166,24 +166,25 @@ def ga_generations(run: dict) -> list:
     return [(int(_num(r["env_steps"])), _num(r["best_score"]), int(_num(r["generation"]))) for r in run["rows"]]
 
 
-def _matrix(text):
-    """A body matrix from a progress row's cell (JSON text, or a list), or None."""
-    if isinstance(text, str):
+def _json_list(cell) -> list:
+    """A progress row's list cell (JSON text, or already a list) as a list; [] if it is not one."""
+    if isinstance(cell, str):
         try:
-            text = json.loads(text)
+            cell = json.loads(cell)
         except ValueError:
-            return None
-    rows = text if isinstance(text, list) and text else None
+            return []
+    return cell if isinstance(cell, list) else []
+
+
+def _matrix(cell):
+    """A body matrix from a progress row's cell (``design``, ``best_body``), or None."""
+    rows = _json_list(cell)
     return rows if rows and all(isinstance(r, list) and len(r) == len(rows[0]) for r in rows) else None
 
 
-def _numbers(text) -> list:
-    """The numbers of a progress row's list cell (JSON text such as GA's ``scores``); [] if none."""
-    try:
-        values = json.loads(text) if isinstance(text, str) else text
-    except ValueError:
-        return []
-    return [float(v) for v in values] if isinstance(values, list) else []
+def _numbers(cell) -> list:
+    """The numbers of a progress row's list cell (GA's ``scores``); [] if none."""
+    return [float(v) for v in _json_list(cell)]
 
 
 def bodies(runs: dict) -> list:
