@@ -26,6 +26,7 @@ import argparse
 import csv
 import json
 import math
+import statistics
 from pathlib import Path
 
 from .paper import METHOD_NAMES, METHODS, TABLE1
@@ -71,13 +72,10 @@ def read_runs(root: Path, seeds=None) -> dict:
     """method -> seed -> run, for every started ``<method>/seed-<n>`` under ``root`` (or the given seeds)."""
     out: dict = {}
     for m in METHODS:
-        dirs = sorted((root / m).glob("seed-*"), key=lambda d: int(d.name[5:]) if d.name[5:].isdigit() else -1)
-        for d in dirs:
-            if not d.name[5:].isdigit() or (seeds is not None and int(d.name[5:]) not in seeds):
-                continue
-            run = read_run(d)
-            if run is not None:
-                out.setdefault(m, {})[int(d.name[5:])] = run
+        for d in (root / m).glob("seed-*"):
+            seed = d.name[len("seed-"):]
+            if seed.isdigit() and (seeds is None or int(seed) in seeds) and (run := read_run(d)) is not None:
+                out.setdefault(m, {})[int(seed)] = run
     return out
 
 
@@ -341,9 +339,8 @@ def pusher_table(runs: dict, official: dict) -> str:
             lines.append(f"| {METHOD_NAMES[m]} | {seed} | {ours} | {far} | {paper} |")
         done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
         if len(done) > 1:
-            mu = sum(done) / len(done)
-            sd = math.sqrt(sum((x - mu) ** 2 for x in done) / (len(done) - 1))
-            lines.append(f"| {METHOD_NAMES[m]} | mean of {len(done)} finished | {mu:.2f} ± {sd / math.sqrt(len(done)):.2f} "
+            se = statistics.stdev(done) / math.sqrt(len(done))  # as Table 1's cells
+            lines.append(f"| {METHOD_NAMES[m]} | mean of {len(done)} finished | {statistics.mean(done):.2f} ± {se:.2f} "
                          f"| | {paper} |")
     lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
               f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",
