@@ -14,7 +14,8 @@ from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
 
 
 def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
-    """{(task, method): (score, body, seed)} of the finished run with the best final score."""
+    """{(task, method): (score, body, seed)} of the finished run with the best final score among those
+    that have a body (a CuCo run whose deterministic design was never valid has none, and scores 0)."""
     out = {}
     if not len(runs):
         return out
@@ -22,18 +23,28 @@ def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
     for (task, algo), grp in fin.groupby(["task", "algo"]):
         if task not in tasks or algo not in methods:
             continue
-        top = grp.sort_values("final_score", ascending=False).iloc[0]
-        path = Path(top["run_dir"]) / "best_body.json"
-        if path.exists():
-            try:
-                body = json.loads(path.read_text())
-            except (OSError, ValueError) as exc:
-                raise ValueError(f"best body {str(path)!r} could not be read ({exc.__class__.__name__})") from None
-            out[(task, algo)] = (float(top["final_score"]), body, int(top["seed"]))
+        for _, run in grp.sort_values("final_score", ascending=False).iterrows():
+            path = Path(run["run_dir"]) / "best_body.json"
+            if path.exists():
+                try:
+                    body = json.loads(path.read_text())
+                except (OSError, ValueError) as exc:
+                    raise ValueError(f"best body {str(path)!r} could not be read ({exc.__class__.__name__})") from None
+                out[(task, algo)] = (float(run["final_score"]), body, int(run["seed"]))
+                break
     return out
 
 
-def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[Path]:
+def finished_counts(runs) -> dict:
+    """{(task, method): number of finished runs}, to tell an empty gallery cell's "no run" from "no body"."""
+    if not len(runs):
+        return {}
+    fin = runs[runs.status == "finished"]
+    return {key: len(grp) for key, grp in fin.groupby(["task", "algo"])}
+
+
+def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finished=None) -> list[Path]:
+    """``finished``: :func:`finished_counts`, so that a cell whose runs all lack a body says so."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -51,7 +62,9 @@ def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> lis
                 ax.imshow(body_image(body, cell=16))
                 ax.set_xlabel(f"{score:.2f} (seed {seed})", fontsize=8)
             else:
-                ax.text(0.5, 0.5, "no run", ha="center", va="center", transform=ax.transAxes, fontsize=8)
+                n = (finished or {}).get((task, m), 0)
+                text = f"no valid design\n({n} run{'s' if n != 1 else ''})" if n else "no run"
+                ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=8)
             if i == 0:
                 ax.set_title(METHOD_NAMES.get(m, m), fontsize=9)
             if j == 0:
@@ -65,7 +78,7 @@ def main(argv=None) -> int:
     p = report_parser("Draw the morphology gallery from run directories.")
     a = p.parse_args(argv)
     runs = read_results(a, load_runs)
-    for path in plot(best_runs(runs), a.scale, out_dir(a)):
+    for path in plot(best_runs(runs), a.scale, out_dir(a), finished=finished_counts(runs)):
         print(f"wrote {path}")
     return 0
 

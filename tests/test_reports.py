@@ -67,12 +67,21 @@ def test_curves_from_progress_logs(tmp_path):
 
 
 def test_gallery_from_run_directories(tmp_path):
-    from reports.gallery import best_runs, main as gallery_main
+    from reports.gallery import best_runs, finished_counts, main as gallery_main
     for seed, score in enumerate([1.0, 2.0]):
         fake_run(tmp_path, "climber", "ga", seed, score)
         (tmp_path / "smoke" / "climber" / "ga" / f"seed-{seed}" / "best_body.json").write_text(json.dumps([[3, seed + 1]]))
-    best = best_runs(load_runs(tmp_path / "smoke"))
+    # CuCo-NCU: the best score (0) is a run that never had a valid design, so no body: the next run's
+    fake_run(tmp_path, "climber", "cuco-ncu", 0, 0.0, no_body=True)
+    fake_run(tmp_path, "climber", "cuco-ncu", 1, -0.25)
+    (tmp_path / "smoke" / "climber" / "cuco-ncu" / "seed-1" / "best_body.json").write_text(json.dumps([[4]]))
+    for seed in range(2):  # CuCo: no run had a valid design
+        fake_run(tmp_path, "climber", "cuco", seed, 0.0, no_body=True)
+    runs = load_runs(tmp_path / "smoke")
+    best = best_runs(runs)
     assert best[("climber", "ga")] == (2.0, [[3, 2]], 1)
+    assert best[("climber", "cuco-ncu")] == (-0.25, [[4]], 1)
+    assert ("climber", "cuco") not in best and finished_counts(runs)[("climber", "cuco")] == 2
     assert gallery_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "gallery.png").exists()
 
