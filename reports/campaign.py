@@ -91,6 +91,11 @@ def _seeds(runs: dict) -> str:
     return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(map(str, seeds))
 
 
+def _running(by_seed: dict) -> list:
+    """"seed N: how far" of each unfinished run of one method, for a figure's title."""
+    return [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
+
+
 def _label(name: str, seed: int) -> str:
     return f"{name} (seed {seed})"
 
@@ -277,7 +282,7 @@ def draw_cuco(by_seed, official, out):
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("deterministic evaluation")
     axes[0].legend(loc="upper left", fontsize=8)
-    going = [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
+    going = _running(by_seed)
     fig.suptitle("CuCo on Pusher, paper scale: ours beside the official runs" +
                  (f"\nours, running: {'; '.join(going)}" if going else ""), fontsize=10)
     fig.tight_layout()
@@ -307,7 +312,7 @@ def draw_ga(by_seed, out):
     ax.set_xlim(0, 24.6)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    going = [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
+    going = _running(by_seed)
     ax.set_title("GA on Pusher, paper scale" + (f"\nrunning: {'; '.join(going)}" if going else ""), fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out, "ga_pusher_generations")

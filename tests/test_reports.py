@@ -18,6 +18,20 @@ def fake_run(root, task, algo, seed, score=None, scale="smoke", no_body=False):
                                                     "best_body": None if no_body else [[3]]}))
 
 
+def campaign_run(root, algo, seed, cols, rows, summary=None):
+    """A paper-scale campaign run directory under root/paper/pusher/: config, progress rows, summary."""
+    import csv
+
+    d = root / "paper" / "pusher" / algo / f"seed-{seed}"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"budget": 24576000}))
+    with open(d / "progress.csv", "w", newline="") as f:
+        csv.writer(f).writerows([cols, *rows])
+    if summary is not None:
+        (d / "summary.json").write_text(json.dumps(summary))
+    return d
+
+
 def test_table1_from_run_directories(tmp_path):
     for seed, s in enumerate([10.5, 10.6]):
         fake_run(tmp_path, "walker", "ga", seed, s)
@@ -166,20 +180,12 @@ def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
 
 def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path):
     """A GA generation at paper scale is 12 robots: for a while its run has a header and no row."""
-    import csv
-
     from reports.campaign import main as campaign_main
 
-    root = tmp_path / "paper" / "pusher"
-    cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
-    for algo, rows in [("cuco", [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]]), ("ga", [])]:
-        d = root / algo / "seed-0"
-        d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
-        with open(d / "progress.csv", "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols if algo == "cuco" else ["step", "env_steps", "wall_time", "generation", "best_score"])
-            w.writerows(rows)
+    campaign_run(tmp_path, "cuco", 0, ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score",
+                                       "best_score"],
+                 [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]])
+    campaign_run(tmp_path, "ga", 0, ["step", "env_steps", "wall_time", "generation", "best_score"], [])
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
     assert "| GA | 0 | running | started; its first step has not finished yet |" in table
@@ -188,22 +194,15 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
 
 
 def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
-    import csv
-
     from reports.campaign import main as campaign_main
 
-    root = tmp_path / "paper" / "pusher"
     runs = {"cuco": (["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"],
                      [[1, 8192, 1800.0, 1, 3, 1, 0.1, 0.1], [2, 16384, 3600.0, 1, 3, 2, "", 0.1],
                       [3, 24576, 9000.0, 2, 5, 3, 0.2, 0.2]]),
             "ga": (["step", "env_steps", "wall_time", "generation", "best_score"],
                    [[1, 6150144, 5400.0, 0, 8.5], [2, 12300288, 12600.0, 1, 9.0]])}
     for algo, (cols, rows) in runs.items():
-        d = root / algo / "seed-0"
-        d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
-        with open(d / "progress.csv", "w", newline="") as f:
-            csv.writer(f).writerows([cols, *rows])
+        campaign_run(tmp_path, algo, 0, cols, rows)
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
     for line in ["- CuCo (seed 0) 3x3 stage: 2 steps, 1.00 h", "- CuCo (seed 0) 5x5 stage: 1 step, 1.50 h",
@@ -217,8 +216,6 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
 def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
     """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
-    import csv
-
     from reports.campaign import _numbers, bodies, main as campaign_main, read_run
 
     root = tmp_path / "paper" / "pusher"
@@ -229,15 +226,10 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
                  [3, 24576, 30.0, 1, 3, 3, "", 0.7, ""],           # no evaluation: no design
                  [4, 32768, 40.0, 2, 5, 4, 0.1, 0.1, json.dumps(s5)]]
     ga_best = [[1, 0, 3], [2, 3, 1], [0, 1, 0]]
-    for algo, cols, rows in [("cuco", cuco_cols, cuco_rows),
-                             ("ga", ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"],
-                              [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best), "[8.5, 3.25]"]])]:
-        d = root / algo / "seed-0"
-        d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
-        with open(d / "progress.csv", "w", newline="") as f:
-            csv.writer(f).writerows([cols, *rows])
-    (root / "ga" / "seed-0" / "summary.json").write_text(json.dumps({"final_score": 12.5, "best_body": ga_best}))
+    campaign_run(tmp_path, "cuco", 0, cuco_cols, cuco_rows)
+    campaign_run(tmp_path, "ga", 0, ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"],
+                 [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best), "[8.5, 3.25]"]],
+                 summary={"final_score": 12.5, "best_body": ga_best})
     runs = {m: {0: read_run(root / m / "seed-0")} for m in ("cuco", "ga")}
     assert bodies(runs) == [("CuCo (seed 0), 3x3 stage", s3, "0.70 at iteration 2"),
                             ("CuCo (seed 0), 5x5 stage (running)", s5, "0.10 at iteration 1"),
@@ -248,25 +240,15 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
 
 
 def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_ones(tmp_path):
-    import csv
-
     from reports.campaign import bodies, main as campaign_main, read_runs
 
     root = tmp_path / "paper" / "pusher"
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for seed, final in [(0, 12.0), (1, 10.0)]:
-        d = root / "ga" / f"seed-{seed}"
-        d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"budget": 24576000}))
-        with open(d / "progress.csv", "w", newline="") as f:
-            csv.writer(f).writerows([ga_cols, [1, 24576000, 3600.0, 0, final, json.dumps([[3, 3]]), f"[{final}]"]])
-        (d / "summary.json").write_text(json.dumps({"final_score": final, "best_body": [[3, 3]]}))
-    d = root / "cuco" / "seed-1"
-    d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"budget": 24576000}))
-    with open(d / "progress.csv", "w", newline="") as f:
-        csv.writer(f).writerows([["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score",
-                                  "best_score", "design"], [1, 8192, 20.0, 1, 3, 1, 0.25, 0.25, json.dumps([[3, 4]])]])
+        campaign_run(tmp_path, "ga", seed, ga_cols, [[1, 24576000, 3600.0, 0, final, json.dumps([[3, 3]]), f"[{final}]"]],
+                     summary={"final_score": final, "best_body": [[3, 3]]})
+    campaign_run(tmp_path, "cuco", 1, ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score",
+                                       "best_score", "design"], [[1, 8192, 20.0, 1, 3, 1, 0.25, 0.25, json.dumps([[3, 4]])]])
     (root / "ga" / "seed-x").mkdir()  # not a seed: ignored
     runs = read_runs(root)
     assert {m: sorted(s) for m, s in runs.items()} == {"cuco": [1], "ga": [0, 1]}
