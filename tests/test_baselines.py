@@ -292,5 +292,6 @@ def test_bo_beats_random_search_on_a_surrogate():
 
 def test_expected_improvement_and_encoding():
     assert one_hot([[[0, 4]]]).tolist() == [[1, 0, 0, 0, 0, 0, 0, 0, 0, 1]]
-    ei = expected_improvement(np.array([0.0, 1.0, 1.0]), np.array([1.0, 1.0, 0.0]), 0.5, 0.0)
+    # GPyOpt's EI of a cost (to minimise): below the incumbent is better, a certain point improves by its gap
+    ei = expected_improvement(np.array([0.0, -1.0, -1.0]), np.array([1.0, 1.0, 0.0]), -0.5, 0.0)
     assert ei[1] > ei[0] > 0 and ei[2] == pytest.approx(0.5)
