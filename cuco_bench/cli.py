@@ -99,6 +99,38 @@ def build_parser() -> argparse.ArgumentParser:
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
     ru.set_defaults(func=cmd_run)
 
+    qu = sub.add_parser("queue", help="a queue of runs in a text file, kept going a few at a time (the campaign)",
+                        description="A queue file lists runs, one a line: TASK ALGO SEED [stop-after=N] "
+                                    "[scale=S] [KEY=VALUE ...] (scale default paper; KEY=VALUE: an algorithm "
+                                    "setting; # comments). Its results go to the queue file's folder. 'run' keeps "
+                                    "--slots of them going, each as its own 'cuco-bench run --resume'; 'status' "
+                                    "shows where each stands and the core-hours left.")
+    qsub = qu.add_subparsers(dest="queue_command", metavar="ACTION")
+    qsub.required = True
+    qr = qsub.add_parser("run", help="run the queue: --slots runs at once, started runs first, then file order",
+                         description="Keep --slots entries of QUEUE running, each as 'cuco-bench run ... --resume "
+                                     "--jobs 1 --workers 1'. An entry is done when its run is finished, or with "
+                                     "stop-after=N when its run has N steps; runs already started go first, then "
+                                     "the others in file order; two entries of one run never run at once. The "
+                                     "file is read again whenever a slot is free, so edits take effect without a "
+                                     "restart. A run that fails is logged and skipped until the next start. "
+                                     "SIGTERM or Ctrl-C: nothing new starts; the runs save a checkpoint and stop.")
+    qr.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
+    qr.add_argument("--slots", type=int, default=2, help="runs at once (default 2: one per core)")
+    qr.add_argument("--log", default="", metavar="FILE",
+                    help="append the scheduler's lines, and each run's line per step, to FILE")
+    qr.add_argument("--poll", type=float, default=5.0, metavar="SECONDS",
+                    help="how often to look again for a run to start while a slot is free (default 5)")
+    qr.set_defaults(func=cmd_queue_run)
+    qs = qsub.add_parser("status", help="a row per entry: its state, progress and remaining core-hours",
+                         description="A row per entry of QUEUE in queue order: state (done, running, started, "
+                                     "waiting, failed), steps, env steps of the budget, CuCo's stage, wall hours, "
+                                     "and the core-hours left, measured on the run's own last 20 progress rows; "
+                                     "then the total, and the wall hours at --slots runs at once.")
+    qs.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
+    qs.add_argument("--slots", type=int, default=2, help="runs at once, for the wall-time estimate (default 2)")
+    qs.set_defaults(func=cmd_queue_status)
+
     sc = sub.add_parser("scales", help="each scale's budget and the settings it changes",
                         description="Each scale's budget of env steps per task (the same for every algorithm) "
                                     "and what it changes: CuCo's iterations per stage and rollout settings, the "
@@ -271,6 +303,19 @@ def cmd_run(args) -> int:
         print(line, flush=True)
         bad += o["status"] not in ("finished", "skipped (finished)")
     return 1 if bad else 0
+
+
+def cmd_queue_run(args) -> int:
+    from .queue import Scheduler
+    return Scheduler(args.queue, slots=args.slots, log=args.log, poll=args.poll).run()
+
+
+def cmd_queue_status(args) -> int:
+    from .queue import status_table
+    if args.slots < 1:
+        raise ValueError(f"--slots must be at least 1, got {args.slots}")
+    print(status_table(args.queue, slots=args.slots))
+    return 0
 
 
 def cmd_scales(args) -> int:

@@ -1,0 +1,389 @@
+"""The campaign's run queue (cuco_bench/queue.py): the file format, the rules that pick what runs next,
+the remaining-time estimate, and the scheduler (with stand-in children, and once end to end)."""
+
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from cuco_bench import queue as q
+from cuco_bench.queue import Entry, parse_queue, parse_queue_text, remaining_core_hours, runnable
+
+REPO = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "cuco_bench"]
+
+
+def write_rows(path, n, step_s=10.0, env_per_step=1000, extra=None):
+    """A progress.csv of ``n`` rows at ``step_s`` wall seconds and ``env_per_step`` env steps per step."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    keys = ["step", "env_steps", "wall_time"] + list(extra or {})
+    lines = [",".join(keys)]
+    for i in range(1, n + 1):
+        lines.append(",".join([str(i), str(i * env_per_step), str(i * step_s)] + [str(v) for v in (extra or {}).values()]))
+    (path / "progress.csv").write_text("\n".join(lines) + "\n")
+
+
+def finish(path):
+    Path(path).mkdir(parents=True, exist_ok=True)
+    (Path(path) / "summary.json").write_text(json.dumps({"status": "finished"}))
+
+
+# ---- the format --------------------------------------------------------------------------------------
+def test_a_queue_is_one_run_a_line_with_comments_and_defaults():
+    entries = parse_queue_text("# a header\n\n"
+                               "pusher cuco 0 stop-after=300   # the departure study\n"
+                               "Walker-v0 CPPN-NEAT 1 scale=smoke pop_size=3 controller_updates=2\n"
+                               "   \n"
+                               "pusher ga+corrected 2\n")
+    assert [(e.line, e.task, e.algo, e.seed, e.scale, e.stop_after, e.sets) for e in entries] == [
+        (3, "pusher", "cuco", 0, "paper", 300, ()),
+        (4, "walker", "cppn_neat", 1, "smoke", 0, (("pop_size", "3"), ("controller_updates", "2"))),
+        (6, "pusher", "ga+corrected", 2, "paper", 0, ())]
+    assert entries[1].path("res") == Path("res/smoke/walker/cppn_neat/seed-1")
+    cmd = entries[0].command("reports/campaign", "reports/campaign/campaign.log")
+    assert cmd[:3] == CLI and cmd[3] == "run"
+    text = " ".join(cmd[3:])
+    assert text == ("run --algo cuco --task pusher --seeds 0 --scale paper --results reports/campaign --resume "
+                    "--jobs 1 --workers 1 --no-progress --checkpoint-interval 600 --log reports/campaign/campaign.log "
+                    "--stop-after 300")
+    assert "--set pop_size=3 --set controller_updates=2" in " ".join(entries[1].command("r"))
+    assert "--log" not in entries[1].command("r") and "--stop-after" not in entries[1].command("r")
+
+
+def test_the_committed_campaign_queue_is_valid():
+    entries = parse_queue(REPO / "reports" / "campaign" / "queue")
+    assert entries[0].key == "pusher/cuco/seed-0" and entries[0].stop_after == 300
+    assert any(e.algo == "cuco+corrected" for e in entries)
+    assert not any(e.algo == "bo" for e in entries)
+
+
+@pytest.mark.parametrize("line, message", [
+    ("pusher cuco", "a line is TASK ALGO SEED"),
+    ("pusher cuco x", "bad seed 'x'"),
+    ("pusher cuco -1", "bad seed '-1'"),
+    ("pusher cuco 0 foo", "'foo' is not KEY=VALUE"),
+    ("pusher cuco 0 =3", "'=3' is not KEY=VALUE"),
+    ("pusher cuco 0 stop-after=0", "bad stop-after=0"),
+    ("pusher cuco 0 stop-after=ten", "bad stop-after=ten"),
+    ("pusher cuco 0 scale=huge", "unknown scale 'huge'; valid scales: smoke"),
+    ("pusher cuco 0 bogus=1", "has no setting 'bogus'; valid settings:"),
+    ("pusher cuco 0 seed=2", "seed= is not a setting"),
+    ("pusher ga 0 pop_size=2 pop_size=3", "pop_size is set twice"),
+    ("pusher nope 0", "unknown algorithm 'nope'; valid algorithms:"),
+    ("pushr cuco 0", "unknown task 'pushr'; valid tasks:"),
+])
+def test_a_bad_line_is_a_one_line_error_naming_it(line, message):
+    with pytest.raises(ValueError) as exc:
+        parse_queue_text("# header\npusher cuco 0\n" + line + "\n", "the-queue")
+    text = str(exc.value)
+    assert "\n" not in text and text.startswith(f"queue 'the-queue', line 3 ({line!r}): ") and message in text, text
+
+
+def test_a_missing_queue_is_a_one_line_error(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        parse_queue(tmp_path / "queue")
+
+
+def test_a_variant_the_registry_does_not_know_is_passed_through(monkeypatch):
+    """Before variants were registered, ``cuco+corrected`` was left to the runner (whose failure the
+    scheduler reports) rather than refusing the whole queue."""
+    from cuco_bench import registry
+
+    class Plain:  # an algorithm class of a registry without variants
+        name = "ga"
+
+        class Config:
+            @classmethod
+            def preset(cls, scale):
+                return cls()
+
+            def with_overrides(self, sets):
+                return self
+
+    def resolve(name):
+        if "+" in name:
+            raise ValueError(f"unknown algorithm {name!r}; valid algorithms: ga")
+        return Plain
+
+    monkeypatch.setattr(registry, "resolve_algorithm", resolve)
+    (e,) = parse_queue_text("pusher GA+Corrected 1\n")
+    assert e.algo == "ga+corrected" and e.key == "pusher/ga+corrected/seed-1"
+
+
+# ---- the rules ---------------------------------------------------------------------------------------
+def test_an_entry_is_done_when_finished_or_at_its_stop_after(tmp_path):
+    a, b, c = parse_queue_text("walker ga 0 stop-after=5\nwalker ga 0\nwalker ga 1 stop-after=5\n")
+    assert not q.is_done(a, tmp_path) and not q.is_done(b, tmp_path)
+    write_rows(a.path(tmp_path), 4)
+    assert not q.is_done(a, tmp_path)
+    write_rows(a.path(tmp_path), 5)
+    assert q.is_done(a, tmp_path) and not q.is_done(b, tmp_path)  # the same run, to its end: not yet
+    finish(c.path(tmp_path))  # finished before its stop-after: done too
+    assert q.is_done(c, tmp_path)
+    finish(b.path(tmp_path))
+    assert q.is_done(b, tmp_path)
+
+
+def test_started_runs_go_first_then_file_order(tmp_path):
+    entries = parse_queue_text("walker ga 0\nwalker ga 1\npusher ga 0\npusher cuco 0\npusher cuco 1\n")
+    write_rows(entries[3].path(tmp_path), 3)
+    write_rows(entries[2].path(tmp_path), 1)
+    finish(entries[1].path(tmp_path))
+    assert [e.line for e in runnable(entries, tmp_path)] == [3, 4, 1, 5]
+    # an entry skipped (failed in this scheduler's life) is left out
+    assert [e.line for e in runnable(entries, tmp_path, skip={entries[2].ident})] == [4, 1, 5]
+
+
+def test_two_entries_of_one_run_never_run_at_once(tmp_path):
+    entries = parse_queue_text("pusher cuco 0 stop-after=3\nwalker ga 0\npusher cuco 0\n")
+    first, other, rest = entries
+    assert runnable(entries, tmp_path) == [first, other]  # the rest of pusher/cuco/seed-0 waits
+    assert runnable(entries, tmp_path, busy=[first.path(tmp_path)]) == [other]  # running: neither entry
+    write_rows(first.path(tmp_path), 3)  # the first part is done: the rest may start, and goes first
+    assert runnable(entries, tmp_path) == [rest, other]
+
+
+def test_a_run_locked_by_a_live_process_waits(tmp_path):
+    a, b = entries = parse_queue_text("walker ga 0\nwalker ga 1\n")
+    a.path(tmp_path).mkdir(parents=True)
+    (a.path(tmp_path) / ".lock").write_text(f"{socket.gethostname()} {os.getpid()}")
+    assert runnable(entries, tmp_path) == [b]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (a.path(tmp_path) / ".lock").write_text(f"{socket.gethostname()} {dead.pid}")  # a stale lock
+    assert runnable(entries, tmp_path) == [a, b]
+
+
+# ---- remaining time and status -----------------------------------------------------------------------
+def _rows(n, slow_after=10):
+    """``n`` rows: 10 s and 1000 env steps per step for the first ``slow_after``, 20 s per step after."""
+    rows, wall = [], 0.0
+    for i in range(1, n + 1):
+        wall += 10.0 if i <= slow_after else 20.0
+        rows.append({"step": str(i), "env_steps": str(1000 * i), "wall_time": str(wall)})
+    return rows
+
+
+def test_remaining_core_hours_are_measured_on_the_runs_last_20_rows():
+    rows = _rows(30)  # the last 20 rows: 20 s and 1000 env steps per step (50 env steps per second)
+    assert remaining_core_hours(rows, budget=100_000, stop_after=100) == pytest.approx(70 * 20 / 3600)
+    assert remaining_core_hours(rows, budget=100_000) == pytest.approx(70_000 / 50 / 3600)
+    assert remaining_core_hours(_rows(5), budget=10_000, stop_after=8) == pytest.approx(3 * 10 / 3600)
+    assert remaining_core_hours(_rows(5), budget=10_000) == pytest.approx(5_000 / 100 / 3600)
+    assert remaining_core_hours(rows, budget=100_000, stop_after=30) == 0.0
+    assert remaining_core_hours(rows, budget=30_000) == 0.0
+    assert remaining_core_hours([], budget=100_000) is None
+
+
+def test_status_shows_each_entry_and_the_total(tmp_path):
+    queue = tmp_path / "queue"
+    queue.write_text("walker cuco 0 stop-after=100\nwalker cuco 0\nwalker ga 0\nwalker ga 1\npusher ga 0\n")
+    entries = parse_queue(queue)
+    run = entries[0].path(tmp_path)
+    write_rows(run, 30, step_s=20.0, env_per_step=8192, extra={"stage": 1, "size": 3})
+    (run / ".lock").write_text(f"{socket.gethostname()} {os.getpid()}")  # a live runner holds it
+    write_rows(entries[2].path(tmp_path), 2, step_s=1800.0, env_per_step=1_000_000)
+    finish(entries[4].path(tmp_path))
+    rows = q.status_rows(entries, tmp_path, {"failed": {entries[3].ident: "exit 2: cuco-bench: error: boom"}})
+    assert [r["state"] for r in rows] == ["running", "started", "started", "failed", "done"]
+    assert rows[0]["left_h"] == pytest.approx(70 * 20 / 3600)
+    budget = q.run_budget(entries[1], tmp_path)
+    assert rows[1]["left_h"] == pytest.approx((budget - 30 * 8192) / (8192 / 20) / 3600)
+    assert rows[2]["left_h"] == pytest.approx((budget - 2_000_000) / (1_000_000 / 1800) / 3600)
+    t = q.totals(rows, tmp_path, slots=2)
+    # walker/cuco/seed-0 counted once (its stop-after part is inside its whole), the failed and done not at all
+    assert t["runs"] == 2 and t["core_h"] == pytest.approx(rows[1]["left_h"] + rows[2]["left_h"])
+    assert t["wall_h"] == pytest.approx(max(rows[1]["left_h"], rows[2]["left_h"]))
+    text = q.status_table(queue, slots=2)
+    lines = text.splitlines()
+    assert lines[0].split()[:6] == ["line", "task", "algo", "seed", "stop-after", "state"]
+    assert "stage 1 (3x3)" in lines[1] and "running" in lines[1] and " 100 " in lines[1]
+    assert "remaining:" in text and "at 2 slot(s)" in text and "scheduler: not running" in text
+
+
+# ---- the scheduler, with stand-in children -----------------------------------------------------------
+FAKE = r'''
+import json, os, socket, sys, time
+run, rows, sleep, rc, journal = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+os.makedirs(run, exist_ok=True)
+with open(journal, "a") as f:
+    f.write(f"start {run} {time.time()}\n")
+lock = os.path.join(run, ".lock")
+open(lock, "w").write(f"{socket.gethostname()} {os.getpid()}")
+time.sleep(sleep)
+if rows < 0:
+    open(os.path.join(run, "summary.json"), "w").write(json.dumps({"status": "finished"}))
+else:
+    open(os.path.join(run, "progress.csv"), "w").write(
+        "step,env_steps,wall_time\n" + "".join(f"{i},{i},{i}\n" for i in range(1, rows + 1)))
+os.remove(lock)
+with open(journal, "a") as f:
+    f.write(f"end {run} {time.time()}\n")
+print("cuco-bench: error: boom" if rc else f"{sys.argv[6]}: done", flush=True)
+sys.exit(rc)
+'''
+
+
+@pytest.fixture
+def fake(tmp_path, monkeypatch):
+    """Queue entries run as a stand-in child: ``behaviour[(seed, stop_after)] = (rows, sleep, rc)``
+    (rows -1: the run finishes); the children's starts and ends go to ``journal``."""
+    script = tmp_path / "fake.py"
+    script.write_text(FAKE)
+    journal = tmp_path / "journal"
+    behaviour = {}
+
+    def command(self, results, log=""):
+        rows, sleep, rc = behaviour[(self.seed, self.stop_after)]
+        return [sys.executable, str(script), str(self.path(results)), str(rows), str(sleep), str(rc), str(journal),
+                self.key]
+
+    monkeypatch.setattr(Entry, "command", command)
+    return behaviour, journal
+
+
+def _journal(journal):
+    return [line.split() for line in journal.read_text().splitlines()] if journal.exists() else []
+
+
+def test_a_failed_run_is_logged_and_not_retried(tmp_path, fake):
+    behaviour, journal = fake
+    behaviour.update({(0, 0): (0, 0.0, 2), (1, 0): (-1, 0.0, 0), (2, 0): (0, 0.0, 0)})
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0\nwalker ga 1\nwalker ga 2\n")
+    out, log = io.StringIO(), tmp_path / "log"
+    rc = q.Scheduler(queue, slots=1, log=str(log), poll=0.1, out=out).run()
+    assert rc == 1
+    starts = [j[1] for j in _journal(journal) if j[0] == "start"]
+    assert [Path(s).name for s in starts] == ["seed-0", "seed-1", "seed-2"]  # each once: no retry loop
+    text = log.read_text()
+    assert "FAILED walker/ga/seed-0 (line 1)" in text and "exit 2: cuco-bench: error: boom" in text
+    # seed 2 exited 0 without reaching its end: a failure too, not a loop
+    assert "FAILED walker/ga/seed-2 (line 3)" in text and "its run is not done" in text
+    assert "nothing left to run (2 failed)" in text
+    state = q.read_state(queue)
+    assert set(state["failed"]) == {"paper/walker/ga/seed-0", "paper/walker/ga/seed-2"} and not q.scheduler_alive(state)
+    assert "line 1 failed: exit 2" in q.status_table(queue)
+
+
+def test_slots_are_kept_full_and_one_run_never_runs_twice_at_once(tmp_path, fake):
+    behaviour, journal = fake
+    behaviour.update({(0, 2): (2, 0.6, 0), (0, 0): (-1, 0.3, 0), (1, 0): (-1, 1.2, 0), (2, 0): (-1, 0.2, 0)})
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0 stop-after=2\nwalker ga 0\nwalker ga 1\nwalker ga 2\n")
+    assert q.Scheduler(queue, slots=2, poll=0.1, out=io.StringIO()).run() == 0
+    events = _journal(journal)
+    starts = [(Path(run).name, float(t)) for what, run, t in events if what == "start"]
+    names = [s for s, _ in starts]  # (the two first children write their starts in either order)
+    assert sorted(names[:2]) == ["seed-0", "seed-1"] and names[2:] == ["seed-0", "seed-2"]
+    seed0 = [what for what, run, t in events if run.endswith("seed-0")]
+    assert seed0 == ["start", "end", "start", "end"]  # never two at once
+    # the second part of seed 0 (its run started) went before seed 2 when the first part's slot freed
+    assert all(q.is_done(e, tmp_path) for e in parse_queue(queue))
+
+
+def test_an_edited_queue_takes_effect_without_a_restart(tmp_path, fake):
+    behaviour, journal = fake
+    behaviour.update({(0, 0): (-1, 0.8, 0), (1, 0): (-1, 0.1, 0)})
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0\n")
+    threading.Timer(0.3, lambda: queue.write_text("walker ga 0\nwalker ga 1\n")).start()
+    assert q.Scheduler(queue, slots=1, poll=0.1, out=io.StringIO()).run() == 0
+    assert [Path(run).name for what, run, _ in _journal(journal) if what == "start"] == ["seed-0", "seed-1"]
+
+
+def test_a_stopped_scheduler_stops_its_children_and_starts_nothing(tmp_path, fake):
+    behaviour, journal = fake
+    behaviour.update({(s, 0): (-1, 30.0, 0) for s in range(3)})
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0\nwalker ga 1\nwalker ga 2\n")
+    out = io.StringIO()
+    sched = q.Scheduler(queue, slots=2, poll=0.1, out=out)
+    sent = []
+
+    def stop_when_both_run():  # (the scheduler's handler is in place once it has started children)
+        deadline = time.time() + 60
+        while time.time() < deadline and len(_journal(journal)) < 2:
+            time.sleep(0.05)
+        sent.append(time.time())
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=stop_when_both_run, daemon=True).start()
+    assert sched.run() == 130
+    assert time.time() - sent[0] < 20  # the children (30 s sleepers) were stopped, not waited out
+    assert sorted(Path(run).name for what, run, _ in _journal(journal) if what == "start") == ["seed-0", "seed-1"]
+    assert not sched.children and "stopped by signal" in out.getvalue()
+    assert signal.getsignal(signal.SIGTERM) is not sched._on_signal  # its handler is gone again
+
+
+# ---- the command line --------------------------------------------------------------------------------
+def test_a_bad_queue_is_refused_before_anything_runs(tmp_path):
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0\nwalker ga zero\n")
+    r = subprocess.run(CLI + ["queue", "run", str(queue)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0, r.stderr
+    assert "line 2" in r.stderr and "bad seed 'zero'" in r.stderr
+    assert not (tmp_path / "paper").exists() and not q.state_path(queue).exists()
+
+
+@pytest.mark.slow
+def test_queue_run_end_to_end(tmp_path):
+    """Two smoke-scale entries at once: one to its end, one paused after its first step."""
+    queue = tmp_path / "queue"
+    queue.write_text("# two smoke runs (Up-Stepper: a budget of two stages, the shortest run)\n"
+                     "up_stepper random-search 0 scale=smoke pop_size=4\n"
+                     "walker random-search 1 scale=smoke pop_size=2 stop-after=1\n")
+    log = tmp_path / "campaign.log"
+    r = subprocess.run(CLI + ["queue", "run", str(queue), "--slots", "2", "--log", str(log), "--poll", "1"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    a, b = parse_queue(queue)
+    assert q.RunDir(a.path(tmp_path)).is_finished()
+    assert not q.RunDir(b.path(tmp_path)).is_finished() and q.rows_done(b.path(tmp_path)) == 1
+    text = log.read_text()
+    assert "walker/random-search/seed-1 (line 3) ended" in text and "paused at step 1" in text
+    assert "up_stepper/random-search/seed-0 (line 2) ended" in text and "finished, final score" in text
+    assert "up_stepper/random-search/seed-0 step 1 env_steps" in text  # the runs' own lines in the same log
+    mine = [line for line in text.splitlines() if " queue: " in line]
+    starts = [i for i, line in enumerate(mine) if " queue: start " in line]
+    ends = [i for i, line in enumerate(mine) if ") ended " in line]
+    assert len(starts) == 2 and len(ends) == 2 and starts[1] < ends[0]  # both at once
+    s = subprocess.run(CLI + ["queue", "status", str(queue)], capture_output=True, text=True, timeout=120)
+    assert s.returncode == 0 and all(" done " in line for line in s.stdout.splitlines()[1:3]), s.stdout
+
+
+@pytest.mark.slow
+def test_a_sigterm_to_the_process_group_stops_the_runs_saved(tmp_path):
+    """As ``make campaign-stop`` does: SIGTERM to the scheduler's process group, children included; the
+    runs save a checkpoint and exit, the scheduler waits for them and starts nothing new."""
+    queue = tmp_path / "queue"
+    queue.write_text("".join(f"walker random-search {s} scale=smoke pop_size=2\n" for s in range(3)))
+    log = tmp_path / "campaign.log"
+    proc = subprocess.Popen(CLI + ["queue", "run", str(queue), "--log", str(log), "--poll", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    runs = [e.path(tmp_path) for e in parse_queue(queue)]
+    deadline = time.time() + 120
+    def stepped():  # both runs have done a step, not yet checkpointed (every 600 s)
+        return all(q.rows_done(p) >= 1 for p in runs[:2])
+
+    while time.time() < deadline and not stepped():
+        time.sleep(0.1)
+    assert stepped(), proc.communicate()[0]
+    os.killpg(proc.pid, signal.SIGTERM)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    text = log.read_text()
+    assert text.count(") stopped (exit") == 2 and "stopped by signal 15" in text, text
+    assert not any((p / ".lock").exists() for p in runs)
+    assert all(q.RunDir(p).checkpoints() for p in runs[:2]) and not runs[2].exists()
+    with pytest.raises(ProcessLookupError):
+        os.killpg(proc.pid, 0)  # nothing of the group outlives it
