@@ -18,11 +18,10 @@ TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifte
 .PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
-# the paper-scale runs committed under reports/campaign/ and resumed session after session
+# the paper-scale runs committed under reports/campaign/ and resumed session after session, in the
+# order of the queue file reports/campaign/queue (cuco-bench queue; README, "Results at paper")
 CAMPAIGN        := reports/campaign
-CAMPAIGN_ALGOS  ?= cuco,ga
-CAMPAIGN_TASKS  ?= pusher
-CAMPAIGN_SEEDS  ?= 0-1
+CAMPAIGN_QUEUE  := $(CAMPAIGN)/queue
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  make %-17s %s\n", $$1, $$2}'
@@ -101,10 +100,10 @@ define background
 	fi
 endef
 
+# exec: the pid file names the scheduler itself; its runs are its children, in its process group
 campaign: BG := campaign
-campaign: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(CAMPAIGN_ALGOS) --task $(CAMPAIGN_TASKS) \
-	--seeds $(CAMPAIGN_SEEDS) --scale paper --checkpoint-interval 600 $(BG_RUN)
-campaign: install  ## resume the paper-scale campaign (reports/campaign/) in the background: nice 19, one thread per job, 2 jobs; a line per step in reports/campaign/campaign.log; commits nothing
+campaign: BG_CMD = exec $(VENV)/bin/cuco-bench queue run $(CAMPAIGN_QUEUE) --slots 2 --log $(BG_LOG)
+campaign: install  ## work through the campaign's queue (reports/campaign/queue) in the background: nice 19, two runs at a time of one thread each; a line per step in reports/campaign/campaign.log; commits nothing
 	$(background)
 
 campaign-small: BG := small
@@ -117,8 +116,8 @@ campaign-small: install  ## resume the small-scale Table 1 runs, then the ablati
 campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
 	$(PY) -m reports.campaign --results $(CAMPAIGN)
 
-campaign-status:  ## the campaign's last progress line per run
-	@tac $(CAMPAIGN)/campaign.log 2>/dev/null | awk '!seen[$$2]++' | tac || echo "no campaign log yet"
+campaign-status:  ## the campaign's queue: each entry's state and progress, and the core-hours left
+	@$(VENV)/bin/cuco-bench queue status $(CAMPAIGN_QUEUE)
 
 campaign-pause:  ## pause every campaign process and its workers (kill -STOP to each process group), e.g. around a benchmark
 	@for f in $(CAMPAIGN)/*.pid; do [ -f $$f ] && env kill -s STOP -- -$$(cat $$f) 2>/dev/null && echo "paused $$f"; done; true
