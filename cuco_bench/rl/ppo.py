@@ -1,8 +1,8 @@
 """PPO over the native vector env, for any policy with the interface of :mod:`cuco_bench.rl.policy`.
 
 Reads top to bottom like the algorithm: collect a rollout (with observation and reward
-normalisation), compute GAE (bootstrapping at time-limit cuts), then several epochs of minibatch
-updates of the clipped surrogate, the clipped value loss and the entropy bonus, with gradient-norm
+normalisation), compute GAE (a time-limit cut as ``time_limit`` says, :mod:`cuco_bench.rl.gae`), then
+several epochs of minibatch updates of the clipped surrogate, the clipped value loss and the entropy bonus, with gradient-norm
 clipping and Adam under a linearly decaying learning rate.
 """
 
@@ -45,12 +45,16 @@ class PPOConfig(Settings):
     norm_obs: bool = True
     norm_reward: bool = True
     norm_clip: float = 10.0           # clip of normalised observations and rewards
+    # what a time-limit cut is to GAE (cuco_bench.rl.gae): "terminal" as EvoGym 1.0's PPO, which trained
+    # the paper's baselines; "bootstrap" (V of the cut episode's final observation) is the correction
+    time_limit: str = "terminal"
 
     LIMITS: typing.ClassVar[dict] = {
         "num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None),
         "minibatches": (1, None), "lr": (0.0, None), "lr_decay_updates": (1, None), "adam_eps": (0.0, None),
         "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "clip_coef": (0.0, None), "vf_coef": (0.0, None),
         "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None)}
+    CHOICES: typing.ClassVar[dict] = {"time_limit": gae.TIME_LIMITS}
 
     @property
     def batch_size(self) -> int:
@@ -161,6 +165,7 @@ class PPO:
         sim = env.batch.sim
         fast = getattr(self.policy, "act_np", None) if not isinstance(self.next_obs, dict) else None
         dev = self.device
+        bootstrap = cfg.time_limit == "bootstrap"  # otherwise a cut's final observation is never valued
         for t in range(T):
             t0 = time.perf_counter()
             _put(obs_buf, t, self.next_obs)
@@ -185,7 +190,7 @@ class PPO:
             act_buf[t], logp_buf[t], val_buf[t], rew_buf[t] = action, logp, value, r
             term_buf[t], trunc_buf[t] = term, trunc
             t3 = time.perf_counter()
-            if trunc.any():  # a time-limit cut: bootstrap from the value of the episode's final observation
+            if bootstrap and trunc.any():  # a time-limit cut: bootstrap from the value of the episode's final observation
                 idx = np.flatnonzero(trunc)
                 final = self._norm(self._stack([info["final_obs"][i] for i in idx]), update=False)
                 with torch.inference_mode():
@@ -215,7 +220,7 @@ class PPO:
         cfg = self.cfg
         t0 = time.perf_counter()
         adv, ret = compute_gae(ro["rewards"], ro["values"], ro["next_values"], ro["terminated"],
-                               ro["truncated"], cfg.gamma, cfg.gae_lambda)
+                               ro["truncated"], cfg.gamma, cfg.gae_lambda, cfg.time_limit)
         dev = self.device
         b_obs = to_torch(_flat(ro["obs"]), dev)
         b_act = torch.as_tensor(_flat(ro["actions"]), device=dev)
