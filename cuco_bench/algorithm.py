@@ -41,6 +41,11 @@ What an algorithm must do:
 - ``summary()`` (optional) returns extra keys for the run's ``summary.json`` (CuCo: its best evaluation
   beside the final one).
 - Set ``self.finished = True`` if the algorithm ends by itself before the budget does.
+- ``variants`` (optional class attribute): named settings, ``{"corrected": {"time_limit": "bootstrap"}}``;
+  the registry resolves ``<name>+<variant>`` (``cuco+corrected``) to the algorithm with those settings
+  on its presets, a run directory of its own, and the same random draws as the plain name's seed.
+- ``budget(task, scale, config)`` (optional classmethod): the run's budget of env steps, the scale's
+  (:func:`cuco_bench.scales.budget`) unless the published method spends another (CuCo-NCU).
 - ``partial_steps = True`` (the population methods): the runner may checkpoint inside a step, between
   the trainings of ``ctx.map``, and a resumed run replays that step from the state it started with,
   getting the finished trainings back; so ``step()`` must depend on nothing but ``state_dict()``.
@@ -50,6 +55,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,6 +102,8 @@ class Algorithm:
 
     name: str = ""
     Config: type = AlgoConfig
+    # named variants: variant -> the settings it sets on every preset (resolved as "<name>+<variant>")
+    variants: dict = {}
     # True: a step may be checkpointed between the trainings of its ctx.map (a generation of robots
     # takes long), which needs step() to be a function of state_dict() up to its map calls
     partial_steps: bool = False
@@ -107,10 +115,18 @@ class Algorithm:
         self.seed = int(seed)
         self.ctx = ctx
         # every generator of the run derives from (task, algorithm, seed): seed 0 of GA on Walker and
-        # seed 0 of GA on Pusher are independent draws, as are seed 0 of CuCo and of CuCo-NCU
-        self.run_seed = run_seed(self.task.world, algorithm_id(type(self)), self.seed)
+        # seed 0 of GA on Pusher are independent draws, as are seed 0 of CuCo and of CuCo-NCU; a named
+        # variant (cuco+corrected) draws as its algorithm does, so the two are compared seed by seed
+        self.run_seed = run_seed(self.task.world, algorithm_id(type(self)).split("+")[0], self.seed)
         self.rng = np.random.default_rng(np.random.SeedSequence(self.run_seed))
         self.finished = False
+
+    @classmethod
+    def budget(cls, task, scale: str, config) -> int:
+        """Env steps a run of ``task`` at ``scale`` with ``config`` gets: the scale's, the same for every
+        algorithm (:func:`cuco_bench.scales.budget`)."""
+        from .scales import budget
+        return budget(task, scale)
 
     def step(self) -> dict:
         raise NotImplementedError
@@ -138,6 +154,30 @@ class Algorithm:
     def child_seeds(self, n: int) -> list[int]:
         """``n`` fresh seeds from the algorithm's generator (deterministic given its state)."""
         return [int(s) for s in self.rng.integers(0, 2 ** 31 - 1, size=n)]
+
+
+def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
+    """A subclass of the algorithm ``base`` registered as ``name`` whose presets (every scale) have the
+    settings ``switches``: how a named variant is made (CuCo's ablations, the ``+corrected`` variants)."""
+    import dataclasses
+    cfg_base = base.Config
+    unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
+    if unknown:
+        raise ValueError(f"{name}: {cfg_base.__name__} has no setting {', '.join(unknown)}")
+
+    @dataclass
+    class Config(cfg_base):
+        @classmethod
+        def preset(cls, scale):
+            return dataclasses.replace(cfg_base.preset(scale), **switches).validate()
+
+    own = name[len(base.name):] if base.name and name.startswith(base.name) else name.partition("-")[2]
+    cls_name = base.__name__ + "".join(w.capitalize() for w in re.split(r"[-_+]", own) if w)
+    Config.__name__ = Config.__qualname__ = cls_name + "Config"
+    cls = type(cls_name, (base,),
+               {"Config": Config, "name": name, "__module__": base.__module__,
+                "__doc__": doc or f"{name}: {base.__name__} with {switches}."})
+    return cls
 
 
 class Context:

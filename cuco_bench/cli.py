@@ -94,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")
     ru.add_argument("--checkpoint-interval", type=float, default=30.0,
                     help="seconds between checkpoints (default 30; 0: after every step)")
+    ru.add_argument("--stop-after", type=int, default=0, metavar="STEPS",
+                    help="pause each run once it has done this many steps (CuCo: PPO iterations; population "
+                         "methods: generations), checkpointed and unfinished: a later --resume without it "
+                         "continues the same run (default 0: run to the end of the budget)")
     ru.add_argument("--no-progress", action="store_true", help="no progress bars")
     ru.add_argument("--log", default="", metavar="FILE",
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
@@ -272,8 +276,7 @@ def cmd_train(args) -> int:
 def cmd_run(args) -> int:
     from pathlib import Path
 
-    from .runner import default_workers, parse_seeds, plan_jobs, run_jobs
-    from .scales import budget
+    from .runner import default_workers, job_config, parse_seeds, plan_jobs, run_jobs
 
     if args.executor not in ("local", "ray"):
         raise ValueError(f"unknown executor {args.executor!r}; valid executors: local, ray")
@@ -288,8 +291,8 @@ def cmd_run(args) -> int:
     jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
-                     device=args.device)
-    budgets = sorted({(budget(j.task, j.scale), j.task) for j in jobs})
+                     device=args.device, stop_after=args.stop_after)
+    budgets = sorted({(job_config(j)["budget"], j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
           f"results under {Path(args.results) / args.scale}/", flush=True)
@@ -301,7 +304,7 @@ def cmd_run(args) -> int:
         if "message" in o:
             line += f": {o['message']}"
         print(line, flush=True)
-        bad += o["status"] not in ("finished", "skipped (finished)")
+        bad += o["status"] not in ("finished", "skipped (finished)") and not o["status"].startswith("paused")
     return 1 if bad else 0
 
 
@@ -346,7 +349,10 @@ def cmd_scales(args) -> int:
 def cmd_algorithms(args) -> int:
     from .registry import algorithm_names, algorithm_specs, describe_algorithm, resolve_algorithm
     for name in algorithm_names():
-        print(f"{name:<16} {describe_algorithm(resolve_algorithm(name), name)}  [{algorithm_specs()[name]}]")
+        cls = resolve_algorithm(name)
+        variants = ", ".join(f"{name}+{v}" for v in getattr(cls, "variants", {}) or {})
+        print(f"{name:<16} {describe_algorithm(cls, name)}  [{algorithm_specs()[name]}]"
+              + (f" (variants: {variants})" if variants else ""))
     return 0
 
 

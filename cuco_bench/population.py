@@ -12,6 +12,7 @@ import numpy as np
 from .algorithm import AlgoConfig, Algorithm
 from .bodies import MAX_TRIES, body_hash, sample_body
 from .rl.controller import ControllerResult, MLPController, controller_config
+from .rl.gae import TIME_LIMITS
 from .scales import SCALES, settings
 
 
@@ -30,16 +31,20 @@ class PopulationConfig(AlgoConfig):
     pop_size: int = 12               # robots per generation (paper §5.1)
     controller_scale: str = "paper"  # the scale whose inner PPO trains each robot (cuco_bench.scales.TABLE)
     controller_updates: int = 1001   # PPO updates per robot (the scale's, unless set; paper: EvoGym's 0..1000)
+    # a time-limit cut in each robot's PPO (cuco_bench.rl.gae): "terminal" as EvoGym 1.0's PPO, which
+    # trained the paper's baselines; "bootstrap" is our correction (the "+corrected" variant)
+    time_limit: str = "terminal"
 
     LIMITS = {"pop_size": (1, None), "controller_updates": (1, None)}
-    CHOICES = {"controller_scale": SCALES}
+    CHOICES = {"controller_scale": SCALES, "time_limit": TIME_LIMITS}
 
     @classmethod
     def preset(cls, scale):
         return cls(controller_scale=scale, controller_updates=settings(scale).controller_updates)
 
     def ppo(self):
-        return controller_config(self.controller_scale, num_updates=self.controller_updates)
+        return controller_config(self.controller_scale, num_updates=self.controller_updates,
+                                 time_limit=self.time_limit)
 
 
 class PopulationAlgorithm(Algorithm):
@@ -50,6 +55,8 @@ class PopulationAlgorithm(Algorithm):
     evaluated; a subclass adds its own state with :meth:`algo_state` / :meth:`load_algo_state`."""
 
     partial_steps = True  # a generation's trainings are checkpointed as they finish
+    # cuco-bench's correction of the PPO that trains each robot, as "ga+corrected" etc.
+    variants = {"corrected": {"time_limit": "bootstrap"}}
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)

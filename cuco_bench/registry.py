@@ -113,11 +113,15 @@ def algorithm_names() -> list[str]:
     return list(algorithm_specs())
 
 
+_VARIANT_CLASSES: dict = {}
+
+
 def resolve_algorithm(name):
-    """The algorithm class registered as ``name`` (hyphens and underscores are the same)."""
+    """The algorithm class registered as ``name`` (hyphens and underscores are the same), or one of its
+    named variants, ``<name>+<variant>`` (e.g. ``cuco+corrected``: see ``Algorithm.variants``)."""
     if isinstance(name, type):
         return name
-    key = str(name).strip().lower()
+    key, _, variant = str(name).strip().lower().partition("+")
     specs = algorithm_specs()
     norm = {k.replace("_", "-"): k for k in specs}
     if key.replace("_", "-") not in norm:
@@ -125,7 +129,18 @@ def resolve_algorithm(name):
     k = norm[key.replace("_", "-")]
     cls = _load(specs[k])
     cls.name = k
-    return cls
+    if not variant:
+        return cls
+    variants = getattr(cls, "variants", {}) or {}
+    if variant not in variants:
+        valid = ", ".join(f"{k}+{v}" for v in variants) or "none"
+        raise ValueError(f"unknown variant {variant!r} of {k} in {name!r}; its variants: {valid}")
+    full = f"{k}+{variant}"
+    if (cls, full) not in _VARIANT_CLASSES:
+        from .algorithm import with_settings
+        _VARIANT_CLASSES[cls, full] = with_settings(
+            cls, full, variants[variant], f"{full}: {k} with {', '.join(f'{a}={b}' for a, b in variants[variant].items())}.")
+    return _VARIANT_CLASSES[cls, full]
 
 
 def describe_algorithm(cls, name: str = "") -> str:

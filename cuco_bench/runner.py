@@ -21,7 +21,7 @@ import numpy as np
 
 from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
-from .scales import budget as scale_budget, check_scale
+from .scales import check_scale
 from .executors import Stopped, holding_stops, make_executor
 from .store import LockedError, RunDir, atomic_write_json, run_dir
 
@@ -42,6 +42,7 @@ class Job:
     executor: str = "local"
     log: str = ""                    # a file to append one line of progress per step to ("": none)
     device: str = "cpu"              # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
+    stop_after: int = 0              # pause the run (checkpointed, unfinished) once it has done this many steps
 
     @property
     def key(self) -> str:
@@ -68,7 +69,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
-              checkpoint_interval=30.0, executor="local", log="", device="cpu") -> list[Job]:
+              checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0) -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -88,6 +89,8 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     ci = float(checkpoint_interval)
     if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
         raise ValueError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
+    if int(stop_after) < 0:
+        raise ValueError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
     classes = []
     for algo in dict.fromkeys(algos):
         cls = resolve_algorithm(algo)
@@ -96,10 +99,17 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
             classes.append(cls)
     names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
     jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                ci, executor, str(log or ""), device) for seed in seeds for t in names for cls in classes]
+                ci, executor, str(log or ""), device, int(stop_after))
+            for seed in seeds for t in names for cls in classes]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         check_run_dir(job, job_config(job))
     return jobs
+
+
+def job_budget(cls, task, scale: str, config) -> int:
+    """A run's budget of env steps: the algorithm's (``Algorithm.budget``: the scale's, unless the
+    published method spends another)."""
+    return cls.budget(task, scale, config)
 
 
 def job_config(job: Job) -> dict:
@@ -108,7 +118,7 @@ def job_config(job: Job) -> dict:
     task = resolve_task(job.task)
     cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
     return {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
-            "scale": job.scale, "budget": scale_budget(task, job.scale), "algo_config": _plain(cfg.to_dict()),
+            "scale": job.scale, "budget": job_budget(cls, task, job.scale, cfg), "algo_config": _plain(cfg.to_dict()),
             "test_episodes": TEST_EPISODES}
 
 
@@ -320,6 +330,11 @@ class JobRun:
     def done(self) -> bool:
         return self.ctx.exhausted or self.algo.finished
 
+    @property
+    def paused(self) -> bool:
+        """The run reached the job's ``stop_after`` step before its end: it stops there, unfinished."""
+        return bool(self.job.stop_after) and self.step >= self.job.stop_after and not self.done
+
     def checkpoint(self) -> dict:
         """What a checkpoint after the current step holds."""
         return {"algo": self.algo.state_dict(), **self.ctx.state_dict(), "step": self.step,
@@ -377,7 +392,7 @@ class JobRun:
     def loop(self) -> None:
         ctx, algo = self.ctx, self.algo
         idle = 0  # steps in a row that spent no env step: a run that can never finish
-        while not self.done:
+        while not self.done and not self.paused:
             s0, u0 = ctx.spent, ctx.units
             ctx.begin_step()
             self.emit("before_step")
@@ -454,6 +469,9 @@ def run_job(job: Job, reporters=None) -> dict:
     try:
         run.open(state, config)
         run.loop()
+        if run.paused:  # --stop-after: saved where it stands, resumed by a later --resume without it
+            run.emit("stop")
+            return {"job": job.key, "status": f"paused at step {run.step}", "run_dir": str(rd.path)}
         summary = run.finish()
         return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except LockedError as exc:
@@ -518,7 +536,7 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
                 for j in jobs if j not in todo}
     if not todo:
         return [outcomes[j.key] for j in jobs]
-    budgets = {j.key: scale_budget(j.task, j.scale) for j in todo}
+    budgets = {j.key: job_config(j)["budget"] for j in todo}
     overall = tqdm(total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs",
                    disable=not progress, position=0)
     bars, spent = {}, {k: 0 for k in budgets}

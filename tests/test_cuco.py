@@ -277,15 +277,15 @@ def test_final_performance_is_the_final_evaluation_and_its_test_counts_the_desig
     assert algo.summary()["best_eval_score"] == max(rec["eval_score"], 0.0)
 
 
-def _smoke_run(task, iterations, seed=0):
-    """``iterations`` smoke iterations of CuCo on the task's 3x3 stage, one thread (as in a runner's
-    worker), so the run is the same on every 2-core machine."""
+def _smoke_run(task, iterations, seed=0, **switches):
+    """``iterations`` smoke iterations of CuCo (with ``switches``) on the task's 3x3 stage, one thread
+    (as in a runner's worker), so the run is the same on every 2-core machine."""
     import numba
     threads = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(1)
     numba.set_num_threads(1)
     try:
-        cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
+        cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3", **switches)
         algo = CuCo(task, cfg, seed, Context(task, 10 ** 9, "smoke"))
         return [algo.step() for _ in range(iterations)]
     finally:
@@ -304,10 +304,13 @@ def test_smoke_run_raises_design_success_and_the_evaluation_score():
     five -> last five evaluations; at rest about -0.13, the body all vertical actuators): seed 1
     -0.19 -> 0.05; seed 0 starts high and falls (0.14 -> -0.05), seed 2 falls too (-0.08 -> -0.15),
     so the test uses seed 1. (With the pooled statistics before: seed 0 0.18 -> 0.27.) A smoke budget
-    is the flat start of CuCo's curve: this checks that learning moves it, not how far."""
+    is the flat start of CuCo's curve: this checks that learning moves it, not how far. Measured
+    with cuco-bench's corrections (``cuco+corrected``); with the official token order, action map and
+    time limits seed 1 ends at -0.10 from -0.11 (the departure study in docs/validation.md compares
+    the two at the paper's settings)."""
     from cuco_bench.rollout import rollout
     from tasks.jumper import Jumper
-    recs = _smoke_run("jumper", 60, seed=1)
+    recs = _smoke_run("jumper", 60, seed=1, **CuCo.variants["corrected"])
     success = np.array([r["design_success"] for r in recs], dtype=float)
     assert np.nanmean(success[-20:]) > np.nanmean(success[:20]) + 0.2, success
     evals = [r["eval_score"] for r in recs if r.get("design") is not None]  # valid deterministic designs

@@ -1,5 +1,10 @@
 """CuCo's policy (algorithms/cuco/policy.py) computes what the plain version it replaced computed.
 
+(Since the official attention-free model became CuCo-NAT's, the reference's ``attention=False`` is that
+model too: the token embedding straight into the decoder. The official token order and action map are
+in the reference as their plain definitions: the outputs in the observation's token order, taken as
+the actions of the grid cells of the same index, or sent to their tokens' cells.)
+
 The plain version is kept below as the reference: TokenNet and CuCoPolicy as they were (commits
 17909b2 to 455e5c8), the task obs concatenated onto every token and the encoder run through
 nn.TransformerEncoderLayer, every network on every token, zeroed buffers filled with index_put. The
@@ -30,6 +35,7 @@ from torch.distributions import Categorical
 
 from algorithms.cuco import CuCo, CuCoConfig
 from algorithms.cuco import algorithm as cuco_algorithm
+from algorithms.cuco.design_env import order_tokens
 from algorithms.cuco.policy import LOG_SQRT_2PI, NCA, OUTPUTS, CPPNDesign, CuCoPolicy
 from cuco_bench.algorithm import Context
 
@@ -41,12 +47,10 @@ class RefTokenNet(nn.Module):
         self.d, self.attention, self.out = d, attention, out
         self.embed = nn.Linear(9, d)
         nn.init.uniform_(self.embed.weight, -0.1, 0.1)
-        self.pos = nn.Parameter(torch.randn(n_cells, d))
         if attention:
+            self.pos = nn.Parameter(torch.randn(n_cells, d))
             self.encoder = nn.TransformerEncoderLayer(d, nhead=1, dim_feedforward=ff, dropout=0.0,
                                                       activation="relu", batch_first=True, norm_first=True)
-        else:
-            self.encoder = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, ff), nn.ReLU(), nn.Linear(ff, d))
         self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU()) \
             if task_mlp and task_dim else None
         hidden_act = nn.Tanh() if out == "tanh" else nn.ReLU()
@@ -55,11 +59,9 @@ class RefTokenNet(nn.Module):
         nn.init.zeros_(self.decoder[-1].bias)
 
     def forward(self, tokens, task, mask=None):
-        x = self.embed(tokens) * math.sqrt(self.d) + self.pos[None]
+        x = self.embed(tokens) * math.sqrt(self.d)
         if self.attention:
-            x = self.encoder(x, src_key_padding_mask=mask)
-        else:
-            x = x + self.encoder(x)
+            x = self.encoder(x + self.pos[None], src_key_padding_mask=mask)
         if self.task_mlp is not None:
             task = self.task_mlp(task)
         t = task[:, None, :].expand(-1, x.shape[1], -1)
@@ -69,13 +71,14 @@ class RefTokenNet(nn.Module):
 
 class RefCuCoPolicy(nn.Module):
     def __init__(self, size, task_dim, attention=True, learn_std=False, task_mlp=False, init_std=0.2,
-                 design_policy="nca", value_head="relu"):
+                 design_policy="nca", value_head="relu", token_order="grid", action_map="own_cell"):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
+        self.token_order, self.action_map = token_order, action_map
         self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
                             task_mlp=task_mlp, init_std=init_std, design_policy=design_policy,
-                            value_head=value_head)
+                            value_head=value_head, token_order=token_order, action_map=action_map)
         self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)
         self.actor = RefTokenNet(G, task_dim, attention, task_mlp=task_mlp, out="tanh")
         self.critic = RefTokenNet(G, task_dim, attention, task_mlp=task_mlp, out=value_head)
@@ -99,6 +102,15 @@ class RefCuCoPolicy(nn.Module):
         lp = -0.5 * ((x - mean) / self.log_std.exp()) ** 2 - self.log_std - LOG_SQRT_2PI
         return (lp * act_mask).sum(-1)
 
+    def _remap(self, o):
+        return self.action_map == "own_cell" and "cells" in o
+
+    def _used(self, o):
+        """1 where output k drives an actuator: act_mask read at the output's index (the official map),
+        or at its token's cell."""
+        am = o["act_mask"].float()
+        return am.gather(1, o["cells"].long()) if self._remap(o) else am
+
     def act(self, obs, deterministic=False):
         d = obs["phase"][:, 0] > 0.5
         B, G = obs["design"].shape[:2]
@@ -115,8 +127,8 @@ class RefCuCoPolicy(nn.Module):
             o = {k: v[c] for k, v in obs.items()}
             mean = self.actor(o["tokens"], o["task"], o["mask"].bool())
             a = mean if deterministic else mean + self.log_std.exp() * torch.randn_like(mean)
-            action[c] = a
-            logp[c] = self._gauss_logp(a, mean, o["act_mask"].float())
+            action[c] = torch.zeros_like(a).scatter(1, o["cells"].long(), a) if self._remap(o) else a
+            logp[c] = self._gauss_logp(a, mean, self._used(o))
             value[c] = self._control_value(o)
         return action, logp, value
 
@@ -135,8 +147,9 @@ class RefCuCoPolicy(nn.Module):
         if c.any():
             o = {k: v[c] for k, v in obs.items()}
             mean = self.actor(o["tokens"], o["task"], o["mask"].bool())
-            am = o["act_mask"].float()
-            logp = logp.index_put((c,), self._gauss_logp(action[c], mean, am))
+            am = self._used(o)
+            a = action[c].gather(1, o["cells"].long()) if self._remap(o) else action[c]
+            logp = logp.index_put((c,), self._gauss_logp(a, mean, am))
             ent = ent.index_put((c,), ((0.5 + LOG_SQRT_2PI + self.log_std).expand_as(mean) * am).sum(-1))
             value = value.index_put((c,), self._control_value(o))
         return logp, ent, value
@@ -154,7 +167,10 @@ class RefCuCoPolicy(nn.Module):
 # ---------------------------------------------------------------------- helpers
 CONFIGS = {  # the settings that change the networks' paths
     "cuco": {},
+    "official-order": {"token_order": "nonempty_first", "action_map": "grid_index"},
+    "official-order-own-cell": {"token_order": "nonempty_first", "action_map": "own_cell"},
     "cuco-nat": {"attention": False},
+    "cuco-nat-official-order": {"attention": False, "token_order": "nonempty_first", "action_map": "grid_index"},
     "jumper-like": {"task_mlp": True, "learn_std": True, "init_std": 1.0},
     "cppn-linear-head": {"design_policy": "cppn", "value_head": "linear"},
 }
@@ -173,11 +189,13 @@ def pair(size, task_dim, **kw):
     return new, ref
 
 
-def mixed_batch(size=5, task_dim=3, n_design=5, n_control=19, seed=0):
+def mixed_batch(size=5, task_dim=3, n_design=5, n_control=19, seed=0, token_order="grid"):
     """Design and control samples as the env and CuCoObsNorm give them, interleaved: design steps
     hold type-id neighbourhoods (tokens and task zero, every cell masked); control steps hold tokens
     with empty cells masked (and zeroed), some of them actuators. Control sample 0 has every cell
-    empty (the env never gives one), sample 1 no actuator, sample 2 every cell a voxel."""
+    empty (the env never gives one), sample 1 no actuator, sample 2 every cell a voxel. With
+    ``token_order="nonempty_first"`` the tokens and mask come as the official order puts them (with
+    ``cells``), the act mask in grid order: an actuator's grid index may then be an empty token's."""
     g = torch.Generator().manual_seed(seed)
     G, B = size * size, n_design + n_control
     design = torch.randint(0, 5, (B, G, 9), generator=g).float()
@@ -196,6 +214,9 @@ def mixed_batch(size=5, task_dim=3, n_design=5, n_control=19, seed=0):
     tokens[d], task[d], empty[d], act[d] = 0.0, 0.0, True, False
     obs = {"phase": phase, "design": design, "tokens": tokens, "mask": empty.to(torch.int8),
            "act_mask": act.to(torch.int8), "task": task}
+    if token_order != "grid":
+        o = order_tokens({k: v.numpy() for k, v in obs.items()}, token_order)
+        obs = {k: torch.as_tensor(v) for k, v in o.items()}
     action = torch.randn(B, G, generator=g).clamp(-1, 1)
     action[d] = torch.randint(0, 5, (int(d.sum()), G), generator=g).float()
     return obs, action
@@ -222,7 +243,7 @@ def test_parameters_keep_their_names_and_shapes():
 @pytest.mark.parametrize("name", list(CONFIGS))
 def test_evaluate_and_its_gradients_match_the_reference(name):
     new, ref = pair(5, 3, **CONFIGS[name])
-    obs, action = mixed_batch()
+    obs, action = mixed_batch(token_order=CONFIGS[name].get("token_order", "grid"))
     w = torch.randn(3, len(action), generator=torch.Generator().manual_seed(1))
     grads = []
     for p in (new, ref):
@@ -245,7 +266,7 @@ def test_evaluate_and_its_gradients_match_the_reference(name):
 @pytest.mark.parametrize("name", list(CONFIGS))
 def test_act_and_value_match_the_reference(name):
     new, ref = pair(5, 3, **CONFIGS[name])
-    obs, _ = mixed_batch(seed=2)
+    obs, _ = mixed_batch(seed=2, token_order=CONFIGS[name].get("token_order", "grid"))
     with torch.inference_mode():
         for deterministic in (False, True):
             outs = []
@@ -265,6 +286,49 @@ def test_act_and_value_match_the_reference(name):
             b = ref.act(o)
             for x, y in zip(a, b):
                 assert_close(x, y, what=f"{name} act on one phase")
+
+
+def test_the_attention_free_model_is_the_official_fc():
+    """CuCo-NAT (the official ``ac_type='fc'``): no position embedding, no attention, nothing between
+    the token embedding and the decoder, which reads [embed(token) * sqrt(64), task obs, token]."""
+    torch.manual_seed(0)
+    net = CuCoPolicy(3, 2, attention=False).actor
+    names = [k for k, _ in net.named_parameters()]
+    assert not [k for k in names if k.startswith(("pos", "encoder"))], names
+    assert {k.split(".")[0] for k in names} == {"embed", "decoder"}
+    tokens, task = torch.randn(4, 9, 9), torch.randn(4, 2)
+    mask = torch.rand(4, 9) < 0.3
+    x = net.embed(tokens) * 8.0
+    want = torch.tanh(net.decoder(torch.cat([x, task[:, None].expand(-1, 9, -1), tokens], -1)).squeeze(-1))
+    assert_close(net(tokens, task, mask), want, what="fc")
+    # a token's output depends on nothing but its own token and the task obs
+    other = tokens.clone()
+    other[:, 1:] = torch.randn(4, 8, 9)
+    assert torch.allclose(net(other, task, mask)[:, 0], want[:, 0], atol=1e-6)
+
+
+def test_the_official_order_puts_voxels_first_and_maps_outputs_by_index():
+    """The official token order (non-empty cells first, then the empty ones) and action map (output k
+    is grid cell k's action): a body whose first cells are empty reads its voxels' tokens at places
+    0.., and its actuator at grid cell 4 gets the output of token 4, which is another cell's token;
+    with ``action_map="own_cell"`` it gets its own token's output."""
+    mask = torch.tensor([[1, 1, 0, 0, 0, 1, 1, 1, 0]], dtype=torch.int8)   # voxels at cells 2, 3, 4, 8
+    tokens = torch.zeros(1, 9, 9)
+    tokens[0, :, 0] = torch.arange(9, dtype=torch.float32)                  # token = its cell's number
+    o = order_tokens({"tokens": tokens.numpy(), "mask": mask.numpy()}, "nonempty_first")
+    assert o["cells"].tolist() == [[2, 3, 4, 8, 0, 1, 5, 6, 7]]
+    assert o["tokens"][0, :4, 0].tolist() == [2, 3, 4, 8] and o["mask"].tolist() == [[0, 0, 0, 0, 1, 1, 1, 1, 1]]
+    for action_map, want in (("grid_index", 4), ("own_cell", 2)):
+        torch.manual_seed(0)
+        policy = CuCoPolicy(3, 1, token_order="nonempty_first", action_map=action_map)
+        obs = {"phase": torch.zeros(1, 1), "design": torch.zeros(1, 9, 9), "task": torch.zeros(1, 1),
+               "act_mask": torch.tensor([[0, 0, 1, 0, 0, 0, 0, 0, 0]], dtype=torch.int8),   # cell 2 acts
+               **{k: torch.as_tensor(v) for k, v in o.items()}}
+        with torch.no_grad():
+            a, _, _ = policy.act(obs, deterministic=True)
+            mean = policy.actor(obs["tokens"], obs["task"], obs["mask"].bool())
+        # the output that drives cell 2: token 2's (cell 4's token) officially, token 0's (cell 2's) own
+        assert a[0, 2] == mean[0, {4: 2, 2: 0}[want]]
 
 
 @pytest.mark.parametrize("attention", [True, False])
@@ -309,8 +373,11 @@ def _one_iteration(monkeypatch, policy_cls, task, size, switches):
     return stats, before, {k: v.clone() for k, v in algo.policy.state_dict().items()}
 
 
-@pytest.mark.parametrize("task,size,switches", [("walker", "5", {}), ("walker", "3", {"attention": False}),
-                                               ("jumper", "3", {})])
+CORRECTED = {"token_order": "grid", "action_map": "own_cell", "time_limit": "bootstrap"}
+
+
+@pytest.mark.parametrize("task,size,switches", [("walker", "5", {}), ("walker", "5", CORRECTED),
+                                               ("walker", "3", {"attention": False}), ("jumper", "3", CORRECTED)])
 def test_one_fixed_seed_iteration_matches_the_reference(monkeypatch, task, size, switches):
     """One iteration (a rollout of 4 envs x 20 steps, then 2 epochs x 2 minibatches of updates) from
     seed 0 with the policy and with the reference: the same losses and parameters."""

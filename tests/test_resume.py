@@ -42,6 +42,13 @@ def plan(algo):
     return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
 
 
+def far_apart_checkpoints(algo, monkeypatch) -> dict:
+    """A Climber job's settings at ``plan``'s budget, with checkpoints never due."""
+    overrides, steps = plan(algo)
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
+    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=10 ** 9)
+
+
 def git(*args, cwd):
     subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True)
 
@@ -64,7 +71,7 @@ def assert_same_run(ref, other):
 def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path,
                                                                                      monkeypatch):
     overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
     kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
 
     ref = Job(results=str(tmp_path / "ref"), **kw)
@@ -100,7 +107,7 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     import cuco_bench.rl.controller as controller
 
     overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
     kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
     real, calls = controller.train_controller, {"n": 0}
 
@@ -161,10 +168,7 @@ def test_a_stopped_run_saves_what_its_last_checkpoint_lacks_and_resumes_exactly(
     the uninterrupted run's numbers."""
     import cuco_bench.rl.controller as controller
 
-    overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: steps)
-    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides,
-              checkpoint_interval=10 ** 9)
+    kw = far_apart_checkpoints(algo, monkeypatch)
     ref = Job(results=str(tmp_path / "ref"), **kw)
     assert run_job(ref)["status"] == "finished"
 
@@ -196,13 +200,33 @@ def test_a_stopped_run_saves_what_its_last_checkpoint_lacks_and_resumes_exactly(
     assert_same_run(ref, here)
 
 
+@pytest.mark.parametrize("algo", ["cuco", "ga"])
+def test_a_run_paused_by_stop_after_continues_to_the_uninterrupted_runs_end(algo, tmp_path, monkeypatch):
+    """``--stop-after N`` (a departure study's 300 iterations): the run stops after its step N,
+    checkpointed and unfinished (no summary), says so, stays paused when asked again, and a later
+    resume without it ends with the uninterrupted run's numbers."""
+    kw = far_apart_checkpoints(algo, monkeypatch)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    here = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
+    assert run_job(here)["status"] == "paused at step 1"
+    rd = RunDir(here.path)
+    assert not rd.summary_path.exists() and len(rd.read_progress()) == 1
+    assert RunDir(here.path).load_latest_checkpoint()["step"] == 1
+    again = Job(results=str(tmp_path / "here"), stop_after=1, resume=True, **kw)
+    assert run_job(again)["status"] == "paused at step 1" and len(rd.read_progress()) == 1
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    assert out["status"] == "finished", out
+    assert_same_run(ref, here)
+
+
 def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_path, monkeypatch):
     """A job runs its networks on one torch thread wherever it runs (inline for --jobs 1 on a
     many-core machine, or in a pool worker), so its numbers are the same either way: on two threads
     a product's sums come out in another order and the next updates drift apart."""
     import torch
 
-    monkeypatch.setattr(runner, "scale_budget", lambda task, scale: 2 * 4 * 512)
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 2 * 4 * 512)
     kw = dict(task="climber", algo="cuco", seed=0, scale="smoke", overrides={"num_steps": "512"},
               checkpoint_interval=0)
     before = torch.get_num_threads()

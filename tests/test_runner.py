@@ -29,7 +29,8 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     s = json.loads(rd.summary_path.read_text())
     files = RUN_FILES if s["best_body"] is not None else RUN_FILES - {"best_body.json", "best_controller.pt"}
     assert files <= {p.name for p in rd.path.iterdir()}
-    assert s["budget"] == budget("climber", "smoke")
+    # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)
+    assert s["budget"] == budget("climber", "smoke") * (1.5 if algo == "cuco-ncu" else 1)
     assert s["env_steps"] >= s["budget"]                             # it spent its budget
     assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
     assert 0 < s["largest_unit"] <= s["budget"]                     # and no unit of work larger than the budget

@@ -19,13 +19,19 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from cuco_bench.algorithm import AlgoConfig, Algorithm
+from cuco_bench.algorithm import AlgoConfig, Algorithm, with_settings
 from cuco_bench.rl.normalize import RunningMeanStd
 from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
-from cuco_bench.scales import settings
+from cuco_bench.scales import ITERATION_STEPS, settings
 
-from .design_env import DESIGN_STEPS, DesignControlEnv, centre, seed_design
-from .policy import CuCoPolicy
+from cuco_bench.rl.gae import TIME_LIMITS
+
+from .design_env import DESIGN_STEPS, TOKEN_ORDERS, DesignControlEnv, centre, order_tokens, seed_design
+from .policy import ACTION_MAPS, CuCoPolicy
+
+
+# CuCo-NCU's single stage runs as many iterations as three curriculum stages, on every task
+NCU_STAGES = 3
 
 
 @dataclass(frozen=True)
@@ -72,12 +78,18 @@ class CuCoConfig(AlgoConfig):
     design_steps: int = DESIGN_STEPS
     episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
     stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
+    # The official code's behaviour, and cuco-bench's three corrections of it (the "+corrected"
+    # variants set all three; see algorithms/cuco/policy.py and cuco_bench/rl/gae.py):
+    token_order: str = "nonempty_first"  # "grid": tokens in the grid's order, a position embedding per cell
+    action_map: str = "grid_index"   # "own_cell": output k drives its own token's voxel
+    time_limit: str = "zero"         # a cut's advantage is 0; "bootstrap": V of the cut episode's last obs
 
     LIMITS = {"num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None), "minibatches": (1, None),
               "lr": (0.0, None), "lr_decay_updates": (1, None), "clip_coef": (0.0, None), "ent_coef": (0.0, None),
               "vf_coef": (0.0, None), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "max_grad_norm": (0.0, None),
               "eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
-    CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn")}
+    CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn"), "token_order": TOKEN_ORDERS,
+               "action_map": ACTION_MAPS, "time_limit": TIME_LIMITS}
 
     def validate(self):
         super().validate()
@@ -108,7 +120,8 @@ class CuCoConfig(AlgoConfig):
         return PPOConfig(num_envs=self.num_envs, num_steps=self.num_steps, epochs=self.epochs,
                          minibatches=self.minibatches, lr=self.lr, lr_decay_updates=self.lr_decay_updates,
                          clip_coef=self.clip_coef, ent_coef=self.ent_coef, vf_coef=self.vf_coef,
-                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm)
+                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm,
+                         time_limit=self.time_limit)
 
 
 class CuCoObsNorm:
@@ -117,12 +130,15 @@ class CuCoObsNorm:
     by element; our slots are the design grid's cells, DESIGN §5's departure 2, so for a full body the two
     are the same computation), empty cells' zero tokens counted as the official counts its zero padding,
     and one per task-observation feature; updated from control steps only. Design observations are
-    already in [0, 1] and pass unchanged. Empty cells' normalised tokens are set to 0 (they are masked as
-    keys and their outputs unused, so this changes nothing the policy computes)."""
+    already in [0, 1] and pass unchanged. The slots are the token order's places (a grid cell, or the
+    k-th voxel under the official non-empty-first order). With ``zero_empty`` (the grid order) empty
+    cells' normalised tokens are set to 0: they are masked as keys and their outputs unused, so this
+    changes nothing the policy computes; under the official order and action map an empty cell's
+    padding token can drive an actuator, and it is normalised as the official normalises it."""
 
-    def __init__(self, n_cells: int, task_dim: int, clip: float = 10.0, eps: float = 1e-8):
+    def __init__(self, n_cells: int, task_dim: int, clip: float = 10.0, eps: float = 1e-8, zero_empty: bool = True):
         self.tok, self.task = RunningMeanStd((n_cells, 9)), RunningMeanStd((task_dim,))
-        self.clip, self.eps = clip, eps
+        self.clip, self.eps, self.zero_empty = clip, eps, zero_empty
 
     def __call__(self, obs, update: bool = False):
         ctrl = obs["phase"][:, 0] < 0.5
@@ -131,7 +147,8 @@ class CuCoObsNorm:
             self.task.update(obs["task"][ctrl])
         out = dict(obs)
         tok = np.clip((obs["tokens"] - self.tok.mean) / np.sqrt(self.tok.var + self.eps), -self.clip, self.clip)
-        tok[obs["mask"] == 1] = 0.0
+        if self.zero_empty:
+            tok[obs["mask"] == 1] = 0.0
         task = np.clip((obs["task"] - self.task.mean) / np.sqrt(self.task.var + self.eps), -self.clip, self.clip)
         out["tokens"] = np.where(ctrl[:, None, None], tok, 0.0).astype(np.float32)
         out["task"] = np.where(ctrl[:, None], task, 0.0).astype(np.float32)
@@ -156,7 +173,8 @@ def act_deterministic(policy, obs) -> np.ndarray:
 def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS, rule="nca"):
     """One deterministic episode (argmax design, mean control) within the task's step limit, design
     steps included: (return, final design, success). A failed design scores 0, the official rule."""
-    env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule)
+    env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule,
+                           token_order=policy.token_order)
     obs, _ = env.reset()
     total = 0.0
     while True:
@@ -192,6 +210,7 @@ class CuCoController:
         full = {"phase": np.zeros((n, 1), np.float32), "design": np.zeros((n, G, 9), np.float32),
                 "tokens": obs["tokens"], "mask": obs["mask"], "task": obs["task"],
                 "act_mask": np.isin(np.rint(obs["tokens"][..., 8]), (3, 4)).astype(np.int8)}
+        full = order_tokens(full, self.policy.token_order)
         return act_deterministic(self.policy, self.norm(full, update=False))
 
     def save(self, path):
@@ -230,7 +249,8 @@ class CuCoController:
         try:
             policy = CuCoPolicy(**data["spec"])
             policy.load_state_dict(data["state_dict"])
-            norm = CuCoObsNorm(data["spec"]["size"] ** 2, data["spec"]["task_dim"])
+            norm = CuCoObsNorm(data["spec"]["size"] ** 2, data["spec"]["task_dim"],
+                               zero_empty=policy.token_order == "grid")
             norm.load_state_dict(unplain(data["norm"]))
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             raise ValueError(f"CuCo controller file {str(path)!r} is damaged "
@@ -244,6 +264,17 @@ class CuCo(Algorithm):
 
     Config = CuCoConfig
     Controller = CuCoController  # loads the controllers best() saves
+    # cuco-bench's three corrections of the official code (see CuCoConfig), as "cuco+corrected" etc.
+    variants = {"corrected": {"token_order": "grid", "action_map": "own_cell", "time_limit": "bootstrap"}}
+
+    @classmethod
+    def budget(cls, task, scale, config):
+        """The scale's budget; without a curriculum (CuCo-NCU) the official runs' 3000 iterations on
+        every task (``metadata.txt``: TRAIN ITERS 3000, Thrower's included), the budget of three
+        stages, which on the two-stage tasks is more than CuCo's."""
+        if config.curriculum:
+            return super().budget(task, scale, config)
+        return NCU_STAGES * settings(scale).iterations_per_stage * ITERATION_STEPS
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
@@ -277,7 +308,11 @@ class CuCo(Algorithm):
         t = self.task_settings
         return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=t.learn_std,
                           design_policy=self.config.design_policy, value_head=self.config.value_head,
-                          task_mlp=t.task_mlp, init_std=t.init_std)
+                          task_mlp=t.task_mlp, init_std=t.init_std, token_order=self.config.token_order,
+                          action_map=self.config.action_map)
+
+    def _new_norm(self, policy):
+        return CuCoObsNorm(policy.size ** 2, policy.task_dim, zero_empty=self.config.token_order == "grid")
 
     def _task_dim(self, size):
         env = DesignControlEnv(self.task, 1, size)
@@ -291,7 +326,7 @@ class CuCo(Algorithm):
             self.ctx.retire(self.env)
         self.env = DesignControlEnv(self.task, self.config.num_envs, size, seed_grid=self.seed_grid,
                                     design_steps=self.config.design_steps, rule=self.rule,
-                                    max_steps=self.config.episode_steps)
+                                    max_steps=self.config.episode_steps, token_order=self.config.token_order)
         self.ctx.track(self.env)
         policy = self._new_policy(size)
         if inherit_from is not None:
@@ -308,7 +343,7 @@ class CuCo(Algorithm):
                 keep[k] = v
             policy.load_state_dict(keep, strict=False)
         self.policy = policy
-        self.norm = CuCoObsNorm(policy.size ** 2, policy.task_dim)
+        self.norm = self._new_norm(policy)
         seed = int(self.rng.integers(2 ** 31)) if ppo_seed is None else int(ppo_seed)
         self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm, device=self.ctx.device)
         self.iter_in_stage = 0
@@ -415,7 +450,7 @@ class CuCo(Algorithm):
         size = self.stages[self.stage]
         policy = CuCoPolicy(**self.policy.spec_kw)
         policy.load_state_dict(copy.deepcopy(self.policy.state_dict()))
-        norm = CuCoObsNorm(policy.size ** 2, policy.task_dim)
+        norm = self._new_norm(policy)
         norm.load_state_dict(copy.deepcopy(self.norm.state_dict()))
         limit = DesignControlEnv(self.task, 1, size, design_steps=self.config.design_steps).max_steps
         return np.asarray(design), CuCoController(policy, norm, size, design,
@@ -438,19 +473,7 @@ VARIANTS = {
 
 
 def _variant(name: str, switches: dict):
-    base = CuCoConfig
-
-    @dataclass
-    class Config(base):
-        @classmethod
-        def preset(cls, scale):
-            import dataclasses
-            return dataclasses.replace(base.preset(scale), **switches)
-
-    Config.__name__ = Config.__qualname__ = "".join(p.capitalize() for p in name.split("-")) + "Config"
-    cls = type("".join(p.upper() if i else "CuCo" for i, p in enumerate(name.split("-"))), (CuCo,),
-               {"Config": Config, "__doc__": f"{name}: CuCo with {switches or 'everything'}."})
-    return cls
+    return with_settings(CuCo, name, switches, f"{name}: CuCo with {switches or 'everything'}.")
 
 
 CuCoNCU = _variant("cuco-ncu", VARIANTS["cuco-ncu"])

@@ -13,10 +13,15 @@ Observations (a dict, the same keys in both phases):
 - ``phase``: Ψ, 1 during design, 0 during control;
 - ``design``: (S*S, 9) every cell's Moore neighbourhood of types, the raw ids 0-4: the NCA reads them
   as they are and the design-step critic divides them by 3, as the official code does;
-- ``tokens``, ``mask``, ``task``: the task's modular view (zeros during design);
-- ``act_mask``: 1 where the cell is an actuator (the control outputs that drive something).
+- ``tokens``, ``mask``, ``task``: the task's modular view (zeros during design), its tokens in the order
+  ``token_order`` names (:data:`TOKEN_ORDERS`): ``"nonempty_first"``, the official code's, puts each
+  body's non-empty cells first (in grid order), then its empty ones, and adds ``cells``, the grid cell
+  of each token; ``"grid"`` (the correction) keeps the grid's row-major order;
+- ``act_mask``: 1 where the grid cell is an actuator, in grid order (the action's order).
 
-Actions: (S*S,) per cell: the type (0..4) during design, the actuation in [-1, 1] during control.
+Actions: (S*S,) per grid cell: the type (0..4) during design, the actuation in [-1, 1] during control.
+Which policy output becomes which action entry is the policy's (``action_map`` of
+:class:`~algorithms.cuco.policy.CuCoPolicy`).
 Autoreset as :class:`cuco_bench.envs.VoxelVectorEnv` (SAME_STEP, ``info["final_obs"]``).
 """
 
@@ -30,6 +35,29 @@ from cuco_bench.envs import OBS_BOUND, TaskBatch
 from cuco_bench.sim import H_ACT, RIGID, V_ACT, is_valid_body
 
 DESIGN_STEPS = 10
+# the control tokens' order: the official code's first (non-empty cells first), then the correction
+TOKEN_ORDERS = ("nonempty_first", "grid")
+
+
+def nonempty_first(tokens: np.ndarray, mask: np.ndarray):
+    """(N, G, 9) tokens and (N, G) mask (1 = empty) in grid order -> the same with each sample's
+    non-empty cells first (in grid order), then its empty ones, as the official code builds its
+    modular observation, and (N, G) the grid cell of each token."""
+    cells = np.argsort(mask, axis=1, kind="stable")
+    return (np.take_along_axis(tokens, cells[..., None], axis=1), np.take_along_axis(mask, cells, axis=1),
+            cells)
+
+
+def order_tokens(obs: dict, token_order: str) -> dict:
+    """``obs`` (grid-order ``tokens`` and ``mask``) with its tokens in ``token_order`` (adding ``cells``
+    for ``"nonempty_first"``)."""
+    if token_order == "grid":
+        return obs
+    if token_order != "nonempty_first":
+        raise ValueError(f"token_order {token_order!r} is not valid; valid: {', '.join(TOKEN_ORDERS)}")
+    out = dict(obs)
+    out["tokens"], out["mask"], out["cells"] = nonempty_first(obs["tokens"], obs["mask"])
+    return out
 
 
 def seed_design(size: int) -> np.ndarray:
@@ -73,7 +101,7 @@ class DesignControlEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task, num_envs: int, size: int, seed_grid=None, design_steps: int = DESIGN_STEPS,
-                 rule: str = "nca", max_steps: int = 0):
+                 rule: str = "nca", max_steps: int = 0, token_order: str = "grid"):
         from cuco_bench.registry import resolve_task
         self.task = resolve_task(task)
         # the episode limit, design steps included: the task's, or a shorter one (smoke runs)
@@ -82,20 +110,26 @@ class DesignControlEnv(VectorEnv):
         if rule not in ("nca", "direct"):
             raise ValueError(f"design rule {rule!r} is not valid; valid rules: nca, direct")
         self.rule = rule  # "direct": every cell takes the action's type (a CPPN draws the whole body)
+        if token_order not in TOKEN_ORDERS:
+            raise ValueError(f"token_order {token_order!r} is not valid; valid: {', '.join(TOKEN_ORDERS)}")
+        self.token_order = token_order
         self.seed_grid = seed_design(size) if seed_grid is None else centre(seed_grid, size)
         placeholder = np.zeros((size, size), dtype=np.int64)
         placeholder[(size - 1) // 2, (size - 1) // 2] = H_ACT  # a valid body until the first design
         self.batch = TaskBatch(self.task, [placeholder] * self.num_envs, obs_view="modular",
                                design_shape=(size, size))
         G, k = size * size, self.batch.single_observation_space["task"].shape[0]
-        self.single_observation_space = spaces.Dict({
+        obs_spaces = {
             "phase": spaces.Box(0.0, 1.0, (1,), np.float32),
             "design": spaces.Box(0.0, 4.0, (G, 9), np.float32),
             "tokens": spaces.Box(-OBS_BOUND, OBS_BOUND, (G, 9), np.float32),
             "mask": spaces.MultiBinary(G),
             "act_mask": spaces.MultiBinary(G),
             "task": spaces.Box(-OBS_BOUND, OBS_BOUND, (k,), np.float32),
-        })
+        }
+        if token_order == "nonempty_first":
+            obs_spaces["cells"] = spaces.Box(0, G - 1, (G,), np.int64)
+        self.single_observation_space = spaces.Dict(obs_spaces)
         self.single_action_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (G,), np.float32)
         self.grids = np.repeat(self.seed_grid[None], self.num_envs, axis=0)
         self.t = np.zeros(self.num_envs, dtype=np.int64)     # steps into the episode (design included)
@@ -115,7 +149,7 @@ class DesignControlEnv(VectorEnv):
         obs["act_mask"] = act
         obs["phase"] = design_phase.astype(np.float32)[:, None]
         obs["design"] = neighbourhoods(self.grids).astype(np.float32)
-        return obs
+        return order_tokens(obs, self.token_order)
 
     def batch_types(self) -> np.ndarray:
         """(N, S*S) the types of the bodies the worlds hold now."""

@@ -6,8 +6,9 @@ embedding indexed by the token's cell -> one pre-LayerNorm transformer encoder l
 ff 128, ReLU, no dropout, empty cells masked as keys) -> per token, a decoder MLP (64 hidden, tanh)
 over [encoder output, task obs, the token's own input] -> mean action through tanh. Gaussian with a
 fixed std 0.2 per token (Jumper: a learnable one per token, initially 1.0). With ``attention=False``
-(CuCo-NAT) the encoder is a per-token MLP instead. Initialisation: token embedding weight and the
-decoder's last layer U(-0.1, 0.1) (the latter with a zero bias), position embedding N(0, 1).
+(CuCo-NAT) the network is the official attention-free model (``ac_type='fc'``): no position embedding
+and no encoder, the decoder reads the token embedding itself. Initialisation: token embedding weight
+and the decoder's last layer U(-0.1, 0.1) (the latter with a zero bias), position embedding N(0, 1).
 
 Critic: the same architecture with its own weights, its decoder's hidden activation ReLU; a control
 step's value is the mean of the per-voxel values over non-empty voxels; a design step's value reads the
@@ -20,10 +21,19 @@ advantage, and the NCA learns to fail (see :class:`algorithms.cuco.algorithm.CuC
 Design: the NCA, a shared MLP 9 -> 64 -> 64 (tanh) -> 5 logits per cell over its Moore neighbourhood
 of raw type ids 0-4. A design step's log-probability and entropy sum over all cells.
 
-Two departures from the official code, on purpose (the third, bootstrapping at time-limit cuts, is in
-:mod:`cuco_bench.rl.gae`): tokens stay in the grid's row-major order and output k drives the voxel of
-token k (the official code orders tokens non-empty-first but maps its outputs by grid cell, so outputs
-drive the wrong voxels), and the position embedding is indexed by the cell (see :class:`TokenNet`).
+The official code's token order and action map are the defaults; two corrections are settings (the
+third, bootstrapping at time-limit cuts, is :mod:`cuco_bench.rl.gae`'s ``time_limit``), all three on
+in the ``+corrected`` variants:
+
+- ``token_order`` (the env's, :mod:`algorithms.cuco.design_env`): ``"nonempty_first"`` (official) puts
+  a body's non-empty cells first, so the position embedding, indexed by the token's place, belongs to
+  "the k-th voxel" and changes meaning when a cell before it changes; ``"grid"`` keeps the grid's
+  row-major order, so the embedding belongs to the cell;
+- ``action_map``: ``"grid_index"`` (official) takes output k as the action of grid cell k, whatever
+  token k is (the official ``action[~act_mask]`` over non-empty-first outputs), so under that order
+  an output drives another voxel than the one it reads, or reads an empty cell's padding token;
+  ``"own_cell"`` sends output k to its own token's cell. Under ``token_order="grid"`` the two are
+  the same.
 
 How it is computed (see :class:`TokenNet` and :meth:`CuCoPolicy.evaluate`) is not what it computes:
 PPO's update reorders a control sample's tokens (actuators first), leaves out empty cells and computes
@@ -42,6 +52,9 @@ from torch.nn import functional as F
 from torch.distributions import Categorical
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+# which action entry output k becomes: the official code's first (grid cell k), then the correction
+ACTION_MAPS = ("grid_index", "own_cell")
+CONTROL_KEYS = ("tokens", "task", "mask", "act_mask", "cells")
 # a TokenNet's last activation: the actor's mean (tanh), the critic's per-voxel value (linear or relu)
 OUTPUTS = {"tanh": torch.tanh, "linear": lambda x: x, "relu": torch.relu}
 
@@ -120,15 +133,15 @@ class TokenNet(nn.Module):
         # U(-0.1, 0.1) (its bias keeps torch's default), the position embedding N(0, 1)
         self.embed = nn.Linear(9, d)
         nn.init.uniform_(self.embed.weight, -0.1, 0.1)
-        # Departure from the official code, on purpose: the embedding is indexed by the token's cell in
-        # the design grid (the official one by the token's place among non-empty-first tokens), so a
-        # voxel keeps its embedding when other cells change.
-        self.pos = nn.Parameter(torch.randn(n_cells, d))
+        # the position embedding, indexed by the token's place in the sequence (which the token order
+        # makes a grid cell, or the k-th voxel), and the encoder layer; the attention-free model
+        # (CuCo-NAT, the official 'fc') has neither
         if attention:
+            self.pos = nn.Parameter(torch.randn(n_cells, d))
             self.encoder = nn.TransformerEncoderLayer(d, nhead=1, dim_feedforward=ff, dropout=0.0,
                                                       activation="relu", batch_first=True, norm_first=True)
         else:
-            self.encoder = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, ff), nn.ReLU(), nn.Linear(ff, d))
+            self.pos = self.encoder = None
         # Jumper's and Thrower's task-observation encoder: task obs -> 32 -> task obs, ReLU after both
         self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU()) \
             if task_mlp and task_dim else None
@@ -148,23 +161,20 @@ class TokenNet(nn.Module):
         B, L, _ = tokens.shape
         d = self.d
         nq = L if n_out is None else int(n_out)
-        # embed(tokens) * sqrt(d) + pos, the embedding's bias taken into the position embedding
         s = math.sqrt(d)
+        if not self.attention:  # the official 'fc' model: the decoder reads embed(tokens) * sqrt(d)
+            y = F.linear(tokens[:, :nq], self.embed.weight * s, self.embed.bias * s).reshape(B * nq, d)
+            return self._decode(y, tokens[:, :nq], task)
+        # embed(tokens) * sqrt(d) + pos, the embedding's bias taken into the position embedding
         w_in, pos = self.embed.weight * s, self.pos + self.embed.bias * s
 
         def embed(n):  # the first n tokens' embeddings
             return F.linear(tokens[:, :n], w_in) + (pos[:n] if cells is None else _rows(pos, cells[:, :n]))
 
-        if self.attention:
-            x = embed(L)
-            a = self._attend(x, mask, nq)                # (B * nq, d)
-            x = x if nq == L else embed(nq)              # the residual, recomputed: cheaper than a slice
-            y = self._feed_forward(a, x.reshape(B * nq, d))
-        else:  # the NAT encoder is per token: on the wanted tokens alone
-            x = embed(nq).reshape(B * nq, d)
-            ln, lin1, _, lin2 = self.encoder
-            h = F.layer_norm(x, (d,), ln.weight, ln.bias, ln.eps)
-            y = F.linear(F.relu_(F.linear(h, lin1.weight, lin1.bias)), lin2.weight, lin2.bias).add_(x)
+        x = embed(L)
+        a = self._attend(x, mask, nq)                # (B * nq, d)
+        x = x if nq == L else embed(nq)              # the residual, recomputed: cheaper than a slice
+        y = self._feed_forward(a, x.reshape(B * nq, d))
         return self._decode(y, tokens[:, :nq], task)
 
     def _attend(self, x, mask, nq):
@@ -249,17 +259,22 @@ class CuCoPolicy(nn.Module):
     buffers. :meth:`act` computes every cell's mean, as the actions hold one per cell.
     """
 
+    # (the defaults of token_order and action_map are those of controller files written before they
+    # were settings; CuCo's config passes the official ones)
     def __init__(self, size: int, task_dim: int, attention: bool = True, learn_std: bool = False,
                  task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca",
-                 value_head: str = "relu"):
+                 value_head: str = "relu", token_order: str = "grid", action_map: str = "own_cell"):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
         self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
                             task_mlp=task_mlp, init_std=init_std, design_policy=design_policy,
-                            value_head=value_head)
+                            value_head=value_head, token_order=token_order, action_map=action_map)
         if design_policy not in ("nca", "cppn"):
             raise ValueError(f"design_policy {design_policy!r} is not valid; valid: nca, cppn")
+        if action_map not in ACTION_MAPS:
+            raise ValueError(f"action_map {action_map!r} is not valid; valid: {', '.join(ACTION_MAPS)}")
+        self.token_order, self.action_map = token_order, action_map
         self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)  # "nca": the design policy
         self.actor = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out="tanh")
         self.critic = TokenNet(G, task_dim, attention, task_mlp=task_mlp, out=value_head)
@@ -284,14 +299,34 @@ class CuCoPolicy(nn.Module):
         # obs set to zero: one zero row, broadcast over the samples
         return self.critic(design / 3.0, design.new_zeros(1, self.task_dim), None).mean(-1)
 
+    def _control(self, obs, idx, n_design):
+        """The control samples' observations (``idx`` of the batch; all of it when ``n_design`` is 0)
+        and whether their outputs go back to their tokens' cells (``action_map="own_cell"`` under a
+        token order that is not the grid's): then :meth:`_to_tokens` / :meth:`_to_cells` move actions
+        between the cells' order and the outputs'."""
+        o = obs if n_design == 0 else {k: obs[k][idx] for k in CONTROL_KEYS if k in obs}
+        return o, self.action_map == "own_cell" and "cells" in o
+
+    @staticmethod
+    def _to_tokens(x, o):
+        """(B, G) per grid cell -> per output (output k belongs to the token of cell ``cells[k]``)."""
+        return x.gather(1, o["cells"].long())
+
+    @staticmethod
+    def _to_cells(x, o):
+        return torch.empty_like(x).scatter_(1, o["cells"].long(), x)
+
     @staticmethod
     def _compact(tokens, mask, act_mask):
-        """The control samples' tokens reordered per sample: its actuators, its other voxels, then its
-        empty cells (each in grid order), cut after the most voxels any sample has. Returns (tokens,
-        mask, cells (B, L) the tokens' grid cells, the most actuators any sample has)."""
+        """The control samples' tokens reordered per sample: those whose output drives an actuator,
+        its other voxels, then its empty cells (each in sequence order), cut after the last voxel or
+        used output of any sample. Returns (tokens, mask, cells (B, L) the tokens' places in the
+        sequence, the most used outputs any sample has). (Under the official action map a used output
+        can be an empty cell's padding token.)"""
         act = act_mask.bool()
-        order = (mask.to(torch.int8) + act.logical_not().to(torch.int8)).argsort(dim=1, stable=True)
-        L = max(int(mask.logical_not().sum(-1).max()), 1)
+        key = torch.where(act, 0, 1 + mask.to(torch.int8)).to(torch.int8)
+        order = key.argsort(dim=1, stable=True)
+        L = max(int((key < 2).sum(-1).max()), 1)
         cells = order[:, :L]
         tokens = tokens.gather(1, cells[..., None].expand(-1, -1, tokens.shape[-1]))
         return tokens, mask.gather(1, cells), cells, int(act.sum(-1).max())
@@ -325,12 +360,13 @@ class CuCoPolicy(nn.Module):
             logps.append(dist.log_prob(types).sum(-1))
             values.append(self._design_value(design))
         if len(ci):
-            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
+            o, remap = self._control(obs, ci, len(di))
             mask = o["mask"].bool()
             mean = self.actor(o["tokens"], o["task"], mask)
             a = mean if deterministic else mean + self.log_std.exp() * torch.randn_like(mean)
-            actions.append(a)
-            logps.append(self._gauss_logp(a, mean, o["act_mask"].float()))
+            am = o["act_mask"].float()
+            logps.append(self._gauss_logp(a, mean, self._to_tokens(am, o) if remap else am))
+            actions.append(self._to_cells(a, o) if remap else a)
             keep = mask.logical_not().to(mean.dtype)
             v = self.critic(o["tokens"], o["task"], mask)
             values.append((v * keep).sum(-1) / keep.sum(-1).clamp(min=1.0))
@@ -348,9 +384,11 @@ class CuCoPolicy(nn.Module):
             ents.append(dist.entropy().sum(-1))
             values.append(self._design_value(design))
         if len(ci):
-            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
+            o, remap = self._control(obs, ci, len(di))
             a = action if len(di) == 0 else action[ci]
             am = o["act_mask"].float()
+            if remap:
+                a, am = self._to_tokens(a, o), self._to_tokens(am, o)
             tokens, mask, cells, n_act = self._compact(o["tokens"], o["mask"].bool(), am)
             # the actor's mean only where it drives an actuator (elsewhere its log-probability is
             # masked), the critic's value only at the voxels
@@ -373,8 +411,9 @@ class CuCoPolicy(nn.Module):
         if len(di):
             values.append(self._design_value(obs["design"] if len(ci) == 0 else obs["design"][di]))
         if len(ci):
-            o = obs if len(di) == 0 else {k: obs[k][ci] for k in ("tokens", "task", "mask", "act_mask")}
-            tokens, mask, cells, _ = self._compact(o["tokens"], o["mask"].bool(), o["act_mask"])
+            o, remap = self._control(obs, ci, len(di))
+            am = self._to_tokens(o["act_mask"], o) if remap else o["act_mask"]
+            tokens, mask, cells, _ = self._compact(o["tokens"], o["mask"].bool(), am)
             values.append(self._control_value(tokens, o["task"], mask, cells))
         inv = torch.cat([di, ci]).argsort() if len(di) and len(ci) else None
         return self._cat(values, inv)
