@@ -84,7 +84,10 @@ clean:  ## remove caches (keeps .venv)
 # ($(CAMPAIGN)/$(BG).pid, .log, .out), $(BG_CMD) is the shell command it runs (each run logs to $(BG_LOG)).
 # setsid gives it its own scheduling autogroup, and the kernel shares the CPU fairly between autogroups
 # whatever their processes' nice values: without the autogroup's nice 19 the campaign took as much CPU
-# as a foreground job; with it, it takes only the cores nothing else wants.
+# as a foreground job; with it, it takes only the cores nothing else wants. The background shell sets
+# it on its own autogroup (/proc/self/autogroup, after setsid): set from outside through the pid, it
+# raced setsid and reniced the caller's autogroup instead (the developer's shell ran at autogroup nice
+# 19 beside a campaign at 0, until 2026-12-18).
 BG_LOG = $(CAMPAIGN)/$(BG).log
 BG_RUN = --results $(CAMPAIGN) --resume --jobs 2 --workers 1 --no-progress --log $(BG_LOG)
 define background
@@ -92,9 +95,9 @@ define background
 		echo "$(BG) is already running (pid $$(cat $(CAMPAIGN)/$(BG).pid))"; \
 	else \
 		mkdir -p $(CAMPAIGN); \
-		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 sh -c '$(BG_CMD)' \
+		OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 setsid nohup nice -n 19 \
+			sh -c 'echo 19 > /proc/self/autogroup 2>/dev/null; $(BG_CMD)' \
 			>> $(CAMPAIGN)/$(BG).out 2>&1 & echo $$! > $(CAMPAIGN)/$(BG).pid; \
-		echo 19 > /proc/$$(cat $(CAMPAIGN)/$(BG).pid)/autogroup 2>/dev/null || true; \
 		echo "$(BG) started (pid $$(cat $(CAMPAIGN)/$(BG).pid)); progress: tail -f $(BG_LOG)"; \
 		echo "pause: make campaign-pause; continue: make campaign-continue; stop: make campaign-stop"; \
 	fi

@@ -2,10 +2,11 @@
 
 A queue file holds one run per line (``#`` starts a comment, blank lines are ignored)::
 
-    TASK ALGO SEED [stop-after=N] [scale=S] [KEY=VALUE ...]
+    TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [KEY=VALUE ...]
 
 e.g. ``walker cuco+corrected 1 stop-after=300`` or ``pusher ga 0``. ``scale`` defaults to ``paper``;
-``stop-after=N`` pauses the run (checkpointed, unfinished) once it has done N steps; any other
+``stop-after=N`` pauses the run (checkpointed, unfinished) once it has done N steps; ``results=SUBDIR``
+puts its run in a folder under the queue's (a run kept apart from the main one of the same name); any other
 ``KEY=VALUE`` is an algorithm setting (``cuco-bench run --set KEY=VALUE``). The results live in the
 queue file's folder: an entry's run is ``<folder>/<scale>/<task>/<algo>/seed-<seed>/``, so two entries
 may name the same run (a first part with ``stop-after``, then the rest).
@@ -38,7 +39,7 @@ from pathlib import Path
 
 from .store import RunDir, _lock_is_stale, atomic_write_json, run_dir
 
-LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [KEY=VALUE ...]"
+LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [KEY=VALUE ...]"
 DEFAULT_SCALE = "paper"
 RATE_ROWS = 20            # the progress rows a remaining-time estimate is measured over
 CHECKPOINT_INTERVAL = 600  # seconds between a queued run's checkpoints
@@ -58,6 +59,7 @@ class Entry:
     stop_after: int = 0       # 0: to the end of the budget
     sets: tuple = ()          # ((key, value), ...): --set KEY=VALUE, in the line's order
     text: str = field(default="", compare=False)  # the line as written, without its comment
+    subdir: str = ""          # results=SUBDIR: its results folder under the queue's (a run kept apart)
 
     @property
     def key(self) -> str:
@@ -68,15 +70,20 @@ class Entry:
     def ident(self) -> str:
         """The entry, independent of its line number (how the scheduler remembers a failed one)."""
         extra = "".join(f" {k}={v}" for k, v in self.sets)
-        return f"{self.scale}/{self.key}" + (f" stop-after={self.stop_after}" if self.stop_after else "") + extra
+        return (f"{self.subdir + '/' if self.subdir else ''}{self.scale}/{self.key}"
+                + (f" stop-after={self.stop_after}" if self.stop_after else "") + extra)
+
+    def root(self, results) -> Path:
+        """The results folder of its run: the queue's, or ``results=SUBDIR`` under it."""
+        return Path(results) / self.subdir if self.subdir else Path(results)
 
     def path(self, results) -> Path:
-        return run_dir(Path(results), self.scale, self.task, self.algo, self.seed)
+        return run_dir(self.root(results), self.scale, self.task, self.algo, self.seed)
 
     def command(self, results, log: str = "") -> list[str]:
         """The ``cuco-bench run`` command line that runs this entry."""
         cmd = [sys.executable, "-m", "cuco_bench", "run", "--algo", self.algo, "--task", self.task,
-               "--seeds", str(self.seed), "--scale", self.scale, "--results", str(results), "--resume",
+               "--seeds", str(self.seed), "--scale", self.scale, "--results", str(self.root(results)), "--resume",
                "--jobs", "1", "--workers", "1", "--no-progress", "--checkpoint-interval", str(CHECKPOINT_INTERVAL)]
         if log:
             cmd += ["--log", str(log)]
@@ -126,7 +133,7 @@ def parse_line(line: str, n: int = 0) -> Entry:
     task = short_name(resolve_task(task_name).__name__)
     if not re.fullmatch(r"\d+", seed_text):
         raise ValueError(f"bad seed {seed_text!r}: a whole number >= 0 (a line is {LINE_FORMAT})")
-    scale, stop_after, sets = DEFAULT_SCALE, 0, {}
+    scale, stop_after, sets, subdir = DEFAULT_SCALE, 0, {}, ""
     for item in fields[3:]:
         key, eq, value = item.partition("=")
         if not eq or not key or not value:
@@ -138,7 +145,12 @@ def parse_line(line: str, n: int = 0) -> Entry:
             stop_after = int(value)
         elif key == "scale":
             scale = check_scale(value)
-        elif key in ("task", "algo", "seed", "seeds", "stop_after", "results"):
+        elif key == "results":
+            parts = Path(value).parts
+            if Path(value).is_absolute() or ".." in parts or not re.fullmatch(r"[A-Za-z0-9_./-]+", value):
+                raise ValueError(f"bad results={value}: a folder under the queue's, e.g. results=study")
+            subdir = str(Path(value))
+        elif key in ("task", "algo", "seed", "seeds", "stop_after"):
             raise ValueError(f"{key}= is not a setting: a line is {LINE_FORMAT}")
         elif key in sets:
             raise ValueError(f"{key} is set twice")
@@ -146,7 +158,7 @@ def parse_line(line: str, n: int = 0) -> Entry:
             sets[key] = value
     algo, cls = _algorithm(algo_name)
     cls.Config.preset(scale).with_overrides(sets)  # an unknown or bad setting: ValueError naming the valid ones
-    return Entry(n, task, algo, int(seed_text), scale, stop_after, tuple(sets.items()), line)
+    return Entry(n, task, algo, int(seed_text), scale, stop_after, tuple(sets.items()), line, subdir)
 
 
 def _algorithm(name: str):

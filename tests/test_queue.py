@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from cuco_bench import queue as q
-from cuco_bench.queue import Entry, parse_queue, parse_queue_text, remaining_core_hours, runnable
+from cuco_bench.queue import Entry, parse_line, parse_queue, parse_queue_text, remaining_core_hours, runnable
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "cuco_bench"]
@@ -59,9 +59,20 @@ def test_a_queue_is_one_run_a_line_with_comments_and_defaults():
     assert "--log" not in entries[1].command("r") and "--stop-after" not in entries[1].command("r")
 
 
+def test_results_subdir_keeps_a_run_apart_from_the_main_one_of_its_name():
+    main, apart = parse_queue_text("pusher cuco+corrected 0\npusher cuco+corrected 0 stop-after=300 results=study\n")
+    assert main.path("rc") == Path("rc/paper/pusher/cuco+corrected/seed-0")
+    assert apart.path("rc") == Path("rc/study/paper/pusher/cuco+corrected/seed-0")
+    assert apart.command("rc")[apart.command("rc").index("--results") + 1] == str(Path("rc/study"))
+    assert apart.ident != main.ident and apart.ident.startswith("study/paper/")
+    for bad in ("../x", "/abs", "a;b"):
+        with pytest.raises(ValueError, match="results="):
+            parse_line(f"pusher cuco 0 results={bad}")
+
+
 def test_the_committed_campaign_queue_is_valid():
     entries = parse_queue(REPO / "reports" / "campaign" / "queue")
-    assert entries[0].key == "pusher/cuco/seed-0" and entries[0].stop_after == 300
+    assert any(e.key == "pusher/cuco/seed-0" and e.stop_after == 300 for e in entries)
     assert any(e.algo == "cuco+corrected" for e in entries)
     assert not any(e.algo == "bo" for e in entries)
 
