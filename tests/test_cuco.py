@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from algorithms.cuco import VARIANTS, CuCo, CuCoConfig
+from algorithms.cuco import VARIANTS, CuCo, CuCoConfig, CuCoNCU
 from algorithms.cuco.design_env import DesignControlEnv, centre, neighbourhoods, nca_update, seed_design
 from algorithms.cuco.policy import CuCoPolicy, TokenNet
 from cuco_bench.algorithm import Context
-from cuco_bench.registry import resolve_algorithm
+from cuco_bench.registry import resolve_algorithm, resolve_task
 
 
 def test_nca_updates_only_where_the_neighbourhood_is_alive():
@@ -372,3 +372,15 @@ def test_show_draws_cucos_attention_through_the_controllers_views_hook(tmp_path)
     [(path, what)] = views[True]
     assert path == tmp_path / "attention-step5.png" and path.read_bytes()[:4] == b"\x89PNG" and "attention" in what
     assert views[False] == []   # CuCo-NAT has no attention to show
+
+
+def test_cuco_ncu_runs_the_official_3000_iterations_on_every_task():
+    """Every official CuCo-NCU run (metadata.txt: TRAIN ITERS 3000) runs 3000 iterations, Thrower's
+    (a two-stage task, where CuCo runs 2 x 1000) included: NCU's budget is then 1.5 x CuCo's there."""
+    from cuco_bench.runner import Job, job_config
+    for task, stages in (("thrower", 2), ("pusher", 3)):
+        ncu = job_config(Job(task, "cuco-ncu", 0, "paper"))
+        cuco = job_config(Job(task, "cuco", 0, "paper"))
+        assert ncu["budget"] == 3000 * 8192 and cuco["budget"] == stages * 1000 * 8192
+        algo = CuCoNCU(task, CuCoNCU.Config.preset("paper"), 0, Context(task, ncu["budget"], "paper"))
+        assert algo.stages == [resolve_task(task).design_space[0]] and algo.iters_per_stage == 3000

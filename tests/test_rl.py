@@ -49,6 +49,36 @@ def test_truncation_bootstraps_termination_does_not():
     assert adv2[0, 0] == pytest.approx(1.0)
 
 
+def test_a_cut_is_a_termination_for_evogyms_ppo_and_a_zero_advantage_for_cucos():
+    """The official behaviours at a time-limit cut (env 0 cut at t = 1, V(final obs) = 10; env 1 ends
+    at t = 1): EvoGym 1.0's PPO (``terminal``) values the cut as a termination, CuCo's buffer
+    (``zero``) gives the cut step advantage 0 and return V(s_t); only ``bootstrap`` reads V(final)."""
+    g, lam = 0.99, 0.95
+    r = np.array([[1.0, 1.0], [1.0, 1.0]])
+    v = np.array([[2.0, 2.0], [3.0, 3.0]])
+    nv = np.array([[3.0, 3.0], [10.0, 10.0]])
+    term = np.array([[False, False], [False, True]])
+    trunc = np.array([[False, False], [True, False]])
+    out = {m: compute_gae(r, v, nv, term, trunc, g, lam, time_limit=m) for m in ("bootstrap", "zero", "terminal")}
+    assert out["terminal"][0][1, 0] == pytest.approx(1 - 3)
+    assert out["zero"][0][1, 0] == 0.0 and out["zero"][1][1, 0] == pytest.approx(3.0)
+    assert out["bootstrap"][0][1, 0] == pytest.approx(1 + g * 10 - 3)
+    for m, (adv, _) in out.items():   # a true termination and the step before the cut: the same in all
+        assert adv[1, 1] == pytest.approx(1 - 3), m
+        assert adv[0, 0] == pytest.approx((1 + g * 3 - 2) + g * lam * adv[1, 0]), m
+    with pytest.raises(ValueError, match="time_limit 'x' is not valid; valid: bootstrap, zero, terminal"):
+        compute_gae(r, v, nv, term, trunc, g, lam, time_limit="x")
+
+
+def test_the_official_time_limits_are_the_defaults_and_corrected_bootstraps():
+    from cuco_bench.registry import resolve_algorithm
+    assert controller_config("paper").time_limit == "terminal"          # EvoGym's PPO: cut = termination
+    assert resolve_algorithm("ga").Config.preset("paper").ppo().time_limit == "terminal"
+    assert resolve_algorithm("ga+corrected").Config.preset("small").ppo().time_limit == "bootstrap"
+    assert resolve_algorithm("cuco").Config.preset("paper").ppo().time_limit == "zero"
+    assert resolve_algorithm("cuco-nat+corrected").Config.preset("paper").ppo().time_limit == "bootstrap"
+
+
 def test_running_mean_std_matches_numpy():
     rng = np.random.default_rng(0)
     data = rng.normal(3.0, 2.0, size=(1000, 4))
