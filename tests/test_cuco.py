@@ -384,3 +384,31 @@ def test_cuco_ncu_runs_the_official_3000_iterations_on_every_task():
         assert ncu["budget"] == 3000 * 8192 and cuco["budget"] == stages * 1000 * 8192
         algo = CuCoNCU(task, CuCoNCU.Config.preset("paper"), 0, Context(task, ncu["budget"], "paper"))
         assert algo.stages == [resolve_task(task).design_space[0]] and algo.iters_per_stage == 3000
+
+
+@pytest.mark.parametrize("token_order,action_map", [("nonempty_first", "grid_index"), ("nonempty_first", "own_cell"),
+                                                    ("grid", "own_cell")])
+def test_the_runners_test_episode_sees_and_acts_as_training_does(token_order, action_map):
+    """The controller the runner tests (fed the task's grid-order modular view) orders the tokens and
+    maps the outputs as the training env and policy did, on a body whose first cells are empty (so
+    the official order is not the grid's): the same actions for the same state."""
+    from algorithms.cuco.algorithm import CuCoController, CuCoObsNorm, act_deterministic
+    from cuco_bench.envs import TaskBatch
+    body = np.array([[0, 0, 3], [1, 4, 3], [0, 2, 4]])
+    torch.manual_seed(0)
+    task_dim = DesignControlEnv("walker", 1, 3).single_observation_space["task"].shape[0]
+    policy = CuCoPolicy(3, task_dim, token_order=token_order, action_map=action_map)
+    norm = CuCoObsNorm(9, policy.task_dim, zero_empty=token_order == "grid")
+    env = DesignControlEnv("walker", 1, 3, token_order=token_order)
+    env.reset()
+    env.batch.set_body(0, body)
+    env.t[:] = env.design_steps                      # control from here, as after a finished design
+    obs = env._observations()
+    norm(obs, update=True)                           # some statistics, so the normalisation matters
+    want = act_deterministic(policy, norm(obs))
+    if token_order == "nonempty_first":
+        assert obs["cells"][0, :6].tolist() == [2, 3, 4, 5, 7, 8]
+    task_obs = TaskBatch(env.task, [body], obs_view="modular", design_shape=(3, 3)).observations()
+    got = CuCoController(policy, norm, 3, body)(task_obs)
+    assert np.array_equal(got, want)
+
