@@ -1,5 +1,6 @@
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -14,14 +15,18 @@ EXAMPLE_PLUGIN = Path(__file__).resolve().parents[1] / "examples" / "hill_climbe
 def pytest_configure(config):
     """Install the example plugin (examples/hill_climber, docs/plugins.md) as a user would, with pip, into
     a temporary folder put on the path of this process and of the processes it starts: the contract
-    tests, which run every registered algorithm, then run it beside the built-in ones."""
+    tests, which run every registered algorithm, then run it beside the built-in ones. Each process
+    (pytest-xdist's controller and workers) builds from its own copy of the source: pip builds in the
+    source folder, and two builds there at once collide ("Directory not empty: build/bdist...")."""
     target = Path(tempfile.mkdtemp(prefix="cuco-bench-plugin-"))
+    source = shutil.copytree(EXAMPLE_PLUGIN, target / "source", ignore=shutil.ignore_patterns("build", "*.egg-info"))
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--no-index", "--target", str(target), str(EXAMPLE_PLUGIN)], capture_output=True, text=True)
+                        "--no-index", "--target", str(target / "site"), str(source)], capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"could not install the example plugin {EXAMPLE_PLUGIN}: {r.stderr.strip()}")
-    sys.path.insert(0, str(target))
-    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(target), os.environ.get("PYTHONPATH")) if p)
+    site = str(target / "site")
+    sys.path.insert(0, site)
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (site, os.environ.get("PYTHONPATH")) if p)
     from cuco_bench import registry
     registry.algorithm_specs.cache_clear()
 
