@@ -13,6 +13,13 @@ RESULTS ?= results
 # where the reports go: beside the results by default; make publish writes the committed reports/out/<scale>/
 OUT     ?= $(RESULTS)/out/$(SCALE)
 METHODS := cuco,cuco-ncu,ga,cppn_neat,bo
+# which variant the runs and reports are: empty (or official) = the plain names, the official code's
+# behaviour; VARIANT=corrected runs cuco+corrected, ga+corrected, ... and reports those runs
+VARIANT ?=
+VARIANT_FLAG = $(if $(VARIANT),--variant $(VARIANT))
+comma := ,
+# a comma-separated list of algorithms as VARIANT's names: cuco,ga -> cuco+corrected,ga+corrected
+with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
 .PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
@@ -48,33 +55,33 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench cuco --json
 	$(VENV)/bin/cuco-bench bench load --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2), then write the table to OUT (default RESULTS/out/SCALE)
-	-$(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2; VARIANT=corrected: the +corrected runs), then write the table to OUT (default RESULTS/out/SCALE)
+	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(TABLE1_FLAGS)
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_FLAGS)
 
-ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS), then draw them
-	-$(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS, VARIANT), then draw them
+	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(ABLATION_METHODS)) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
-curves: install  ## learning curves, ablation figures, morphology gallery, IQM aggregate and CuCo stage times at SCALE
-	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS) --out $(OUT)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT)
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT)
-	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS) --out $(OUT)
-	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+curves: install  ## learning curves, ablation figures, morphology gallery, IQM aggregate and CuCo stage times at SCALE (of VARIANT's runs)
+	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
-publish: install  ## write Table 1 and every figure of SCALE into the committed reports/out/SCALE/, and copy the runs' summaries next to them
+publish: install  ## write Table 1 and every figure of SCALE (of VARIANT's runs) into the committed reports/out/SCALE/, and copy the runs' summaries next to them
 	$(MAKE) --no-print-directory curves OUT=reports/out/$(SCALE)
 	$(MAKE) --no-print-directory publish-table OUT=reports/out/$(SCALE)
 
 publish-table: install
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT)
-	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS) --out $(OUT)/runs
+	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS) --out $(OUT)/runs $(VARIANT_FLAG)
 
-gallery: install  ## each method's best body per task at SCALE, with its score
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT)
+gallery: install  ## each method's best body per task at SCALE (of VARIANT's runs), with its score
+	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +
@@ -116,8 +123,8 @@ campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(T
 campaign-small: install  ## resume the small-scale Table 1 runs, then the ablation variants', under reports/campaign/small/ in the background as make campaign does (a line per step in reports/campaign/small.log)
 	$(background)
 
-campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, and the Pusher row of Table 1 (unfinished runs marked)
-	$(PY) -m reports.campaign --results $(CAMPAIGN)
+campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, the Pusher row of Table 1 per (method, variant, seed; unfinished runs marked), the departure study (every variant, or VARIANT's)
+	$(PY) -m reports.campaign --results $(CAMPAIGN) $(VARIANT_FLAG)
 
 campaign-status:  ## the campaign's queue: each entry's state and progress, and the core-hours left
 	@$(VENV)/bin/cuco-bench queue status $(CAMPAIGN_QUEUE)

@@ -5,7 +5,8 @@
 - ``ablation_nca_cppn``: CuCo (NCA) vs CuCo-CPPN (Figure 18).
 
 Each panel: a task's best evaluation score vs env steps, mean ± standard error over seeds.
-``python -m reports.ablations --scale smoke`` writes them under ``reports/out/<scale>/``.
+``python -m reports.ablations --scale smoke`` writes them under ``reports/out/<scale>/``; ``--variant NAME``
+draws the ``<method>+NAME`` runs (default: the plain, official ones).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ from cuco_bench.store import load_progress
 
 from .curves import draw_panel
 from .figures import save_figure, out_dir, read_results, report_parser
+from .paper import ALGORITHM_NAMES, variant_caption
 
 ABLATION_TASKS = ["walker", "pusher"]
-NAMES = {"cuco": "CuCo", "cuco-ncu": "CuCo-NCU", "cuco-nat": "CuCo-NAT", "cuco-nim": "CuCo-NIM",
-         "cuco-nid": "CuCo-NID", "cuco-nic": "CuCo-NIC", "cuco-nidc": "CuCo-NIDC", "cuco-cppn": "CuCo-CPPN"}
+NAMES = {m: ALGORITHM_NAMES[m] for m in ("cuco", "cuco-ncu", "cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic",
+                                         "cuco-nidc", "cuco-cppn")}
 # figure name -> (title, methods, first stage drawn)
 FIGURES = {
     "ablation_curriculum_attention": ("Curriculum and attention (paper Fig. 5)", ["cuco", "cuco-ncu", "cuco-nat"], 1),
@@ -39,7 +41,7 @@ def from_stage(progress, stage: int):
     return progress[(staged >= stage) | (last < stage)]
 
 
-def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> list[Path]:
+def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS, variant="") -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -49,7 +51,7 @@ def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS) -> li
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
     for ax, task in zip(axes[0], tasks):
         draw_panel(ax, rows, task, methods, NAMES, x_from_zero=stage <= 1, empty="no runs (make ablations)")
-    fig.suptitle(f"{title}, scale '{scale}', mean ± standard error over seeds")
+    fig.suptitle(f"{title}, scale '{scale}', mean ± standard error over seeds\n{variant_caption(variant)}")
     fig.tight_layout()
     return save_figure(fig, out, name)
 
@@ -59,7 +61,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     progress = read_results(a, load_progress, make="ablations")
     for name in FIGURES:
-        for path in plot(progress, a.scale, out_dir(a), name):
+        for path in plot(progress, a.scale, out_dir(a), name, variant=a.variant):
             print(f"wrote {path}")
     return 0
 

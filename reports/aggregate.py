@@ -4,7 +4,8 @@ seeds per task, a mean ± standard error per task is fragile; pooling runs acros
 
 Normalisation: per task, min-max over every finished run of every method at that scale (0 = the
 worst run seen, 1 = the best), so the view compares methods with each other, not with the paper.
-``python -m reports.aggregate --scale smoke`` writes ``reports/out/<scale>/aggregate.png``/``.pdf``/``.md``.
+``python -m reports.aggregate --scale smoke`` writes ``reports/out/<scale>/aggregate.png``/``.pdf``/``.md``;
+``--variant NAME`` reads the ``<method>+NAME`` runs (default: the plain, official ones).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from cuco_bench.store import atomic_write_bytes, load_runs
 
 from .figures import save_figure, out_dir, read_results, report_parser
-from .paper import METHOD_NAMES, METHODS
+from .paper import METHOD_NAMES, METHODS, variant_caption, variant_label
 
 
 def iqm(x: np.ndarray) -> float:
@@ -60,8 +61,8 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(a.seed)
     rows = [(m, *iqm_ci(scores[m], rng), sum(len(v) for v in scores[m].values()), len(scores[m]))
             for m in METHODS if m in scores]
-    md = [f"Aggregate at scale `{a.scale}`: IQM of per-task min-max normalised final scores, 95 % stratified "
-          "bootstrap CI over runs.", "", "| Method | IQM | 95 % CI | runs | tasks |", "|---|---|---|---|---|"]
+    md = [f"Aggregate at scale `{a.scale}`, {variant_caption(a.variant)}: IQM of per-task min-max normalised final "
+          "scores, 95 % stratified bootstrap CI over runs.", "", "| Method | IQM | 95 % CI | runs | tasks |", "|---|---|---|---|---|"]
     md += [f"| {METHOD_NAMES.get(m, m)} | {v:.3f} | [{lo:.3f}, {hi:.3f}] | {n} | {t} |" for m, v, lo, hi, n, t in rows]
     atomic_write_bytes(out / "aggregate.md", ("\n".join(md) + "\n").encode())
     import matplotlib
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
         ax.plot([v, v], [i - 0.3, i + 0.3], color="k")
     ax.set_yticks(range(len(rows)), [METHOD_NAMES.get(r[0], r[0]) for r in rows])
     ax.set_xlabel("IQM of normalised score (95 % CI)")
-    ax.set_title(f"Aggregate over tasks, scale '{a.scale}'")
+    ax.set_title(f"Aggregate over tasks, scale '{a.scale}', variant {variant_label(a.variant)}")
     fig.tight_layout()
     save_figure(fig, out, "aggregate")
     print("\n".join(md))

@@ -2,6 +2,14 @@
 
 ``python -m reports.campaign`` (``make campaign-report``) writes ``reports/out/paper/``:
 
+- ``pusher.md``: the Pusher row of Table 1, a row per (method, variant, seed) beside the paper's
+  number, each unfinished run marked with how far it got (iterations or generations, env steps,
+  hours), a (method, variant)'s mean ± standard error once two of its seeds finished; then the wall
+  time of each CuCo stage and GA generation, the official CuCo runs' evaluation at the end of each
+  stage, and the departure study's own runs (``<results>/study/paper/``);
+- ``pusher_best_so_far.png``: every run's best score so far against env steps (CuCo: its best
+  deterministic evaluation so far, GA, CPPN-NEAT and BO: the best fitness per generation), and at the
+  budget the paper's final mean ± standard error of each method;
 - ``cuco_pusher_stages.png``: CuCo's deterministic evaluation against the iteration of each curriculum
   stage, beside the four official runs' curves of the same stage (``reports/data/official_cuco_pusher.csv``)
   and our first run's, whose control tokens were normalised with statistics pooled over cells
@@ -10,14 +18,17 @@
   robot the generation trained as a dot, and the paper's GA result as a band;
 - ``pusher_bodies.png``: the bodies behind those numbers: CuCo's design at the last evaluation of each
   stage reached (a finished stage's is the one it hands on) and each other method's best body so far;
-- ``pusher.md``: the Pusher row of Table 1, ours beside the paper's, each unfinished run marked with
-  how far it got (iterations or generations, env steps, hours), the wall time of each CuCo stage and
-  GA generation, and the official CuCo runs' evaluation at the end of each stage.
+- ``departures.md`` and ``departures.png``: the departure study (issue 26): CuCo's deterministic
+  evaluation over the first 300 iterations of the 3x3 stage on Walker and Pusher, seeds 0 and 1, ours
+  (``cuco+corrected``) against all-official (``cuco``), beside the official runs' range from their logs
+  (``reports/data/official_cuco_<task>.csv``).
 
-Every seed under ``reports/campaign/paper/pusher/<method>/`` is read (``--seeds`` picks some): a curve,
-a body panel and a table row per seed, and in the table the mean ± standard error of a method's
-finished seeds once it has two. Our numbers come from paper-scale runs only (``--scale paper``); a
-run still going shows its latest evaluation and best score, never a final score.
+A run's folder is ``<method>[+<variant>]`` (``cuco``: the official code's behaviour; ``cuco+corrected``:
+our corrections; reports/paper.py): every such folder under ``<results>/paper/pusher/`` is read
+(``--variant`` picks one variant, ``--seeds`` some seeds), and every row, line and panel names its
+variant; a plain seed and a corrected seed are never averaged together. Our numbers come from
+paper-scale runs only; a run still going (or paused by the queue's ``stop-after``) shows its latest
+evaluation and best score, never a final score.
 """
 
 from __future__ import annotations
@@ -29,13 +40,35 @@ import math
 import statistics
 from pathlib import Path
 
-from .paper import METHOD_NAMES, METHODS, TABLE1
+from .paper import (METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, method_order,
+                    normal_variant, split_method, variant_caption, variant_label, variant_note)
 
-OFFICIAL = Path(__file__).with_name("data") / "official_cuco_pusher.csv"
+DATA = Path(__file__).with_name("data")
+# the official CuCo runs' logs per task (ModularEvoGym's saved_data, one row per evaluation)
+OFFICIAL_LOGS = {"pusher": DATA / "official_cuco_pusher.csv", "walker": DATA / "official_cuco_walker.csv"}
+OFFICIAL = OFFICIAL_LOGS["pusher"]
 # our first run, before the control tokens were normalised per cell as the official's are (superseded)
-POOLED = Path(__file__).with_name("data") / "cuco_pusher_seed0_pooled_tokens.csv"
-OUR_COLOURS = ["C0", "C2", "C3", "C4", "C5"]  # C1 is the paper's band and our superseded run
-SOURCE = "ModularEvoGym, examples/saved_data/Pusher-v0/CuCo_Pusher-v0_seed_*/stage_*/fitness_log*.csv"
+POOLED = DATA / "cuco_pusher_seed0_pooled_tokens.csv"
+OUR_COLOURS = ["C0", "C2", "C3", "C4", "C5", "C6", "C8", "C9"]  # C1 is the paper's band and our superseded run
+METHOD_COLOURS = {"cuco": "C0", "cuco-ncu": "C4", "ga": "C2", "cppn_neat": "C3", "bo": "C5"}
+VARIANT_STYLES = {"": "--", "corrected": "-", "corrected-v0": ":"}  # the plain (official) names dashed
+SEED_MARKERS = ["o", "s", "^", "D", "v", "P", "X"]
+WORLDS = {"pusher": "Pusher-v0", "walker": "Walker-v0"}
+SOURCES = {t: f"ModularEvoGym, examples/saved_data/{w}/CuCo_{w}_seed_*/stage_*/fitness_log*.csv"
+           for t, w in WORLDS.items()}
+SOURCE = SOURCES["pusher"]
+BUDGET = 24_576_000  # env steps of a paper-scale Pusher run (Table 2: 3 stages x 1000 iterations x 8192)
+
+# The departure study (issue 26): ours against all-official over the 3x3 stage's first iterations
+STUDY = "study"  # its own results folder under the campaign's (the queue's results=study)
+DEPARTURE_TASKS = ("walker", "pusher")
+DEPARTURE_SEEDS = (0, 1)
+DEPARTURE_ITERATIONS = 300
+DEPARTURE_EVERY = 50  # the table's rows
+OURS, ALL_OFFICIAL = "cuco+corrected", "cuco"
+# (task, seed) whose "ours" is the study's own run: Pusher seed 0's main run began under an older code,
+# so the study runs its first 300 iterations anew; the others are the main runs' first 300 iterations
+STUDY_OURS = {("pusher", 0)}
 
 
 def official_runs(path=OFFICIAL) -> dict:
@@ -56,8 +89,10 @@ def _num(v):
     return x
 
 
-def read_run(path: Path) -> dict | None:
-    """A run directory's config, progress rows and summary (None if it has not started)."""
+def read_run(path: Path, stop_after: int = 0) -> dict | None:
+    """A run directory's config, progress rows and summary (None if it has not started); ``live``: a
+    live process holds its lock; ``stop_after``: the queue pauses it after that many steps (0: none)."""
+    from cuco_bench.queue import lock_holder
     path = Path(path)
     if not (path / "progress.csv").exists():
         return None
@@ -65,25 +100,69 @@ def read_run(path: Path) -> dict | None:
         rows = list(csv.DictReader(f))
     summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
     config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
-    return {"rows": rows, "summary": summary, "config": config, "path": path}
+    return {"rows": rows, "summary": summary, "config": config, "path": path,
+            "live": lock_holder(path) is not None, "stop_after": stop_after}
 
 
-def read_runs(root: Path, seeds=None) -> dict:
-    """method -> seed -> run, for every started ``<method>/seed-<n>`` under ``root`` (or the given seeds)."""
+def stop_afters(results) -> dict:
+    """run directory -> N of each queue entry with ``stop-after=N`` in ``<results>/queue`` (none if no queue)."""
+    from cuco_bench.queue import parse_queue
+    queue = Path(results) / "queue"
+    if not queue.exists():
+        return {}
+    try:
+        entries = parse_queue(queue)
+    except ValueError:
+        return {}
     out: dict = {}
-    for m in METHODS:
-        for d in (root / m).glob("seed-*"):
-            seed = d.name[len("seed-"):]
-            if seed.isdigit() and (seeds is None or int(seed) in seeds) and (run := read_run(d)) is not None:
-                out.setdefault(m, {})[int(seed)] = run
+    for e in entries:
+        if e.stop_after:
+            out.setdefault(e.path(results).resolve(), []).append(e.stop_after)
     return out
 
 
+def read_runs(root: Path, seeds=None, variant=None, stops=None) -> dict:
+    """algorithm name (``cuco``, ``cuco+corrected``, ...) -> seed -> run, for every started
+    ``<method>[+<variant>]/seed-<n>`` of Table 1's methods under ``root`` (or the given seeds; only
+    ``variant``'s folders if given: "official" for the plain names); ``stops``: :func:`stop_afters`."""
+    root = Path(root)
+    out: dict = {}
+    if not root.is_dir():
+        return out
+    for folder in sorted((d for d in root.iterdir() if d.is_dir()), key=lambda d: method_order(d.name)):
+        base, v = split_method(folder.name)
+        if base not in METHODS or (variant is not None and v != normal_variant(variant)):
+            continue
+        for d in sorted(folder.glob("seed-*")):
+            seed = d.name[len("seed-"):]
+            if not seed.isdigit() or (seeds is not None and int(seed) not in seeds):
+                continue
+            rows = _rows_done(d)
+            stop = next((n for n in sorted((stops or {}).get(d.resolve(), [])) if rows >= n), 0)
+            if (run := read_run(d, stop)) is not None:
+                out.setdefault(folder.name, {})[int(seed)] = run
+    return out
+
+
+def _rows_done(path) -> int:
+    try:
+        with open(Path(path) / "progress.csv", newline="") as f:
+            return max(0, sum(1 for _ in csv.reader(f)) - 1)
+    except OSError:
+        return 0
+
+
 def each_run(runs: dict):
-    """(method, seed, run) of :func:`read_runs`' result, in METHODS order, then by seed."""
-    for m in METHODS:
-        for seed, run in sorted(runs.get(m, {}).items()):
-            yield m, seed, run
+    """(algorithm name, seed, run) of :func:`read_runs`' result: Table 1's method order, then the
+    official variant, corrected, the others; then by seed."""
+    for name in sorted(runs, key=method_order):
+        for seed, run in sorted(runs[name].items()):
+            yield name, seed, run
+
+
+def of_method(runs: dict, method: str) -> dict:
+    """The part of :func:`read_runs`' result whose runs are of ``method``, any variant."""
+    return {name: by_seed for name, by_seed in runs.items() if split_method(name)[0] == method}
 
 
 def _seeds(runs: dict) -> str:
@@ -91,13 +170,31 @@ def _seeds(runs: dict) -> str:
     return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(map(str, seeds))
 
 
-def _running(by_seed: dict) -> list:
-    """"seed N: how far" of each unfinished run of one method, for a figure's title."""
-    return [f"seed {seed}: {progress_text(run)}" for seed, run in sorted(by_seed.items()) if not run["summary"]]
+def _variants(runs: dict) -> list[str]:
+    """The variants (labels) of the runs, in the reports' order."""
+    return list(dict.fromkeys(variant_label(split_method(n)[1]) for n in sorted(runs, key=method_order)))
 
 
 def _label(name: str, seed: int) -> str:
-    return f"{name} (seed {seed})"
+    """A run's label: "CuCo (corrected), seed 0"; the plain name's: "CuCo (official), seed 0"."""
+    base, v = split_method(name)
+    return f"{METHOD_NAMES.get(base, base)} ({variant_label(v)}), seed {seed}"
+
+
+def _state(run: dict) -> str:
+    """An unfinished run's state: running (a live process holds it), paused (by the queue's stop-after,
+    at its step count), or unfinished."""
+    if run.get("live"):
+        return "running"
+    if run.get("stop_after"):
+        return f"paused at stop-after={run['stop_after']}"
+    return "unfinished"
+
+
+def _running(runs: dict) -> list:
+    """"label: state, how far" of each unfinished run, for a figure's title."""
+    return [f"{_label(name, seed)}: {_state(run)}, {progress_text(run)}" for name, seed, run in each_run(runs)
+            if not run["summary"]]
 
 
 def progress_text(run: dict) -> str:
@@ -107,18 +204,20 @@ def progress_text(run: dict) -> str:
     last = run["rows"][-1]
     budget = run["config"].get("budget") or 1
     spent = int(_num(last.get("env_steps")) or 0)
-    unit = "iterations" if "iteration" in last else "generations"
-    n = int(_num(last.get("iteration", last.get("generation", last.get("step", 0)))) or 0)
-    if unit == "generations":
-        n += 1  # generations are counted from 0
+    if "generation" in last:
+        unit, n = "generations", int(_num(last["generation"])) + 1  # generations are counted from 0
+    elif "iteration" in last:
+        unit, n = "iterations", int(_num(last["iteration"]))
+    else:
+        unit, n = "steps", int(_num(last.get("step", 0)))
     unit = unit if n != 1 else unit[:-1]
     hours = _num(last.get("wall_time")) / 3600
     return f"{n} {unit}, {spent / 1e6:.2f} M of {budget / 1e6:.1f} M env steps ({100 * spent / budget:.0f} %), {hours:.1f} h"
 
 
 def running_text(run: dict) -> str:
-    """An unfinished run's cell: its best score so far; for CuCo, whose best score is its stage's, also
-    the stage it is in and the last evaluation of each stage before it."""
+    """An unfinished run's cell: its state and best score so far; for CuCo, whose best score is its
+    stage's, also the stage it is in and the last evaluation of each stage before it."""
     last = run["rows"][-1]
     best = _num(last.get("best_score"))
     text = f"best so far {best:.2f}" if not math.isnan(best) else ""
@@ -127,7 +226,7 @@ def running_text(run: dict) -> str:
         ended = [f"{s}x{s} stage ended at {pts[-1][1]:.2f}" for s, pts in cuco_stages(run).items()
                  if s != size and pts]
         text = "; ".join([f"{size}x{size} stage" + (f", {text}" if text else "")] + ended)
-    return f"running ({text})" if text else "running"
+    return f"{_state(run)} ({text})" if text else _state(run)
 
 
 def _evaluations(run: dict):
@@ -169,6 +268,13 @@ def ga_generations(run: dict) -> list:
     return [(int(_num(r["env_steps"])), _num(r["best_score"]), int(_num(r["generation"]))) for r in run["rows"]]
 
 
+def best_so_far(run: dict) -> list:
+    """(env steps, best score so far) per progress row that has one: CuCo's best deterministic
+    evaluation so far (its stage's), a population method's best fitness per generation."""
+    pts = [(int(_num(r.get("env_steps"))), _num(r.get("best_score"))) for r in run["rows"]]
+    return [p for p in pts if not math.isnan(p[1])]
+
+
 def _json_list(cell) -> list:
     """A progress row's list cell (JSON text, or already a list) as a list; [] if it is not one."""
     if isinstance(cell, str):
@@ -191,14 +297,14 @@ def _numbers(cell) -> list:
 
 
 def bodies(runs: dict) -> list:
-    """(title, body, caption) per panel of ``pusher_bodies.png``, in METHODS order: for a curriculum
-    run (rows with a ``size``), the design of the last evaluation of each stage reached; for the
-    others, the best body so far (the summary's once finished)."""
+    """(title, body, caption) per panel of ``pusher_bodies.png``, in :func:`each_run`'s order: for a
+    curriculum run (rows with a ``size``), the design of the last evaluation of each stage reached; for
+    the others, the best body so far (the summary's once finished)."""
     out = []
     for m, seed, run in each_run(runs):
         if not run["rows"]:
             continue
-        name, rows = _label(METHOD_NAMES[m], seed), run["rows"]
+        name, rows = _label(m, seed), run["rows"]
         if "size" in rows[-1]:
             last = {}
             for size, it, score, r in _evaluations(run):
@@ -208,7 +314,7 @@ def bodies(runs: dict) -> list:
             current = int(_num(rows[-1]["size"]))
             for size, (it, score, design) in sorted(last.items()):
                 going = size == current and not run["summary"]
-                out.append((f"{name}, {size}x{size} stage" + (" (running)" if going else ""), design,
+                out.append((f"{name}, {size}x{size} stage" + (f" ({_state(run)})" if going else ""), design,
                             f"{score:.2f} at iteration {it}"))
         else:
             done = run["summary"]
@@ -220,8 +326,16 @@ def bodies(runs: dict) -> list:
     return out
 
 
-def draw_bodies(runs, out):
-    """The panels of :func:`bodies`, one voxel the same size in each (smaller bodies centred)."""
+def _variant_footer(fig, runs: dict, y: float = 0.005):
+    """The notes of the variants shown, at the foot of a figure."""
+    notes = [variant_note(v) for v in _variants(runs)]
+    if notes:
+        fig.text(0.5, y, "; ".join(notes), ha="center", va="bottom", fontsize=7, wrap=True)
+
+
+def draw_bodies(runs, out, per_row: int = 6):
+    """The panels of :func:`bodies`, one voxel the same size in each (smaller bodies centred), at most
+    ``per_row`` panels a row."""
     import matplotlib.pyplot as plt
     import numpy as np
 
@@ -232,8 +346,12 @@ def draw_bodies(runs, out):
     if not panels:
         return []
     n = max(max(len(b), len(b[0])) for _, b, _ in panels)
-    fig, axes = plt.subplots(1, len(panels), figsize=(2.6 * len(panels), 3.0), squeeze=False)
-    for ax, (title, body, caption) in zip(axes[0], panels):
+    cols = min(per_row, len(panels))
+    nrows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(2.8 * cols, 3.1 * nrows + 0.4), squeeze=False)
+    for ax in axes.ravel()[len(panels):]:
+        ax.axis("off")
+    for ax, (title, body, caption) in zip(axes.ravel(), panels):
         h, w = len(body), len(body[0])
         grid = np.zeros((n, n), dtype=int)  # empty voxels around a smaller body
         top, left = (n - h) // 2, (n - w) // 2
@@ -241,21 +359,27 @@ def draw_bodies(runs, out):
         ax.imshow(body_image(grid.tolist(), cell=16))
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel(caption, fontsize=9)
+        ax.set_title(title.replace(", seed", "\nseed", 1), fontsize=8)
+        ax.set_xlabel(caption, fontsize=8)
     fig.suptitle(f"Pusher at paper scale: the bodies behind the numbers ({_seeds(runs)})", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    _variant_footer(fig, runs)
     return save_figure(fig, out, "pusher_bodies")
 
 
-def draw_cuco(by_seed, official, out):
-    """``by_seed``: seed -> CuCo run (read_runs(...)["cuco"]), each seed a curve of its own colour."""
+def _colour(i: int) -> str:
+    return OUR_COLOURS[i % len(OUR_COLOURS)]
+
+
+def draw_cuco(runs, official, out):
+    """``runs``: algorithm name -> seed -> CuCo run (:func:`of_method`), each (variant, seed) a curve of
+    its own colour, the plain (official) names dashed."""
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
     sizes = [3, 5, 7]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
-    ours = {seed: cuco_stages(run) for seed, run in sorted(by_seed.items())}
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
+    ours = [(name, seed, cuco_stages(run)) for name, seed, run in each_run(runs)]
     pooled = []
     if POOLED.exists():
         with open(POOLED) as f:
@@ -264,58 +388,105 @@ def draw_cuco(by_seed, official, out):
         for seed, stages in sorted(official.items()):
             pts = stages.get(size, [])
             ax.plot([p[0] for p in pts], [p[1] for p in pts], color="0.6", lw=0.9,
-                    label="official (4 seeds)" if seed == min(official) else None)
+                    label=f"the official runs' logs ({len(official)} seeds)" if seed == min(official) else None)
         old = cuco_stages({"rows": pooled}).get(size, []) if pooled else []
         if old:
-            ax.plot([p[0] for p in old], [p[1] for p in old], color="C1", lw=1.0, ls="--",
+            ax.plot([p[0] for p in old], [p[1] for p in old], color="C1", lw=1.0, ls="-.",
                     label="ours before the per-cell token statistics (seed 0, superseded)")
         reached = False
-        for i, (seed, stages) in enumerate(ours.items()):
+        for i, (name, seed, stages) in enumerate(ours):
             pts = stages.get(size, [])
             if pts:
                 reached = True
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], color=OUR_COLOURS[i % len(OUR_COLOURS)],
-                        lw=1.6, label=f"ours (seed {seed})")
+                v = split_method(name)[1]
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], color=_colour(i), lw=1.6,
+                        ls=VARIANT_STYLES.get(v, "-."), label=f"ours, variant {variant_label(v)} (seed {seed})")
         ax.set_title(f"{size}x{size} stage" + ("" if reached else " (not reached yet)"))
         ax.set_xlabel("iteration in the stage")
         ax.set_xlim(0, 1000)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("deterministic evaluation")
-    axes[0].legend(loc="upper left", fontsize=8)
-    going = _running(by_seed)
+    axes[0].legend(loc="upper left", fontsize=7)
+    going = _running(runs)
     fig.suptitle("CuCo on Pusher, paper scale: ours beside the official runs" +
-                 (f"\nours, running: {'; '.join(going)}" if going else ""), fontsize=10)
-    fig.tight_layout()
+                 "".join(f"\n{g}" for g in going), fontsize=9)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    _variant_footer(fig, runs)
     return save_figure(fig, out, "cuco_pusher_stages")
 
 
-def draw_ga(by_seed, out):
-    """``by_seed``: seed -> GA run; each seed's best so far a line, every robot it trained a dot."""
+def draw_ga(runs, out):
+    """``runs``: algorithm name -> seed -> GA run; each (variant, seed)'s best so far a line (the plain
+    names dashed), every robot it trained a dot."""
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
-    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    fig, ax = plt.subplots(figsize=(7, 4.4))
     mean, se = TABLE1["pusher"]["ga"]
     ax.axhspan(mean - se, mean + se, color="C1", alpha=0.15, label=f"paper: GA {mean:.2f} ± {se:.2f}")
     ax.axhline(mean, color="C1", lw=1)
-    robots = [(_num(r["env_steps"]) / 1e6, v) for run in by_seed.values() for r in run["rows"]
+    robots = [(_num(r["env_steps"]) / 1e6, v) for _, _, run in each_run(runs) for r in run["rows"]
               for v in _numbers(r.get("scores"))]
     if robots:
         ax.plot(*zip(*robots), ".", color="0.55", ms=4, label="ours: each robot trained in the generation")
-    for i, (seed, run) in enumerate(sorted(by_seed.items())):
+    for i, (name, seed, run) in enumerate(each_run(runs)):
         g = ga_generations(run)
         if g:
-            ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o-", color=OUR_COLOURS[i % len(OUR_COLOURS)],
-                    ms=3, label=f"ours (seed {seed}): best so far")
+            v = split_method(name)[1]
+            ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o", ls=VARIANT_STYLES.get(v, "-."),
+                    color=_colour(i), ms=3, label=f"ours, variant {variant_label(v)} (seed {seed}): best so far")
     ax.set_xlabel("env steps (M)")
     ax.set_ylabel("fitness")
     ax.set_xlim(0, 24.6)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
-    going = _running(by_seed)
-    ax.set_title("GA on Pusher, paper scale" + (f"\nrunning: {'; '.join(going)}" if going else ""), fontsize=10)
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="upper left")
+    going = _running(runs)
+    ax.set_title("GA on Pusher, paper scale" + "".join(f"\n{g}" for g in going), fontsize=9)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    _variant_footer(fig, runs)
     return save_figure(fig, out, "ga_pusher_generations")
+
+
+def draw_best_so_far(runs, out, budget: float = BUDGET):
+    """Every run's best score so far against env steps, a line per (method, variant, seed): the method's
+    colour, the variant's line style (the plain, official names dashed), the seed's marker; a finished
+    run's final test score a star at its end; at the budget, the paper's final mean ± standard error
+    of each method in its colour."""
+    import matplotlib.pyplot as plt
+
+    from .figures import save_figure
+    fig, ax = plt.subplots(figsize=(11, 5.2))
+    for name, seed, run in each_run(runs):
+        base, v = split_method(name)
+        pts = best_so_far(run)
+        if not pts:
+            continue
+        colour = METHOD_COLOURS.get(base, "0.3")
+        marker = SEED_MARKERS[seed % len(SEED_MARKERS)]
+        ax.plot([p[0] / 1e6 for p in pts], [p[1] for p in pts], color=colour, ls=VARIANT_STYLES.get(v, "-."),
+                lw=1.4, marker=marker, ms=4, markevery=max(1, len(pts) // 8),
+                label=_label(name, seed) + ("" if run["summary"] else f" ({_state(run)})"))
+        if run["summary"]:
+            ax.plot([pts[-1][0] / 1e6], [run["summary"]["final_score"]], "*", color=colour, ms=11, mec="k", mew=0.5)
+    x0 = budget / 1e6
+    for i, m in enumerate(METHODS):
+        mean, se = TABLE1["pusher"][m]
+        x = x0 + 0.3 * i  # side by side at the budget's edge
+        ax.errorbar([x], [mean], yerr=[se], fmt="_", color=METHOD_COLOURS[m], ms=12, mew=2, elinewidth=3,
+                    capsize=3, label=f"paper: {METHOD_NAMES[m]} {mean:.2f} ± {se:.2f}")
+    ax.axvline(x0, color="0.7", lw=0.8, ls=":")
+    ax.set_xlim(0, x0 + 0.3 * len(METHODS) + 0.3)
+    ax.set_xlabel("env steps (M)")
+    ax.set_ylabel("best score so far")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title("Pusher at paper scale: each run's best score so far against env steps; at the budget, the "
+                 "paper's final mean ± s.e. (Table 1, 7 runs)\nCuCo: its best deterministic evaluation so far, of "
+                 "the stage it is in (each stage starts anew); GA, CPPN-NEAT, BO: the best fitness per "
+                 "generation\n★: a finished run's final test score", fontsize=8)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    _variant_footer(fig, runs)
+    return save_figure(fig, out, "pusher_best_so_far")
 
 
 def _cell(run: dict) -> tuple:
@@ -323,55 +494,226 @@ def _cell(run: dict) -> tuple:
     if run["summary"]:
         return f"{run['summary']['final_score']:.2f}", f"finished: {progress_text(run)}"
     if not run["rows"]:  # started, its first step (a GA generation: 12 robots) still under way
-        return "running", progress_text(run)
+        return _state(run), progress_text(run)
     return running_text(run), progress_text(run)
 
 
-def pusher_table(runs: dict, official: dict) -> str:
-    """``runs``: :func:`read_runs`' method -> seed -> run."""
+def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
+    """``runs``: :func:`read_runs`' algorithm name -> seed -> run; ``study``: task -> the same, of the
+    departure study's own results folder."""
     lines = ["# Pusher at paper scale: our campaign beside the paper", "",
-             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each seed run so far "
-             f"({_seeds(runs)}); the paper: mean ± standard error over 7 runs (Table 1).", "",
-             "| method | seed | ours | how far | paper (Table 1) |", "|---|---|---|---|---|"]
+             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each (method, variant, seed) "
+             f"run so far ({_seeds(runs) if runs else 'none'}); the paper: mean ± standard error over 7 runs "
+             "(Table 1), which ran the official code.", "",
+             "Variants (reports/paper.py): " + "; ".join(variant_note(v) for v in ["official", "corrected"] +
+                                                          [v for v in _variants(runs) if v not in ("official", "corrected")]) + ".", "",
+             "| method | variant | seed | ours | how far | paper (Table 1) |", "|---|---|---|---|---|---|"]
     for m in METHODS:
         mean, se = TABLE1["pusher"][m]
         paper = f"{mean:.2f} ± {se:.2f}"
-        by_seed = runs.get(m, {})
-        if not by_seed:
-            lines.append(f"| {METHOD_NAMES[m]} | — | — | not started | {paper} |")
-        for seed, run in sorted(by_seed.items()):
-            ours, far = _cell(run)
-            lines.append(f"| {METHOD_NAMES[m]} | {seed} | {ours} | {far} | {paper} |")
-        done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
-        if len(done) > 1:
-            se = statistics.stdev(done) / math.sqrt(len(done))  # as Table 1's cells
-            lines.append(f"| {METHOD_NAMES[m]} | mean of {len(done)} finished | {statistics.mean(done):.2f} ± {se:.2f} "
-                         f"| | {paper} |")
-    lines += ["", "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
+        mine = of_method(runs, m)
+        if not mine:
+            lines.append(f"| {METHOD_NAMES[m]} | — | — | — | not started | {paper} |")
+        for name in sorted(mine, key=method_order):
+            v = variant_label(split_method(name)[1])
+            by_seed = mine[name]
+            for seed, run in sorted(by_seed.items()):
+                ours, far = _cell(run)
+                lines.append(f"| {METHOD_NAMES[m]} | {v} | {seed} | {ours} | {far} | {paper} |")
+            done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
+            if len(done) > 1:
+                s = statistics.stdev(done) / math.sqrt(len(done))  # as Table 1's cells
+                lines.append(f"| {METHOD_NAMES[m]} | {v} | mean of {len(done)} finished | "
+                             f"{statistics.mean(done):.2f} ± {s:.2f} | | {paper} |")
+    lines += ["", "A (method, variant)'s mean is over that variant's finished seeds only. \"paused at stop-after=N\": "
+              "the campaign's queue (reports/campaign/queue) stopped the run, checkpointed, after N steps; "
+              "\"unfinished\": no process is running it now.", "",
+              "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
               f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",
               "| seed | 3x3 | 5x5 | 7x7 | training episodes per stage |", "|---|---|---|---|---|"]
     for seed, stages in sorted(official.items()):
         ends = [stages[s][-1] for s in (3, 5, 7)]
         lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
                      " / ".join(f"{e[2]:,}" for e in ends) + " |")
-    keys = {"cuco": ("size", "stage"), "ga": ("generation", "generation")}
-    timed = [(m, seed, run) for m, seed, run in each_run(runs) if m in keys and run["rows"]]
+    keys = {"cuco": ("size", "stage"), "ga": ("generation", "generation"), "cppn_neat": ("generation", "generation")}
+    timed = [(name, seed, run) for name, seed, run in each_run(runs)
+             if split_method(name)[0] in keys and run["rows"] and keys[split_method(name)[0]][0] in run["rows"][0]]
     if timed:
         lines += ["", "Wall time per stage and per generation, from our progress rows (the time the run was "
                   "running, on 2-core machines it shared with other work; unfinished ones so far):", ""]
-        for m, seed, run in timed:
-            key, unit = keys[m]
+        for name, seed, run in timed:
+            key, unit = keys[split_method(name)[0]]
             for value, steps, hours in hours_per(run, key):
-                name = f"{value}x{value} stage" if unit == "stage" else f"generation {value}"
-                lines.append(f"- {_label(METHOD_NAMES[m], seed)} {name}: {steps} step{'s' if steps != 1 else ''}, "
+                what = f"{value}x{value} stage" if unit == "stage" else f"generation {value}"
+                lines.append(f"- {_label(name, seed)}, {what}: {steps} step{'s' if steps != 1 else ''}, "
                              f"{hours:.2f} h")
-    for seed, run in sorted(runs.get("cuco", {}).items()):
-        stages = cuco_stages(run)
-        lines += ["", f"Ours, CuCo seed {seed}: the latest evaluation of each stage reached:", ""]
-        for size in sorted(stages):
-            it, score = stages[size][-1]
-            lines.append(f"- {size}x{size}: {score:.2f} at iteration {it}")
+    for name, by_seed in sorted(of_method(runs, "cuco").items(), key=lambda kv: method_order(kv[0])):
+        for seed, run in sorted(by_seed.items()):
+            stages = cuco_stages(run)
+            lines += ["", f"Ours, {_label(name, seed)}: the latest evaluation of each stage reached:", ""]
+            for size in sorted(stages):
+                it, score = stages[size][-1]
+                lines.append(f"- {size}x{size}: {score:.2f} at iteration {it}")
+            if not stages:
+                lines.append("- no evaluation yet")
+    if study:
+        lines += ["", f"The departure study's own runs (`<results>/{STUDY}/paper/`; departures.md compares them):", "",
+                  "| task | method | variant | seed | state | how far |", "|---|---|---|---|---|---|"]
+        for task, task_runs in sorted(study.items()):
+            for name, seed, run in each_run(task_runs):
+                state = "finished" if run["summary"] else _state(run)
+                lines.append(f"| {TASK_NAMES.get(task, task)} | {METHOD_NAMES[split_method(name)[0]]} | "
+                             f"{variant_label(split_method(name)[1])} | {seed} | {state} | {progress_text(run)} |")
     return "\n".join(lines) + "\n"
+
+
+# ---- the departure study --------------------------------------------------------------------------
+def departure_sources(results, task: str, seed: int) -> dict:
+    """"ours" and "all-official": the run directory each comes from (ours from the study's own folder
+    for :data:`STUDY_OURS`, from the main run otherwise)."""
+    results = Path(results)
+    ours_root = results / STUDY if (task, seed) in STUDY_OURS else results
+    return {"ours": ours_root / "paper" / task / OURS / f"seed-{seed}",
+            "all-official": results / "paper" / task / ALL_OFFICIAL / f"seed-{seed}"}
+
+
+def first_stage_evaluations(run: dict | None, limit: int = DEPARTURE_ITERATIONS) -> dict:
+    """iteration -> deterministic evaluation of a CuCo run's 3x3 stage, iterations <= ``limit``."""
+    if run is None:
+        return {}
+    return {it: score for size, it, score, _ in _evaluations(run) if size == 3 and it <= limit}
+
+
+def official_range(logs: dict, limit: int = DEPARTURE_ITERATIONS) -> dict:
+    """iteration -> (min, max, mean, number of seeds) of the official runs' 3x3 evaluations (``logs``:
+    :func:`official_runs`), iterations <= ``limit``."""
+    at: dict = {}
+    for stages in logs.values():
+        for it, score, _ in stages.get(3, []):
+            if it <= limit:
+                at.setdefault(it, []).append(score)
+    return {it: (min(v), max(v), statistics.mean(v), len(v)) for it, v in sorted(at.items())}
+
+
+def departures(results, tasks=DEPARTURE_TASKS, seeds=DEPARTURE_SEEDS, logs=None) -> dict:
+    """task -> {"official": :func:`official_range`, "official_seeds": [...], "official_bests": each
+    official seed's best 3x3 evaluation up to the study's last iteration, "source": ...,
+    "seeds": {seed: {"ours"/"all-official": {"path", "run", "evals"}}}}; ``logs``: task -> the
+    official log file (default :data:`OFFICIAL_LOGS`)."""
+    logs = OFFICIAL_LOGS if logs is None else logs
+    out = {}
+    for task in tasks:
+        official = official_runs(logs[task]) if task in logs and Path(logs[task]).exists() else {}
+        per_seed = {}
+        for seed in seeds:
+            per_seed[seed] = {}
+            for who, path in departure_sources(results, task, seed).items():
+                run = read_run(path) if path.is_dir() else None
+                per_seed[seed][who] = {"path": path, "run": run, "evals": first_stage_evaluations(run)}
+        bests = [max(v for it, v, _ in st[3] if it <= DEPARTURE_ITERATIONS) for st in official.values()
+                 if any(it <= DEPARTURE_ITERATIONS for it, _, _ in st.get(3, []))]
+        out[task] = {"official": official_range(official), "official_seeds": sorted(official),
+                     "official_bests": bests, "source": SOURCES.get(task, ""), "seeds": per_seed}
+    return out
+
+
+def _f(x) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
+
+
+def _far(entry: dict) -> str:
+    run = entry["run"]
+    if run is None:
+        return "not started"
+    evals = entry["evals"]
+    last = max(evals) if evals else None
+    n = len([r for r in run["rows"] if int(_num(r.get("size"))) == 3])
+    return (f"{min(n, DEPARTURE_ITERATIONS)} of its 3x3 stage's first {DEPARTURE_ITERATIONS} iterations"
+            + (f", last evaluation at {last}" if last else ", no evaluation yet")
+            + ("" if run["summary"] or n >= DEPARTURE_ITERATIONS else f" ({_state(run)})"))
+
+
+def departures_table(study: dict, results="<results>") -> str:
+    """``study``: :func:`departures`. A row every :data:`DEPARTURE_EVERY` iterations per task and seed,
+    and each one's best evaluation over the iterations so far."""
+    results = str(results)
+    lines = ["# The departure study: CuCo's 3x3 stage, ours against all-official", "",
+             f"CuCo's deterministic evaluation (every 10 iterations) over the first {DEPARTURE_ITERATIONS} iterations "
+             "of the 3x3 stage at paper scale (Table 2's settings): **ours** "
+             f"(`{OURS}`, {variant_caption('corrected')}) against **all-official** (`{ALL_OFFICIAL}`, "
+             f"{variant_caption('official')}), beside the official runs' logs: their min–max and mean over "
+             "the official seeds at each iteration. The same seed gives both of ours the same random draws.", "",
+             "Where each comes from: "
+             + "; ".join(f"{TASK_NAMES[t]} seed {s}: ours {departure_sources(results, t, s)['ours']}"
+                         for t in study for s in study[t]["seeds"])
+             + f"; all-official: {results}/paper/<task>/{ALL_OFFICIAL}/seed-<n> (each limited to iterations "
+             f"<= {DEPARTURE_ITERATIONS}). Pusher seed 0's ours is the study's own run: the main run's first "
+             "iterations were made by an older code.", ""]
+    for task, d in study.items():
+        seeds = ", ".join(map(str, d["official_seeds"])) or "none"
+        lines.append(f"- {TASK_NAMES[task]}: the official runs' logs: seeds {seeds} ({d['source']}; "
+                     f"reports/data/official_cuco_{task}.csv)")
+    lines += ["", "| task | seed | iteration | ours (corrected) | all-official | official runs: min–max | official runs: mean |",
+              "|---|---|---|---|---|---|---|"]
+    for task, d in study.items():
+        off = d["official"]
+        for seed, who in d["seeds"].items():
+            ours, plain = who["ours"]["evals"], who["all-official"]["evals"]
+            for it in range(DEPARTURE_EVERY, DEPARTURE_ITERATIONS + 1, DEPARTURE_EVERY):
+                lo, hi, mean, _ = off.get(it, (None, None, None, 0))
+                span = "—" if lo is None else f"{lo:.2f} – {hi:.2f}"
+                lines.append(f"| {TASK_NAMES[task]} | {seed} | {it} | {_f(ours.get(it))} | {_f(plain.get(it))} | "
+                             f"{span} | {_f(mean)} |")
+            bests = [max(v.values()) if v else None for v in (ours, plain)]
+            per_official = d["official_bests"]
+            span = f"{min(per_official):.2f} – {max(per_official):.2f}" if per_official else "—"
+            mean = statistics.mean(per_official) if per_official else None
+            lines.append(f"| {TASK_NAMES[task]} | {seed} | best so far (≤ {DEPARTURE_ITERATIONS}) | {_f(bests[0])} | "
+                         f"{_f(bests[1])} | {span} | {_f(mean)} |")
+    lines += ["", "How far each of ours got:", ""]
+    for task, d in study.items():
+        for seed, who in d["seeds"].items():
+            lines.append(f"- {TASK_NAMES[task]} seed {seed}: ours {_far(who['ours'])}; "
+                         f"all-official {_far(who['all-official'])}")
+    lines += ["", "— : no evaluation there (not reached yet, or the run has not started)."]
+    return "\n".join(lines) + "\n"
+
+
+def draw_departures(study: dict, out):
+    """A panel per task: our lines per seed (ours solid, all-official dashed), the official runs' range
+    as a shaded band and their mean as a grey line."""
+    import matplotlib.pyplot as plt
+
+    from .figures import save_figure
+    fig, axes = plt.subplots(1, len(study), figsize=(6.2 * len(study), 4.4), squeeze=False)
+    for ax, (task, d) in zip(axes[0], study.items()):
+        off = d["official"]
+        if off:
+            its = list(off)
+            ax.fill_between(its, [off[i][0] for i in its], [off[i][1] for i in its], color="0.8", alpha=0.7,
+                            label=f"official runs' logs: min–max ({len(d['official_seeds'])} seeds)")
+            ax.plot(its, [off[i][2] for i in its], color="0.45", lw=1.0, label="official runs' logs: mean")
+        drawn = False
+        for i, (seed, who) in enumerate(d["seeds"].items()):
+            for key, ls, what in (("ours", "-", f"ours ({OURS})"), ("all-official", "--", f"all-official ({ALL_OFFICIAL})")):
+                ev = who[key]["evals"]
+                if ev:
+                    drawn = True
+                    ax.plot(list(ev), list(ev.values()), color=_colour(i), ls=ls, lw=1.5, label=f"{what}, seed {seed}")
+        if not drawn:
+            ax.text(0.5, 0.5, "no run of ours yet", ha="center", va="center", transform=ax.transAxes)
+        ax.set_title(f"{TASK_NAMES[task]}, 3x3 stage")
+        ax.set_xlim(0, DEPARTURE_ITERATIONS)
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("deterministic evaluation")
+    fig.suptitle(f"The departure study: CuCo's first {DEPARTURE_ITERATIONS} iterations, ours (corrected) against "
+                 "all-official, beside the official runs", fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.text(0.5, 0.005, f"{variant_note('corrected')}; {variant_note('official')}", ha="center", va="bottom",
+             fontsize=7)
+    return save_figure(fig, out, "departures")
 
 
 def main(argv=None) -> int:
@@ -380,16 +722,29 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="reports/out/paper", help="where to write the figures and the table")
     p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
                    help="only these seeds (default: every seed-N directory that has started)")
+    p.add_argument("--variant", default=None, metavar="NAME",
+                   help="only this variant's runs (the <method>+NAME folders; official: the plain names); "
+                        "default: every variant, each its own rows and lines")
     a = p.parse_args(argv)
-    runs = read_runs(Path(a.results) / "paper" / "pusher", a.seeds)
+    results = Path(a.results)
+    stops = stop_afters(results)
+    runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops)
+    study_root = results / STUDY / "paper"
+    study_runs = {t.name: r for t in sorted(study_root.iterdir()) if t.is_dir()
+                  and (r := read_runs(t, a.seeds, a.variant, stops))} if study_root.is_dir() else {}
     official = official_runs()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from cuco_bench.store import atomic_write_bytes
-    atomic_write_bytes(out / "pusher.md", pusher_table(runs, official).encode())
-    draw_cuco(runs.get("cuco", {}), official, out)
-    draw_ga(runs.get("ga", {}), out)
-    wrote = [out / "pusher.md", out / "cuco_pusher_stages.png", out / "ga_pusher_generations.png"]
+    atomic_write_bytes(out / "pusher.md", pusher_table(runs, official, study_runs).encode())
+    draw_best_so_far(runs, out)
+    draw_cuco(of_method(runs, "cuco"), official, out)
+    draw_ga(of_method(runs, "ga"), out)
+    study = departures(results)
+    atomic_write_bytes(out / "departures.md", departures_table(study, results).encode())
+    draw_departures(study, out)
+    wrote = [out / "pusher.md", out / "pusher_best_so_far.png", out / "cuco_pusher_stages.png",
+             out / "ga_pusher_generations.png", out / "departures.md", out / "departures.png"]
     if draw_bodies(runs, out):
         wrote.append(out / "pusher_bodies.png")
     print("wrote " + ", ".join(map(str, wrote)))

@@ -50,7 +50,8 @@ def from_run(path, iterations: int):
     if run is None:
         raise SystemExit(f"{path} has no progress rows")
     cfg = run["config"]
-    if cfg.get("task") != "pusher" or cfg.get("algo") != "cuco" or cfg.get("scale") != "paper":
+    from .paper import split_method
+    if cfg.get("task") != "pusher" or split_method(cfg.get("algo", ""))[0] != "cuco" or cfg.get("scale") != "paper":
         raise SystemExit(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
     rows = [r for r in run["rows"] if int(float(r["size"])) == 3]
     for r in rows[:iterations]:

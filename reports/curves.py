@@ -1,7 +1,7 @@
 """Learning curves (paper Figure 15): best score vs env steps per task, mean ± standard error over
 seeds, one line per method, from run directories only.
 ``python -m reports.curves --scale smoke`` (``make curves``) writes ``reports/out/<scale>/curves.png``
-and ``.pdf``."""
+and ``.pdf``; ``--variant NAME`` draws the ``<method>+NAME`` runs (default: the plain, official ones)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 from cuco_bench.store import load_progress
 
 from .figures import save_figure, out_dir, read_results, report_parser
-from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
+from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS, variant_caption
 
 
 def curve(progress, task, method, grid):
@@ -63,7 +63,7 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
         ax.text(0.5, 0.5, empty, ha="center", va="center", transform=ax.transAxes)
 
 
-def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[Path]:
+def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS, variant="") -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -71,7 +71,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS) -> list[
     fig, axes = plt.subplots(2, 4, figsize=(16, 7))
     for ax, task in zip(axes.ravel(), tasks):
         draw_panel(ax, progress, task, methods, METHOD_NAMES)
-    fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)")
+    fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)\n{variant_caption(variant)}")
     fig.tight_layout()
     return save_figure(fig, out, "curves")
 
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     p = report_parser("Draw learning curves from run directories.")
     a = p.parse_args(argv)
     progress = read_results(a, load_progress)
-    for path in plot(progress, a.scale, out_dir(a)):
+    for path in plot(progress, a.scale, out_dir(a), variant=a.variant):
         print(f"wrote {path}")
     return 0
 

@@ -2,6 +2,8 @@
 controllers) to ``reports/out/<scale>/runs/``, so committed reports keep the data they were drawn
 from, and every report can be redrawn from it (``python -m reports.table1 --scale small --results
 reports/out/small/runs`` reads it like a results directory). ``make publish SCALE=small``.
+``--variant NAME`` copies the runs of the ``<method>+NAME`` folders (default: the plain names', the
+official code's); they keep their folder names.
 """
 
 from __future__ import annotations
@@ -15,12 +17,16 @@ from cuco_bench.scales import DEFAULT_SCALE
 LIGHT_FILES = ("config.json", "progress.csv", "summary.json", "best_body.json")
 
 
-def export(results: Path, scale: str, out: Path) -> int:
-    """Copy every run's light files under ``results/<scale>`` to ``out/<scale>/...``; returns the runs copied."""
+def export(results: Path, scale: str, out: Path, variant="") -> int:
+    """Copy the light files of every run of ``variant`` ("" or "official": the plain names) under
+    ``results/<scale>`` to ``out/<scale>/...``; returns the runs copied."""
+    from .paper import normal_variant, split_method
     root = Path(results) / scale
     n = 0
     for cfg in sorted(root.glob("*/*/seed-*/config.json")):
         run = cfg.parent
+        if split_method(run.parent.name)[1] != normal_variant(variant):
+            continue
         dest = Path(out) / scale / run.relative_to(root)
         dest.mkdir(parents=True, exist_ok=True)
         for name in LIGHT_FILES:
@@ -36,12 +42,17 @@ def main(argv=None) -> int:
     p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>/runs")
+    from .figures import VARIANT_HELP
+    p.add_argument("--variant", default="", metavar="NAME", help=VARIANT_HELP)
     a = p.parse_args(argv)
     from .figures import results_root
     results_root(a)  # an unknown scale, or no runs: one line, nothing written
     out = Path(a.out or Path("reports") / "out" / a.scale / "runs")
-    n = export(Path(a.results), a.scale, out)
-    print(f"copied {n} runs' summaries to {out / a.scale}")
+    n = export(Path(a.results), a.scale, out, a.variant)
+    from .paper import variant_label
+    if not n:
+        raise ValueError(f"no runs of variant {variant_label(a.variant)} under {Path(a.results) / a.scale}")
+    print(f"copied {n} runs' summaries (variant {variant_label(a.variant)}) to {out / a.scale}")
     return 0
 
 

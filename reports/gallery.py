@@ -1,6 +1,7 @@
 """Morphology gallery (paper Figures 4 and 16): each method's best body per task, with its final score,
 from run directories only. ``python -m reports.gallery --scale smoke`` (``make gallery``) writes
-``reports/out/<scale>/gallery.png`` and ``.pdf``."""
+``reports/out/<scale>/gallery.png`` and ``.pdf``; ``--variant NAME`` draws the ``<method>+NAME`` runs
+(default: the plain, official ones)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 from cuco_bench.store import load_runs
 
 from .figures import save_figure, out_dir, read_results, report_parser
-from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS
+from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS, variant_caption
 
 
 def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
@@ -43,7 +44,7 @@ def finished_counts(runs) -> dict:
     return {key: len(grp) for key, grp in fin.groupby(["task", "algo"])}
 
 
-def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finished=None) -> list[Path]:
+def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finished=None, variant="") -> list[Path]:
     """``finished``: :func:`finished_counts`, so that a cell whose runs all lack a body says so."""
     import matplotlib
     matplotlib.use("Agg")
@@ -69,7 +70,7 @@ def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finish
                 ax.set_title(METHOD_NAMES.get(m, m), fontsize=9)
             if j == 0:
                 ax.set_ylabel(TASK_NAMES.get(task, task), fontsize=9)
-    fig.suptitle(f"Best bodies and their final scores, scale '{scale}'")
+    fig.suptitle(f"Best bodies and their final scores, scale '{scale}'\n{variant_caption(variant)}", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, out, "gallery")
 
@@ -78,7 +79,7 @@ def main(argv=None) -> int:
     p = report_parser("Draw the morphology gallery from run directories.")
     a = p.parse_args(argv)
     runs = read_results(a, load_runs)
-    for path in plot(best_runs(runs), a.scale, out_dir(a), finished=finished_counts(runs)):
+    for path in plot(best_runs(runs), a.scale, out_dir(a), finished=finished_counts(runs), variant=a.variant):
         print(f"wrote {path}")
     return 0
 

@@ -1,8 +1,18 @@
 """The CuCo paper's published numbers (Table 1: mean ± standard error over 7 runs, paper scale),
-and the score bound each task's goal implies."""
+the score bound each task's goal implies, and what the reports call a method and its variant.
+
+A run's algorithm is a method's plain name (``cuco``: the official code's behaviour) or
+``<method>+<variant>`` (``cuco+corrected``: cuco-bench's corrections, see ``Algorithm.variants``); its
+run directory ``<results>/<scale>/<task>/<algorithm>/seed-<n>/`` carries that full name.
+:func:`split_method`, :func:`method_name` and :func:`method_label` go between the two, and
+:func:`variant_note` says what a variant is. The paper's numbers are by plain method (the official code).
+"""
 
 METHODS = ["cuco", "cuco-ncu", "ga", "cppn_neat", "bo"]
 METHOD_NAMES = {"cuco": "CuCo", "cuco-ncu": "CuCo-NCU", "ga": "GA", "cppn_neat": "CPPN-NEAT", "bo": "BO"}
+# every algorithm a report names: Table 1's methods and CuCo's ablation variants
+ALGORITHM_NAMES = {**METHOD_NAMES, "cuco-nat": "CuCo-NAT", "cuco-nim": "CuCo-NIM", "cuco-nid": "CuCo-NID",
+                   "cuco-nic": "CuCo-NIC", "cuco-nidc": "CuCo-NIDC", "cuco-cppn": "CuCo-CPPN"}
 TASKS = ["walker", "pusher", "jumper", "up_stepper", "platform_jumper", "thrower", "climber", "lifter"]
 TASK_NAMES = {"walker": "Walker", "pusher": "Pusher", "jumper": "Jumper", "up_stepper": "UpStepper",
               "platform_jumper": "PlatformJumper", "thrower": "Thrower", "climber": "Climber", "lifter": "Lifter"}
@@ -28,3 +38,67 @@ UPPER_BOUND = {
     "up_stepper": 6.9 - (0.1 + 0.25) + 2.0,
     "climber": 8.6 - (0.1 + 0.25) + 1.0,
 }
+
+
+# ---- methods and their variants -------------------------------------------------------------------
+OFFICIAL = "official"  # what the reports call the plain names' variant
+# variant -> what it is (one line); the reports print "<variant>: <note>" for each variant they show
+VARIANT_NOTES = {
+    OFFICIAL: "the official code's behaviour (the algorithms' plain names)",
+    "corrected": "cuco-bench's three corrections of the official code (see docs/validation.md)",
+    "corrected-v0": "the corrected variant before issue 26 changed BO, CuCo-NCU and CuCo-NAT",
+}
+
+
+def normal_variant(variant) -> str:
+    """A variant as a run's name carries it: "" for the plain names (None, "", "official"), else itself."""
+    v = str(variant or "").strip().lower().lstrip("+")
+    return "" if v in ("", OFFICIAL) else v
+
+
+def split_method(name) -> tuple[str, str]:
+    """A run's algorithm name as (method, variant): ``cuco+corrected`` -> ("cuco", "corrected"),
+    ``cuco`` -> ("cuco", "")."""
+    base, _, variant = str(name).strip().partition("+")
+    return base, normal_variant(variant)
+
+
+def method_name(method: str, variant="") -> str:
+    """The algorithm name (and run folder) of a method's variant: ("cuco", "corrected") -> cuco+corrected."""
+    variant = normal_variant(variant)
+    return f"{method}+{variant}" if variant else method
+
+
+def variant_label(variant) -> str:
+    """"official" for the plain names, else the variant's name."""
+    return normal_variant(variant) or OFFICIAL
+
+
+def method_label(name, variant=None, names=ALGORITHM_NAMES) -> str:
+    """The display name of a run's algorithm: ``cuco+corrected`` (or "cuco", "corrected") ->
+    "CuCo (corrected)"; a plain name -> "CuCo"."""
+    base, v = split_method(name)
+    v = normal_variant(variant) if variant is not None else v
+    shown = names.get(base, base)
+    return f"{shown} ({v})" if v else shown
+
+
+def variant_note(variant) -> str:
+    """One line saying what a variant is: "corrected: cuco-bench's three corrections ..."."""
+    label = variant_label(variant)
+    return f"{label}: " + VARIANT_NOTES.get(label, "a named variant of the algorithms' settings (Algorithm.variants)")
+
+
+def variant_caption(variant) -> str:
+    """The variant a report shows, for its title or caption: "variant: corrected — cuco-bench's ..."."""
+    label = variant_label(variant)
+    return f"variant: {label} — " + variant_note(label)[len(label) + 2:]
+
+
+def method_order(name) -> tuple:
+    """Sort key of a run's algorithm name: Table 1's method order, then official, corrected, others."""
+    base, v = split_method(name)
+    known = list(ALGORITHM_NAMES)
+    variants = list(VARIANT_NOTES)
+    return (known.index(base) if base in known else len(known), base,
+            variants.index(variant_label(v)) if variant_label(v) in variants else len(variants), v)

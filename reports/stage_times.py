@@ -1,6 +1,7 @@
 """Wall time per CuCo iteration at each curriculum stage, split into rollout and PPO update, from the
 progress logs of CuCo-family runs. ``python -m reports.stage_times --scale small`` writes
-``reports/out/<scale>/cuco_stage_times.md``.
+``reports/out/<scale>/cuco_stage_times.md``; ``--variant NAME`` reads the ``<method>+NAME`` runs (default:
+the plain, official ones).
 
 A run logs its stage's cumulative rollout and update seconds after every iteration; they start from 0
 at every stage (and after a resume), so one iteration's share is the difference to the row before
@@ -15,6 +16,7 @@ import numpy as np
 from cuco_bench.store import atomic_write_bytes, load_progress
 
 from .figures import out_dir, read_results, report_parser
+from .paper import variant_caption
 
 
 def per_iteration(progress):
@@ -47,7 +49,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     progress = read_results(a, load_progress)
     md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
-          + table(progress))
+          f"{variant_caption(a.variant)}\n\n" + table(progress))
     out = out_dir(a) / "cuco_stage_times.md"
     atomic_write_bytes(out, md.encode())
     print(md)

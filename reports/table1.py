@@ -1,5 +1,6 @@
 """Table 1: each method's final score per task (mean ± standard error over seeds), ours beside the
-paper's, from run directories only. ``python -m reports.table1 --scale smoke`` (``make table1``)."""
+paper's, from run directories only. ``python -m reports.table1 --scale smoke`` (``make table1``);
+``--variant corrected`` reads the ``<method>+corrected`` runs instead of the plain (official) ones."""
 
 from __future__ import annotations
 
@@ -12,7 +13,24 @@ from cuco_bench.store import atomic_write_bytes, load_runs
 
 from .figures import out_dir, read_results, report_parser
 
-from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
+from .paper import (METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND, normal_variant,
+                    variant_caption, variant_label)
+
+
+def two_stage_tasks(tasks=TASKS) -> list[str]:
+    """The tasks whose curriculum has two stages (3x3, 5x5): CuCo's budget there is 2/3 of the others'."""
+    from cuco_bench.registry import resolve_task
+    return [t for t in tasks if len(resolve_task(t).curriculum) == 2]
+
+
+def budget_note(variant="") -> str:
+    """What CuCo-NCU's budget is beside CuCo's, in the variant's runs."""
+    two = ", ".join(TASK_NAMES[t] for t in two_stage_tasks())
+    if normal_variant(variant) == "corrected-v0":
+        return (f"CuCo-NCU's corrected-v0 runs had CuCo's budget on every task (2000 iterations on the two-stage "
+                f"tasks, {two}); the official CuCo-NCU runs 3000 iterations on every task.")
+    return (f"CuCo-NCU runs the official 3000 iterations on every task, so on the two-stage tasks ({two}) it "
+            "spends 1.5x CuCo's budget of env steps.")
 
 
 def aggregate(runs, tasks=TASKS, methods=METHODS):
@@ -88,17 +106,22 @@ def ranking(agg) -> list[str]:
     return lines
 
 
-def render(agg, scale, seeds_note) -> tuple[str, str]:
-    """Markdown and LaTeX of the table."""
-    md = [f"Table 1 at scale `{scale}` (budget per run: " +
+def render(agg, scale, seeds_note, variant="", others=None) -> tuple[str, str]:
+    """Markdown and LaTeX of the table of ``variant``'s runs ("": the plain names, official); ``others``:
+    {method: the other variants it has runs of} (:func:`reports.figures.select_variant`), for the gaps."""
+    label = variant_label(variant)
+    md = [f"Table 1 at scale `{scale}`, {variant_caption(variant)} (budget per run: " +
           ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1]) +
           f" env steps, 2/3 of that for two-stage tasks; {seeds_note}). Ours: mean ± standard error over seeds of "
           "the final score (best body and controller, 5 deterministic test episodes). Paper: ICLR 2023 Table 1, "
           "paper scale, 7 runs. Bold: the best mean in the row; *: the task's upper bound is reached.", ""]
-    head = "| Environment | " + " | ".join(f"{METHOD_NAMES[m]} (ours) | {METHOD_NAMES[m]} (paper)" for m in METHODS) + " |"
+    head = "| Environment | " + " | ".join(f"{METHOD_NAMES[m]} (ours, {label}) | {METHOD_NAMES[m]} (paper)"
+                                          for m in METHODS) + " |"
     md += [head, "|" + "---|" * (1 + 2 * len(METHODS))]
-    tex = [r"\begin{tabular}{l" + "rr" * len(METHODS) + "}", r"\toprule",
-           "Environment & " + " & ".join(f"{METHOD_NAMES[m]} (ours) & (paper)" for m in METHODS) + r" \\", r"\midrule"]
+    tex = [f"% Table 1 at scale {scale}, {variant_caption(variant)}",
+           r"\begin{tabular}{l" + "rr" * len(METHODS) + "}", r"\toprule",
+           "Environment & " + " & ".join(f"{METHOD_NAMES[m]} (ours, {label}) & (paper)" for m in METHODS) + r" \\",
+           r"\midrule"]
     notes = set()
     for t in TASKS:
         means = {m: agg[t][m][0] for m in METHODS}
@@ -130,7 +153,10 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
     if "1" in notes:
         md.append("¹ runs started but not finished (a gap, not a zero).")
     if "2" in notes:
-        md.append("² no run of this method on this task in the results.")
+        elsewhere = [f"{METHOD_NAMES[m]}: {', '.join(sorted((others or {})[m]))}" for m in METHODS
+                     if (others or {}).get(m) and all(agg[t][m][2] + agg[t][m][3] == 0 for t in TASKS)]
+        md.append(f"² no run of this method on this task in the results (variant {label})" +
+                  (f"; runs of other variants: {'; '.join(elsewhere)} (--variant NAME)." if elsewhere else "."))
     if "3" in notes:
         md.append("³ the mean of the finished seeds only; more runs of this cell are started but not finished.")
     if "4" in notes:
@@ -138,6 +164,7 @@ def render(agg, scale, seeds_note) -> tuple[str, str]:
                           for t in TASKS for m in METHODS if agg[t][m][4])
         md.append("⁴ runs in which no deterministic design was ever valid score 0 (the paper's reward for an "
                   f"invalid body), not a gap: {which}.")
+    md.append("Budget: " + budget_note(variant))
     md += ranking(agg) + [""]
     md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
               " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")
@@ -152,7 +179,8 @@ def main(argv=None) -> int:
     runs = read_results(a, load_runs)
     seeds = sorted(set(runs["seed"])) if len(runs) else []
     agg = aggregate(runs)
-    md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}")
+    md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}", a.variant,
+                     runs.attrs.get("variants"))
     out = out_dir(a)
     atomic_write_bytes(out / "table1.md", md.encode())
     atomic_write_bytes(out / "table1.tex", tex.encode())

@@ -3,6 +3,7 @@
 import json
 
 from reports.paper import UPPER_BOUND
+from reports.figures import run_main
 from reports.table1 import aggregate, main, render
 from cuco_bench.store import load_runs
 
@@ -18,11 +19,11 @@ def fake_run(root, task, algo, seed, score=None, scale="smoke", no_body=False):
                                                     "best_body": None if no_body else [[3]]}))
 
 
-def campaign_run(root, algo, seed, cols, rows, summary=None):
-    """A paper-scale campaign run directory under root/paper/pusher/: config, progress rows, summary."""
+def campaign_run(root, algo, seed, cols, rows, summary=None, task="pusher"):
+    """A paper-scale campaign run directory under root/paper/<task>/: config, progress rows, summary."""
     import csv
 
-    d = root / "paper" / "pusher" / algo / f"seed-{seed}"
+    d = root / "paper" / task / algo / f"seed-{seed}"
     d.mkdir(parents=True)
     (d / "config.json").write_text(json.dumps({"budget": 24576000}))
     with open(d / "progress.csv", "w", newline="") as f:
@@ -179,18 +180,28 @@ def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
 
 
 def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path):
-    """A GA generation at paper scale is 12 robots: for a while its run has a header and no row."""
+    """A GA generation at paper scale is 12 robots: for a while its run has a header and no row. A run
+    a live process holds is running; one the queue's stop-after paused says so; others are unfinished."""
+    import os
+    import socket
+
     from reports.campaign import main as campaign_main
 
-    campaign_run(tmp_path, "cuco", 0, ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score",
-                                       "best_score"],
-                 [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]])
+    cuco_cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
+    cuco_rows = [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]]
+    campaign_run(tmp_path, "cuco", 0, cuco_cols, cuco_rows)
+    campaign_run(tmp_path, "cuco", 1, cuco_cols, cuco_rows)
+    live = campaign_run(tmp_path, "cuco+corrected", 0, cuco_cols, cuco_rows)
+    (live / ".lock").write_text(f"{socket.gethostname()} {os.getpid()}")
+    (tmp_path / "queue").write_text("pusher cuco 1 stop-after=2\npusher cuco 1\n")
     campaign_run(tmp_path, "ga", 0, ["step", "env_steps", "wall_time", "generation", "best_score"], [])
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
-    assert "| GA | 0 | running | started; its first step has not finished yet |" in table
-    assert "| CuCo | 0 | running (3x3 stage, best so far 0.50) | 2 iterations" in table
-    assert "| CPPN-NEAT | — | — | not started |" in table
+    assert "| GA | official | 0 | unfinished | started; its first step has not finished yet |" in table
+    assert "| CuCo | official | 0 | unfinished (3x3 stage, best so far 0.50) | 2 iterations" in table
+    assert "| CuCo | official | 1 | paused at stop-after=2 (3x3 stage, best so far 0.50) | 2 iterations" in table
+    assert "| CuCo | corrected | 0 | running (3x3 stage, best so far 0.50) | 2 iterations" in table
+    assert "| CPPN-NEAT | — | — | — | not started |" in table
 
 
 def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
@@ -205,11 +216,12 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
         campaign_run(tmp_path, algo, 0, cols, rows)
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
-    for line in ["- CuCo (seed 0) 3x3 stage: 2 steps, 1.00 h", "- CuCo (seed 0) 5x5 stage: 1 step, 1.50 h",
-                 "- GA (seed 0) generation 0: 1 step, 1.50 h", "- GA (seed 0) generation 1: 1 step, 2.00 h",
-                 "| 2 generations, ",
+    for line in ["- CuCo (official), seed 0, 3x3 stage: 2 steps, 1.00 h",
+                 "- CuCo (official), seed 0, 5x5 stage: 1 step, 1.50 h",
+                 "- GA (official), seed 0, generation 0: 1 step, 1.50 h",
+                 "- GA (official), seed 0, generation 1: 1 step, 2.00 h", "| 2 generations, ",
                  # CuCo's best score is its stage's: the cell names the stage and how the last one ended
-                 "| CuCo | 0 | running (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
+                 "| CuCo | official | 0 | unfinished (5x5 stage, best so far 0.20; 3x3 stage ended at 0.10) | 3 iterations"]:
         assert line in table, line
 
 
@@ -231,9 +243,9 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
                  [[1, 512512, 100.0, 0, 8.5, json.dumps(ga_best), "[8.5, 3.25]"]],
                  summary={"final_score": 12.5, "best_body": ga_best})
     runs = {m: {0: read_run(root / m / "seed-0")} for m in ("cuco", "ga")}
-    assert bodies(runs) == [("CuCo (seed 0), 3x3 stage", s3, "0.70 at iteration 2"),
-                            ("CuCo (seed 0), 5x5 stage (running)", s5, "0.10 at iteration 1"),
-                            ("GA (seed 0), best body", ga_best, "12.50 (final test)")]
+    assert bodies(runs) == [("CuCo (official), seed 0, 3x3 stage", s3, "0.70 at iteration 2"),
+                            ("CuCo (official), seed 0, 5x5 stage (unfinished)", s5, "0.10 at iteration 1"),
+                            ("GA (official), seed 0, best body", ga_best, "12.50 (final test)")]
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "pusher_bodies.png").stat().st_size > 0
     assert _numbers(runs["ga"][0]["rows"][0]["scores"]) == [8.5, 3.25] and _numbers("") == []
@@ -252,14 +264,132 @@ def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_
     (root / "ga" / "seed-x").mkdir()  # not a seed: ignored
     runs = read_runs(root)
     assert {m: sorted(s) for m, s in runs.items()} == {"cuco": [1], "ga": [0, 1]}
-    assert [t for t, _, _ in bodies(runs)] == ["CuCo (seed 1), 3x3 stage (running)", "GA (seed 0), best body",
-                                               "GA (seed 1), best body"]
+    assert [t for t, _, _ in bodies(runs)] == ["CuCo (official), seed 1, 3x3 stage (unfinished)",
+                                               "GA (official), seed 0, best body", "GA (official), seed 1, best body"]
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
     table = (tmp_path / "out" / "pusher.md").read_text()
-    for line in ["| GA | 0 | 12.00 | finished: ", "| GA | 1 | 10.00 | finished: ",
-                 "| GA | mean of 2 finished | 11.00 ± 1.00 | |", "| CuCo | 1 | running (3x3 stage, best so far 0.25)",
-                 "Ours, CuCo seed 1: the latest evaluation", "(seeds 0, 1)"]:
+    for line in ["| GA | official | 0 | 12.00 | finished: ", "| GA | official | 1 | 10.00 | finished: ",
+                 "| GA | official | mean of 2 finished | 11.00 ± 1.00 | |",
+                 "| CuCo | official | 1 | unfinished (3x3 stage, best so far 0.25)",
+                 "Ours, CuCo (official), seed 1: the latest evaluation", "(seeds 0, 1)"]:
         assert line in table, line
-    assert "| CuCo | 0 |" not in table
+    assert "| CuCo | official | 0 |" not in table
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "one"), "--seeds", "1"]) == 0
-    assert "| GA | 0 |" not in (tmp_path / "one" / "pusher.md").read_text()
+    assert "| GA | official | 0 |" not in (tmp_path / "one" / "pusher.md").read_text()
+
+
+def test_methods_and_their_variants_have_one_name_and_label():
+    from reports.paper import method_label, method_name, split_method, variant_caption, variant_note
+    assert split_method("cuco+corrected") == ("cuco", "corrected") and split_method("cuco-ncu") == ("cuco-ncu", "")
+    assert method_name("ga", "corrected") == "ga+corrected" and method_name("ga", "official") == "ga"
+    assert method_label("cuco+corrected") == "CuCo (corrected)" and method_label("cuco") == "CuCo"
+    assert method_label("bo+corrected-v0") == "BO (corrected-v0)"
+    assert variant_note("corrected") == ("corrected: cuco-bench's three corrections of the official code "
+                                         "(see docs/validation.md)")
+    assert variant_note("corrected-v0") == ("corrected-v0: the corrected variant before issue 26 changed BO, "
+                                            "CuCo-NCU and CuCo-NAT")
+    assert variant_caption("") .startswith("variant: official — ")
+
+
+def test_table1_reads_the_folders_of_the_variant_it_is_asked_for(tmp_path):
+    """--variant corrected: the <method>+corrected runs, never the plain ones, and the header says so;
+    a method whose runs are of another variant (corrected-v0) is a gap that names it."""
+    for seed, score in enumerate([5.0, 6.0]):
+        fake_run(tmp_path, "walker", "ga+corrected", seed, score)
+    fake_run(tmp_path, "walker", "ga", 0, 1.0)
+    fake_run(tmp_path, "walker", "bo+corrected-v0", 0, 3.0)
+    out = tmp_path / "corrected"
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out), "--variant", "corrected"]) == 0
+    md, tex = (out / "table1.md").read_text(), (out / "table1.tex").read_text()
+    assert md.startswith("Table 1 at scale `smoke`, variant: corrected — cuco-bench's three corrections")
+    assert "| GA (ours, corrected) | GA (paper) |" in md and "variant: corrected" in tex
+    cells = [c.strip() for c in next(line for line in md.splitlines() if line.startswith("| Walker")).strip("|").split("|")]
+    assert cells[5] == "**5.50 ± 0.50**" and cells[9] == "—²"                     # GA's two corrected seeds; no BO
+    assert "runs of other variants: BO: corrected-v0" in md
+    assert ("CuCo-NCU runs the official 3000 iterations on every task, so on the two-stage tasks (UpStepper, "
+            "PlatformJumper, Thrower, Climber) it spends 1.5x CuCo's budget of env steps.") in md
+    plain = tmp_path / "plain"
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(plain)]) == 0
+    md = (plain / "table1.md").read_text()
+    assert "variant: official — " in md and "| GA (ours, official) |" in md
+    cells = [c.strip() for c in next(line for line in md.splitlines() if line.startswith("| Walker")).strip("|").split("|")]
+    assert cells[5] == "**1.00 ± –**"
+    # a variant without a run: one line, nothing written
+    assert run_main(main, ["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "none"),
+                           "--variant", "other"]) == 2
+    assert not (tmp_path / "none").exists()
+
+
+def test_the_campaign_report_gives_each_method_variant_and_seed_its_own_row(tmp_path):
+    """A plain (official) seed and a corrected seed are never averaged together: a (method, variant)'s
+    mean is over that variant's finished seeds only."""
+    from reports.campaign import bodies, main as campaign_main, read_runs
+
+    cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
+    for algo, seed, final in [("ga", 0, 10.0), ("ga+corrected", 0, 12.0), ("ga+corrected", 1, 14.0)]:
+        campaign_run(tmp_path, algo, seed, cols, [[1, 24576000, 3600.0, 0, final, json.dumps([[3, 3]]), f"[{final}]"]],
+                     summary={"final_score": final, "best_body": [[3, 3]]})
+    campaign_run(tmp_path, "ga", 1, cols, [[1, 6144000, 3600.0, 0, 8.0, json.dumps([[3, 3]]), "[8.0]"]])
+    campaign_run(tmp_path, "cuco+corrected", 0, ["step", "env_steps", "wall_time", "stage", "size", "iteration",
+                                                 "eval_score", "best_score", "design"],
+                 [[1, 8192, 20.0, 1, 3, 1, 0.25, 0.25, json.dumps([[3, 4]])]])
+    runs = read_runs(tmp_path / "paper" / "pusher")
+    assert {m: sorted(s) for m, s in runs.items()} == {"cuco+corrected": [0], "ga": [0, 1], "ga+corrected": [0, 1]}
+    assert [t for t, _, _ in bodies(runs)][:2] == ["CuCo (corrected), seed 0, 3x3 stage (unfinished)",
+                                                   "GA (official), seed 0, best body"]
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    out = tmp_path / "out"
+    table = (out / "pusher.md").read_text()
+    for line in ["| method | variant | seed | ours | how far | paper (Table 1) |",
+                 "| GA | official | 0 | 10.00 | finished: ", "| GA | official | 1 | unfinished (best so far 8.00)",
+                 "| GA | corrected | 0 | 12.00 | finished: ", "| GA | corrected | 1 | 14.00 | finished: ",
+                 "| GA | corrected | mean of 2 finished | 13.00 ± 1.00 | | 7.88 ± 1.30 |",
+                 "| CuCo | corrected | 0 | unfinished (3x3 stage, best so far 0.25) |",
+                 "corrected: cuco-bench's three corrections of the official code"]:
+        assert line in table, line
+    assert "| GA | official | mean of" not in table and "mean of 3" not in table
+    for name in ("pusher_best_so_far", "cuco_pusher_stages", "ga_pusher_generations", "pusher_bodies"):
+        assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}.pdf").exists(), name
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "plain"), "--variant", "official"]) == 0
+    plain = (tmp_path / "plain" / "pusher.md").read_text()
+    assert "| GA | official | 0 | 10.00 |" in plain and "| GA | corrected |" not in plain
+
+
+def test_the_departure_table_puts_ours_and_all_official_beside_the_official_range(tmp_path, monkeypatch):
+    """Ours for Pusher seed 0 from the study's own folder (not the main run), for seed 1 from the main run
+    limited to 300 iterations; all-official from the plain runs; the official logs' min–max and mean."""
+    import reports.campaign as campaign
+
+    cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
+
+    def cuco(evals, last=300):
+        return [[i, 8192 * i, 10.0 * i, 1, 3, i, evals.get(i, ""), ""] for i in range(1, last + 1)]
+
+    campaign_run(tmp_path / "study", "cuco+corrected", 0, cols, cuco({50: 1.5, 300: 2.5}))
+    campaign_run(tmp_path, "cuco+corrected", 0, cols, cuco({50: 9.9, 300: 9.9}))       # the main run: not used
+    campaign_run(tmp_path, "cuco+corrected", 1, cols, cuco({50: 0.75, 300: 2.0, 350: 99.0}, last=400))
+    campaign_run(tmp_path, "cuco", 0, cols, cuco({50: 0.5, 100: 0.25}, last=120))
+    logs = tmp_path / "official.csv"
+    logs.write_text("# test\nseed,stage_size,iteration,env_steps,episodes,eval_score,train_score\n"
+                    "101,3,50,1,1,1.0,0\n103,3,50,1,1,3.0,0\n101,3,300,1,1,4.0,0\n103,3,300,1,1,6.0,0\n"
+                    "101,3,310,1,1,50.0,0\n101,5,50,1,1,70.0,0\n")
+    monkeypatch.setitem(campaign.OFFICIAL_LOGS, "pusher", logs)
+    study = campaign.departures(tmp_path)
+    assert max(study["pusher"]["seeds"][1]["ours"]["evals"]) == 300                  # limited to 300 iterations
+    assert study["pusher"]["official"][50] == (1.0, 3.0, 2.0, 2)
+    assert campaign.main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "departures.md").read_text()
+    for line in ["| task | seed | iteration | ours (corrected) | all-official | official runs: min–max | official runs: mean |",
+                 "| Pusher | 0 | 50 | 1.50 | 0.50 | 1.00 – 3.00 | 2.00 |",
+                 "| Pusher | 0 | 100 | — | 0.25 | — | — |",
+                 "| Pusher | 0 | 300 | 2.50 | — | 4.00 – 6.00 | 5.00 |",
+                 "| Pusher | 1 | 50 | 0.75 | — | 1.00 – 3.00 | 2.00 |",
+                 "| Pusher | 1 | 300 | 2.00 | — | 4.00 – 6.00 | 5.00 |",
+                 "| Pusher | 1 | best so far (≤ 300) | 2.00 | — | 4.00 – 6.00 | 5.00 |",
+                 "| Walker | 0 | 50 | — | — |",
+                 f"Pusher seed 0: ours {tmp_path / 'study' / 'paper' / 'pusher' / 'cuco+corrected' / 'seed-0'}",
+                 f"Pusher seed 1: ours {tmp_path / 'paper' / 'pusher' / 'cuco+corrected' / 'seed-1'}"]:
+        assert line in table, line
+    assert "9.90" not in table and "99.00" not in table
+    assert (tmp_path / "out" / "departures.png").stat().st_size > 0
+    assert "The departure study's own runs" in (tmp_path / "out" / "pusher.md").read_text()
