@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,30 +153,6 @@ class Algorithm:
     def child_seeds(self, n: int) -> list[int]:
         """``n`` fresh seeds from the algorithm's generator (deterministic given its state)."""
         return [int(s) for s in self.rng.integers(0, 2 ** 31 - 1, size=n)]
-
-
-def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
-    """A subclass of the algorithm ``base`` registered as ``name`` whose presets (every scale) have the
-    settings ``switches``: how a named variant is made (CuCo's ablations, the ``+corrected`` variants)."""
-    import dataclasses
-    cfg_base = base.Config
-    unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
-    if unknown:
-        raise ValueError(f"{name}: {cfg_base.__name__} has no setting {', '.join(unknown)}")
-
-    @dataclass
-    class Config(cfg_base):
-        @classmethod
-        def preset(cls, scale):
-            return dataclasses.replace(cfg_base.preset(scale), **switches).validate()
-
-    own = name[len(base.name):] if base.name and name.startswith(base.name) else name.partition("-")[2]
-    cls_name = base.__name__ + "".join(w.capitalize() for w in re.split(r"[-_+]", own) if w)
-    Config.__name__ = Config.__qualname__ = cls_name + "Config"
-    cls = type(cls_name, (base,),
-               {"Config": Config, "name": name, "__module__": base.__module__,
-                "__doc__": doc or f"{name}: {base.__name__} with {switches}."})
-    return cls
 
 
 class Context:

@@ -113,6 +113,31 @@ def algorithm_names() -> list[str]:
     return list(algorithm_specs())
 
 
+def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
+    """A subclass of the algorithm ``base`` registered as ``name`` whose presets (every scale) have the
+    settings ``switches``: how a named variant is made (CuCo's ablations, the ``+corrected`` variants)."""
+    import dataclasses
+    from dataclasses import dataclass
+    cfg_base = base.Config
+    unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
+    if unknown:
+        raise ValueError(f"{name}: {cfg_base.__name__} has no setting {', '.join(unknown)}")
+
+    @dataclass
+    class Config(cfg_base):
+        @classmethod
+        def preset(cls, scale):
+            return dataclasses.replace(cfg_base.preset(scale), **switches).validate()
+
+    own = name[len(base.name):] if base.name and name.startswith(base.name) else name.partition("-")[2]
+    cls_name = base.__name__ + "".join(w.capitalize() for w in re.split(r"[-_+]", own) if w)
+    Config.__name__ = Config.__qualname__ = cls_name + "Config"
+    cls = type(cls_name, (base,),
+               {"Config": Config, "name": name, "__module__": base.__module__,
+                "__doc__": doc or f"{name}: {base.__name__} with {switches}."})
+    return cls
+
+
 _VARIANT_CLASSES: dict = {}
 
 
@@ -137,7 +162,6 @@ def resolve_algorithm(name):
         raise ValueError(f"unknown variant {variant!r} of {k} in {name!r}; its variants: {valid}")
     full = f"{k}+{variant}"
     if (cls, full) not in _VARIANT_CLASSES:
-        from .algorithm import with_settings
         _VARIANT_CLASSES[cls, full] = with_settings(
             cls, full, variants[variant], f"{full}: {k} with {', '.join(f'{a}={b}' for a, b in variants[variant].items())}.")
     return _VARIANT_CLASSES[cls, full]

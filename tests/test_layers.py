@@ -23,6 +23,7 @@ LAYERS = [
     ["algorithm"],                                  # the plugin interface
     ["population"],
     ["runner"],
+    ["queue"],                                      # the campaign's run queue (runs cuco-bench run)
     ["rollout", "bench"],                           # replays and benchmarks
     ["cli", "__main__", ""],                        # the command line ("": the package itself)
 ]

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from cuco_bench.algorithm import AlgoConfig, Algorithm, with_settings
+from cuco_bench.algorithm import AlgoConfig, Algorithm
+from cuco_bench.registry import with_settings
 from cuco_bench.rl.normalize import RunningMeanStd
 from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
 from cuco_bench.scales import ITERATION_STEPS, settings
