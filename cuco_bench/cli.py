@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--device", default="cpu", help=DEVICE_HELP + " (a GPU run is seeded but not bit-reproducible)")
     ru.add_argument("--results", default="results", help="results directory (default ./results)")
     ru.add_argument("--resume", action="store_true", help="continue unfinished runs from their last checkpoint")
+    ru.add_argument("--restart", action="store_true",
+                    help="start unfinished runs over from step 0, deleting their progress and checkpoints "
+                         "(finished runs are still skipped)")
     ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")
     ru.add_argument("--checkpoint-interval", type=float, default=30.0,
                     help="seconds between checkpoints (default 30; 0: after every step)")
@@ -291,7 +294,7 @@ def cmd_run(args) -> int:
     jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
-                     device=args.device, stop_after=args.stop_after)
+                     device=args.device, stop_after=args.stop_after, restart=args.restart)
     budgets = sorted({(job_config(j)["budget"], j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "

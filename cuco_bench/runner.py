@@ -4,7 +4,8 @@
 seed, skips finished runs, and runs the rest in worker processes (or as Ray tasks with
 ``--executor ray``), showing a progress bar per job and one overall. A job logs a progress row after
 every algorithm step, checkpoints now and then, and at the end tests the best body and controller on
-5 deterministic episodes. ``--resume`` continues killed runs from their last intact checkpoint.
+5 deterministic episodes. ``--resume`` continues killed runs from their last intact checkpoint of their
+own (a checkpoint carries its run's identity); ``--restart`` starts unfinished runs over on purpose.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
 from .scales import check_scale
 from .executors import Stopped, holding_stops, make_executor
-from .store import LockedError, RunDir, atomic_write_json, run_dir
+from .store import LockedError, RunDir, atomic_write_json, read_json, run_dir, run_identity
 
 TEST_EPISODES = 5
 
@@ -43,6 +44,7 @@ class Job:
     log: str = ""                    # a file to append one line of progress per step to ("": none)
     device: str = "cpu"              # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
     stop_after: int = 0              # pause the run (checkpointed, unfinished) once it has done this many steps
+    restart: bool = False            # start an unfinished run over from step 0, deleting its progress and checkpoints
 
     @property
     def key(self) -> str:
@@ -69,7 +71,8 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
-              checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0) -> list[Job]:
+              checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0,
+              restart=False) -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -89,6 +92,8 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     ci = float(checkpoint_interval)
     if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
         raise ValueError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
+    if resume and restart:
+        raise ValueError("give --resume (continue unfinished runs) or --restart (start them over), not both")
     if int(stop_after) < 0:
         raise ValueError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
     classes = []
@@ -99,7 +104,7 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
             classes.append(cls)
     names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
     jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                ci, executor, str(log or ""), device, int(stop_after))
+                ci, executor, str(log or ""), device, int(stop_after), bool(restart))
             for seed in seeds for t in names for cls in classes]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         check_run_dir(job, job_config(job))
@@ -124,23 +129,38 @@ def job_config(job: Job) -> dict:
 
 def check_run_dir(job: Job, config: dict) -> str:
     """What to do with the job's run directory: "new" (absent, or started but with no step done: it may
-    be replaced), "finished" (skip it), or "resume"; ValueError when it holds a run of other settings
-    or an unfinished run without ``--resume``."""
-    import json
+    be replaced; or, with ``job.restart``, unfinished: it is started over), "finished" (skip it), or
+    "resume"; ValueError when it holds a run of other settings, an unfinished run without ``--resume``,
+    damaged files, or progress and checkpoints without the config.json that says whose they are."""
     rd = RunDir(job.path)
     if not rd.config_path.exists():
+        left = [name for name, there in (("progress.csv", rd.progress_path.exists()),
+                                         ("summary.json", rd.summary_path.exists()),
+                                         ("checkpoints", bool(rd.checkpoints()))) if there]
+        if left and not job.restart:
+            raise ValueError(f"run {rd.path} holds {' and '.join(left)} but no config.json, so which run they "
+                             "belong to is unknown: restore its config.json (e.g. from git) to resume it, or "
+                             f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})")
         return "new"
     try:
-        old = json.loads(rd.config_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{rd.config_path} cannot be read ({exc.__class__.__name__}); delete the run directory "
-                         f"{rd.path} to start it again") from None
+        old = read_json(rd.config_path, "run config")
+    except ValueError as exc:
+        raise ValueError(f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start "
+                         "it again") from None
+    if rd.summary_path.exists():
+        try:
+            read_json(rd.summary_path, "run summary")
+        except ValueError as exc:
+            raise ValueError(f"{exc}; restore it (e.g. from git), or delete it to resume the run") from None
     started = bool(rd.read_progress()) or bool(rd.checkpoints()) or rd.summary_path.exists()
     if not started:
         return "new"
+    if job.restart and not rd.is_finished():
+        return "new"
     differs = [k for k in ("algo_config", "budget") if old.get(k) != config[k]]
     if differs:
-        a, b = old.get("algo_config") or {}, config["algo_config"]
+        a, b = old.get("algo_config"), config["algo_config"]
+        a = a if isinstance(a, dict) else {}
         keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)] if "algo_config" in differs else []
         what = ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys) or \
             f"budget {old.get('budget')} there, {config['budget']} now"
@@ -149,7 +169,8 @@ def check_run_dir(job: Job, config: dict) -> str:
     if rd.is_finished():
         return "finished"
     if not job.resume:
-        raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, or delete it")
+        raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, start it over with "
+                         "--restart, or delete it")
     return "resume"
 
 
@@ -245,7 +266,7 @@ class Checkpoints(Reporter):
         return time.perf_counter() - self.last >= self.interval
 
     def _save(self, run, step, payload):
-        run.rd.save_checkpoint(step, payload)
+        run.rd.save_checkpoint(step, payload, run_id=run.run_id)
         self.last = time.perf_counter()
         self.unsaved = None
 
@@ -356,18 +377,21 @@ class JobRun:
         self.cls, self.task = resolve_algorithm(job.algo), resolve_task(job.task)
         cfg = self.cls.Config.preset(job.scale).with_overrides(job.overrides)
         self.budget = config["budget"]
+        self.run_id = run_identity(config)  # what its checkpoints carry, and what it resumes from
         # the population's trainings: in this process, or over the job's workers (processes or Ray tasks)
         self.executor = make_executor(job.executor if job.workers > 1 else "local", job.workers)
         self.ctx = Context(self.task, self.budget, job.scale, mapper=self.executor, device=job.device)
         self.ctx.chunk = max(1, int(job.workers))
         self.algo = self.cls(self.task, cfg, job.seed, self.ctx)  # before any file is written
-        if state == "new":
+        if state == "new":  # (a run started over with --restart: what it had done goes)
             for stale in (rd.progress_path, rd.summary_path):
                 stale.unlink(missing_ok=True)
+            rd.clear_checkpoints()
             atomic_write_json(rd.config_path, config)
         wall0 = 0.0
         if state == "resume":
-            payload = rd.load_latest_checkpoint(warn=lambda m: self.emit("warning", m))
+            payload = rd.load_latest_checkpoint(warn=lambda m: self.emit("warning", m), run_id=self.run_id,
+                                                required=True)
             if payload is not None:
                 self.algo.load_state_dict(payload["algo"])
                 self.ctx.load_state_dict(payload)

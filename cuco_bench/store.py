@@ -12,7 +12,9 @@
         .lock                  present while a runner works on the run
 
 Every file is written atomically (a temporary file, then a rename), so a killed run never leaves a
-half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped.
+half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped. A checkpoint
+also carries its run's identity (:func:`run_identity`: a hash of config.json's task, algorithm, seed,
+scale, budget and settings, and the checkpoint's step), so a run never resumes from another run's state.
 
 No file a run reads can run code: checkpoints and controllers hold only tensors and plain containers
 (dict, list, tuple, str, int, float, bool, None) and are read with ``torch.load(..., weights_only=True)``;
@@ -169,9 +171,10 @@ class RunDir:
         if not self.summary_path.exists():
             return False
         try:
-            return json.loads(self.summary_path.read_text()).get("status") == "finished"
-        except json.JSONDecodeError:
+            summary = json.loads(self.summary_path.read_text())
+        except (OSError, ValueError):  # (the runner names a damaged summary: runner.check_run_dir)
             return False
+        return isinstance(summary, dict) and summary.get("status") == "finished"
 
     # ---- lock
     def lock(self) -> None:
@@ -244,13 +247,15 @@ class RunDir:
         atomic_write_bytes(self.progress_path, buf.getvalue().encode())
 
     # ---- checkpoints
-    def save_checkpoint(self, step: int, payload: dict) -> Path:
+    def save_checkpoint(self, step: int, payload: dict, run_id: str | None = None) -> Path:
         """Write ``payload`` (tensors and plain containers only: see :func:`check_plain`) as checkpoint
-        ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`."""
+        ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`. ``run_id``: the run's
+        :func:`run_identity`, kept in the checkpoint with its step (the runner always gives it)."""
         import torch
         check_plain(payload, "checkpoint")
+        identity = {} if run_id is None else {"identity": {"run": str(run_id), "step": int(step)}}
         buf = io.BytesIO()
-        torch.save({"format": CHECKPOINT_FORMAT, **payload}, buf)
+        torch.save({"format": CHECKPOINT_FORMAT, **identity, **payload}, buf)
         data = buf.getvalue()
         path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
         atomic_write_bytes(path, data)
@@ -263,34 +268,88 @@ class RunDir:
     def checkpoints(self) -> list[Path]:
         return sorted(self.ckpt_dir.glob("ckpt-*.pt")) if self.ckpt_dir.exists() else []
 
-    def load_latest_checkpoint(self, warn=print):
+    def clear_checkpoints(self) -> None:
+        """Delete every checkpoint and its checksum (a run started over)."""
+        if self.ckpt_dir.exists():
+            for path in [*self.ckpt_dir.glob("ckpt-*.pt"), *self.ckpt_dir.glob("ckpt-*.sha256")]:
+                path.unlink(missing_ok=True)
+
+    def load_latest_checkpoint(self, warn=print, run_id: str | None = None, required: bool = False):
         """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped).
 
         Read with ``weights_only=True``: a checkpoint holding anything but tensors and plain containers
-        (a crafted one, even with a matching checksum) is reported as damaged and never run."""
+        (a crafted one, even with a matching checksum) is reported as damaged and never run. With
+        ``run_id`` (the run's :func:`run_identity`), a checkpoint of another run, or one whose step is not
+        its file's, is reported and skipped too; one written before checkpoints carried their identity is
+        accepted (its run's config.json and progress rows are checked by the runner). None when there is
+        no checkpoint; when there are some but none can be used, None, or with ``required`` a one-line
+        ``ValueError`` naming them (a resumed run must not start over without a word)."""
         import torch
-        for path in reversed(self.checkpoints()):
+        found, problems = self.checkpoints(), []
+        for i, path in enumerate(reversed(found)):
             data = path.read_bytes()
             digest = path.with_suffix(".sha256")
             problem = None
             if not digest.exists():
-                problem = "its checksum file is missing"
+                problem = "is damaged: its checksum file is missing"
             elif hashlib.sha256(data).hexdigest() != digest.read_text().strip():
-                problem = "its checksum does not match (corrupted or half-written)"
+                problem = "is damaged: its checksum does not match (corrupted or half-written)"
             else:
                 try:
                     payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
                 except Exception as exc:
-                    problem = (f"it cannot be read ({exc.__class__.__name__}): not a cuco-bench checkpoint, "
-                               "or it holds more than tensors and plain data")
+                    problem = (f"is damaged: it cannot be read ({exc.__class__.__name__}): not a cuco-bench "
+                               "checkpoint, or it holds more than tensors and plain data")
                 else:
                     if isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
                                                       or ("format" not in payload and "algo" in payload)):
                         # (a checkpoint written before the format tag, if it is plain data, still resumes)
-                        return {k: v for k, v in payload.items() if k != "format"}
-                    problem = "it is not a cuco-bench checkpoint"
-            warn(f"checkpoint {path} is damaged: {problem}; falling back to the previous one")
+                        problem = _identity_problem(payload.get("identity"), path, run_id)
+                        if problem is None:
+                            return {k: v for k, v in payload.items() if k not in ("format", "identity")}
+                    else:
+                        problem = "is damaged: it is not a cuco-bench checkpoint"
+            problems.append((path, problem))
+            older = "falling back to the previous one" if i + 1 < len(found) else "no older checkpoint is left"
+            warn(f"checkpoint {path} {problem}; {older}")
+        if required and problems:
+            why = "; ".join(f"{p.name} {what}" for p, what in reversed(problems))
+            raise ValueError(f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
+                             f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
+                             "with --restart")
         return None
+
+
+def _step_of(path: Path):
+    """The step in a checkpoint's name ``ckpt-<step>.pt`` (None if it has none)."""
+    _, _, digits = path.stem.partition("-")
+    return int(digits) if digits.isdigit() else None
+
+
+def _identity_problem(identity, path: Path, run_id):
+    """Why a checkpoint's ``identity`` ({"run": run_identity, "step": step}) is not that of checkpoint
+    ``path`` of the run ``run_id``; None if it is (or the checkpoint predates identities)."""
+    if identity is None:
+        return None
+    if not isinstance(identity, dict) or not isinstance(identity.get("run"), str):
+        return "is damaged: its identity is not a cuco-bench checkpoint's"
+    if identity.get("step") != _step_of(path):
+        return (f"is misplaced: it holds step {identity.get('step')!r} of its run, not the step its name says "
+                "(renamed or copied?)")
+    if run_id is not None and identity["run"] != run_id:
+        return ("is another run's: its run's task, algorithm, seed, scale, budget or settings are not this "
+                "run's config.json's")
+    return None
+
+
+IDENTITY_KEYS = ("task", "algo", "seed", "scale", "budget", "algo_config")
+
+
+def run_identity(config: dict) -> str:
+    """The identity a run's checkpoints carry: a hash of its config.json's task, algorithm, seed, scale,
+    budget and algorithm settings (``config``: what config.json holds, or will)."""
+    plain = json.dumps({k: _jsonable(config.get(k)) for k in IDENTITY_KEYS}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(plain.encode()).hexdigest()
 
 
 def _is_number(x) -> bool:

@@ -4,6 +4,7 @@ cloned elsewhere and resumed there ends exactly as the uninterrupted run does.""
 import json
 import shutil
 import subprocess
+import sys
 
 import pytest
 
@@ -241,3 +242,170 @@ def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_pat
     finally:
         torch.set_num_threads(before)
     assert rows[0] == rows[1]
+
+
+# ---- a run resumes only from its own state (issue 28, property 3)
+
+def small_job_kw(monkeypatch, algo="random-search"):
+    """A Climber job at ``plan``'s budget, checkpointed after every training and step."""
+    overrides, steps = plan(algo)
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
+    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
+
+
+def files_of(path):
+    return {p.name: p.read_bytes() for p in sorted(path.iterdir())}
+
+
+def test_checkpoints_carry_the_runs_identity(tmp_path, monkeypatch):
+    import torch
+
+    from cuco_bench.runner import job_config
+    from cuco_bench.store import run_identity
+    kw = small_job_kw(monkeypatch)
+    job = Job(results=str(tmp_path), stop_after=1, **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    rd = RunDir(job.path)
+    ident = run_identity(json.loads(rd.config_path.read_text()))
+    assert ident == run_identity(job_config(job))
+    for path in rd.checkpoints():
+        raw = torch.load(path, weights_only=True)
+        assert raw["identity"] == {"run": ident, "step": int(path.stem.split("-")[1])}, path
+    other = dict(json.loads(rd.config_path.read_text()), seed=1)
+    assert run_identity(other) != ident
+
+
+def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old_checkpoints(tmp_path, monkeypatch):
+    """The old checkpoints are another run's, as far as anyone can tell: the run is refused (naming the
+    directory) and nothing is touched; --restart starts it over, with only its own checkpoints."""
+    from cuco_bench.runner import plan_jobs
+    kw = small_job_kw(monkeypatch)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    rd = RunDir(job.path)
+    rd.config_path.unlink()
+    rd.progress_path.unlink()
+    before = files_of(rd.ckpt_dir)
+    with pytest.raises(ValueError, match="no config.json") as info:
+        plan_jobs([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path / "here"), overrides=kw["overrides"])
+    assert str(rd.path) in str(info.value) and "--restart" in str(info.value) and "\n" not in str(info.value)
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", kw["algo"], "--task", kw["task"],
+                        "--scale", "smoke", "--results", str(tmp_path / "here"), "--no-progress", "--resume",
+                        *[f"--set={k}={v}" for k, v in kw["overrides"].items()]], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.startswith("cuco-bench: error: run ") and "no config.json" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    out = run_job(Job(results=str(tmp_path / "here"), **kw))
+    assert out["status"] == "error" and str(rd.path) in out["message"] and "--restart" in out["message"], out
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    assert out["status"] == "error" and "no config.json" in out["message"], out
+    assert files_of(rd.ckpt_dir) == before and not rd.config_path.exists() and not rd.progress_path.exists()
+    plan_jobs([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path / "here"), overrides=kw["overrides"],
+              restart=True)
+    out = run_job(Job(results=str(tmp_path / "here"), restart=True, **kw))
+    assert out["status"] == "finished", out
+    assert_same_run(ref, job)
+    assert rd.load_latest_checkpoint()["n_rows"] == len(rd.read_progress())
+
+
+def test_resume_refuses_another_runs_checkpoints(tmp_path, monkeypatch):
+    """Seed 0's checkpoints copied into seed 1's run (same step, matching progress rows): not resumed."""
+    import shutil as sh
+    kw = small_job_kw(monkeypatch)
+    a = Job(results=str(tmp_path), stop_after=1, **kw)
+    b = Job(results=str(tmp_path), stop_after=1, **{**kw, "seed": 1})
+    assert run_job(a)["status"] == run_job(b)["status"] == "paused at step 1"
+    rb = RunDir(b.path)
+    sh.rmtree(rb.ckpt_dir)
+    sh.copytree(RunDir(a.path).ckpt_dir, rb.ckpt_dir)
+    progress = rb.progress_path.read_bytes()
+    warnings = []
+
+    class Warnings(Reporter):
+        def warning(self, run, message):
+            warnings.append(message)
+
+    out = run_job(Job(results=str(tmp_path), resume=True, **{**kw, "seed": 1}), reporters=[Warnings()])
+    assert out["status"] == "error" and "none of its checkpoints can be read" in out["message"], out
+    assert all(p.name in out["message"] for p in rb.checkpoints()) and "\n" not in out["message"]
+    assert warnings and all("another run's" in w for w in warnings), warnings
+    assert rb.progress_path.read_bytes() == progress and not rb.summary_path.exists()
+
+
+def test_resume_with_no_readable_checkpoint_stops_and_names_them(tmp_path, monkeypatch):
+    """Every checkpoint damaged: --resume stops with one line naming them (it used to start over from
+    step 0, silently); --restart starts over on purpose."""
+    kw = small_job_kw(monkeypatch)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    rd = RunDir(job.path)
+    assert len(rd.checkpoints()) == 2
+    for p in rd.checkpoints():
+        p.write_bytes(p.read_bytes()[:100])
+    kept = files_of(rd.path / "checkpoints"), rd.progress_path.read_bytes()
+    warnings = []
+
+    class Warnings(Reporter):
+        def warning(self, run, message):
+            warnings.append(message)
+
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw), reporters=[Warnings()])
+    assert out["status"] == "error", out
+    msg = out["message"]
+    assert "none of its checkpoints can be read" in msg and "--restart" in msg and "\n" not in msg, msg
+    assert all(p.name in msg for p in rd.checkpoints()) and str(rd.ckpt_dir) in msg, msg
+    assert "falling back to the previous one" in warnings[0] and "falling back" not in warnings[-1], warnings
+    assert (files_of(rd.path / "checkpoints"), rd.progress_path.read_bytes()) == kept
+    out = run_job(Job(results=str(tmp_path / "here"), restart=True, **kw))
+    assert out["status"] == "finished", out
+    assert_same_run(ref, job)
+
+
+def test_a_checkpoint_written_before_the_identity_still_resumes(tmp_path, monkeypatch):
+    """A checkpoint without the identity (every one written before it, the campaign's among them) is
+    accepted where its run directory's config.json matches and the progress rows do."""
+    import hashlib
+    import io
+
+    import torch
+    kw = small_job_kw(monkeypatch)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    rd = RunDir(job.path)
+    for p in rd.checkpoints():
+        raw = torch.load(p, weights_only=True)
+        raw.pop("identity", None)
+        buf = io.BytesIO()
+        torch.save(raw, buf)
+        p.write_bytes(buf.getvalue())
+        p.with_suffix(".sha256").write_text(hashlib.sha256(buf.getvalue()).hexdigest())
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
+    assert out["status"] == "finished", out
+    assert_same_run(ref, job)
+
+
+def test_the_committed_campaign_runs_checkpoints_still_resume(tmp_path):
+    """The paper-scale runs under reports/campaign/ were checkpointed before checkpoints carried their
+    run's identity: a copy of one still resumes from its last checkpoint."""
+    from pathlib import Path
+
+    from cuco_bench.runner import JobRun, check_run_dir, job_config
+    src = Path(__file__).resolve().parents[1] / "reports" / "campaign" / "paper" / "pusher" / "cuco+corrected" / "seed-1"
+    if not (src / "checkpoints").is_dir():
+        pytest.skip("no committed campaign run")
+    job = Job("pusher", "cuco+corrected", 1, "paper", str(tmp_path), resume=True)
+    shutil.copytree(src, job.path)
+    config = job_config(job)
+    assert check_run_dir(job, config) == "resume"
+    run = JobRun(job, [])
+    try:
+        run.open("resume", config)
+        assert run.resumed_at == max(int(p.stem.split("-")[1]) for p in (src / "checkpoints").glob("ckpt-*.pt"))
+        assert len(run.rows) == run.resumed_at
+    finally:
+        run.close()

@@ -191,5 +191,7 @@ def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
 
     out = run_job(job, reporters=[Watch()])
     assert evil.untouched(), "resuming the run ran the crafted checkpoint's code"
-    assert out["status"] == "failed" and "Stop" in out["message"]  # it went on from scratch, and was stopped
+    # its only checkpoint unreadable, the run stops and says so (it used to start over from step 0)
+    assert out["status"] == "error" and "none of its checkpoints can be read" in out["message"], out
+    assert bad.name in out["message"] and "--restart" in out["message"]
     assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]
