@@ -305,3 +305,18 @@ def test_ga_bo_and_random_search_draw_their_own_first_bodies():
         algo = cls("walker", cls.Config.preset("smoke"), 0, Context("walker", 10 ** 6, "smoke"))
         firsts.add(sample_body((5, 5), algo.rng).tobytes())
     assert len(firsts) == 3
+
+
+# ---- 6. a run directory's damaged files (issue 28)
+
+@pytest.mark.parametrize("name, content", [("config.json", "[]"), ("summary.json", "[1, 2]"),
+                                           ("config.json", '"text"'), ("summary.json", "{bad")])
+def test_run_on_a_run_directory_with_a_damaged_json_file_names_it(tmp_path, name, content):
+    d = tmp_path / "smoke" / "walker" / "random-search" / "seed-0"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "random-search", "seed": 0,
+                                               "scale": "smoke", "budget": 100}))
+    (d / name).write_text(content)
+    rc, out, err = cli("run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", tmp_path,
+                       "--no-progress", "--resume")
+    assert rc == 2 and str(d / name) in one_error_line(err) and "damaged" in err, (out, err)
