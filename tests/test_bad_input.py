@@ -68,6 +68,46 @@ def test_a_live_or_foreign_lock_is_respected(tmp_path):
         assert (rd.path / ".lock").read_text() == holder
 
 
+def _take_locks(dirs, barrier, got, offset):
+    """One racer: for each run directory, at the barrier with the other, take its lock, hold it until
+    both have tried, and release it."""
+    for i, d in enumerate(dirs):
+        rd = RunDir(d)
+        barrier.wait()
+        try:
+            rd.lock()
+            got[offset + i] = 1
+        except LockedError:
+            got[offset + i] = 0
+        barrier.wait()
+        if got[offset + i]:
+            rd.unlock()
+
+
+def test_two_runners_racing_for_a_stale_lock_never_both_get_it(tmp_path):
+    """The stale-lock reclaim used to read the lock and then unlink whatever was there, which could be the
+    lock the other runner had just taken: both got it in 3 of 800 trials (issue 28)."""
+    import multiprocessing as mp
+    trials = 1000
+    dirs = [tmp_path / f"run-{i}" for i in range(trials)]
+    for d in dirs:
+        d.mkdir()
+        (d / ".lock").write_text(f"{socket.gethostname()} 999999999")  # a runner that is gone
+    ctx = mp.get_context("fork")
+    barrier, got = ctx.Barrier(2, timeout=60), ctx.Array("b", 2 * trials, lock=False)
+    racers = [ctx.Process(target=_take_locks, args=(dirs, barrier, got, k * trials)) for k in range(2)]
+    for r in racers:
+        r.start()
+    for r in racers:
+        r.join(240)
+    assert [r.exitcode for r in racers] == [0, 0]
+    both = [i for i in range(trials) if got[i] and got[trials + i]]
+    neither = [i for i in range(trials) if not got[i] and not got[trials + i]]
+    assert not both, f"both runners held the lock in {len(both)} of {trials} trials"
+    assert not neither, f"neither runner got the stale lock in {len(neither)} of {trials} trials"
+    assert not [p for d in dirs for p in d.iterdir()], "a lock or a temporary file was left behind"
+
+
 def _failing_open(code):
     real_open = builtins.open
 
