@@ -184,15 +184,26 @@ LOAD_MODES = (  # (label, numba threads: 0 = all, the simulator's choice of thre
     ("default", 0, None), ("one_thread", 1, None), ("forced_parallel", 0, True))
 
 
+# bench load's competing CPU-bound process: a busy loop that ends when its parent does (a benchmark
+# killed with SIGKILL cannot stop it)
+COMPETITOR = """import os, sys
+parent = int(sys.argv[1])
+while os.getppid() == parent:
+    for _ in range(100000):
+        pass
+"""
+
+
 def bench_load(seconds: float = 2.0, updates: int = 5) -> list[dict]:
     """A busy machine: with one competing CPU-bound process running (started here, stopped at the end),
     ``bench ppo`` and ``bench sim``'s one-world Walker and Pusher W5 cases with numba's default threads
     (the simulator choosing from the work), with one thread, and with the parallel kernel forced (what
     every call did before the choice): env steps per second of each, in the same conditions."""
+    import os
     import subprocess
     import sys
 
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    hog = subprocess.Popen([sys.executable, "-c", COMPETITOR, str(os.getpid())])
     all_threads = numba.config.NUMBA_NUM_THREADS
     out = []
     try:

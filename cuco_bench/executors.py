@@ -9,7 +9,10 @@ calls reach ``handler`` in this process (directly for the inline executor, throu
 
 Workers run one thread each (:func:`worker_init`): the pool is the parallelism. Stopping: Ctrl-C
 and SIGTERM become :class:`Stopped`, which unwinds a job's cleanup (its lock is released), and a pool
-is stopped at once (:meth:`ProcessPool.stop`), no worker outliving its parent.
+is stopped at once (:meth:`ProcessPool.stop`), no worker outliving its parent. A parent that dies
+without stopping its pool (``kill -9``, the OOM killer) takes its workers with it too: each worker
+(and the pool's queue manager) notices its parent's death (:func:`die_with_parent`) and stops as on
+SIGTERM, a job in it saving what it has and releasing its lock.
 """
 
 from __future__ import annotations
@@ -98,6 +101,52 @@ def worker_init():
     catch_stops_in_callbacks()
 
 
+PR_SET_PDEATHSIG = 1     # linux/prctl.h
+PARENT_POLL_S = 0.5      # how often a worker looks whether its parent still runs
+PARENT_GONE_GRACE_S = 60  # then how long its stop may take (saving a job's checkpoint) before it just exits
+
+
+def die_with_parent(parent: int) -> None:
+    """End this process when process ``parent`` (the one that started it) dies, however it dies.
+
+    On Linux the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``: the death of
+    the thread that started this process, for a pool the thread that calls ``map``, the runner's
+    main thread); everywhere, a thread looks every :data:`PARENT_POLL_S` seconds whether the parent
+    pid is still this process's parent, and sends the SIGTERM itself where no kernel did. SIGTERM
+    stops a worker as a stopping parent's would (:func:`stop_on_signal`); one still running
+    :data:`PARENT_GONE_GRACE_S` seconds later is ended."""
+    import signal
+    import sys
+    import threading
+    import time
+
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        if not armed or os.getppid() != parent:  # (the parent died before the kernel was told)
+            os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(PARENT_GONE_GRACE_S)
+        os._exit(128 + int(signal.SIGTERM))
+
+    if os.getppid() != parent:  # died already
+        armed = False
+    threading.Thread(target=watch, name="cuco-bench-parent-watch", daemon=True).start()
+
+
+def pool_worker_init(parent: int) -> None:
+    """A :class:`ProcessPool` worker's start: :func:`worker_init`, then :func:`die_with_parent`."""
+    worker_init()
+    die_with_parent(parent)
+
+
 def _in_worker(fn, kw):
     """Run ``fn(**kw)`` in a pool worker so that a SIGTERM unwinds it (cleanup runs) and then ends the worker."""
     global _IN_WORK
@@ -158,7 +207,10 @@ class _QueueSink:
         self.queue = queue
 
     def __call__(self, *item):
-        self.queue.put(item)
+        try:
+            self.queue.put(item)
+        except (OSError, EOFError):  # the parent (and its queue) is gone: no one to show it to
+            pass
 
 
 class ProcessPool(Executor):
@@ -168,12 +220,15 @@ class ProcessPool(Executor):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
         self._mp = mp.get_context("spawn")
-        self.pool = ProcessPoolExecutor(int(workers), mp_context=self._mp, initializer=worker_init)
+        self.pool = ProcessPoolExecutor(int(workers), mp_context=self._mp, initializer=pool_worker_init,
+                                        initargs=(os.getpid(),))
         self._manager = self._queue = self._handler = None
 
     def sink(self, handler):
         if self._manager is None:
-            self._manager = self._mp.Manager()
+            from multiprocessing.managers import SyncManager
+            self._manager = SyncManager(ctx=self._mp)
+            self._manager.start(die_with_parent, (os.getpid(),))  # (its server too ends with this process)
             self._queue = self._manager.Queue()
         self._handler = handler
         return _QueueSink(self._queue)

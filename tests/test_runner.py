@@ -211,6 +211,78 @@ def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
     assert not any(p.exists() for p in locks)
 
 
+def _group(pgid):
+    """The live (not zombie) processes of process group ``pgid`` (read from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def _gone(pgid, seconds):
+    """Wait up to ``seconds`` for process group ``pgid`` to have no live process; what is left."""
+    deadline = time.time() + seconds
+    while time.time() < deadline and _group(pgid):
+        time.sleep(0.1)
+    return _group(pgid)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["workers", "jobs"])
+def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, tmp_path):
+    """``kill -9`` of the runner: its pool workers (a job's trainings with --workers 2, or the jobs
+    themselves with --jobs 2) used to be re-parented to PID 1 and run on forever, an orphaned job
+    holding its run's lock. Now every process of the runner's group is gone within seconds, and
+    ``--resume`` finishes the runs."""
+    parallel = ["--workers", "2"] if how == "workers" else ["--jobs", "2", "--workers", "1", "--seeds", "0-1"]
+    args = CLI + ["run", "--algo", "ga", "--task", "climber", "--scale", "smoke", "--results", str(tmp_path),
+                  "--checkpoint-interval", "0", "--no-progress", "--set", "pop_size=3", *parallel]
+    runs = [RunDir(tmp_path / "smoke" / "climber" / "ga" / f"seed-{s}") for s in ((0,) if how == "workers" else (0, 1))]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline and not all(rd.checkpoints() for rd in runs):
+            time.sleep(0.05)
+        assert all(rd.checkpoints() for rd in runs) and len(_group(proc.pid)) >= 3
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        left = _gone(proc.pid, 10)
+        assert not left, f"{len(left)} process(es) of the killed runner's group still run"
+    finally:
+        for pid in _group(proc.pid):  # (only when the test failed: the processes this test started)
+            os.kill(pid, signal.SIGKILL)
+    r = subprocess.run(args + ["--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and r.stdout.count(": finished") == len(runs), r.stdout + r.stderr
+    for rd in runs:
+        rows = rd.read_progress()
+        assert [int(x["step"]) for x in rows] == list(range(1, len(rows) + 1))
+        assert json.loads(rd.summary_path.read_text())["env_steps"] == int(rows[-1]["env_steps"])
+        assert not (rd.path / ".lock").exists() and not (rd.path / "error.txt").exists()
+
+
+def test_bench_load_killed_with_sigkill_leaves_no_competitor_running():
+    """``bench load`` starts a busy-loop competitor; a SIGKILL of the benchmark must not leave it running."""
+    proc = subprocess.Popen(CLI + ["bench", "load", "--seconds", "30"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and len(_group(proc.pid)) < 2:
+            time.sleep(0.05)
+        assert len(_group(proc.pid)) >= 2, "the competitor did not start"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert not _gone(proc.pid, 10), "the busy-loop competitor outlived the benchmark"
+    finally:
+        for pid in _group(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+
+
 def _run(tmp_path, *extra):
     return subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke",
                                  "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2", *extra],
