@@ -222,7 +222,7 @@ def cmd_rollout(args) -> int:
                              "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
         body = load_body(args.body) if args.body else controller_body(controller, args.controller)
         try:
-            actions = controller_actions(args.task, body, controller)
+            actions = controller_actions(args.task, body, controller, args.controller)
         except (RuntimeError, IndexError) as exc:  # the network does not fit this body or task
             raise ValueError(f"controller file {str(args.controller)!r} does not fit this body and task "
                              f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
@@ -256,6 +256,9 @@ def cmd_train(args) -> int:
     task = resolve_task(args.task)
     body = load_body(args.body)
     out_path = check_output_file(args.out, "--out")  # before the training, not after it
+    if not out_path.parent.is_dir():  # (a typo in a folder's name must not grow a tree of folders)
+        raise ValueError(f"--out {str(args.out)!r}: the folder {str(out_path.parent)!r} does not exist; "
+                         "create it first, or give a file in an existing folder")
     cfg = controller_config(args.scale, **parse_sets(args.set))
     device = resolve_device(args.device)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True,
@@ -369,6 +372,8 @@ def cmd_show(args) -> int:
     from .sim.render import body_image, save_png
     from .store import CONFIG_KEYS, RunDir, read_json
 
+    if args.attention_step < 0:
+        raise ValueError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
     rd = RunDir(args.run_dir)
     if not rd.path.is_dir():
         raise ValueError(f"{args.run_dir} is not a run directory (no such folder)")

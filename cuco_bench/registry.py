@@ -72,19 +72,29 @@ def task_names() -> list[str]:
 
 
 def resolve_task(name):
-    """The task class for any of its names; ``ValueError`` naming the valid ones otherwise."""
+    """The task class for any of its names, case-insensitively, with or without its version (its
+    own: ``walker-v0``, not ``walker-v9``); ``ValueError`` naming the valid ones otherwise."""
     if isinstance(name, type):
         return name
     key = str(name).strip()
-    if key.startswith(NAMESPACE + "/"):
+    if key.lower().startswith(NAMESPACE + "/"):
         key = key[len(NAMESPACE) + 1:]
-    key = re.sub(r"-v\d+$", "", key)
-    key = short_name(key) if not key.islower() else key
-    key = key.replace("-", "_")
+    m = re.search(r"-[vV](\d+)$", key)
+    version = None
+    if m:
+        key, version = key[:m.start()], int(m.group(1))
     specs = task_specs()
-    if key not in specs:
+    flat = {k.replace("_", "").lower(): k for k in specs}  # walker, platformjumper, ...
+    short = flat.get(key.replace("-", "").replace("_", "").lower())
+    if short is None:
         raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(specs)}")
-    return _load(specs[key])
+    cls = _load(specs[short])
+    if version is not None:
+        own = re.search(r"-v(\d+)$", str(getattr(cls, "world", "")))
+        if own is None or int(own.group(1)) != version:
+            raise ValueError(f"unknown version of task {short} in {name!r}: its version is "
+                             f"{getattr(cls, 'world', short)!r} (or give {short!r})")
+    return cls
 
 
 def gym_id(task) -> str:

@@ -53,12 +53,31 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     return out
 
 
-def controller_actions(task, body, controller) -> np.ndarray:
-    """The actions a (flat-view) controller takes in one deterministic episode."""
+def controller_actions(task, body, controller, path=None) -> np.ndarray:
+    """The actions a (flat-view) controller takes in one deterministic episode; a one-line ``ValueError``
+    if its network does not fit ``body`` in ``task`` (trained for another body), naming ``path``."""
     from .envs import play_episode
+    check_controller_fits(task, body, controller, path)
     acts = []
     play_episode(task, body, controller, on_step=lambda batch, a, done: acts.append(np.asarray(a)[0]))
     return np.array(acts, dtype=np.float64)
+
+
+def check_controller_fits(task, body, controller, path=None) -> None:
+    """A one-line ``ValueError`` unless a flat-view controller's network takes ``body``'s observations in
+    ``task`` and gives an action per actuator of it."""
+    policy = getattr(controller, "policy", None)
+    want_obs, want_act = getattr(policy, "obs_dim", None), getattr(policy, "act_dim", None)
+    if want_obs is None or want_act is None:
+        return
+    batch = TaskBatch(resolve_task(task), [body])
+    n_obs, n_act = int(batch.observations().shape[-1]), int(batch.single_action_space.shape[0])
+    if (n_obs, n_act) != (int(want_obs), int(want_act)):
+        name = f"controller file {str(path)!r}" if path is not None else "the controller"
+        raise ValueError(f"{name} was trained for another body: its network drives {want_act} actuators from "
+                         f"{want_obs} observations, this body in {batch.task.world} "
+                         f"has {n_act} actuators and {n_obs} observations; give the body it was trained for "
+                         "(leave --body out to use it)")
 
 
 def load_actions(path) -> np.ndarray:
@@ -77,6 +96,8 @@ def load_actions(path) -> np.ndarray:
         raise ValueError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
     if not isinstance(actions, np.ndarray) or not np.issubdtype(actions.dtype, np.number):
         raise ValueError(f"{name} does not hold a numeric array")
+    if np.issubdtype(actions.dtype, np.complexfloating):
+        raise ValueError(f"{name} holds complex numbers ({actions.dtype}); actions are real numbers in [-1, 1]")
     return actions
 
 

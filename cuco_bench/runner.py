@@ -24,7 +24,7 @@ from .algorithm import Context
 from .registry import resolve_algorithm, resolve_task, short_name
 from .scales import check_scale
 from .executors import Stopped, holding_stops, make_executor
-from .store import LockedError, RunDir, atomic_write_json, read_json, run_dir, run_identity
+from .store import LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json, run_dir, run_identity
 
 TEST_EPISODES = 5
 
@@ -96,6 +96,9 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         raise ValueError("give --resume (continue unfinished runs) or --restart (start them over), not both")
     if int(stop_after) < 0:
         raise ValueError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
+    if log:  # a log that cannot be a file is refused now, not when the first job has started
+        from .sim.render import check_output_file
+        check_output_file(log, "--log")
     classes = []
     for algo in dict.fromkeys(algos):
         cls = resolve_algorithm(algo)
@@ -107,7 +110,11 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
                 ci, executor, str(log or ""), device, int(stop_after), bool(restart))
             for seed in seeds for t in names for cls in classes]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
-        check_run_dir(job, job_config(job))
+        try:
+            check_run_dir(job, job_config(job))
+        except OSError as exc:  # a name too long, no permission, ...: the run directory cannot be used
+            raise ValueError(f"--results {str(results)!r} cannot hold run {job.key}: {exc.strerror or exc} "
+                             f"({str(job.path)!r})") from None
     return jobs
 
 
@@ -452,7 +459,7 @@ class JobRun:
             controller.save(rd.path / "best_controller.pt")
         summary = {"status": "finished", "task": job.task, "algo": self.cls.name, "seed": job.seed,
                    "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
-                   "best_train_score": self.rows[-1].get("best_score") if self.rows else None,
+                   "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
                    "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),
                    "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": self.step,
                    "wall_time": self.wall_time(),
@@ -503,9 +510,13 @@ def run_job(job: Job, reporters=None) -> dict:
     except ValueError as exc:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
     except Exception as exc:  # keep the other jobs going; the traceback goes to the run directory
-        (rd.path / "error.txt").write_text(traceback.format_exc())
-        return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} "
-                f"(traceback in {rd.path / 'error.txt'})", "run_dir": str(rd.path)}
+        where = f"traceback in {rd.path / 'error.txt'}"
+        try:
+            atomic_write_bytes(rd.path / "error.txt", traceback.format_exc().encode())
+        except OSError as write_exc:  # (a full disk: the job's own error comes first)
+            where = f"its traceback could not be written: {write_exc}"
+        return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} ({where})",
+                "run_dir": str(rd.path)}
     except (Stopped, KeyboardInterrupt):  # Ctrl-C, SIGTERM: save what is unsaved, stop the workers at once
         try:
             if run.started is not None:
@@ -522,6 +533,16 @@ def run_job(job: Job, reporters=None) -> dict:
 
 
 MAX_IDLE_STEPS = 20
+
+
+def _number(v):
+    """A progress row's value as a number (rows read back from progress.csv on resume hold strings)."""
+    if isinstance(v, str):
+        try:
+            return float(v) if v.strip() else None
+        except ValueError:
+            return v
+    return v
 
 
 def _fmt_sets(overrides: dict) -> str:

@@ -63,7 +63,9 @@ def atomic_write(path, write) -> Path:
     """The one way cuco-bench writes a file: ``write(tmp)`` writes a temporary file beside ``path``, which
     is flushed to disk and renamed onto ``path``, so a reader sees the old file or the new one, never a
     part. On failure the temporary file is removed; an ``OSError`` (a full disk, no permission, a folder
-    of that name) becomes a one-line :class:`WriteError` naming ``path``. Returns ``path``."""
+    of that name) becomes a one-line :class:`WriteError` naming ``path``, and so does the
+    ``RuntimeError`` of torch's own file writer (``torch.save`` to a file name on a full disk).
+    Returns ``path``."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -80,10 +82,37 @@ def atomic_write(path, write) -> Path:
     except OSError as exc:
         _remove_quietly(tmp)
         raise write_error(path, exc) from None
+    except RuntimeError as exc:
+        _remove_quietly(tmp)
+        if not _is_torch_write_failure(exc):
+            raise
+        raise write_error(path, _torch_os_error(path, exc)) from None
     except BaseException:
         _remove_quietly(tmp)
         raise
     return path
+
+
+# what torch's C++ file writer (caffe2's inline_container, a std::ostream) says when a write fails
+TORCH_WRITE_FAILURES = ("PytorchStreamWriter", "inline_container", "iostream error", "file write failed")
+
+
+def _is_torch_write_failure(exc: RuntimeError) -> bool:
+    return any(s in str(exc) for s in TORCH_WRITE_FAILURES)
+
+
+def _torch_os_error(path: Path, exc: RuntimeError) -> OSError:
+    """The ``OSError`` behind torch's writer's ``RuntimeError``: no space left if the disk is full, else
+    the writer's own first line."""
+    try:
+        st = os.statvfs(path.parent)
+        full = st.f_bavail == 0 or st.f_favail == 0
+    except (OSError, AttributeError):
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+    return OSError(errno.EIO, f"torch could not write the file, is its disk full? ({first})")
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -426,6 +455,21 @@ def read_json(path, what: str = "file", keys=()):
 
 
 CONFIG_KEYS = ("task", "algo", "seed", "scale", "budget")
+# what the reports compute with: a summary where one is not a number is damaged (None: not measured)
+SUMMARY_NUMBERS = ("final_score", "best_train_score", "env_steps", "budget", "overshoot", "units",
+                   "largest_unit", "steps", "wall_time")
+
+
+def _check_numbers(data: dict, keys, name: str) -> None:
+    """A one-line ``ValueError`` naming ``name`` and the key if one of ``keys`` in ``data`` holds
+    something other than a number (or None). A number written as a string (``best_train_score`` of
+    runs resumed after their last step, before that was fixed) becomes the number, in ``data``."""
+    for k in keys:
+        v = data.get(k)
+        if isinstance(v, str) and _is_number(v):
+            data[k] = v = float(v)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ValueError(f"{name} is damaged: its {k} is {v!r}, not a number")
 
 
 def _csv_value(v):
@@ -505,6 +549,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
             rd = RunDir(d)
             if rd.summary_path.exists():
                 s = read_json(rd.summary_path, "run summary")
+                _check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
                 # finished without a body: the algorithm never produced a valid one (scored 0)
                 row["no_body"] = "best_body" in s and s["best_body"] is None

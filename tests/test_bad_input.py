@@ -360,3 +360,116 @@ def test_run_on_a_run_directory_with_a_damaged_json_file_names_it(tmp_path, name
     rc, out, err = cli("run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", tmp_path,
                        "--no-progress", "--resume")
     assert rc == 2 and str(d / name) in one_error_line(err) and "damaged" in err, (out, err)
+
+
+# ---- 7. names and values that did the wrong thing silently (issue 28)
+
+def test_task_names_are_case_insensitive_and_another_version_is_refused():
+    from cuco_bench.registry import resolve_task
+    from tasks.platform_jumper import PlatformJumper
+    from tasks.walker import Walker
+    for name in ("walker", "WALKER", "Walker", "walker-v0", "Walker-v0", "WALKER-V0", "cuco_bench/Walker-v0"):
+        assert resolve_task(name) is Walker, name
+    for name in ("platform_jumper", "PlatformJumper", "PLATFORM_JUMPER", "platform-jumper", "PlatformJumper-v0"):
+        assert resolve_task(name) is PlatformJumper, name
+    with pytest.raises(ValueError, match=r"'walker-v9'.*Walker-v0") as info:
+        resolve_task("walker-v9")
+    assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="unknown task 'swim'; valid tasks: walker"):
+        resolve_task("swim")
+
+
+def test_run_refuses_another_version_of_a_task(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker-v9",
+                        "--scale", "smoke", "--results", str(tmp_path), "--no-progress"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "walker-v9" in one_error_line(r.stderr) and not (tmp_path / "smoke").exists()
+
+
+def test_show_refuses_a_negative_attention_step(tmp_path, capsys):
+    d = _fake_run(tmp_path)
+    rc, _, err = in_process(capsys, "show", d, "--attention-step", "-5")
+    assert rc == 2 and "--attention-step" in one_error_line(err) and "-5" in err
+    assert not list(d.glob("*.png"))
+
+
+def test_complex_valued_actions_are_refused(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    acts = tmp_path / "a.npy"
+    np.save(acts, np.zeros((3, 4), dtype=np.complex128) + 0.5j)
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", acts)
+    assert rc == 2 and str(acts) in one_error_line(err) and "real" in err
+
+
+def test_a_controller_for_another_body_says_so(tmp_path, capsys):
+    from cuco_bench.rl.controller import ControllerResult, save_controller
+    from cuco_bench.rl.policy import MLPActorCritic
+    W5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
+    p = MLPActorCritic(74, 16)
+    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.0, best_update=1, policy_spec=p.spec(),
+                           state_dict=p.state_dict(), obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
+                           env_steps=1, eval_steps=1)
+    path = save_controller(res, tmp_path / "c.pt")
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
+    line = one_error_line(err)
+    assert rc == 2 and str(path) in line and "16 actuators" in line and "4 actuators" in line, line
+    assert "broadcast" not in line
+
+
+def test_train_out_in_a_folder_that_does_not_exist_is_refused(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    out = tmp_path / "no" / "such" / "c.pt"
+    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
+                            "--set", "num_updates=1", "--out", out)
+    assert rc == 2 and "--out" in one_error_line(err) and "does not exist" in err
+    assert not (tmp_path / "no").exists()
+
+
+def test_run_log_naming_a_directory_is_refused_before_any_job_starts(tmp_path):
+    logdir = tmp_path / "logs"
+    logdir.mkdir()
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker",
+                        "--scale", "smoke", "--results", str(tmp_path / "r"), "--no-progress", "--log", str(logdir)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--log" in one_error_line(r.stderr) and "is a directory" in r.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_run_results_with_a_too_long_name_is_one_line(tmp_path):
+    results = tmp_path / ("x" * 300)
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker",
+                        "--scale", "smoke", "--results", str(results), "--no-progress"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--results" in one_error_line(r.stderr) and "too long" in r.stderr, r.stderr
+
+
+def test_a_summary_with_a_score_that_is_not_a_number_names_its_file(tmp_path):
+    from cuco_bench.store import load_runs
+    d = _fake_run(tmp_path)
+    (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": "abc", "env_steps": 100}))
+    with pytest.raises(ValueError, match="final_score") as info:
+        load_runs(tmp_path)
+    assert str(d / "summary.json") in str(info.value)
+    p = subprocess.run([sys.executable, "-m", "reports.table1", "--scale", "smoke", "--results", tmp_path,
+                        "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and str(d / "summary.json") in p.stderr, p.stderr
+
+
+def test_a_torch_save_that_fails_for_a_full_disk_is_one_line(tmp_path):
+    """torch.save writes through its own C++ writer, which raises RuntimeError, not OSError (a full disk:
+    /dev/full)."""
+    import torch
+
+    from cuco_bench.store import atomic_write
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    target = tmp_path / "c.pt"
+    (tmp_path / f".c.pt.{os.getpid()}.tmp").symlink_to("/dev/full")
+    with pytest.raises(WriteError) as info:
+        atomic_write(target, lambda tmp: torch.save({"w": torch.zeros(1000)}, tmp))
+    assert str(target) in str(info.value) and "\n" not in str(info.value), info.value
+    assert not target.exists() and not list(tmp_path.glob(".*.tmp"))

@@ -409,3 +409,41 @@ def test_the_committed_campaign_runs_checkpoints_still_resume(tmp_path):
         assert len(run.rows) == run.resumed_at
     finally:
         run.close()
+
+
+def test_a_run_resumed_after_its_last_step_records_its_best_train_score_as_a_number(tmp_path, monkeypatch):
+    """Killed in its final test, after its last step's checkpoint: the resumed run's progress rows all
+    come back from progress.csv (text), and summary.json's best_train_score was a string."""
+    kw = small_job_kw(monkeypatch)
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    real = runner.test_controller
+
+    def killed(*a, **k):
+        raise Killed
+
+    monkeypatch.setattr(runner, "test_controller", killed)
+    here = Job(results=str(tmp_path / "here"), **kw)
+    with pytest.raises(Killed):
+        run_job(here)
+    monkeypatch.setattr(runner, "test_controller", real)
+    assert run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))["status"] == "finished"
+    s = json.loads(RunDir(here.path).summary_path.read_text())
+    assert isinstance(s["best_train_score"], float), s["best_train_score"]
+    assert_same_run(ref, here)
+
+
+def test_a_failed_job_whose_traceback_cannot_be_written_still_says_what_failed(tmp_path, monkeypatch):
+    """A full disk fails the job, then the write of its error.txt too: the job's outcome still names the
+    error (it was an unnamed OSError out of the runner, and an empty error.txt)."""
+    kw = small_job_kw(monkeypatch)
+
+    class Broken(Reporter):
+        def step(self, run, row):
+            raise RuntimeError("something broke")
+
+    job = Job(results=str(tmp_path), **kw)
+    (job.path / "error.txt").mkdir(parents=True)  # error.txt cannot be written
+    out = run_job(job, reporters=[Broken()])
+    assert out["status"] == "failed" and "RuntimeError: something broke" in out["message"], out
+    assert "error.txt" in out["message"] and "could not" in out["message"], out
