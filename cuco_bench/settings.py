@@ -101,8 +101,8 @@ def coerce(key, raw, typ):
             if isinstance(raw, bool):
                 raise ValueError
             v = float(raw)
-            if math.isnan(v):
-                raise ValueError
+            if not math.isfinite(v):  # nan, inf: no setting is meant to be either
+                raise ValueError(f"setting {key!r} needs a finite number, got {raw!r}")
             return v
         if typ is str:
             return str(raw)
@@ -111,7 +111,9 @@ def coerce(key, raw, typ):
                 raw = [int(x) if x.strip().lstrip("-").isdigit() else float(x)
                        for x in raw.strip("()[] ").split(",") if x.strip()]
             return tuple(raw)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as exc:
+        if str(exc).startswith("setting "):
+            raise
         name = getattr(typ, "__name__", str(typ))
         raise ValueError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
     return raw

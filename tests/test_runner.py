@@ -116,6 +116,8 @@ def test_a_second_runner_is_refused_clearly(tmp_path):
     (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=5"], "'mutation_rate' must be between"),
     (["--algo", "bo", "--task", "walker", "--set", "controller_scale=huge"], "'controller_scale' must be one of smoke"),
     (["--algo", "cuco", "--task", "walker", "--set", "lr=-1"], "setting 'lr' must be >= 0.0, got -1.0"),
+    (["--algo", "cuco", "--task", "walker", "--set", "lr=inf"], "setting 'lr' needs a finite number, got 'inf'"),
+    (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=-inf"], "'mutation_rate' needs a finite number"),
 ])
 def test_bad_run_input(args, message, tmp_path):
     r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
