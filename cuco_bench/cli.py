@@ -341,7 +341,12 @@ def cmd_scales(args) -> int:
         s = settings(scale)
         changed = {k: v for k, v in cuco.preset(scale).to_dict().items() if v != getattr(paper, k)}
         ppo = ControllerConfig.preset(scale)
-        print(f"{scale}: {s.iterations_per_stage} CuCo iterations of {ITERATION_STEPS} steps per curriculum stage, "
+        cfg = cuco.preset(scale)  # the budget is counted in Table 2's iterations; a scale's may be smaller
+        per_iteration = cfg.num_envs * cfg.num_steps
+        iterations = -(-s.iterations_per_stage * ITERATION_STEPS // per_iteration)
+        unit = "" if per_iteration == ITERATION_STEPS else \
+            f" (the budget of {s.iterations_per_stage:,} of Table 2's {ITERATION_STEPS:,})"
+        print(f"{scale}: {iterations:,} CuCo iterations of {per_iteration:,} steps per curriculum stage{unit}, "
               f"evaluated every {s.cuco_eval_interval}")
         for n, tasks in sorted(by_stages.items(), reverse=True):
             print(f"  budget {budget(tasks[0], scale):>12,} env steps  ({n} stages: {', '.join(tasks)})")

@@ -41,3 +41,14 @@ def test_a_config_goes_to_a_dict_and_back():
     assert cls.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="has no setting 'epochz'"):
         cls.from_dict({**cfg.to_dict(), "epochz": 3})
+
+
+def test_cuco_bench_scales_says_how_many_cuco_iterations_of_how_many_steps_a_run_makes(capsys):
+    """At smoke it said "1 CuCo iterations of 8192 steps per curriculum stage", where a smoke run makes 8
+    iterations of 1,024 steps (the budget's unit is one iteration at Table 2's size; smoke's are smaller)."""
+    from cuco_bench.cli import main
+    assert main(["scales"]) == 0
+    lines = {line.split(":", 1)[0]: line for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")}
+    assert "8 CuCo iterations of 1,024 steps per curriculum stage" in lines["smoke"], lines["smoke"]
+    assert "1,000 CuCo iterations of 8,192 steps per curriculum stage" in lines["paper"], lines["paper"]
+    assert "5 CuCo iterations of 8,192 steps per curriculum stage" in lines["small"], lines["small"]
