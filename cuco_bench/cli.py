@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--device", default="cpu", help=DEVICE_HELP + " (a GPU run is seeded but not bit-reproducible)")
     ru.add_argument("--results", default="results", help="results directory (default ./results)")
     ru.add_argument("--resume", action="store_true", help="continue unfinished runs from their last checkpoint")
+    ru.add_argument("--restart", action="store_true",
+                    help="start unfinished runs over from step 0, deleting their progress and checkpoints "
+                         "(finished runs are still skipped)")
     ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")
     ru.add_argument("--checkpoint-interval", type=float, default=30.0,
                     help="seconds between checkpoints (default 30; 0: after every step)")
@@ -219,7 +222,7 @@ def cmd_rollout(args) -> int:
                              "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
         body = load_body(args.body) if args.body else controller_body(controller, args.controller)
         try:
-            actions = controller_actions(args.task, body, controller)
+            actions = controller_actions(args.task, body, controller, args.controller)
         except (RuntimeError, IndexError) as exc:  # the network does not fit this body or task
             raise ValueError(f"controller file {str(args.controller)!r} does not fit this body and task "
                              f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
@@ -253,6 +256,9 @@ def cmd_train(args) -> int:
     task = resolve_task(args.task)
     body = load_body(args.body)
     out_path = check_output_file(args.out, "--out")  # before the training, not after it
+    if not out_path.parent.is_dir():  # (a typo in a folder's name must not grow a tree of folders)
+        raise ValueError(f"--out {str(args.out)!r}: the folder {str(out_path.parent)!r} does not exist; "
+                         "create it first, or give a file in an existing folder")
     cfg = controller_config(args.scale, **parse_sets(args.set))
     device = resolve_device(args.device)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True,
@@ -291,7 +297,7 @@ def cmd_run(args) -> int:
     jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
-                     device=args.device, stop_after=args.stop_after)
+                     device=args.device, stop_after=args.stop_after, restart=args.restart)
     budgets = sorted({(job_config(j)["budget"], j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
@@ -335,7 +341,12 @@ def cmd_scales(args) -> int:
         s = settings(scale)
         changed = {k: v for k, v in cuco.preset(scale).to_dict().items() if v != getattr(paper, k)}
         ppo = ControllerConfig.preset(scale)
-        print(f"{scale}: {s.iterations_per_stage} CuCo iterations of {ITERATION_STEPS} steps per curriculum stage, "
+        cfg = cuco.preset(scale)  # the budget is counted in Table 2's iterations; a scale's may be smaller
+        per_iteration = cfg.num_envs * cfg.num_steps
+        iterations = -(-s.iterations_per_stage * ITERATION_STEPS // per_iteration)
+        unit = "" if per_iteration == ITERATION_STEPS else \
+            f" (the budget of {s.iterations_per_stage:,} of Table 2's {ITERATION_STEPS:,})"
+        print(f"{scale}: {iterations:,} CuCo iterations of {per_iteration:,} steps per curriculum stage{unit}, "
               f"evaluated every {s.cuco_eval_interval}")
         for n, tasks in sorted(by_stages.items(), reverse=True):
             print(f"  budget {budget(tasks[0], scale):>12,} env steps  ({n} stages: {', '.join(tasks)})")
@@ -366,6 +377,8 @@ def cmd_show(args) -> int:
     from .sim.render import body_image, save_png
     from .store import CONFIG_KEYS, RunDir, read_json
 
+    if args.attention_step < 0:
+        raise ValueError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
     rd = RunDir(args.run_dir)
     if not rd.path.is_dir():
         raise ValueError(f"{args.run_dir} is not a run directory (no such folder)")

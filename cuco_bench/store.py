@@ -12,7 +12,9 @@
         .lock                  present while a runner works on the run
 
 Every file is written atomically (a temporary file, then a rename), so a killed run never leaves a
-half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped.
+half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped. A checkpoint
+also carries its run's identity (:func:`run_identity`: a hash of config.json's task, algorithm, seed,
+scale, budget and settings, and the checkpoint's step), so a run never resumes from another run's state.
 
 No file a run reads can run code: checkpoints and controllers hold only tensors and plain containers
 (dict, list, tuple, str, int, float, bool, None) and are read with ``torch.load(..., weights_only=True)``;
@@ -61,7 +63,9 @@ def atomic_write(path, write) -> Path:
     """The one way cuco-bench writes a file: ``write(tmp)`` writes a temporary file beside ``path``, which
     is flushed to disk and renamed onto ``path``, so a reader sees the old file or the new one, never a
     part. On failure the temporary file is removed; an ``OSError`` (a full disk, no permission, a folder
-    of that name) becomes a one-line :class:`WriteError` naming ``path``. Returns ``path``."""
+    of that name) becomes a one-line :class:`WriteError` naming ``path``, and so does the
+    ``RuntimeError`` of torch's own file writer (``torch.save`` to a file name on a full disk).
+    Returns ``path``."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -78,10 +82,37 @@ def atomic_write(path, write) -> Path:
     except OSError as exc:
         _remove_quietly(tmp)
         raise write_error(path, exc) from None
+    except RuntimeError as exc:
+        _remove_quietly(tmp)
+        if not _is_torch_write_failure(exc):
+            raise
+        raise write_error(path, _torch_os_error(path, exc)) from None
     except BaseException:
         _remove_quietly(tmp)
         raise
     return path
+
+
+# what torch's C++ file writer (caffe2's inline_container, a std::ostream) says when a write fails
+TORCH_WRITE_FAILURES = ("PytorchStreamWriter", "inline_container", "iostream error", "file write failed")
+
+
+def _is_torch_write_failure(exc: RuntimeError) -> bool:
+    return any(s in str(exc) for s in TORCH_WRITE_FAILURES)
+
+
+def _torch_os_error(path: Path, exc: RuntimeError) -> OSError:
+    """The ``OSError`` behind torch's writer's ``RuntimeError``: no space left if the disk is full, else
+    the writer's own first line."""
+    try:
+        st = os.statvfs(path.parent)
+        full = st.f_bavail == 0 or st.f_favail == 0
+    except (OSError, AttributeError):
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+    return OSError(errno.EIO, f"torch could not write the file, is its disk full? ({first})")
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -147,6 +178,7 @@ class RunDir:
 
     def __init__(self, path):
         self.path = Path(path)
+        self._lock_file = None  # the open, flocked .lock while this RunDir holds the run
 
     # ---- files
     @property
@@ -169,50 +201,94 @@ class RunDir:
         if not self.summary_path.exists():
             return False
         try:
-            return json.loads(self.summary_path.read_text()).get("status") == "finished"
-        except json.JSONDecodeError:
+            summary = json.loads(self.summary_path.read_text())
+        except (OSError, ValueError):  # (the runner names a damaged summary: runner.check_run_dir)
             return False
+        return isinstance(summary, dict) and summary.get("status") == "finished"
 
     # ---- lock
     def lock(self) -> None:
         """Take the run's lock, or raise :class:`LockedError` naming the runner that holds it.
 
-        A lock whose owner is gone is reclaimed: one naming a process of this host that no longer runs,
-        and an empty or unreadable one (a runner killed while writing it, or garbage). A lock naming
-        another host is taken as held (its process cannot be checked from here)."""
+        The lock is the file ``.lock``, holding ``"<host> <pid>"`` of its runner, and an exclusive
+        ``flock`` on that file, held by the runner for as long as it works on the run: the kernel
+        releases it when the runner dies, however it dies. The file appears with its content at once
+        (a hard link of a written, already locked file), so nobody sees a half-written lock.
+
+        A lock whose owner is gone is reclaimed: one whose ``flock`` nobody holds and that names no live
+        process of this host (a process of this host that no longer runs, or an empty or unreadable
+        file). The reclaim takes the old file's ``flock`` first and then renames its own locked file
+        onto it, so it can never remove a lock another runner has just taken. A lock naming a live
+        process (a runner from before these locks) or another host is taken as held (another host's
+        process cannot be checked from here)."""
         lock = self.path / ".lock"
         me = f"{socket.gethostname()} {os.getpid()}"
         tmp = self.path / f".lock.{os.getpid()}.tmp"
+        mine = None
         try:
             self.path.mkdir(parents=True, exist_ok=True)
-            for _ in range(3):
-                # the lock appears with its content at once (a hard link of a written file), so a
-                # runner never sees a half-written lock of a live one
-                with open(tmp, "wb") as f:
-                    f.write(me.encode())
+            with open(tmp, "wb") as f:
+                f.write(me.encode())
+            mine = open(tmp, "rb+")
+            locking = _flock(mine.fileno())  # (a file system without flock: the content alone decides)
+            for _ in range(20):
                 try:
                     os.link(tmp, lock)
+                    self._lock_file, mine = mine, None
                     return
                 except FileExistsError:
                     pass
-                finally:
-                    _remove_quietly(tmp)
                 try:
-                    holder = lock.read_text(errors="replace").strip()
+                    fd = os.open(lock, os.O_RDWR)
                 except FileNotFoundError:
                     continue  # released meanwhile: try again
-                if _lock_is_stale(holder):
-                    lock.unlink(missing_ok=True)
-                    continue
-                raise LockedError(f"run {self.path} is in use by another runner ({holder}); "
-                                  f"wait for it, or delete {lock} if that runner is gone")
+                try:
+                    if locking and not _flock(fd):  # a live runner holds it
+                        raise LockedError(self._locked_message(lock))
+                    holder = _read_fd(fd)
+                    if not _lock_is_stale(holder):
+                        raise LockedError(self._locked_message(lock, holder))
+                    if not _same_file(fd, lock):
+                        continue  # another runner replaced it meanwhile: look again
+                    os.replace(tmp, lock)  # ours, with its content, in one step
+                    self._lock_file, mine = mine, None
+                    return
+                finally:
+                    os.close(fd)
         except OSError as exc:
-            _remove_quietly(tmp)
             raise write_error(lock, exc) from None
+        finally:
+            if mine is not None:  # not taken
+                mine.close()
+            _remove_quietly(tmp)  # (taken: the lock is its hard link, or it was renamed onto the lock)
         raise LockedError(f"could not lock run {self.path}")
 
+    def _locked_message(self, lock, holder=None) -> str:
+        if holder is None:  # held: its runner may be writing its name (reclaiming a stale lock) right now
+            import time
+            for _ in range(200):
+                try:
+                    holder = lock.read_text(errors="replace").strip()
+                except OSError:
+                    holder = ""
+                if not _lock_is_stale(holder):
+                    break
+                time.sleep(0.001)
+        return (f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
+                f"wait for it, or delete {lock} if that runner is gone")
+
     def unlock(self) -> None:
-        (self.path / ".lock").unlink(missing_ok=True)
+        """Release the lock this RunDir took (the file goes while its ``flock`` is still held)."""
+        lock = self.path / ".lock"
+        mine, self._lock_file = getattr(self, "_lock_file", None), None
+        if mine is None:
+            lock.unlink(missing_ok=True)
+            return
+        try:
+            if _same_file(mine.fileno(), lock):
+                lock.unlink(missing_ok=True)
+        finally:
+            mine.close()
 
     # ---- progress
     def read_progress(self) -> list[dict]:
@@ -244,13 +320,15 @@ class RunDir:
         atomic_write_bytes(self.progress_path, buf.getvalue().encode())
 
     # ---- checkpoints
-    def save_checkpoint(self, step: int, payload: dict) -> Path:
+    def save_checkpoint(self, step: int, payload: dict, run_id: str | None = None) -> Path:
         """Write ``payload`` (tensors and plain containers only: see :func:`check_plain`) as checkpoint
-        ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`."""
+        ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`. ``run_id``: the run's
+        :func:`run_identity`, kept in the checkpoint with its step (the runner always gives it)."""
         import torch
         check_plain(payload, "checkpoint")
+        identity = {} if run_id is None else {"identity": {"run": str(run_id), "step": int(step)}}
         buf = io.BytesIO()
-        torch.save({"format": CHECKPOINT_FORMAT, **payload}, buf)
+        torch.save({"format": CHECKPOINT_FORMAT, **identity, **payload}, buf)
         data = buf.getvalue()
         path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
         atomic_write_bytes(path, data)
@@ -263,34 +341,88 @@ class RunDir:
     def checkpoints(self) -> list[Path]:
         return sorted(self.ckpt_dir.glob("ckpt-*.pt")) if self.ckpt_dir.exists() else []
 
-    def load_latest_checkpoint(self, warn=print):
+    def clear_checkpoints(self) -> None:
+        """Delete every checkpoint and its checksum (a run started over)."""
+        if self.ckpt_dir.exists():
+            for path in [*self.ckpt_dir.glob("ckpt-*.pt"), *self.ckpt_dir.glob("ckpt-*.sha256")]:
+                path.unlink(missing_ok=True)
+
+    def load_latest_checkpoint(self, warn=print, run_id: str | None = None, required: bool = False):
         """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped).
 
         Read with ``weights_only=True``: a checkpoint holding anything but tensors and plain containers
-        (a crafted one, even with a matching checksum) is reported as damaged and never run."""
+        (a crafted one, even with a matching checksum) is reported as damaged and never run. With
+        ``run_id`` (the run's :func:`run_identity`), a checkpoint of another run, or one whose step is not
+        its file's, is reported and skipped too; one written before checkpoints carried their identity is
+        accepted (its run's config.json and progress rows are checked by the runner). None when there is
+        no checkpoint; when there are some but none can be used, None, or with ``required`` a one-line
+        ``ValueError`` naming them (a resumed run must not start over without a word)."""
         import torch
-        for path in reversed(self.checkpoints()):
+        found, problems = self.checkpoints(), []
+        for i, path in enumerate(reversed(found)):
             data = path.read_bytes()
             digest = path.with_suffix(".sha256")
             problem = None
             if not digest.exists():
-                problem = "its checksum file is missing"
+                problem = "is damaged: its checksum file is missing"
             elif hashlib.sha256(data).hexdigest() != digest.read_text().strip():
-                problem = "its checksum does not match (corrupted or half-written)"
+                problem = "is damaged: its checksum does not match (corrupted or half-written)"
             else:
                 try:
                     payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
                 except Exception as exc:
-                    problem = (f"it cannot be read ({exc.__class__.__name__}): not a cuco-bench checkpoint, "
-                               "or it holds more than tensors and plain data")
+                    problem = (f"is damaged: it cannot be read ({exc.__class__.__name__}): not a cuco-bench "
+                               "checkpoint, or it holds more than tensors and plain data")
                 else:
                     if isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
                                                       or ("format" not in payload and "algo" in payload)):
                         # (a checkpoint written before the format tag, if it is plain data, still resumes)
-                        return {k: v for k, v in payload.items() if k != "format"}
-                    problem = "it is not a cuco-bench checkpoint"
-            warn(f"checkpoint {path} is damaged: {problem}; falling back to the previous one")
+                        problem = _identity_problem(payload.get("identity"), path, run_id)
+                        if problem is None:
+                            return {k: v for k, v in payload.items() if k not in ("format", "identity")}
+                    else:
+                        problem = "is damaged: it is not a cuco-bench checkpoint"
+            problems.append((path, problem))
+            older = "falling back to the previous one" if i + 1 < len(found) else "no older checkpoint is left"
+            warn(f"checkpoint {path} {problem}; {older}")
+        if required and problems:
+            why = "; ".join(f"{p.name} {what}" for p, what in reversed(problems))
+            raise ValueError(f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
+                             f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
+                             "with --restart")
         return None
+
+
+def _step_of(path: Path):
+    """The step in a checkpoint's name ``ckpt-<step>.pt`` (None if it has none)."""
+    _, _, digits = path.stem.partition("-")
+    return int(digits) if digits.isdigit() else None
+
+
+def _identity_problem(identity, path: Path, run_id):
+    """Why a checkpoint's ``identity`` ({"run": run_identity, "step": step}) is not that of checkpoint
+    ``path`` of the run ``run_id``; None if it is (or the checkpoint predates identities)."""
+    if identity is None:
+        return None
+    if not isinstance(identity, dict) or not isinstance(identity.get("run"), str):
+        return "is damaged: its identity is not a cuco-bench checkpoint's"
+    if identity.get("step") != _step_of(path):
+        return (f"is misplaced: it holds step {identity.get('step')!r} of its run, not the step its name says "
+                "(renamed or copied?)")
+    if run_id is not None and identity["run"] != run_id:
+        return ("is another run's: its run's task, algorithm, seed, scale, budget or settings are not this "
+                "run's config.json's")
+    return None
+
+
+IDENTITY_KEYS = ("task", "algo", "seed", "scale", "budget", "algo_config")
+
+
+def run_identity(config: dict) -> str:
+    """The identity a run's checkpoints carry: a hash of its config.json's task, algorithm, seed, scale,
+    budget and algorithm settings (``config``: what config.json holds, or will)."""
+    plain = json.dumps({k: _jsonable(config.get(k)) for k in IDENTITY_KEYS}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(plain.encode()).hexdigest()
 
 
 def _is_number(x) -> bool:
@@ -323,6 +455,21 @@ def read_json(path, what: str = "file", keys=()):
 
 
 CONFIG_KEYS = ("task", "algo", "seed", "scale", "budget")
+# what the reports compute with: a summary where one is not a number is damaged (None: not measured)
+SUMMARY_NUMBERS = ("final_score", "best_train_score", "env_steps", "budget", "overshoot", "units",
+                   "largest_unit", "steps", "wall_time")
+
+
+def _check_numbers(data: dict, keys, name: str) -> None:
+    """A one-line ``ValueError`` naming ``name`` and the key if one of ``keys`` in ``data`` holds
+    something other than a number (or None). A number written as a string (``best_train_score`` of
+    runs resumed after their last step, before that was fixed) becomes the number, in ``data``."""
+    for k in keys:
+        v = data.get(k)
+        if isinstance(v, str) and _is_number(v):
+            data[k] = v = float(v)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ValueError(f"{name} is damaged: its {k} is {v!r}, not a number")
 
 
 def _csv_value(v):
@@ -342,6 +489,38 @@ def _lock_is_stale(holder: str) -> bool:
     if host != socket.gethostname():
         return False
     return int(pid) <= 0 or not _alive(int(pid))
+
+
+def _flock(fd) -> bool | None:
+    """Take an exclusive ``flock`` on ``fd`` without waiting: True, False (another process holds one),
+    or None where the file system (or the platform) has no such locks."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+    except OSError as exc:
+        if exc.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):
+            return None
+        raise
+
+
+def _read_fd(fd) -> str:
+    return os.pread(fd, 4096, 0).decode(errors="replace").strip()
+
+
+def _same_file(fd, path) -> bool:
+    """Whether ``path`` still names the file open as ``fd``."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return False
+    here = os.fstat(fd)
+    return (st.st_dev, st.st_ino) == (here.st_dev, here.st_ino)
 
 
 def _alive(pid: int) -> bool:
@@ -370,6 +549,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
             rd = RunDir(d)
             if rd.summary_path.exists():
                 s = read_json(rd.summary_path, "run summary")
+                _check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
                 # finished without a body: the algorithm never produced a valid one (scored 0)
                 row["no_body"] = "best_body" in s and s["best_body"] is None
