@@ -9,7 +9,7 @@
         best_body.json         the best body found
         best_controller.pt     its controller
         summary.json           the final score (5 deterministic test episodes) and the run's totals
-        .lock                  present while a runner works on the run
+        .lock                  "<host> <pid>" of the runner working on the run, which holds a flock on it
 
 Every file is written atomically (a temporary file, then a rename), so a killed run never leaves a
 half-written file behind; checkpoints also carry a checksum, and a damaged one is skipped. A checkpoint
