@@ -12,6 +12,7 @@ DEVICE_HELP = ("where the networks learn and act: auto (a GPU if torch sees one)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .queue import LINE_FORMAT
     from .scales import DEFAULT_SCALE, SCALES
     scales = ", ".join(SCALES)
     p = argparse.ArgumentParser(
@@ -107,8 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     ru.set_defaults(func=cmd_run)
 
     qu = sub.add_parser("queue", help="a queue of runs in a text file, kept going a few at a time (the campaign)",
-                        description="A queue file lists runs, one a line: TASK ALGO SEED [stop-after=N] "
-                                    "[scale=S] [KEY=VALUE ...] (scale default paper; KEY=VALUE: an algorithm "
+                        description=f"A queue file lists runs, one a line: {LINE_FORMAT} (scale default "
+                                    "paper; results=SUBDIR: a folder under the queue's; KEY=VALUE: an algorithm "
                                     "setting; # comments). Its results go to the queue file's folder. 'run' keeps "
                                     "--slots of them going, each as its own 'cuco-bench run --resume'; 'status' "
                                     "shows where each stands and the core-hours left.")

@@ -43,11 +43,37 @@ def plan(algo):
     return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
 
 
-def far_apart_checkpoints(algo, monkeypatch) -> dict:
-    """A Climber job's settings at ``plan``'s budget, with checkpoints never due."""
+def small_job_kw(monkeypatch, algo="random-search", checkpoint_interval=0):
+    """A Climber job's settings at ``plan``'s budget (checkpointed after every training and step unless
+    ``checkpoint_interval`` says otherwise)."""
     overrides, steps = plan(algo)
     monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
-    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=10 ** 9)
+    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides,
+                checkpoint_interval=checkpoint_interval)
+
+
+def far_apart_checkpoints(algo, monkeypatch) -> dict:
+    """:func:`small_job_kw` with checkpoints never due."""
+    return small_job_kw(monkeypatch, algo, checkpoint_interval=10 ** 9)
+
+
+def finished_and_paused(tmp_path, kw):
+    """The uninterrupted run of ``kw`` (under ref/) and the same run paused after its first step (here/)."""
+    ref = Job(results=str(tmp_path / "ref"), **kw)
+    assert run_job(ref)["status"] == "finished"
+    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    return ref, job
+
+
+class Warnings(Reporter):
+    """A reporter that keeps the run's warnings in ``self.messages``."""
+
+    def __init__(self):
+        self.messages = []
+
+    def warning(self, run, message):
+        self.messages.append(message)
 
 
 def git(*args, cwd):
@@ -207,10 +233,7 @@ def test_a_run_paused_by_stop_after_continues_to_the_uninterrupted_runs_end(algo
     checkpointed and unfinished (no summary), says so, stays paused when asked again, and a later
     resume without it ends with the uninterrupted run's numbers."""
     kw = far_apart_checkpoints(algo, monkeypatch)
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
-    here = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
-    assert run_job(here)["status"] == "paused at step 1"
+    ref, here = finished_and_paused(tmp_path, kw)
     rd = RunDir(here.path)
     assert not rd.summary_path.exists() and len(rd.read_progress()) == 1
     assert RunDir(here.path).load_latest_checkpoint()["step"] == 1
@@ -246,13 +269,6 @@ def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_pat
 
 # ---- a run resumes only from its own state (issue 28, property 3)
 
-def small_job_kw(monkeypatch, algo="random-search"):
-    """A Climber job at ``plan``'s budget, checkpointed after every training and step."""
-    overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
-    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
-
-
 def files_of(path):
     return {p.name: p.read_bytes() for p in sorted(path.iterdir())}
 
@@ -280,10 +296,7 @@ def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old
     directory) and nothing is touched; --restart starts it over, with only its own checkpoints."""
     from cuco_bench.runner import plan_jobs
     kw = small_job_kw(monkeypatch)
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
-    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
-    assert run_job(job)["status"] == "paused at step 1"
+    ref, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
     rd.config_path.unlink()
     rd.progress_path.unlink()
@@ -320,16 +333,11 @@ def test_resume_refuses_another_runs_checkpoints(tmp_path, monkeypatch):
     sh.rmtree(rb.ckpt_dir)
     sh.copytree(RunDir(a.path).ckpt_dir, rb.ckpt_dir)
     progress = rb.progress_path.read_bytes()
-    warnings = []
-
-    class Warnings(Reporter):
-        def warning(self, run, message):
-            warnings.append(message)
-
-    out = run_job(Job(results=str(tmp_path), resume=True, **{**kw, "seed": 1}), reporters=[Warnings()])
+    seen = Warnings()
+    out = run_job(Job(results=str(tmp_path), resume=True, **{**kw, "seed": 1}), reporters=[seen])
     assert out["status"] == "error" and "none of its checkpoints can be read" in out["message"], out
     assert all(p.name in out["message"] for p in rb.checkpoints()) and "\n" not in out["message"]
-    assert warnings and all("another run's" in w for w in warnings), warnings
+    assert seen.messages and all("another run's" in w for w in seen.messages), seen.messages
     assert rb.progress_path.read_bytes() == progress and not rb.summary_path.exists()
 
 
@@ -337,27 +345,19 @@ def test_resume_with_no_readable_checkpoint_stops_and_names_them(tmp_path, monke
     """Every checkpoint damaged: --resume stops with one line naming them (it used to start over from
     step 0, silently); --restart starts over on purpose."""
     kw = small_job_kw(monkeypatch)
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
-    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
-    assert run_job(job)["status"] == "paused at step 1"
+    ref, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
     assert len(rd.checkpoints()) == 2
     for p in rd.checkpoints():
         p.write_bytes(p.read_bytes()[:100])
     kept = files_of(rd.path / "checkpoints"), rd.progress_path.read_bytes()
-    warnings = []
-
-    class Warnings(Reporter):
-        def warning(self, run, message):
-            warnings.append(message)
-
-    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw), reporters=[Warnings()])
+    seen = Warnings()
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw), reporters=[seen])
     assert out["status"] == "error", out
     msg = out["message"]
     assert "none of its checkpoints can be read" in msg and "--restart" in msg and "\n" not in msg, msg
     assert all(p.name in msg for p in rd.checkpoints()) and str(rd.ckpt_dir) in msg, msg
-    assert "falling back to the previous one" in warnings[0] and "falling back" not in warnings[-1], warnings
+    assert "falling back to the previous one" in seen.messages[0] and "falling back" not in seen.messages[-1], seen.messages
     assert (files_of(rd.path / "checkpoints"), rd.progress_path.read_bytes()) == kept
     out = run_job(Job(results=str(tmp_path / "here"), restart=True, **kw))
     assert out["status"] == "finished", out
@@ -372,10 +372,7 @@ def test_a_checkpoint_written_before_the_identity_still_resumes(tmp_path, monkey
 
     import torch
     kw = small_job_kw(monkeypatch)
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
-    job = Job(results=str(tmp_path / "here"), stop_after=1, **kw)
-    assert run_job(job)["status"] == "paused at step 1"
+    ref, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
     for p in rd.checkpoints():
         raw = torch.load(p, weights_only=True)
