@@ -28,7 +28,7 @@ the noise is bounded to [1e-9, 1e6]. The best of the 5 is kept.
   the result joins the batch unless the batch or the data already holds it, then the anchor joins
   unless it is held too. The batch stops at 12; when the anchors run out first it is smaller.
 - A rounded body can be invalid: it is scored -10 (EvoGym's cost 10) without a training, and that
-  score enters the GP's data like any other. Only valid bodies go to ``ctx.map``.
+  score enters the GP's data like any other. Only valid bodies go to ``ctx.train``.
 
 Departures, each kept for a reason:
 

@@ -8,7 +8,7 @@ config: a dataclass derived from :class:`AlgoConfig` whose :meth:`~AlgoConfig.pr
 
 The runner owns the loop::
 
-    algo = Algo(task, config, seed, ctx)          # ctx: the run's Context (budget, map, envs)
+    algo = Algo(task, config, seed, ctx)          # ctx: the run's Context (budget, map/train, envs)
     while not ctx.exhausted and not algo.finished:
         record = algo.step()                       # one unit of progress: a generation, a PPO iteration
         ... the runner logs the record, checkpoints algo.state_dict() now and then ...
@@ -20,13 +20,17 @@ What an algorithm must do:
   ``best_score`` (best score so far), ``eval_score`` (the current evaluation, or NaN) and
   ``best_body`` (the current best body, a nested list); extra keys are logged too. ``env_steps`` is
   added by the runner from its own count.
-- All simulation goes through the context: ``ctx.map(bodies, seeds)`` trains one controller per
-  body with :func:`~cuco_bench.rl.controller.train_controller` (in worker processes or as Ray tasks),
-  ``ctx.vector_env(...)`` makes envs for an algorithm that runs its own RL. The context counts every
-  environment step the envs take; the algorithm does not report them. ``ctx.remaining`` tells how
-  many steps are left: plan the next unit to fit, since a run may overshoot its budget by at most one
-  unit of the algorithm's own work (one robot's training, one iteration), and ``ctx.map`` trains only
-  the bodies that fit (the others come back as ``None``).
+- All simulation goes through the context. ``ctx.map(fn, jobs, cost)`` runs ``fn(**job)`` for each
+  kwargs dict of ``jobs`` in the runner's workers (processes or Ray tasks): ``fn`` is a picklable
+  top-level function returning plain data, a dict with an int ``env_steps`` (numpy arrays come back as
+  lists), and ``cost`` the most env steps one job can take. ``ctx.train(bodies, seeds, config)`` is one
+  such map: one PPO controller per body (:func:`~cuco_bench.rl.controller.train_controller`), a
+  :class:`~cuco_bench.rl.controller.ControllerResult` each. ``ctx.vector_env(...)`` makes envs for an
+  algorithm that runs its own RL (``ctx.track(env)`` counts one it built). The context counts every
+  environment step (a map job's ``env_steps``, the envs' counters); the algorithm does not report
+  them. ``ctx.remaining`` tells how many are left: plan the next unit to fit, since a run may
+  overshoot its budget by at most one unit of the algorithm's own work (one map job, one iteration),
+  and ``ctx.map`` runs only the jobs that fit (the others come back as ``None``).
 - ``state_dict()`` returns everything needed to continue exactly (population, archives, models,
   optimiser and random state: use the generator ``self.rng`` for all randomness, and seed any other
   generator (torch's, Python's ``random``) from ``self.run_seed`` or from ``self.rng``; both derive from
@@ -47,8 +51,9 @@ What an algorithm must do:
 - ``budget(task, scale, config)`` (optional classmethod): the run's budget of env steps, the scale's
   (:func:`cuco_bench.scales.budget`) unless the published method spends another (CuCo-NCU).
 - ``partial_steps = True`` (the population methods): the runner may checkpoint inside a step, between
-  the trainings of ``ctx.map``, and a resumed run replays that step from the state it started with,
-  getting the finished trainings back; so ``step()`` must depend on nothing but ``state_dict()``.
+  the jobs of ``ctx.map``, and a resumed run replays that step from the state it started with, getting
+  the finished jobs back (its map calls must be the same: same ``fn``, same jobs); so ``step()`` must
+  depend on nothing but ``state_dict()``.
 """
 
 from __future__ import annotations
@@ -66,13 +71,6 @@ class AlgoConfig(Settings):
     """Base of every algorithm's config: a dataclass whose fields each have a default (the paper value),
     with :meth:`~cuco_bench.settings.Settings.preset` overridden for the smaller scales and ``LIMITS`` /
     ``CHOICES`` giving the valid values (see :mod:`cuco_bench.settings`)."""
-
-
-def _map_key(jobs) -> str:
-    """A fingerprint of a map call's trainings (task, body, seed and config of each)."""
-    import json
-    text = json.dumps([[kw["task"], kw["body"], kw["seed"], kw["config"].to_dict()] for kw in jobs], sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def run_seed(task_world: str, algo: str, seed: int) -> int:
@@ -155,34 +153,50 @@ class Algorithm:
         return [int(s) for s in self.rng.integers(0, 2 ** 31 - 1, size=n)]
 
 
-class Context:
-    """What the runner lends an algorithm: the budget ledger, parallel controller training, envs.
+# ---------------------------------------------------------------------------------------- the context
+def job_key(fn, jobs) -> str:
+    """The fingerprint of one map call: ``fn``'s qualified name and every job's kwargs (as JSON; numpy
+    values as lists and numbers, a settings object by its ``to_dict()``). A step resumed from a mid-step
+    checkpoint must make the same call to get its finished jobs back."""
+    import json
+    name = f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
+    return hashlib.sha256(json.dumps([name, list(jobs)], sort_keys=True, default=_key_value).encode()).hexdigest()
 
-    Steps are counted from the envs themselves: ``map`` adds the ``env_steps`` its trainings' vector
-    envs counted, and envs made by ``vector_env`` are read at every :meth:`sync`.
-    """
 
-    def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0, device="cpu"):
-        from .registry import resolve_task
-        from .rl.device import resolve_device
-        self.task = resolve_task(task)
-        self.device = resolve_device(device)  # where the run's networks learn (simulation: the CPU)
+def _key_value(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    if callable(getattr(x, "to_dict", None)):
+        return x.to_dict()
+    raise TypeError(f"a map job's argument {x!r} ({type(x).__qualname__}) has no plain form: give jobs "
+                    "numbers, strings, lists, dicts, numpy arrays or settings objects")
+
+
+def _training_key(jobs) -> str:
+    """The fingerprint the trainings of a map call had before the map was generic (task, body, seed and
+    config of each): what the mid-step checkpoints written until then hold."""
+    import json
+    text = json.dumps([[kw["task"], kw["body"], kw["seed"], kw["config"].to_dict()] for kw in jobs], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class Ledger:
+    """The run's budget ledger: env steps spent against the budget, units of work done (one robot's
+    training, one iteration) and the largest of them (a run overshoots its budget by at most one)."""
+
+    def __init__(self, budget: int, spent: int = 0):
         self.budget = int(budget)
-        self.scale = scale
-        self._mapper = mapper  # callable(fn, list of kwargs) -> list of results, in order
-        self._spent_closed = int(spent)   # steps of finished work (map results, retired envs)
-        self._envs = []                   # live envs made through vector_env: (env, steps at adoption)
-        self.units = 0                    # units of work (trainings, iterations) done
-        self.largest_unit = 0             # env steps of the largest single unit: the allowed overshoot
-        self.chunk = 1                    # trainings handed to the mapper at a time (the runner: its workers)
-        self.on_chunk = None              # called between chunks of a map (the runner: a mid-step checkpoint)
-        self._maps = []                   # this step's map calls: [key, finished trainings as plain data]
-        self._replay = []                 # the same, from a mid-step checkpoint, for the step that resumes
+        self._closed = int(spent)   # steps of finished work (map jobs, retired envs)
+        self._envs = []             # live envs being counted: (env, its steps when adopted)
+        self.units = 0
+        self.largest_unit = 0
+        self.on_unit = None         # called after each unit is recorded (the runner: progress)
 
-    # ---- the ledger
     @property
     def spent(self) -> int:
-        return self._spent_closed + sum(e.env_steps - s0 for e, s0 in self._envs)
+        return self._closed + sum(e.env_steps - s0 for e, s0 in self._envs)
 
     @property
     def remaining(self) -> int:
@@ -192,21 +206,160 @@ class Context:
     def exhausted(self) -> bool:
         return self.spent >= self.budget
 
+    def fit(self, n: int, cost: int) -> int:
+        """How many of ``n`` jobs of at most ``cost`` env steps each the remaining budget covers (the
+        last one may go past it)."""
+        return min(max(math.ceil(self.remaining / cost), 0), n) if cost > 0 else n
+
+    def charge(self, steps: int) -> None:
+        """A finished job of ``steps`` env steps: counted, and one unit."""
+        self._closed += int(steps)
+        self.unit_done(steps)
+
     def unit_done(self, steps: int) -> None:
-        """Record one unit of work of ``steps`` env steps that did not go through :meth:`map` (the runner
-        calls it for a step that used :meth:`vector_env` envs)."""
+        """One unit of ``steps`` env steps done (steps already counted: a step of tracked envs)."""
         self.units += 1
         self.largest_unit = max(self.largest_unit, int(steps))
+        if self.on_unit is not None:
+            self.on_unit()
+
+    def track(self, env) -> None:
+        self._envs.append((env, env.env_steps))
 
     def retire(self, env) -> None:
-        """Stop tracking an env made by :meth:`vector_env` (its steps stay counted)."""
         for i, (e, s0) in enumerate(self._envs):
             if e is env:
-                self._spent_closed += e.env_steps - s0
+                self._closed += e.env_steps - s0
                 del self._envs[i]
                 return
 
-    # ---- simulation
+    def state_dict(self) -> dict:
+        """The ledger as a checkpoint keeps it (steps spent, units of work, the largest unit)."""
+        return {"spent": int(self.spent), "units": int(self.units), "largest_unit": int(self.largest_unit)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` (after the algorithm's own state, whose envs count from here on)."""
+        self._closed = int(state["spent"]) - sum(e.env_steps - s0 for e, s0 in self._envs)
+        self.units, self.largest_unit = int(state["units"]), int(state.get("largest_unit", 0))
+
+
+class WorkerMap:
+    """Runs ``fn(**job)`` for a list of jobs on the run's workers (``mapper``: the runner's executor, or
+    none: in this process), ``chunk`` jobs at a time, calling ``after_chunk(new results)`` after each
+    chunk and ``on_chunk()`` (the runner's mid-step checkpoint) between two."""
+
+    def __init__(self, mapper=None, chunk: int = 1):
+        self.mapper = mapper   # callable(fn, list of kwargs) -> list of results, in order
+        self.chunk = int(chunk)
+        self.on_chunk = None
+
+    def run(self, fn, jobs, after_chunk) -> None:
+        done = 0
+        while done < len(jobs):
+            part = jobs[done:done + self.chunk]
+            new = [fn(**kw) for kw in part] if self.mapper is None else self.mapper(fn, part)
+            done += len(part)
+            after_chunk(new)
+            if done < len(jobs) and self.on_chunk is not None:
+                self.on_chunk()
+
+
+class ReplayLog:
+    """What a mid-step checkpoint needs (algorithms with ``partial_steps``): the map calls of the step
+    running and the results they have finished; after a resume, the same from the checkpoint, handed
+    back to the replayed step's calls in order (:meth:`take`)."""
+
+    def __init__(self):
+        self._maps = []     # this step's map calls: [key, finished results]
+        self._replay = []   # a checkpoint's, for the step that resumes
+
+    def begin_step(self) -> None:
+        self._maps = []
+
+    def end_step(self) -> None:
+        if self._replay:
+            raise RuntimeError("the checkpoint's unfinished step made map calls its replay did not ask for "
+                               "(the algorithm's step is not a function of its state_dict)")
+
+    def take(self, key: str, aliases=()) -> list:
+        """The finished results the checkpoint holds for this map call (none if it holds no call), and
+        the call's entry opened in this step's log; a call of other jobs is an error."""
+        done = []
+        if self._replay:
+            stored_key, stored = self._replay.pop(0)
+            if stored_key != key and stored_key not in aliases:
+                raise RuntimeError("the checkpoint's unfinished step does not replay to the same map jobs "
+                                   "(the algorithm's step is not a function of its state_dict)")
+            done = list(stored)
+        self._maps.append([key, list(done)])
+        return done
+
+    def add(self, results) -> None:
+        """Results of the current map call, as they finish."""
+        self._maps[-1][1] += list(results)
+
+    def partial_state(self) -> dict:
+        """The results the current step has finished so far, per map call (a checkpoint's "partial")."""
+        return {"maps": [[k, list(results)] for k, results in self._maps]}
+
+    @property
+    def kept(self) -> int:
+        """How many finished results of the step a resumed checkpoint still holds for it."""
+        return sum(len(results) for _, results in self._replay)
+
+    def resume(self, state: dict) -> None:
+        """Give the next step the results a mid-step checkpoint's ``partial`` holds (``{}``: none)."""
+        self._replay = [[k, list(r)] for k, r in (state or {}).get("maps", [])]
+
+
+def _job_result(fn, result) -> dict:
+    """A map job's return value as the map hands it back (and a checkpoint keeps it): plain data, numpy
+    arrays as lists; a dict with an int ``env_steps``, else the job is a bug."""
+    from .rl.controller import plain_data
+    if not isinstance(result, dict) or not isinstance(result.get("env_steps"), (int, np.integer)) \
+            or isinstance(result.get("env_steps"), bool):
+        raise TypeError(f"map job {getattr(fn, '__qualname__', fn)!r} returned {type(result).__qualname__}"
+                        f"{'' if not isinstance(result, dict) else ' without an int env_steps'}: a map job returns "
+                        "a dict of plain data with an int 'env_steps' (the env steps it took)")
+    return plain_data(result)
+
+
+class Context:
+    """What the runner lends an algorithm: one facade over the budget :class:`Ledger` (``remaining``,
+    ``exhausted``), the :class:`WorkerMap` (:meth:`map`, :meth:`train`) and envs whose steps count
+    (:meth:`vector_env`, :meth:`track`). The runner also keeps the step's :class:`ReplayLog` here.
+
+    Steps are counted from the envs themselves: a map job reports its ``env_steps``, and envs made by
+    ``vector_env`` or given to ``track`` are read whenever the ledger is."""
+
+    def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0, device="cpu"):
+        from .registry import resolve_task
+        from .rl.device import resolve_device
+        self.task = resolve_task(task)
+        self.device = resolve_device(device)  # where the run's networks learn (simulation: the CPU)
+        self.scale = scale
+        self.ledger = Ledger(budget, spent)
+        self.workers = WorkerMap(mapper)
+        self.replay = ReplayLog()
+
+    # ---- the budget
+    @property
+    def budget(self) -> int:
+        return self.ledger.budget
+
+    @property
+    def spent(self) -> int:
+        return self.ledger.spent
+
+    @property
+    def remaining(self) -> int:
+        return self.ledger.remaining
+
+    @property
+    def exhausted(self) -> bool:
+        return self.ledger.exhausted
+
+    # ---- envs
     def vector_env(self, bodies, **kwargs):
         """A :class:`~cuco_bench.envs.VoxelVectorEnv` of the run's task whose steps count."""
         from .envs import VoxelVectorEnv
@@ -215,81 +368,57 @@ class Context:
     def track(self, env):
         """Count the steps of an env the algorithm built itself (it must keep an ``env_steps`` counter,
         as the project's envs do); returns the env."""
-        self._envs.append((env, env.env_steps))
+        self.ledger.track(env)
         return env
 
-    def map(self, bodies, seeds, controller_config) -> list:
-        """Train one controller per body (PPO, ``controller_config``) in parallel; returns the
-        :class:`~cuco_bench.rl.controller.ControllerResult` of each, in order, or ``None`` for the
-        bodies the remaining budget does not cover (at most one training past the budget).
+    def retire(self, env) -> None:
+        """Stop tracking an env made by :meth:`vector_env` (its steps stay counted)."""
+        self.ledger.retire(env)
 
-        The trainings go to the mapper ``chunk`` at a time; after each chunk but the last,
-        ``on_chunk()`` (the runner's mid-step checkpoint) may save :meth:`partial_state`. A step
-        resumed from such a checkpoint replays to this call and gets the trainings it had finished
-        back instead of running them again (:meth:`resume_partial`)."""
-        from .rl.controller import ControllerResult, train_controller
-        unit = controller_config.num_updates * controller_config.batch_size
-        fit = max(math.ceil(self.remaining / unit), 0) if unit > 0 else len(bodies)
-        todo = list(range(min(fit, len(bodies))))
-        jobs = [dict(task=self.task.world, body=np.asarray(bodies[i]).tolist(), config=controller_config,
-                     seed=int(seeds[i]), device=str(self.device)) for i in todo]
-        key = _map_key(jobs)
-        done = []
-        if self._replay:  # the step was checkpointed inside this call: its finished trainings come back
-            stored_key, stored = self._replay.pop(0)
-            if stored_key != key:
-                raise ValueError("the checkpoint's unfinished step does not replay to the same trainings "
-                                 "(the algorithm's step is not a function of its state_dict)")
-            done = [ControllerResult.from_dict(d) for d in stored]
-        entry = [key, [r.to_dict() for r in done]]
-        self._maps.append(entry)
+    # ---- the workers
+    def map(self, fn, jobs, cost) -> list:
+        """``fn(**job)`` for each job of ``jobs`` (a list of kwargs dicts), in the runner's workers
+        (processes or Ray tasks); returns each job's result in order, or ``None`` for the jobs the
+        remaining budget does not cover (at most one job past the budget).
+
+        ``fn``: a picklable top-level function returning plain data, a dict with an int ``env_steps``
+        (the env steps it took, counted in the budget); numbers, strings, lists, dicts and tensors come
+        back as they are, numpy arrays as lists (what a checkpoint keeps). ``cost``: the most env steps
+        one job can take. Each finished job is one unit of the run's work. A step checkpointed while
+        its map ran replays to the same call (the same ``fn`` and jobs) and gets the finished jobs back
+        instead of running them again."""
+        return self._map(fn, jobs, cost)
+
+    def _map(self, fn, jobs, cost, aliases=()) -> list:
+        if not callable(fn):
+            raise TypeError("ctx.map(fn, jobs, cost) takes a top-level function first; to train one "
+                            "controller per body with PPO, use ctx.train(bodies, seeds, controller_config)")
+        jobs = list(jobs)
+        todo = jobs[:self.ledger.fit(len(jobs), int(cost))]
+        done = [_job_result(fn, r) for r in self.replay.take(job_key(fn, todo), aliases)]
+        for r in done:  # finished before the checkpoint: counted again, as the ledger is the step's start
+            self.ledger.charge(int(r["env_steps"]))
         results = list(done)
-        while len(results) < len(jobs):
-            part = jobs[len(results):len(results) + self.chunk]
-            new = [train_controller(**kw) for kw in part] if self._mapper is None else self._mapper(train_controller, part)
-            results += new
-            entry[1] += [r.to_dict() for r in new]
-            if len(results) < len(jobs) and self.on_chunk is not None:
-                self.on_chunk()
-        out = [None] * len(bodies)
-        for i, r in zip(todo, results):
-            self._spent_closed += int(r.env_steps)
-            self.units += 1
-            self.largest_unit = max(self.largest_unit, int(r.env_steps))
-            out[i] = r
-        return out
 
-    # ---- the ledger in a checkpoint
-    def state_dict(self) -> dict:
-        """The ledger (steps spent, units of work, the largest unit), as a checkpoint keeps it."""
-        return {"spent": int(self.spent), "units": int(self.units), "largest_unit": int(self.largest_unit)}
+        def finished(new):
+            new = [_job_result(fn, r) for r in new]
+            results.extend(new)
+            self.replay.add(new)
+            for r in new:
+                self.ledger.charge(int(r["env_steps"]))
 
-    def load_state_dict(self, state: dict) -> None:
-        """Restore the ledger of :meth:`state_dict` (after the algorithm's own state, whose envs it
-        counts from here on), and the trainings of a step checkpointed while it ran (``partial``)."""
-        self._spent_closed = int(state["spent"]) - sum(e.env_steps - s0 for e, s0 in self._envs)
-        self.units, self.largest_unit = int(state["units"]), int(state.get("largest_unit", 0))
-        self.resume_partial(state.get("partial") or {})
+        self.workers.run(fn, todo[len(done):], finished)
+        return results + [None] * (len(jobs) - len(todo))
 
-    # ---- a step checkpointed while it runs (the runner's, for algorithms with partial_steps = True)
-    def begin_step(self) -> None:
-        """A new step starts: forget the previous step's trainings."""
-        self._maps = []
-
-    def end_step(self) -> None:
-        if self._replay:
-            raise ValueError("the checkpoint's unfinished step made trainings its replay did not ask for "
-                             "(the algorithm's step is not a function of its state_dict)")
-
-    def partial_state(self) -> dict:
-        """The trainings the current step has finished so far (plain data), per :meth:`map` call."""
-        return {"maps": [[k, list(results)] for k, results in self._maps]}
-
-    @property
-    def kept_trainings(self) -> int:
-        """How many finished trainings of the current step a mid-step checkpoint gave back (0 if none)."""
-        return sum(len(results) for _, results in self._replay)
-
-    def resume_partial(self, state: dict) -> None:
-        """Give the next step the trainings a mid-step checkpoint holds (see :meth:`map`)."""
-        self._replay = [[k, list(r)] for k, r in state.get("maps", [])]
+    def train(self, bodies, seeds, controller_config) -> list:
+        """Train one controller per body with PPO (``controller_config``, a
+        :class:`~cuco_bench.rl.controller.ControllerConfig`) through :meth:`map`; returns each body's
+        :class:`~cuco_bench.rl.controller.ControllerResult`, or ``None`` for the bodies the remaining
+        budget does not cover (at most one training past the budget)."""
+        from .rl.controller import ControllerResult, train_job
+        jobs = [dict(task=self.task.world, body=np.asarray(b).tolist(), config=controller_config, seed=int(s),
+                     device=str(self.device)) for b, s in zip(bodies, seeds)]
+        cost = controller_config.num_updates * controller_config.batch_size
+        fit = self.ledger.fit(len(jobs), cost)
+        results = self._map(train_job, jobs, cost, aliases=(_training_key(jobs[:fit]),))
+        return [None if r is None else ControllerResult.from_dict(r) for r in results]

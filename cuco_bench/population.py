@@ -49,7 +49,7 @@ class PopulationConfig(AlgoConfig):
 
 class PopulationAlgorithm(Algorithm):
     """A population method as ask -> evaluate -> tell (evosax's shape): :meth:`ask` proposes the bodies to
-    train next, the base trains them (:meth:`evaluate`, through the runner's map), :meth:`tell` learns from
+    train next, the base trains them (:meth:`evaluate`, ``ctx.train`` through the runner's map), :meth:`tell` learns from
     their results. The base keeps what every population method has and restores it: the generator, the
     bodies seen (:meth:`draw_unique` and any ``self.seen.add``), the best robot and the count of robots
     evaluated; a subclass adds its own state with :meth:`algo_state` / :meth:`load_algo_state`."""
@@ -120,8 +120,8 @@ class PopulationAlgorithm(Algorithm):
 
     def evaluate(self, bodies) -> list:
         """Train a controller for each body (in parallel); ``None`` where the budget ran out."""
-        results = self.ctx.map([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)),
-                               self.controller_config())
+        results = self.ctx.train([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)),
+                                 self.controller_config())
         for r in results:
             if r is not None:
                 self.evaluated += 1

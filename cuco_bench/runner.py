@@ -239,7 +239,7 @@ class LogFile(Reporter):
 
     def start(self, run):
         if run.resumed_at is not None:
-            kept = run.ctx.kept_trainings  # a checkpoint inside a step: the trainings it had finished
+            kept = run.ctx.replay.kept  # a checkpoint inside a step: the trainings it had finished
             step = f"; {kept} training{'s' if kept != 1 else ''} of step {run.resumed_at + 1} kept" if kept else ""
             self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps{step})")
         else:
@@ -280,18 +280,18 @@ class Checkpoints(Reporter):
     def before_step(self, run):
         if not run.algo.partial_steps:
             return
-        at_start = {"algo": copy.deepcopy(run.algo.state_dict()), **run.ctx.state_dict(), "step": run.step,
+        at_start = {"algo": copy.deepcopy(run.algo.state_dict()), **run.ctx.ledger.state_dict(), "step": run.step,
                     "n_rows": len(run.rows)}
 
         def mid_step():
-            return {**at_start, "wall_time": run.wall_time(), "partial": run.ctx.partial_state()}
+            return {**at_start, "wall_time": run.wall_time(), "partial": run.ctx.replay.partial_state()}
 
         def between_trainings():
             if self._due():
                 self._save(run, at_start["step"], mid_step())
             else:
                 self.unsaved = (at_start["step"], mid_step)
-        run.ctx.on_chunk = between_trainings
+        run.ctx.workers.on_chunk = between_trainings
 
     def step(self, run, row):
         if self._due() or run.done:
@@ -365,7 +365,7 @@ class JobRun:
 
     def checkpoint(self) -> dict:
         """What a checkpoint after the current step holds."""
-        return {"algo": self.algo.state_dict(), **self.ctx.state_dict(), "step": self.step,
+        return {"algo": self.algo.state_dict(), **self.ctx.ledger.state_dict(), "step": self.step,
                 "wall_time": self.wall_time(), "n_rows": len(self.rows)}
 
     # ---- open
@@ -388,7 +388,7 @@ class JobRun:
         # the population's trainings: in this process, or over the job's workers (processes or Ray tasks)
         self.executor = make_executor(job.executor if job.workers > 1 else "local", job.workers)
         self.ctx = Context(self.task, self.budget, job.scale, mapper=self.executor, device=job.device)
-        self.ctx.chunk = max(1, int(job.workers))
+        self.ctx.workers.chunk = max(1, int(job.workers))
         self.algo = self.cls(self.task, cfg, job.seed, self.ctx)  # before any file is written
         if state == "new":  # (a run started over with --restart: what it had done goes)
             for stale in (rd.progress_path, rd.summary_path):
@@ -401,7 +401,8 @@ class JobRun:
                                                 required=True)
             if payload is not None:
                 self.algo.load_state_dict(payload["algo"])
-                self.ctx.load_state_dict(payload)
+                self.ctx.ledger.load_state_dict(payload)
+                self.ctx.replay.resume(payload.get("partial") or {})
                 self.step, wall0 = payload["step"], payload["wall_time"]
                 self.rows = self._rows_of(payload)
                 self.resumed_at = self.step
@@ -421,24 +422,24 @@ class JobRun:
 
     # ---- loop
     def loop(self) -> None:
-        ctx, algo = self.ctx, self.algo
+        ctx, algo, ledger = self.ctx, self.algo, self.ctx.ledger
         idle = 0  # steps in a row that spent no env step: a run that can never finish
         while not self.done and not self.paused:
-            s0, u0 = ctx.spent, ctx.units
-            ctx.begin_step()
+            s0, u0 = ledger.spent, ledger.units
+            ctx.replay.begin_step()
             self.emit("before_step")
             rec = algo.step()
-            ctx.end_step()
+            ctx.replay.end_step()
             self.step += 1
             idle = idle + 1 if ctx.spent == s0 else 0
-            if ctx.units == u0 and ctx.spent > s0:  # a step of its own envs (an iteration) is one unit
-                ctx.unit_done(ctx.spent - s0)
+            if ledger.units == u0 and ledger.spent > s0:  # a step of its own envs (an iteration) is one unit
+                ledger.unit_done(ledger.spent - s0)
             wall = time.perf_counter() - self.started
             # the step's rate over its whole wall time: a step resumed from a checkpoint inside it
             # began before the resumption (the checkpoint's wall time holds its earlier part)
             step_wall = wall - (float(self.rows[-1]["wall_time"]) if self.rows else 0.0)
             row = {"step": self.step, "env_steps": ctx.spent, "wall_time": round(wall, 3),
-                   "steps_per_s": (ctx.spent - s0) / max(step_wall, 1e-9), "units": ctx.units}
+                   "steps_per_s": (ctx.spent - s0) / max(step_wall, 1e-9), "units": ledger.units}
             row.update({k: v for k, v in rec.items() if k not in row})
             self.rows.append(row)
             self.emit("step", row)
@@ -461,7 +462,7 @@ class JobRun:
                    "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
                    "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
                    "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),
-                   "units": ctx.units, "largest_unit": ctx.largest_unit, "steps": self.step,
+                   "units": ctx.ledger.units, "largest_unit": ctx.ledger.largest_unit, "steps": self.step,
                    "wall_time": self.wall_time(),
                    "best_body": None if body is None else np.asarray(body).tolist()}
         summary.update(self.algo.summary())  # what an algorithm keeps beside its final score

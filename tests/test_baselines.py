@@ -39,7 +39,7 @@ class SurrogateContext:
     def exhausted(self):
         return self.spent >= self.budget
 
-    def map(self, bodies, seeds, cfg):
+    def train(self, bodies, seeds, cfg):
         out = []
         for b in bodies:
             if self.exhausted:

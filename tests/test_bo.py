@@ -136,7 +136,7 @@ def test_an_invalid_rounded_body_is_scored_minus_10_without_a_training(monkeypat
     n_trained = len(ctx.bodies)
     rec = algo.step()
     trained = [b.tolist() for b in ctx.bodies[n_trained:]]
-    assert trained == [good[0].tolist(), good[1].tolist()]     # ctx.map never saw the invalid body
+    assert trained == [good[0].tolist(), good[1].tolist()]     # ctx.train never saw the invalid body
     assert [b.tolist() for b in algo.bodies[-3:]] == [good[0].tolist(), invalid.tolist(), good[1].tolist()]
     assert algo.scores[-3:] == [match(good[0]), -10.0, match(good[1])]
     assert rec["invalid"] == 1 and rec["data"] == 15 and len(rec["scores"]) == 2

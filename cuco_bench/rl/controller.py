@@ -172,6 +172,12 @@ def train_controller(task, body, config: ControllerConfig | None = None, seed: i
                             timings=plain_data(ppo.timings.as_dict()))
 
 
+def train_job(task, body, config: ControllerConfig, seed: int = 0, device="cpu") -> dict:
+    """One robot's training as a job of the runner's map (``ctx.map``): :func:`train_controller`'s
+    :class:`ControllerResult` as plain data (its ``env_steps`` what the budget counts)."""
+    return train_controller(task=task, body=body, config=config, seed=seed, device=device).to_dict()
+
+
 CONTROLLER_FORMAT = "cuco-bench-controller/1"
 
 
