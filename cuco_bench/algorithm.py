@@ -50,6 +50,10 @@ What an algorithm must do:
   on its presets, a run directory of its own, and the same random draws as the plain name's seed.
 - ``budget(task, scale, config)`` (optional classmethod): the run's budget of env steps, the scale's
   (:func:`cuco_bench.scales.budget`) unless the published method spends another (CuCo-NCU).
+- ``work_unit(task, scale, config)`` (optional classmethod): a :class:`WorkUnit`, the env steps of
+  one unit of work and the units of one step (the population methods: one robot's training,
+  ``pop_size`` per generation; CuCo: one iteration); the runner refuses up front settings whose unit
+  or step the budget cannot hold.
 - ``partial_steps = True`` (the population methods): the runner may checkpoint inside a step, between
   the jobs of ``ctx.map``, and a resumed run replays that step from the state it started with, getting
   the finished jobs back (its map calls must be the same: same ``fn``, same jobs); so ``step()`` must
@@ -65,6 +69,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from .settings import Settings
+
+@dataclass(frozen=True)
+class WorkUnit:
+    """The size of an algorithm's work, as it declares it (:meth:`Algorithm.work_unit`): each unit (one
+    robot's training, one iteration) takes at most ``steps`` env steps, and a step of the algorithm
+    (a generation) is ``per_step`` units; ``unit`` and ``step`` name them in messages."""
+
+    steps: int
+    per_step: int = 1
+    unit: str = "unit"
+    step: str = "step"
+
 
 @dataclass
 class AlgoConfig(Settings):
@@ -124,6 +140,13 @@ class Algorithm:
         algorithm (:func:`cuco_bench.scales.budget`)."""
         from .scales import budget
         return budget(task, scale)
+
+    @classmethod
+    def work_unit(cls, task, scale: str, config) -> WorkUnit | None:
+        """How big a unit of this algorithm's work is with ``config`` (None: not known before it runs).
+        The runner refuses up front a run whose one unit is larger than its whole budget, or whose
+        budget covers less than half of one step's units."""
+        return None
 
     def step(self) -> dict:
         raise NotImplementedError

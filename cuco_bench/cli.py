@@ -7,6 +7,8 @@ import argparse
 import json
 import sys
 
+from .errors import UserError
+
 DEVICE_HELP = ("where the networks learn and act: auto (a GPU if torch sees one), cpu (default) or "
                "cuda[:N]; the simulator always runs on the CPU")
 
@@ -102,7 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="pause each run once it has done this many steps (CuCo: PPO iterations; population "
                          "methods: generations), checkpointed and unfinished: a later --resume without it "
                          "continues the same run (default 0: run to the end of the budget)")
-    ru.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ru.add_argument("--no-progress", action="store_true",
+                    help="no progress bars: a line per job when a unit of its work (a robot trained, an iteration) "
+                         "is done, at most every 30 s (cuco_bench.runner.PROGRESS_LINE_INTERVAL_S)")
     ru.add_argument("--log", default="", metavar="FILE",
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
     ru.set_defaults(func=cmd_run)
@@ -165,7 +169,7 @@ def parse_sets(items) -> dict:
     out = {}
     for kv in items or []:
         if "=" not in kv:
-            raise ValueError(f"--set needs key=value, got {kv!r}")
+            raise UserError(f"--set needs key=value, got {kv!r}")
         k, v = kv.split("=", 1)
         out[k.strip()] = v.strip()
     return out
@@ -286,14 +290,14 @@ def cmd_run(args) -> int:
     from .runner import default_workers, job_config, parse_seeds, plan_jobs, run_jobs
 
     if args.executor not in ("local", "ray"):
-        raise ValueError(f"unknown executor {args.executor!r}; valid executors: local, ray")
+        raise UserError(f"unknown executor {args.executor!r}; valid executors: local, ray")
     if args.jobs < 1:
-        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+        raise UserError(f"--jobs must be at least 1, got {args.jobs}")
     if args.executor == "ray":
         try:
             import ray  # noqa: F401
         except ImportError:
-            raise ValueError("--executor ray needs Ray: pip install 'cuco-bench[ray]'") from None
+            raise UserError("--executor ray needs Ray: pip install 'cuco-bench[ray]'") from None
     workers = args.workers if args.workers is not None else default_workers(args.jobs)
     jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
@@ -310,6 +314,8 @@ def cmd_run(args) -> int:
             line += f", final score {o['final_score']:.4f}"
         if "message" in o:
             line += f": {o['message']}"
+        if o.get("traceback"):  # a bug, not a mistake of the user's: its traceback, then the line naming the run
+            print(o["traceback"].rstrip(), file=sys.stderr, flush=True)
         print(line, flush=True)
         bad += o["status"] not in ("finished", "skipped (finished)") and not o["status"].startswith("paused")
     return 1 if bad else 0
@@ -445,8 +451,13 @@ def main(argv=None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 0
-    except ValueError as exc:  # bad input: one line naming the value and what would be valid
+    except UserError as exc:  # bad input: one line naming the value and what would be valid
         print(f"cuco-bench: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        if args.command == "run":  # every check of run's input raises UserError: any other is a bug
+            raise
+        print(f"cuco-bench: error: {exc}", file=sys.stderr)  # (the other commands' checks: not yet UserError)
         return 2
     except (KeyboardInterrupt, Stopped):
         hint = " (unfinished runs continue from their last checkpoint with the same command and --resume)" \

@@ -20,6 +20,8 @@ from __future__ import annotations
 import contextlib
 import os
 
+from .errors import UserError
+
 
 class Stopped(BaseException):
     """A runner or worker told to stop (Ctrl-C, SIGTERM): not an ``Exception``, so it unwinds
@@ -322,5 +324,5 @@ def make_executor(kind: str = "local", workers: int = 1) -> Executor:
     if kind == "ray":
         return Ray()
     if kind != "local":
-        raise ValueError(f"unknown executor {kind!r}; valid executors: local, ray")
+        raise UserError(f"unknown executor {kind!r}; valid executors: local, ray")
     return Inline() if int(workers) <= 1 else ProcessPool(workers)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithm import AlgoConfig, Algorithm
+from .algorithm import AlgoConfig, Algorithm, WorkUnit
 from .bodies import MAX_TRIES, body_hash, sample_body
 from .rl.controller import ControllerResult, MLPController, controller_config
 from .rl.gae import TIME_LIMITS
@@ -63,6 +63,13 @@ class PopulationAlgorithm(Algorithm):
         self.best_result = None
         self.evaluated = 0
         self.seen: set = set()   # body_hash of every body this run drew or proposed
+
+    @classmethod
+    def work_unit(cls, task, scale, config):
+        """One robot's PPO training (its updates x batch), ``pop_size`` robots a generation."""
+        ppo = config.ppo() if callable(getattr(config, "ppo", None)) else controller_config(scale)
+        return WorkUnit(ppo.num_updates * ppo.batch_size, int(getattr(config, "pop_size", 1)),
+                        "robot's training", "generation")
 
     # ---- what a population method writes
     def ask(self) -> list:

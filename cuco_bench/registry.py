@@ -13,6 +13,8 @@ import re
 from functools import lru_cache
 from importlib.metadata import entry_points
 
+from .errors import UserError
+
 IN_REPO_TASKS = {
     "walker": "tasks.walker:Walker",
     "pusher": "tasks.pusher:Pusher",
@@ -87,13 +89,13 @@ def resolve_task(name):
     flat = {k.replace("_", "").lower(): k for k in specs}  # walker, platformjumper, ...
     short = flat.get(key.replace("-", "").replace("_", "").lower())
     if short is None:
-        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(specs)}")
+        raise UserError(f"unknown task {name!r}; valid tasks: {', '.join(specs)}")
     cls = _load(specs[short])
     if version is not None:
         own = re.search(r"-v(\d+)$", str(getattr(cls, "world", "")))
         if own is None or int(own.group(1)) != version:
-            raise ValueError(f"unknown version of task {short} in {name!r}: its version is "
-                             f"{getattr(cls, 'world', short)!r} (or give {short!r})")
+            raise UserError(f"unknown version of task {short} in {name!r}: its version is "
+                            f"{getattr(cls, 'world', short)!r} (or give {short!r})")
     return cls
 
 
@@ -131,7 +133,7 @@ def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
     cfg_base = base.Config
     unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
     if unknown:
-        raise ValueError(f"{name}: {cfg_base.__name__} has no setting {', '.join(unknown)}")
+        raise UserError(f"{name}: {cfg_base.__name__} has no setting {', '.join(unknown)}")
 
     @dataclass
     class Config(cfg_base):
@@ -160,7 +162,7 @@ def resolve_algorithm(name):
     specs = algorithm_specs()
     norm = {k.replace("_", "-"): k for k in specs}
     if key.replace("_", "-") not in norm:
-        raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(specs)}")
+        raise UserError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(specs)}")
     k = norm[key.replace("_", "-")]
     cls = _load(specs[k])
     cls.name = k
@@ -169,7 +171,7 @@ def resolve_algorithm(name):
     variants = getattr(cls, "variants", {}) or {}
     if variant not in variants:
         valid = ", ".join(f"{k}+{v}" for v in variants) or "none"
-        raise ValueError(f"unknown variant {variant!r} of {k} in {name!r}; its variants: {valid}")
+        raise UserError(f"unknown variant {variant!r} of {k} in {name!r}; its variants: {valid}")
     full = f"{k}+{variant}"
     if (cls, full) not in _VARIANT_CLASSES:
         _VARIANT_CLASSES[cls, full] = with_settings(

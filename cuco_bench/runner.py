@@ -11,6 +11,7 @@ own (a checkpoint carries its run's identity); ``--restart`` starts unfinished r
 from __future__ import annotations
 
 import copy
+import math
 import os
 import re
 import time
@@ -21,12 +22,18 @@ from pathlib import Path
 import numpy as np
 
 from .algorithm import Context
+from .errors import UserError
 from .registry import resolve_algorithm, resolve_task, short_name
 from .scales import check_scale
 from .executors import Stopped, holding_stops, make_executor
 from .store import LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json, run_dir, run_identity
 
 TEST_EPISODES = 5
+# with --no-progress, a job prints a line of progress after a unit of its work (a robot trained, an
+# iteration) at most this often (seconds): what shows a long wait is moving, without a flood of lines
+PROGRESS_LINE_INTERVAL_S = 30.0
+# a run whose budget covers less than this share of one step's units (a generation's robots) is refused
+MIN_STEP_SHARE = 0.5
 
 
 @dataclass
@@ -62,10 +69,10 @@ def parse_seeds(text: str) -> list[int]:
         part = part.strip()
         m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
         if not m:
-            raise ValueError(f"bad --seeds {text!r}: use a seed (3), a range (0-6) or a list (0,2,5)")
+            raise UserError(f"bad --seeds {text!r}: use a seed (3), a range (0-6) or a list (0,2,5)")
         a, b = int(m.group(1)), int(m.group(2) or m.group(1))
         if b < a:
-            raise ValueError(f"bad --seeds {text!r}: the range {part} runs backwards")
+            raise UserError(f"bad --seeds {text!r}: the range {part} runs backwards")
         seeds.update(range(a, b + 1))
     return sorted(seeds)
 
@@ -80,22 +87,22 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     check_scale(scale)
     algos, tasks = [a for a in algos if str(a).strip()], [t for t in tasks if str(t).strip()]
     if not algos:
-        raise ValueError("no algorithm given (--algo); see 'cuco-bench algorithms'")
+        raise UserError("no algorithm given (--algo); see 'cuco-bench algorithms'")
     if not tasks:
-        raise ValueError("no task given (--task); see 'cuco-bench tasks'")
+        raise UserError("no task given (--task); see 'cuco-bench tasks'")
     if not seeds:
-        raise ValueError("no seed given (--seeds)")
+        raise UserError("no seed given (--seeds)")
     if int(workers) < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
+        raise UserError(f"--workers must be at least 1, got {workers}")
     from .rl.device import resolve_device
     device = str(resolve_device(device))  # "auto" decided here, once for every job; a bad name refused
     ci = float(checkpoint_interval)
     if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
-        raise ValueError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
+        raise UserError(f"--checkpoint-interval must be a number of seconds >= 0, got {checkpoint_interval}")
     if resume and restart:
-        raise ValueError("give --resume (continue unfinished runs) or --restart (start them over), not both")
+        raise UserError("give --resume (continue unfinished runs) or --restart (start them over), not both")
     if int(stop_after) < 0:
-        raise ValueError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
+        raise UserError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
     if log:  # a log that cannot be a file is refused now, not when the first job has started
         from .sim.render import check_output_file
         check_output_file(log, "--log")
@@ -106,6 +113,10 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         if cls not in classes:
             classes.append(cls)
     names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
+    for cls in classes:  # settings whose one unit or step the budget cannot hold: refused before anything runs
+        cfg = cls.Config.preset(scale).with_overrides(overrides or {})
+        for name in names:
+            check_work_fits(cls, resolve_task(name), scale, cfg, overrides or {})
     jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
                 ci, executor, str(log or ""), device, int(stop_after), bool(restart))
             for seed in seeds for t in names for cls in classes]
@@ -113,9 +124,31 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         try:
             check_run_dir(job, job_config(job))
         except OSError as exc:  # a name too long, no permission, ...: the run directory cannot be used
-            raise ValueError(f"--results {str(results)!r} cannot hold run {job.key}: {exc.strerror or exc} "
-                             f"({str(job.path)!r})") from None
+            raise UserError(f"--results {str(results)!r} cannot hold run {job.key}: {exc.strerror or exc} "
+                            f"({str(job.path)!r})") from None
     return jobs
+
+
+def check_work_fits(cls, task, scale: str, config, overrides: dict) -> None:
+    """``UserError`` if the algorithm's declared unit of work (``Algorithm.work_unit``) is larger than the
+    run's whole budget, or if the budget covers less than :data:`MIN_STEP_SHARE` of one step's units (a
+    generation whose robots it cannot train): such a run would overshoot its budget many times over, or
+    end without one step of the algorithm, after hours."""
+    unit = cls.work_unit(task, scale, config)
+    if unit is None or unit.steps <= 0:
+        return
+    budget = job_budget(cls, task, scale, config)
+    where = f"{cls.name} on {short_name(task.__name__)} at scale {scale!r}"
+    sets = f" (--set {_fmt_sets(overrides)})" if overrides else ""
+    if unit.steps > budget:
+        raise UserError(f"{where}: one {unit.unit} takes up to {unit.steps:,} env steps, {unit.steps / budget:,.0f}x "
+                        f"the run's whole budget of {budget:,}{sets}; give settings with a smaller {unit.unit}, "
+                        "or a larger --scale")
+    fit = math.ceil(budget / unit.steps)
+    if fit < MIN_STEP_SHARE * unit.per_step:
+        raise UserError(f"{where}: one {unit.step} is {unit.per_step:,} x one {unit.unit} of up to {unit.steps:,} "
+                        f"env steps, and the run's whole budget of {budget:,} covers {fit:,} of them, less than half "
+                        f"a {unit.step}{sets}; give settings with a smaller {unit.step}, or a larger --scale")
 
 
 def job_budget(cls, task, scale: str, config) -> int:
@@ -125,7 +158,7 @@ def job_budget(cls, task, scale: str, config) -> int:
 
 
 def job_config(job: Job) -> dict:
-    """What a job runs, as its config.json records it (raises ValueError on a bad setting)."""
+    """What a job runs, as its config.json records it (raises UserError on a bad setting)."""
     cls = resolve_algorithm(job.algo)
     task = resolve_task(job.task)
     cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
@@ -137,7 +170,7 @@ def job_config(job: Job) -> dict:
 def check_run_dir(job: Job, config: dict) -> str:
     """What to do with the job's run directory: "new" (absent, or started but with no step done: it may
     be replaced; or, with ``job.restart``, unfinished: it is started over), "finished" (skip it), or
-    "resume"; ValueError when it holds a run of other settings, an unfinished run without ``--resume``,
+    "resume"; UserError when it holds a run of other settings, an unfinished run without ``--resume``,
     damaged files, or progress and checkpoints without the config.json that says whose they are."""
     rd = RunDir(job.path)
     if not rd.config_path.exists():
@@ -145,20 +178,20 @@ def check_run_dir(job: Job, config: dict) -> str:
                                          ("summary.json", rd.summary_path.exists()),
                                          ("checkpoints", bool(rd.checkpoints()))) if there]
         if left and not job.restart:
-            raise ValueError(f"run {rd.path} holds {' and '.join(left)} but no config.json, so which run they "
-                             "belong to is unknown: restore its config.json (e.g. from git) to resume it, or "
-                             f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})")
+            raise UserError(f"run {rd.path} holds {' and '.join(left)} but no config.json, so which run they "
+                            "belong to is unknown: restore its config.json (e.g. from git) to resume it, or "
+                            f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})")
         return "new"
     try:
         old = read_json(rd.config_path, "run config")
     except ValueError as exc:
-        raise ValueError(f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start "
-                         "it again") from None
+        raise UserError(f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start "
+                        "it again") from None
     if rd.summary_path.exists():
         try:
             read_json(rd.summary_path, "run summary")
         except ValueError as exc:
-            raise ValueError(f"{exc}; restore it (e.g. from git), or delete it to resume the run") from None
+            raise UserError(f"{exc}; restore it (e.g. from git), or delete it to resume the run") from None
     started = bool(rd.read_progress()) or bool(rd.checkpoints()) or rd.summary_path.exists()
     if not started:
         return "new"
@@ -171,13 +204,13 @@ def check_run_dir(job: Job, config: dict) -> str:
         keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)] if "algo_config" in differs else []
         what = ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys) or \
             f"budget {old.get('budget')} there, {config['budget']} now"
-        raise ValueError(f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
-                         f"({what}); use the same --scale and --set, another --results, or delete that directory")
+        raise UserError(f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
+                        f"({what}); use the same --scale and --set, another --results, or delete that directory")
     if rd.is_finished():
         return "finished"
     if not job.resume:
-        raise ValueError(f"run {rd.path} exists but is unfinished: resume it with --resume, start it over with "
-                         "--restart, or delete it")
+        raise UserError(f"run {rd.path} exists but is unfinished: resume it with --resume, start it over with "
+                        "--restart, or delete it")
     return "resume"
 
 
@@ -195,16 +228,27 @@ def _progress_text(row: dict, budget: int) -> str:
 class Reporter:
     """An observer of one run (as neat-python's reporters): the runner calls each hook of each of its
     reporters, in order. Progress rows, the log file, checkpoints and the progress bars are reporters;
-    a user's own (e.g. a tracker) is one more. ``run`` is the :class:`JobRun`."""
+    a user's own (e.g. a tracker) is one more. Each hook gets ``run`` (the :class:`JobRun`) and the
+    run's news as plain values, which are all a reporter needs."""
 
-    def start(self, run) -> None:
-        """The run begins or resumes (``run.resumed_at``: the step it resumes after, or None)."""
+    def start(self, run, info: dict) -> None:
+        """The run begins or resumes. ``info``: ``job`` (its key, task/algo/seed-N), ``scale``, ``budget``
+        and ``spent`` (env steps), ``units`` (of work done), ``resumed_at`` (the step it resumes after,
+        or None for a fresh start) and ``kept`` (the finished map jobs, e.g. trained robots, of the next
+        step that a checkpoint inside that step gave back: 0 if none)."""
 
     def before_step(self, run) -> None:
         """A step is about to run."""
 
+    def unit(self, run, info: dict) -> None:
+        """A unit of work is done: one map job (a robot trained) inside a step, or a step of the
+        algorithm's own envs (a CuCo iteration). ``info``: ``step`` (the step it belongs to), ``units``,
+        ``spent`` and ``budget``. A population's generation is many units: this is what moves while it
+        runs."""
+
     def step(self, run, row: dict) -> None:
-        """A step has run; ``row`` is its progress row (already in ``run.rows``)."""
+        """A step has run; ``row`` is its progress row (``step``, ``env_steps``, ``units``, the
+        algorithm's record)."""
 
     def warning(self, run, message: str) -> None:
         """Something the user should know (e.g. a damaged checkpoint skipped)."""
@@ -219,7 +263,7 @@ class Reporter:
 class ProgressRows(Reporter):
     """progress.csv: every row so far, rewritten atomically after each step."""
 
-    def start(self, run):
+    def start(self, run, info):
         run.rd.write_progress(run.rows)
 
     def step(self, run, row):
@@ -231,25 +275,27 @@ class LogFile(Reporter):
 
     def __init__(self, path):
         self.path = Path(path)
+        self.key, self.budget = "", 0
 
-    def line(self, run, text: str) -> None:
+    def line(self, text: str) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with open(self.path, "a") as f:
-            f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {run.job.key} {text}\n")
+            f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {self.key} {text}\n")
 
-    def start(self, run):
-        if run.resumed_at is not None:
-            kept = run.ctx.replay.kept  # a checkpoint inside a step: the trainings it had finished
-            step = f"; {kept} training{'s' if kept != 1 else ''} of step {run.resumed_at + 1} kept" if kept else ""
-            self.line(run, f"resumed at step {run.resumed_at} ({run.ctx.spent} env steps{step})")
+    def start(self, run, info):
+        self.key, self.budget = info["job"], info["budget"]
+        if info["resumed_at"] is not None:
+            kept = info["kept"]  # a checkpoint inside a step: the trainings it had finished
+            step = f"; {kept} training{'s' if kept != 1 else ''} of step {info['resumed_at'] + 1} kept" if kept else ""
+            self.line(f"resumed at step {info['resumed_at']} ({info['spent']} env steps{step})")
         else:
-            self.line(run, f"started (scale {run.job.scale}, budget {run.budget} env steps)")
+            self.line(f"started (scale {info['scale']}, budget {info['budget']} env steps)")
 
     def step(self, run, row):
-        self.line(run, _progress_text(row, run.budget))
+        self.line(_progress_text(row, self.budget))
 
     def finish(self, run, summary):
-        self.line(run, f"finished: final score {summary['final_score']:.4f}")
+        self.line(f"finished: final score {summary['final_score']:.4f}")
 
 
 class Checkpoints(Reporter):
@@ -266,7 +312,7 @@ class Checkpoints(Reporter):
         self.last = time.perf_counter()
         self.unsaved = None  # (step, payload or a callable giving it): done since the last checkpoint
 
-    def start(self, run):
+    def start(self, run, info):
         self.last = time.perf_counter()
 
     def _due(self) -> bool:
@@ -278,20 +324,19 @@ class Checkpoints(Reporter):
         self.unsaved = None
 
     def before_step(self, run):
-        if not run.algo.partial_steps:
+        at_start = run.step_start()
+        if at_start is None:
             return
-        at_start = {"algo": copy.deepcopy(run.algo.state_dict()), **run.ctx.ledger.state_dict(), "step": run.step,
-                    "n_rows": len(run.rows)}
 
         def mid_step():
-            return {**at_start, "wall_time": run.wall_time(), "partial": run.ctx.replay.partial_state()}
+            return run.mid_step(at_start)
 
         def between_trainings():
             if self._due():
                 self._save(run, at_start["step"], mid_step())
             else:
                 self.unsaved = (at_start["step"], mid_step)
-        run.ctx.workers.on_chunk = between_trainings
+        run.between_chunks(between_trainings)
 
     def step(self, run, row):
         if self._due() or run.done:
@@ -306,20 +351,27 @@ class Checkpoints(Reporter):
 
 
 class Progress(Reporter):
-    """Progress and warnings as messages to ``sink``: ``("progress", key, spent, budget)`` and
-    ``("warning", key, message)`` (the progress bars of :func:`run_jobs`, through its executor)."""
+    """Progress and warnings as messages to ``sink``: ``("progress", key, spent, budget, detail)``, after
+    the start, every unit of work and every step (``detail``: ``units``, ``step``), and ``("warning",
+    key, message)`` (the progress bars of :func:`run_jobs`, through its executor)."""
 
     def __init__(self, sink):
         self.sink = sink
+        self.key = ""
 
-    def start(self, run):
-        self.sink("progress", run.job.key, run.ctx.spent, run.budget)
+    def start(self, run, info):
+        self.key, self.budget = info["job"], info["budget"]
+        self.sink("progress", self.key, info["spent"], self.budget,
+                  {"units": info["units"], "step": info["resumed_at"] or 0, "start": True})
+
+    def unit(self, run, info):
+        self.sink("progress", self.key, info["spent"], info["budget"], {"units": info["units"], "step": info["step"]})
 
     def step(self, run, row):
-        self.sink("progress", run.job.key, run.ctx.spent, run.budget)
+        self.sink("progress", self.key, row["env_steps"], self.budget, {"units": row["units"], "step": row["step"]})
 
     def warning(self, run, message):
-        self.sink("warning", run.job.key, message)
+        self.sink("warning", self.key or run.job.key, message)
 
 
 class PrintWarnings(Reporter):
@@ -344,6 +396,7 @@ class JobRun:
         self.reporters = list(reporters)
         self.executor, self.locked = None, False
         self.rows, self.step, self.resumed_at = [], 0, None
+        self.running = 0     # the step under way (or the last one, between two)
         self.started = None  # perf_counter at the run's start (after open)
         self.threads = None  # torch's threads before the job, restored by close
 
@@ -367,6 +420,22 @@ class JobRun:
         """What a checkpoint after the current step holds."""
         return {"algo": self.algo.state_dict(), **self.ctx.ledger.state_dict(), "step": self.step,
                 "wall_time": self.wall_time(), "n_rows": len(self.rows)}
+
+    def step_start(self) -> dict | None:
+        """What a checkpoint inside the step about to run holds besides the step's finished map jobs: the
+        state it starts from (None: the algorithm is checkpointed between steps only)."""
+        if not self.algo.partial_steps:
+            return None
+        return {"algo": copy.deepcopy(self.algo.state_dict()), **self.ctx.ledger.state_dict(), "step": self.step,
+                "n_rows": len(self.rows)}
+
+    def mid_step(self, at_start: dict) -> dict:
+        """A checkpoint inside the running step: :meth:`step_start`'s, with the map jobs finished so far."""
+        return {**at_start, "wall_time": self.wall_time(), "partial": self.ctx.replay.partial_state()}
+
+    def between_chunks(self, fn) -> None:
+        """Call ``fn()`` between two chunks of jobs of the step's map calls (a mid-step checkpoint)."""
+        self.ctx.workers.on_chunk = fn
 
     # ---- open
     def open(self, state: str, config: dict) -> None:
@@ -407,13 +476,20 @@ class JobRun:
                 self.rows = self._rows_of(payload)
                 self.resumed_at = self.step
         self.started = time.perf_counter() - wall0
-        self.emit("start")
+        self.ctx.ledger.on_unit = lambda: self.emit("unit", self.unit_info())
+        self.emit("start", {"job": job.key, "scale": job.scale, "budget": self.budget, "spent": self.ctx.spent,
+                            "units": self.ctx.ledger.units, "resumed_at": self.resumed_at,
+                            "kept": self.ctx.replay.kept})
+
+    def unit_info(self) -> dict:
+        """What the ``unit`` hook of the reporters gets (see :meth:`Reporter.unit`)."""
+        return {"step": self.running, "units": self.ctx.ledger.units, "spent": self.ctx.spent, "budget": self.budget}
 
     def _rows_of(self, payload) -> list:
         rows = self.rd.read_progress()[:payload["n_rows"]]
         found = [int(float(r.get("step") or 0)) for r in rows]
         if found != list(range(1, payload["n_rows"] + 1)):
-            raise ValueError(
+            raise UserError(
                 f"{self.rd.progress_path} does not match the checkpoint of step {payload['step']}: the checkpoint "
                 f"needs rows for steps 1-{payload['n_rows']}, the file has {len(found)} row(s)"
                 f"{' (steps ' + _ranges(found) + ')' if found else ''}; restore the file (e.g. from git) "
@@ -427,6 +503,7 @@ class JobRun:
         while not self.done and not self.paused:
             s0, u0 = ledger.spent, ledger.units
             ctx.replay.begin_step()
+            self.running = self.step + 1
             self.emit("before_step")
             rec = algo.step()
             ctx.replay.end_step()
@@ -444,8 +521,8 @@ class JobRun:
             self.rows.append(row)
             self.emit("step", row)
             if idle >= MAX_IDLE_STEPS:
-                raise ValueError(f"{idle} steps in a row spent no env step, so the budget can never "
-                                 f"be spent; check the settings (--set {_fmt_sets(self.job.overrides) or '...'})")
+                raise UserError(f"{idle} steps in a row spent no env step, so the budget can never "
+                                f"be spent; check the settings (--set {_fmt_sets(self.job.overrides) or '...'})")
 
     # ---- finish
     def finish(self) -> dict:
@@ -491,7 +568,7 @@ def run_job(job: Job, reporters=None) -> dict:
     try:
         config = job_config(job)
         state = check_run_dir(job, config)
-    except ValueError as exc:
+    except UserError as exc:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
     if state == "finished":
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
@@ -508,16 +585,17 @@ def run_job(job: Job, reporters=None) -> dict:
         return {"job": job.key, "status": "finished", "final_score": summary["final_score"], "run_dir": str(rd.path)}
     except LockedError as exc:
         return {"job": job.key, "status": "locked", "message": str(exc), "run_dir": str(rd.path)}
-    except ValueError as exc:
+    except UserError as exc:  # the user's mistake: one line
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
-    except Exception as exc:  # keep the other jobs going; the traceback goes to the run directory
+    except Exception as exc:  # a bug (cuco-bench's or a plugin's): the other jobs go on, the traceback is kept
+        tb = traceback.format_exc()
         where = f"traceback in {rd.path / 'error.txt'}"
         try:
-            atomic_write_bytes(rd.path / "error.txt", traceback.format_exc().encode())
+            atomic_write_bytes(rd.path / "error.txt", tb.encode())
         except OSError as write_exc:  # (a full disk: the job's own error comes first)
             where = f"its traceback could not be written: {write_exc}"
         return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} ({where})",
-                "run_dir": str(rd.path)}
+                "run_dir": str(rd.path), "traceback": tb}
     except (Stopped, KeyboardInterrupt):  # Ctrl-C, SIGTERM: save what is unsaved, stop the workers at once
         try:
             if run.started is not None:
@@ -585,13 +663,19 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     budgets = {j.key: job_config(j)["budget"] for j in todo}
     overall = tqdm(total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs",
                    disable=not progress, position=0)
-    bars, spent = {}, {k: 0 for k in budgets}
+    bars, spent, lines = {}, {k: 0 for k in budgets}, {}
 
     def handle(kind, key, *data):
         if kind == "warning":
             tqdm.write(f"warning: {key}: {data[0]}")
             return
-        value, total = data
+        value, total, detail = (*data, {})[:3]
+        if not progress:  # a line now and then instead of bars (logs, pipes)
+            now = time.monotonic()
+            if key not in lines or now - lines[key] >= PROGRESS_LINE_INTERVAL_S:
+                lines[key] = now
+                print(_progress_line(key, value, total, detail), flush=True)
+            return
         if key not in bars:
             bars[key] = tqdm(total=total, unit="step", unit_scale=True, desc=key, leave=False,
                              disable=not progress, position=len(bars) + 1)
@@ -621,11 +705,18 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     return [outcomes[j.key] for j in jobs]
 
 
+def _progress_line(key, spent, budget, detail: dict) -> str:
+    """The line ``--no-progress`` prints for a job (at most every :data:`PROGRESS_LINE_INTERVAL_S`)."""
+    what = "started" if detail.get("start") else f"step {detail.get('step', '?')}"
+    return (f"{key}: {what}, {spent:,}/{budget:,} env steps ({100 * spent / max(budget, 1):.1f}%), "
+            f"{detail.get('units', 0)} units of work done")
+
+
 def _run_job_task(job, sink, shared=None):
     if shared is not None:
         try:
             check_shared_results(job, shared)
-        except ValueError as exc:
+        except UserError as exc:
             return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(job.path)}
     return run_job(job, reporters=[Progress(sink)])
 
@@ -644,7 +735,7 @@ def mark_shared_results(jobs) -> str:
 
 
 def check_shared_results(job: Job, token: str) -> None:
-    """``ValueError`` unless this node sees the head's marker in the job's results directory: a Ray
+    """``UserError`` unless this node sees the head's marker in the job's results directory: a Ray
     node that does not share the file system would write the run where the user never sees it."""
     import json
     marker = Path(job.results) / SHARED_MARKER
@@ -653,9 +744,9 @@ def check_shared_results(job: Job, token: str) -> None:
     except (OSError, ValueError, AttributeError):
         ok = False
     if not ok:
-        raise ValueError(f"the results directory {job.results!r} is not shared with the Ray node "
-                         f"{os.uname().nodename!r} that runs {job.key}: with --executor ray, --results must be "
-                         "a shared file system mounted at the same path on every node (e.g. NFS)")
+        raise UserError(f"the results directory {job.results!r} is not shared with the Ray node "
+                        f"{os.uname().nodename!r} that runs {job.key}: with --executor ray, --results must be "
+                        "a shared file system mounted at the same path on every node (e.g. NFS)")
 
 
 def default_workers(jobs: int) -> int:

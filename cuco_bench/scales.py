@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .registry import resolve_task
+from .errors import UserError
 
 SCALES = ("smoke", "small", "medium", "paper")
 DEFAULT_SCALE = "small"   # of every command and report that takes a scale
@@ -51,7 +52,7 @@ TABLE = {
 def check_scale(scale: str) -> str:
     """``scale``, or a one-line ``ValueError`` naming the valid ones."""
     if scale not in SCALES:
-        raise ValueError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
+        raise UserError(f"unknown scale {scale!r}; valid scales: {', '.join(SCALES)}")
     return scale
 
 

@@ -14,6 +14,7 @@ import math
 import typing
 
 from .scales import check_scale
+from .errors import UserError
 
 
 class Settings:
@@ -43,8 +44,8 @@ class Settings:
         out = {}
         for key, raw in dict(pairs).items():
             if key not in names:
-                raise ValueError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
-                                 f"{', '.join(sorted(names))}")
+                raise UserError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
+                                f"{', '.join(sorted(names))}")
             out[key] = coerce(key, raw, hints.get(key, type(getattr(self, key))))
         return dataclasses.replace(self, **out).validate()
 
@@ -65,11 +66,11 @@ def check_settings(obj, limits: dict, choices: dict) -> None:
         if (low is not None and v < low) or (high is not None and v > high) or v != v:
             rng = (f"between {low} and {high}" if low is not None and high is not None
                    else f">= {low}" if low is not None else f"<= {high}")
-            raise ValueError(f"setting {name!r} must be {rng}, got {v!r}")
+            raise UserError(f"setting {name!r} must be {rng}, got {v!r}")
     for name, allowed in choices.items():
         v = getattr(obj, name)
         if v not in allowed:
-            raise ValueError(f"setting {name!r} must be one of {', '.join(map(str, allowed))}, got {v!r}")
+            raise UserError(f"setting {name!r} must be one of {', '.join(map(str, allowed))}, got {v!r}")
 
 
 def coerce(key, raw, typ):
@@ -102,7 +103,7 @@ def coerce(key, raw, typ):
                 raise ValueError
             v = float(raw)
             if not math.isfinite(v):  # nan, inf: no setting is meant to be either
-                raise ValueError(f"setting {key!r} needs a finite number, got {raw!r}")
+                raise UserError(f"setting {key!r} needs a finite number, got {raw!r}")
             return v
         if typ is str:
             return str(raw)
@@ -115,5 +116,5 @@ def coerce(key, raw, typ):
         if str(exc).startswith("setting "):
             raise
         name = getattr(typ, "__name__", str(typ))
-        raise ValueError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
+        raise UserError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
     return raw

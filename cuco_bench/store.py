@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import UserError
+
 KEEP_CHECKPOINTS = 2
 CHECKPOINT_FORMAT = "cuco-bench-checkpoint/1"
 PLAIN_TYPES = (str, int, float, bool, type(None))
@@ -43,7 +45,7 @@ def run_dir(results: Path, scale: str, task_short: str, algo: str, seed: int) ->
     return Path(results) / scale / task_short / algo / f"seed-{seed}"
 
 
-class WriteError(OSError, ValueError):
+class WriteError(OSError, UserError):
     """A file of the store could not be written (a full disk, no permission, ...): one line naming it.
     An ``OSError`` for code that handles those, and a ``ValueError`` so the CLI prints it as one line."""
 
@@ -299,12 +301,12 @@ class RunDir:
             with open(self.progress_path, newline="") as f:
                 rows = list(csv.DictReader(f))
         except (OSError, csv.Error, UnicodeDecodeError) as exc:
-            raise ValueError(f"progress log {str(self.progress_path)!r} could not be read "
-                             f"({exc.__class__.__name__}): damaged?") from None
+            raise UserError(f"progress log {str(self.progress_path)!r} could not be read "
+                            f"({exc.__class__.__name__}): damaged?") from None
         for i, r in enumerate(rows):
             if None in r or "env_steps" not in r or not _is_number(r["env_steps"]):
-                raise ValueError(f"progress log {str(self.progress_path)!r} is damaged: row {i + 1} "
-                                 f"{'has no env_steps' if not _is_number(r.get('env_steps')) else 'has extra fields'}")
+                raise UserError(f"progress log {str(self.progress_path)!r} is damaged: row {i + 1} "
+                                f"{'has no env_steps' if not _is_number(r.get('env_steps')) else 'has extra fields'}")
         return rows
 
     def write_progress(self, rows: list[dict]) -> None:
@@ -387,9 +389,9 @@ class RunDir:
             warn(f"checkpoint {path} {problem}; {older}")
         if required and problems:
             why = "; ".join(f"{p.name} {what}" for p, what in reversed(problems))
-            raise ValueError(f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
-                             f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
-                             "with --restart")
+            raise UserError(f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
+                            f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
+                            "with --restart")
         return None
 
 
@@ -440,17 +442,17 @@ def read_json(path, what: str = "file", keys=()):
     try:
         data = json.loads(Path(path).read_text())
     except FileNotFoundError:
-        raise ValueError(f"{name} does not exist") from None
+        raise UserError(f"{name} does not exist") from None
     except OSError as exc:
-        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+        raise UserError(f"{name} could not be read: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         where = f"{exc.msg}, line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else "not text"
-        raise ValueError(f"{name} is damaged: not valid JSON ({where})") from None
+        raise UserError(f"{name} is damaged: not valid JSON ({where})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{name} is damaged: not a JSON object")
+        raise UserError(f"{name} is damaged: not a JSON object")
     missing = [k for k in keys if k not in data]
     if missing:
-        raise ValueError(f"{name} is damaged: it has no {', '.join(missing)}")
+        raise UserError(f"{name} is damaged: it has no {', '.join(missing)}")
     return data
 
 
@@ -469,7 +471,7 @@ def _check_numbers(data: dict, keys, name: str) -> None:
         if isinstance(v, str) and _is_number(v):
             data[k] = v = float(v)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise ValueError(f"{name} is damaged: its {k} is {v!r}, not a number")
+            raise UserError(f"{name} is damaged: its {k} is {v!r}, not a number")
 
 
 def _csv_value(v):

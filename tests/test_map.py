@@ -11,7 +11,8 @@ import pytest
 import cuco_bench.runner as runner
 from cuco_bench import registry
 from cuco_bench.algorithm import AlgoConfig, Algorithm, Context, job_key
-from cuco_bench.runner import Job, run_job
+from cuco_bench.errors import UserError
+from cuco_bench.runner import Job, Reporter, run_job
 from cuco_bench.store import RunDir
 
 CALLS = {"n": 0, "die": None}
@@ -155,3 +156,120 @@ def test_a_training_checkpointed_inside_a_step_before_the_generic_map_still_repl
     ctx.replay.end_step()  # nothing left unasked
     # and a checkpoint written now holds the generic key, of train_job and the jobs
     assert ctx.replay.partial_state()["maps"][0][0] != OLD_TRAINING_KEY
+
+
+# ---------------------------------------------------------------------------------------- progress
+class Units(Reporter):
+    """Keeps every unit event (the hook that moves the progress bar inside a step)."""
+
+    def __init__(self):
+        self.events, self.started = [], None
+
+    def start(self, run, info):
+        self.started = info
+
+    def unit(self, run, info):
+        self.events.append((info["step"], info["units"], info["spent"]))
+
+
+def test_progress_moves_per_finished_map_job(toy, tmp_path):
+    seen = Units()
+    assert run_job(Job(results=str(tmp_path), **toy), reporters=[seen])["status"] == "finished"
+    assert seen.started == {"job": "walker/toy-map/seed-0", "scale": "smoke", "budget": 100, "spent": 0, "units": 0,
+                            "resumed_at": None, "kept": 0}
+    assert seen.events == [(1 + i // 4, i + 1, 10 * (i + 1)) for i in range(10)]  # each job, as it finishes
+
+
+def test_a_resumed_run_tells_its_reporters_what_the_checkpoint_kept(toy, tmp_path):
+    CALLS.update(n=0, die=3)
+    with pytest.raises(Killed):
+        run_job(Job(results=str(tmp_path), **toy))
+    CALLS.update(n=0, die=None)
+    seen = Units()
+    run_job(Job(results=str(tmp_path), resume=True, **toy), reporters=[seen])
+    assert (seen.started["resumed_at"], seen.started["kept"], seen.started["spent"]) == (0, 2, 0)
+
+
+def test_progress_moves_per_cuco_iteration(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 4 * 4 * 64)
+    seen = Units()
+    job = Job("climber", "cuco", 0, "smoke", str(tmp_path), {"num_steps": "64"}, checkpoint_interval=10 ** 9)
+    assert run_job(job, reporters=[seen])["status"] == "finished"
+    assert seen.events == [(i, i, 256 * i) for i in range(1, 5)]
+
+
+@pytest.mark.parametrize("interval, lines", [(0.0, 1 + 10 + 3), (30.0, 1)])
+def test_no_progress_prints_a_line_per_unit_at_most_every_interval(toy, tmp_path, capsys, monkeypatch, interval, lines):
+    monkeypatch.setattr(runner, "PROGRESS_LINE_INTERVAL_S", interval)
+    [out] = runner.run_jobs([Job(results=str(tmp_path), **toy)], progress=False)
+    assert out["status"] == "finished"
+    printed = [line for line in capsys.readouterr().out.splitlines() if line.startswith("walker/toy-map/seed-0: ")]
+    assert len(printed) == lines, printed  # the start, each job (10), each step (3); or the start alone
+    assert printed[0] == "walker/toy-map/seed-0: started, 0/100 env steps (0.0%), 0 units of work done"
+    if interval == 0.0:
+        assert printed[1] == "walker/toy-map/seed-0: step 1, 10/100 env steps (10.0%), 1 units of work done"
+
+
+# ---------------------------------------------------------------------------------------- refused up front
+@pytest.mark.parametrize("algo, sets, why", [
+    ("ga", {"controller_updates": "100000"}, "one robot's training takes up to 51,200,000 env steps, 2,083x the "
+                                             "run's whole budget of 24,576"),
+    ("ga", {"pop_size": "100000"}, "one generation is 100,000 x one robot's training of up to 2,048 env steps, "
+                                   "and the run's whole budget of 24,576 covers 12 of them, less than half a generation"),
+    ("cuco", {"num_steps": "10000000"}, "one iteration takes up to 40,000,000 env steps, 1,628x the run's whole budget"),
+])
+def test_work_the_budget_cannot_hold_is_refused_before_anything_runs(algo, sets, why, tmp_path):
+    with pytest.raises(UserError) as exc:
+        runner.plan_jobs([algo], ["walker"], [0], "smoke", str(tmp_path), overrides=sets)
+    assert why in str(exc.value) and "\n" not in str(exc.value)
+    assert not any(tmp_path.iterdir())
+
+
+def test_every_algorithms_own_settings_fit_every_tasks_budget(tmp_path):
+    from cuco_bench.registry import algorithm_names, task_names
+    from cuco_bench.scales import SCALES
+    for scale in SCALES:
+        assert runner.plan_jobs(algorithm_names(), task_names(), [0], scale, str(tmp_path))
+
+
+def test_the_command_line_refuses_a_training_larger_than_the_budget_in_one_line(tmp_path, capsys):
+    from cuco_bench.cli import main
+    assert main(["run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
+                 "--set", "controller_updates=100000"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cuco-bench: error: ga on walker at scale 'smoke': one robot's training") and "\n" not in err
+
+
+# ---------------------------------------------------------------------------------------- errors apart from bugs
+class ToyBroken(ToyMap):
+    """A plugin with a bug in its step: numpy's broadcasting ValueError."""
+
+    def step(self):
+        self.ctx.map(toy_job, [{"x": 1.0, "steps": 10}], 10)
+        return {"best_score": float(np.ones(3) + np.ones(4))}
+
+
+def test_a_plugins_plain_value_error_is_a_bug_with_its_traceback(toy, tmp_path, monkeypatch, capsys):
+    from cuco_bench.cli import main
+    real = registry.algorithm_specs
+    monkeypatch.setattr(registry, "algorithm_specs", lambda: {**real(), "toy-broken": "test_map:ToyBroken"})
+    job = Job(results=str(tmp_path / "a"), **{**toy, "algo": "toy-broken"})
+    out = run_job(job)
+    assert out["status"] == "failed" and out["message"].startswith("ValueError: operands could not be broadcast"), out
+    text = (job.path / "error.txt").read_text()
+    assert text.startswith("Traceback") and "in step" in text and "operands could not be broadcast" in text
+    # the command line shows the traceback and the line that names the run directory
+    assert main(["run", "--algo", "toy-broken", "--task", "walker", "--scale", "smoke", "--no-progress",
+                 "--results", str(tmp_path / "b")]) == 1
+    cap = capsys.readouterr()
+    assert "Traceback" in cap.err and "operands could not be broadcast" in cap.err
+    [line] = [x for x in cap.out.splitlines() if x.startswith("walker/toy-broken/seed-0: failed")]
+    assert str(tmp_path / "b" / "smoke" / "walker" / "toy-broken" / "seed-0" / "error.txt") in line
+
+
+def test_a_bad_set_is_still_one_line_and_exit_2(tmp_path, capsys):
+    from cuco_bench.cli import main
+    assert main(["run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
+                 "--set", "pop_size=lots"]) == 2
+    err = capsys.readouterr().err
+    assert err == "cuco-bench: error: setting 'pop_size' needs a value of type int, got 'lots'\n"

@@ -186,7 +186,7 @@ def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
         def warning(self, run, message):
             warnings.append(message)
 
-        def start(self, run):
+        def start(self, run, info):
             raise Stop("the run started: enough")  # it starts afresh; no need to train anything
 
     out = run_job(job, reporters=[Watch()])

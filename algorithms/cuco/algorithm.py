@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from cuco_bench.algorithm import AlgoConfig, Algorithm
+from cuco_bench.algorithm import AlgoConfig, Algorithm, WorkUnit
+from cuco_bench.errors import UserError
 from cuco_bench.registry import with_settings
 from cuco_bench.rl.normalize import RunningMeanStd
 from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
@@ -97,12 +98,12 @@ class CuCoConfig(AlgoConfig):
         try:
             sizes = [int(x) for x in self.stage_sizes.split(",") if x.strip()]
         except ValueError:
-            raise ValueError(f"setting 'stage_sizes' must be grid sizes like 3,5,7, got {self.stage_sizes!r}") from None
+            raise UserError(f"setting 'stage_sizes' must be grid sizes like 3,5,7, got {self.stage_sizes!r}") from None
         if any(x < 1 for x in sizes):
-            raise ValueError(f"setting 'stage_sizes' must be positive grid sizes, got {self.stage_sizes!r}")
+            raise UserError(f"setting 'stage_sizes' must be positive grid sizes, got {self.stage_sizes!r}")
         if self.minibatches > self.num_envs * self.num_steps:
-            raise ValueError(f"setting 'minibatches' ({self.minibatches}) exceeds the rollout's "
-                             f"{self.num_envs * self.num_steps} samples")
+            raise UserError(f"setting 'minibatches' ({self.minibatches}) exceeds the rollout's "
+                            f"{self.num_envs * self.num_steps} samples")
         return self
 
     @classmethod
@@ -243,10 +244,10 @@ class CuCoController:
         try:
             data = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:
-            raise ValueError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
-                             f"({exc.__class__.__name__})") from None
+            raise UserError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
+                            f"({exc.__class__.__name__})") from None
         if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
-            raise ValueError(f"{str(path)!r} is not a cuco-bench CuCo controller file")
+            raise UserError(f"{str(path)!r} is not a cuco-bench CuCo controller file")
         try:
             policy = CuCoPolicy(**data["spec"])
             policy.load_state_dict(data["state_dict"])
@@ -254,8 +255,8 @@ class CuCoController:
                                zero_empty=policy.token_order == "grid")
             norm.load_state_dict(unplain(data["norm"]))
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-            raise ValueError(f"CuCo controller file {str(path)!r} is damaged "
-                             f"({exc.__class__.__name__}: {str(exc).splitlines()[0][:120]})") from None
+            raise UserError(f"CuCo controller file {str(path)!r} is damaged "
+                            f"({exc.__class__.__name__}: {str(exc).splitlines()[0][:120]})") from None
         return cls(policy, norm, int(data["size"]), data["body"], data.get("max_steps"))
 
 
@@ -267,6 +268,11 @@ class CuCo(Algorithm):
     Controller = CuCoController  # loads the controllers best() saves
     # cuco-bench's three corrections of the official code (see CuCoConfig), as "cuco+corrected" etc.
     variants = {"corrected": {"token_order": "grid", "action_map": "own_cell", "time_limit": "bootstrap"}}
+
+    @classmethod
+    def work_unit(cls, task, scale, config):
+        """One iteration (a rollout of every env, then PPO's update) is a unit and a step."""
+        return WorkUnit(config.num_envs * config.num_steps, 1, "iteration", "iteration")
 
     @classmethod
     def budget(cls, task, scale, config):
@@ -282,8 +288,8 @@ class CuCo(Algorithm):
         torch.manual_seed(self.run_seed)
         sizes = [int(x) for x in config.stage_sizes.split(",") if x.strip()] or [s[0] for s in self.task.curriculum]
         if max(sizes) > self.task.design_space[0]:
-            raise ValueError(f"stage_sizes {config.stage_sizes!r} exceed {self.task.__name__}'s design space "
-                             f"{self.task.design_space[0]}x{self.task.design_space[1]}")
+            raise UserError(f"stage_sizes {config.stage_sizes!r} exceed {self.task.__name__}'s design space "
+                            f"{self.task.design_space[0]}x{self.task.design_space[1]}")
         self.stages = sizes if config.curriculum else sizes[-1:]
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))

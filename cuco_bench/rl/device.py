@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import torch
 
+from ..errors import UserError
+
 DEVICES = ("auto", "cpu", "cuda")
 
 
@@ -22,15 +24,15 @@ def resolve_device(name="cpu") -> torch.device:
     text = str(name).strip().lower()
     base, _, index = text.partition(":")
     if base not in DEVICES or (index and (base != "cuda" or not index.isdigit())):
-        raise ValueError(f"device {name!r} is not valid; valid devices: auto, cpu, cuda, cuda:N")
+        raise UserError(f"device {name!r} is not valid; valid devices: auto, cpu, cuda, cuda:N")
     if base == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if base == "cpu":
         return torch.device("cpu")
     if not torch.cuda.is_available():
-        raise ValueError(f"device {name!r}: torch {torch.__version__} sees no CUDA GPU on this machine; "
-                         "use --device cpu (or auto, which takes a GPU only when there is one)")
+        raise UserError(f"device {name!r}: torch {torch.__version__} sees no CUDA GPU on this machine; "
+                        "use --device cpu (or auto, which takes a GPU only when there is one)")
     if index and int(index) >= torch.cuda.device_count():
-        raise ValueError(f"device {name!r}: this machine has {torch.cuda.device_count()} GPU(s), "
-                         f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
+        raise UserError(f"device {name!r}: this machine has {torch.cuda.device_count()} GPU(s), "
+                        f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
     return torch.device(text)

@@ -8,6 +8,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, as_body_array
+from ..errors import UserError
 
 COLORS = {  # EvoGym's palette, roughly
     RIGID: (38, 38, 38),
@@ -98,11 +99,11 @@ def check_output_file(path, what: str = "output file") -> Path:
     is a directory, or if its folder is a file."""
     path = Path(path)
     if path.is_dir():
-        raise ValueError(f"{what} {str(path)!r} is a directory; give a file name, e.g. {str(path / 'out')!r}")
+        raise UserError(f"{what} {str(path)!r} is a directory; give a file name, e.g. {str(path / 'out')!r}")
     for parent in path.parents:
         if parent.exists():
             if not parent.is_dir():
-                raise ValueError(f"{what} {str(path)!r}: {str(parent)!r} is a file, not a folder")
+                raise UserError(f"{what} {str(path)!r}: {str(parent)!r} is a file, not a folder")
             break
     return path
 

@@ -1,7 +1,8 @@
 """A hill-climber: the example co-design plugin of docs/plugins.md, packaged on its own.
 
 Each generation mutates the best body found so far into ``pop_size`` new bodies (random ones until a
-robot has been trained), trains a controller for each with the baselines' PPO, and keeps the best.
+robot has been trained), trains a controller for each with the baselines' PPO (the population base's
+``evaluate``: ``ctx.train``, on the runner's workers), and keeps the best.
 Installed (``pip install examples/hill_climber``), it is found through its entry point and runs as
 ``cuco-bench run --algo hill-climber --task walker``.
 """
