@@ -105,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--no-progress", action="store_true", help="no progress bars")
     ru.add_argument("--log", default="", metavar="FILE",
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
+    ru.add_argument("--no-tensorboard", action="store_true",
+                    help="write no TensorBoard event file (default: one per run directory, if the tensorboard "
+                         "package is installed; see 'cuco-bench tensorboard')")
     ru.set_defaults(func=cmd_run)
 
     qu = sub.add_parser("queue", help="a queue of runs in a text file, kept going a few at a time (the campaign)",
@@ -147,6 +150,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     al = sub.add_parser("algorithms", help="list the registered co-design algorithms")
     al.set_defaults(func=cmd_algorithms)
+
+    tb = sub.add_parser("tensorboard", help="open TensorBoard on a results folder (live runs' event files)",
+                        description="Run TensorBoard on RESULTS: every run below it that 'cuco-bench run' writes "
+                                    "(or 'cuco-bench export-tb' exported) shows as one run, its progress.csv "
+                                    "columns as scalars over env steps, a generation's robot scores as histograms.")
+    tb.add_argument("results", metavar="RESULTS", help="a results folder, a scale's folder or one run directory")
+    tb.add_argument("--port", type=int, default=6006, help="TensorBoard's port (default 6006)")
+    tb.add_argument("--print", action="store_true", dest="print_only",
+                    help="print the command that opens it, and run nothing")
+    tb.set_defaults(func=cmd_tensorboard)
+
+    ex = sub.add_parser("export-tb", help="write TensorBoard event files from runs' progress.csv",
+                        description="Write the event file of every run at or under RUN_DIR from its progress.csv "
+                                    "(the same file 'cuco-bench run' keeps live), into the run directory, or "
+                                    "with --out into the same relative folder under OUT.")
+    ex.add_argument("run_dir", metavar="RUN_DIR", help="a run directory, or a folder of runs (e.g. reports/campaign)")
+    ex.add_argument("--out", help="write the event files under this folder instead of into the run directories")
+    ex.set_defaults(func=cmd_export_tb)
 
     sh = sub.add_parser("show", help="a run's summary, a PNG of its best body and a GIF of it acting")
     sh.add_argument("run_dir", help="a run directory, e.g. results/small/walker/ga/seed-0")
@@ -298,7 +319,8 @@ def cmd_run(args) -> int:
     jobs = plan_jobs(_split(args.algo), _split(args.task), parse_seeds(args.seeds), args.scale, args.results,
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
-                     device=args.device, stop_after=args.stop_after, restart=args.restart)
+                     device=args.device, stop_after=args.stop_after, restart=args.restart,
+                     tensorboard=not args.no_tensorboard)
     budgets = sorted({(job_config(j)["budget"], j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
@@ -313,6 +335,42 @@ def cmd_run(args) -> int:
         print(line, flush=True)
         bad += o["status"] not in ("finished", "skipped (finished)") and not o["status"].startswith("paused")
     return 1 if bad else 0
+
+
+def _need_tensorboard(what: str) -> None:
+    from .tensorboard import available
+    if not available():
+        raise ValueError(f"{what} needs the tensorboard package: pip install tensorboard")
+
+
+def cmd_tensorboard(args) -> int:
+    import os
+    import shlex
+    from pathlib import Path
+
+    from .tensorboard import EVENT_FILE
+    root = Path(args.results)
+    if not root.is_dir():
+        raise ValueError(f"no results folder {args.results!r}")
+    found = sum(1 for _ in root.rglob(EVENT_FILE))
+    cmd = [sys.executable, "-m", "tensorboard.main", "--logdir", str(root), "--port", str(args.port)]
+    print(f"{found} run(s) with an event file under {root}"
+          + ("" if found else f"; write them from progress.csv with: cuco-bench export-tb {shlex.quote(str(root))}"))
+    print("TensorBoard: " + shlex.join(cmd) + f"   (then open http://localhost:{args.port})", flush=True)
+    if args.print_only:
+        return 0
+    _need_tensorboard("cuco-bench tensorboard")
+    os.execv(cmd[0], cmd)  # TensorBoard takes over the process (Ctrl-C stops it)
+
+
+def cmd_export_tb(args) -> int:
+    _need_tensorboard("cuco-bench export-tb")
+    from .tensorboard import export
+    paths = export(args.run_dir, out=args.out)
+    for p in paths:
+        print(f"wrote {p}")
+    print(f"{len(paths)} event file(s)")
+    return 0
 
 
 def cmd_queue_run(args) -> int:

@@ -45,6 +45,7 @@ class Job:
     device: str = "cpu"              # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
     stop_after: int = 0              # pause the run (checkpointed, unfinished) once it has done this many steps
     restart: bool = False            # start an unfinished run over from step 0, deleting its progress and checkpoints
+    tensorboard: bool = True         # keep a TensorBoard event file in the run directory (if tensorboard is installed)
 
     @property
     def key(self) -> str:
@@ -72,7 +73,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
               checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0,
-              restart=False) -> list[Job]:
+              restart=False, tensorboard=True) -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -107,7 +108,7 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
             classes.append(cls)
     names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
     jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
-                ci, executor, str(log or ""), device, int(stop_after), bool(restart))
+                ci, executor, str(log or ""), device, int(stop_after), bool(restart), bool(tensorboard))
             for seed in seeds for t in names for cls in classes]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         try:
@@ -495,7 +496,9 @@ def run_job(job: Job, reporters=None) -> dict:
     if state == "finished":
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
     extra = [PrintWarnings()] if reporters is None else list(reporters)
-    run = JobRun(job, [ProgressRows(), *([LogFile(job.log)] if job.log else []), *extra,
+    from . import tensorboard as tb
+    events = [tb.TensorBoardEvents()] if job.tensorboard and tb.available() else []
+    run = JobRun(job, [ProgressRows(), *events, *([LogFile(job.log)] if job.log else []), *extra,
                        Checkpoints(job.checkpoint_interval)])
     try:
         run.open(state, config)
