@@ -101,20 +101,33 @@ def test_gallery_from_run_directories(tmp_path):
     assert (tmp_path / "o" / "gallery.png").exists()
 
 
-def test_iqm_and_aggregate(tmp_path):
+def test_iqm_and_aggregate(tmp_path, monkeypatch):
     import numpy as np
 
+    from reports import normalisation
     from reports.aggregate import iqm, iqm_ci, main as agg_main, normalised_scores
     assert iqm([0, 1, 2, 3, 100, -100, 1.5, 2.5]) == np.mean([1, 1.5, 2, 2.5])
+    record = tmp_path / "random_search.json"  # smoke's references: random search scored 1.0 on Walker
+    record.write_text(json.dumps({"scales": {"smoke": {"walker": {"mean": 1.0, "runs": {"0": 1.0}}}}}))
+    monkeypatch.setattr(normalisation, "RECORD", record)
     for seed, (a, b) in enumerate([(1.0, 3.0), (2.0, 4.0), (1.5, 5.0)]):
         fake_run(tmp_path, "walker", "ga", seed, a)
         fake_run(tmp_path, "walker", "bo", seed, b)
     scores = normalised_scores(load_runs(tmp_path / "smoke"))
-    assert scores["ga"]["walker"].min() == 0.0 and scores["bo"]["walker"].max() == 1.0
+    one = UPPER_BOUND["walker"]  # Table 1's best (10.46) reaches Walker's bound: 1 is the bound
+    assert scores["ga"]["walker"].tolist() == [0.0, 1 / (one - 1), 0.5 / (one - 1)]
+    fake_run(tmp_path, "walker", "bo", 3, 10.0)  # a run more moves no other run's normalised score
+    again = normalised_scores(load_runs(tmp_path / "smoke"))
+    assert again["ga"]["walker"].tolist() == scores["ga"]["walker"].tolist()
+    assert again["bo"]["walker"][:3].tolist() == scores["bo"]["walker"].tolist()
     v, lo, hi = iqm_ci(scores["bo"], np.random.default_rng(0), reps=200)
     assert lo <= v <= hi and v > iqm_ci(scores["ga"], np.random.default_rng(0), reps=200)[0]
-    assert agg_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
-    assert "| BO |" in (tmp_path / "o" / "aggregate.md").read_text()
+    assert agg_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o"),
+                     "--reps", "500"]) == 0
+    md = (tmp_path / "o" / "aggregate.md").read_text()
+    assert "| BO |" in md and "P(X > Y)" in md
+    assert "| Walker | 1.0000 | 10.45 | random search at smoke: mean of 1 run(s) (seeds 0); upper bound 10.45" in md
+    assert (tmp_path / "o" / "aggregate.png").exists()
 
 
 def test_ablation_figures_from_the_variants_runs(tmp_path):
