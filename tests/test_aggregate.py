@@ -91,3 +91,21 @@ def test_the_recorded_small_references_cover_every_task():
     from reports.paper import TASKS
     refs = norm.references("small", TASKS)
     assert all(r.one > r.zero for r in refs.values())
+
+
+def test_record_takes_the_finished_random_search_runs_of_a_scale(tmp_path, capsys):
+    from test_reports import fake_run
+    for seed, score in enumerate([0.2, 0.4]):
+        fake_run(tmp_path, "walker", "random-search", seed, score)
+    fake_run(tmp_path, "walker", "random-search", 2)  # started, not finished: left out
+    fake_run(tmp_path, "walker", "ga", 0, 5.0)        # another method: left out
+    path = tmp_path / "rec.json"
+    assert norm.record(tmp_path, "smoke", path) == {"walker": {"mean": pytest.approx(0.3),
+                                                               "runs": {"0": 0.2, "1": 0.4}}}
+    assert norm.references("smoke", ["walker"], path)["walker"].zero == pytest.approx(0.3)
+    other = tmp_path / "other"
+    fake_run(other, "walker", "ga", 0, 5.0)
+    with pytest.raises(ValueError, match="no finished random-search run"):
+        norm.record(other, "smoke", path)
+    with pytest.raises(ValueError, match="no runs under"):
+        norm.record(other, "small", path)
