@@ -74,9 +74,10 @@ def percentile_interval(samples: np.ndarray, size: float = 0.95) -> tuple:
 
 def iqm_ci(per_task: dict, rng: np.random.Generator, reps: int = REPS) -> tuple[float, float, float]:
     """IQM over all runs of all tasks, and its 95 % stratified bootstrap interval."""
-    from scipy.stats import trim_mean
     point = iqm(np.concatenate([np.asarray(v, dtype=float) for v in per_task.values()]))
-    boots = trim_mean(stratified_samples(per_task, rng, reps), 0.25, axis=1)
+    samples = np.sort(stratified_samples(per_task, rng, reps), axis=1)
+    cut = int(0.25 * samples.shape[1])  # trim_mean's cut, row by row
+    boots = samples[:, cut:samples.shape[1] - cut].mean(axis=1)
     lo, hi = percentile_interval(boots)
     return point, float(lo), float(hi)
 
