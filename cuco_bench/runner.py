@@ -706,9 +706,10 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
 
 
 def _progress_line(key, spent, budget, detail: dict) -> str:
-    """The line ``--no-progress`` prints for a job (at most every :data:`PROGRESS_LINE_INTERVAL_S`)."""
+    """The line ``--no-progress`` prints for a job (at most every :data:`PROGRESS_LINE_INTERVAL_S`). It
+    does not start as the job's outcome line does (``key: status``), which ``cuco-bench queue`` reads."""
     what = "started" if detail.get("start") else f"step {detail.get('step', '?')}"
-    return (f"{key}: {what}, {spent:,}/{budget:,} env steps ({100 * spent / max(budget, 1):.1f}%), "
+    return (f"{key} {what}: {spent:,}/{budget:,} env steps ({100 * spent / max(budget, 1):.1f}%), "
             f"{detail.get('units', 0)} units of work done")
 
 

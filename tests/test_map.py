@@ -201,13 +201,16 @@ def test_progress_moves_per_cuco_iteration(tmp_path, monkeypatch):
 @pytest.mark.parametrize("interval, lines", [(0.0, 1 + 10 + 3), (30.0, 1)])
 def test_no_progress_prints_a_line_per_unit_at_most_every_interval(toy, tmp_path, capsys, monkeypatch, interval, lines):
     monkeypatch.setattr(runner, "PROGRESS_LINE_INTERVAL_S", interval)
-    [out] = runner.run_jobs([Job(results=str(tmp_path), **toy)], progress=False)
-    assert out["status"] == "finished"
-    printed = [line for line in capsys.readouterr().out.splitlines() if line.startswith("walker/toy-map/seed-0: ")]
+    [outcome] = runner.run_jobs([Job(results=str(tmp_path), **toy)], progress=False)
+    assert outcome["status"] == "finished"
+    out = capsys.readouterr().out.splitlines()
+    printed = [line for line in out if line.startswith("walker/toy-map/seed-0 ")]
+    # (cuco-bench queue takes a child's last "key:" line for its outcome: progress lines are not such)
+    assert not any(line.startswith("walker/toy-map/seed-0:") for line in out)
     assert len(printed) == lines, printed  # the start, each job (10), each step (3); or the start alone
-    assert printed[0] == "walker/toy-map/seed-0: started, 0/100 env steps (0.0%), 0 units of work done"
+    assert printed[0] == "walker/toy-map/seed-0 started: 0/100 env steps (0.0%), 0 units of work done"
     if interval == 0.0:
-        assert printed[1] == "walker/toy-map/seed-0: step 1, 10/100 env steps (10.0%), 1 units of work done"
+        assert printed[1] == "walker/toy-map/seed-0 step 1: 10/100 env steps (10.0%), 1 units of work done"
 
 
 # ---------------------------------------------------------------------------------------- refused up front
