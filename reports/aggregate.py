@@ -29,11 +29,15 @@ from cuco_bench.store import atomic_write_bytes, load_runs
 
 from .figures import save_figure, out_dir, read_results, report_parser
 from .normalisation import reference_table, references
-from .paper import METHOD_NAMES, METHODS, variant_caption, variant_label
+from .paper import METHOD_NAMES, METHODS, TASKS, variant_caption, variant_label
 
 REPS = 50000          # bootstrap replications of the IQM's interval (rliable's get_interval_estimates)
 PROFILE_REPS = 2000   # ... of the profiles' and the probabilities' (rliable's create_performance_profile)
 TAUS = np.linspace(-0.25, 1.25, 61)  # the thresholds of the performance profiles (normalised score)
+
+
+def task_order(task) -> tuple:
+    return (TASKS.index(task) if task in TASKS else len(TASKS), task)
 
 
 def iqm(x) -> float:
@@ -133,7 +137,7 @@ def main(argv=None) -> int:
     runs = read_results(a, load_runs)
     out = out_dir(a)
     fin = runs[runs.status == "finished"] if len(runs) else runs
-    refs = references(a.scale, sorted(set(fin["task"]))) if len(fin) else {}
+    refs = references(a.scale, sorted(set(fin["task"]), key=task_order)) if len(fin) else {}
     scores = normalised_scores(runs, refs) if len(runs) else {}
     rng = np.random.default_rng(a.seed)
     methods = [m for m in METHODS if m in scores]
