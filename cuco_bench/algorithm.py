@@ -33,7 +33,9 @@ What an algorithm must do:
   (task, algorithm, seed)); ``load_state_dict(state)`` restores it. A resumed run then continues where it was.
 - ``best()`` returns ``(body, controller)``: the best body found and a controller object with an
   ``obs_view`` attribute ("flat" or "modular"), a ``__call__(obs) -> action`` (deterministic, a batch
-  of one) and a ``save(path)`` method; or ``(None, None)`` when the algorithm found no valid body at
+  of one), a ``save(path)`` method and, optionally, a ``reset()`` method, which the runner's test
+  episodes (and every replay: ``cuco_bench.envs.play_episode``) call as each episode starts (an
+  open-loop controller's clock); or ``(None, None)`` when the algorithm found no valid body at
   all (CuCo whose designs all failed): the run's final score is then 0, what a failed design earns.
 - ``Controller`` (optional class attribute): the class that loads the files its controllers'
   ``save(path)`` writes, with a ``FORMAT`` (the files' format tag) and a ``load(path)`` classmethod;

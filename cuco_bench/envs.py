@@ -123,7 +123,9 @@ def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
     and ``design_shape`` attributes, if any, choose the view) on ``body`` from the task's start.
 
     A controller's ``max_steps`` attribute, if set, cuts the episode after that many steps (CuCo's
-    controllers: the task's limit less the design steps that precede control in its episodes).
+    controllers: the task's limit less the design steps that precede control in its episodes). A
+    controller's ``reset()`` method, if it has one, is called as the episode starts (an open-loop
+    controller's clock: examples/map_elites).
     Returns (total reward, steps); ``on_step(batch, action, done)`` is called after every step. Evaluation,
     tests and replays all run through here; none of it counts in a budget.
     """
@@ -131,6 +133,8 @@ def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
     batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
                       design_shape=getattr(controller, "design_shape", None))
     limit = getattr(controller, "max_steps", None)
+    if callable(getattr(controller, "reset", None)):
+        controller.reset()
     obs, total, steps = batch.observations(), 0.0, 0
     while True:
         action = controller(obs)

@@ -9,21 +9,27 @@ from pathlib import Path
 import pytest
 
 DATA = Path(__file__).parent / "data"
-EXAMPLE_PLUGIN = Path(__file__).resolve().parents[1] / "examples" / "hill_climber"
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+# the example plugins (docs/plugins.md): a hill-climber over PPO-trained robots, MAP-Elites over
+# CMA-ES-tuned sine controllers (its dependencies, ribs and cma, come with the dev extra)
+EXAMPLE_PLUGINS = [EXAMPLES / "hill_climber", EXAMPLES / "map_elites"]
 
 
 def pytest_configure(config):
-    """Install the example plugin (examples/hill_climber, docs/plugins.md) as a user would, with pip, into
-    a temporary folder put on the path of this process and of the processes it starts: the contract
-    tests, which run every registered algorithm, then run it beside the built-in ones. Each process
-    (pytest-xdist's controller and workers) builds from its own copy of the source: pip builds in the
-    source folder, and two builds there at once collide ("Directory not empty: build/bdist...")."""
+    """Install the example plugins (examples/hill_climber and examples/map_elites, docs/plugins.md) as a
+    user would, with pip, into a temporary folder put on the path of this process and of the processes
+    it starts: the contract tests, which run every registered algorithm, then run them beside the
+    built-in ones. Each process (pytest-xdist's controller and workers) builds from its own copy of the
+    sources: pip builds in the source folder, and two builds there at once collide ("Directory not
+    empty: build/bdist...")."""
     target = Path(tempfile.mkdtemp(prefix="cuco-bench-plugin-"))
-    source = shutil.copytree(EXAMPLE_PLUGIN, target / "source", ignore=shutil.ignore_patterns("build", "*.egg-info"))
+    sources = [str(shutil.copytree(p, target / "source" / p.name, ignore=shutil.ignore_patterns("build", "*.egg-info")))
+               for p in EXAMPLE_PLUGINS]
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--no-index", "--target", str(target / "site"), str(source)], capture_output=True, text=True)
+                        "--no-index", "--target", str(target / "site"), *sources], capture_output=True, text=True)
     if r.returncode != 0:
-        raise RuntimeError(f"could not install the example plugin {EXAMPLE_PLUGIN}: {r.stderr.strip()}")
+        raise RuntimeError(f"could not install the example plugins {', '.join(map(str, EXAMPLE_PLUGINS))}: "
+                           f"{r.stderr.strip()}")
     site = str(target / "site")
     sys.path.insert(0, site)
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (site, os.environ.get("PYTHONPATH")) if p)
