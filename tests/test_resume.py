@@ -23,23 +23,14 @@ class Killed(BaseException):
     progress row of the step is written, the step is not checkpointed)."""
 
 
-class KillAfter(Reporter):
-    """Kills the run once step ``n`` has run and written its progress row, before its checkpoint."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def step(self, run, row):
-        if run.step == self.n:
-            raise Killed
-
-
 def plan(algo):
     """A tiny budget for ``algo``: 4 CuCo iterations over Climber's two stages, or 4 robots in two
     generations of 3 (GA's second: one child beside its 2 survivors)."""
     cls = resolve_algorithm(algo)
     if hasattr(cls.Config, "pop_size"):
         return {"pop_size": "3", "controller_updates": "2"}, 4 * 2 * 512  # 2 PPO updates of 512 steps
+    if hasattr(cls.Config, "cma_popsize"):  # examples/map_elites: 4 bodies of one CMA-ES generation of 2
+        return {"batch_size": "2", "cma_popsize": "2", "cma_generations": "1"}, 4 * 2 * 400
     return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
 
 
@@ -97,29 +88,18 @@ def assert_same_run(ref, other):
 @pytest.mark.parametrize("algo", algorithm_names())
 def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path,
                                                                                      monkeypatch):
+    from cuco_bench.testing import check_resume
     overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
-    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
 
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
+    def commit_and_clone(here, there):  # committed, and cloned on another machine
+        git("init", "-q", cwd=here)
+        git("add", "-A", cwd=here)
+        git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "run", cwd=here)
+        git("clone", "-q", str(here), str(there), cwd=tmp_path)
+        shutil.rmtree(here)
 
-    here = tmp_path / "here"
-    with pytest.raises(Killed):
-        run_job(Job(results=str(here), **kw), reporters=[KillAfter(2)])  # killed in step 2, checkpoint at 1
-    assert not RunDir(Job(results=str(here), **kw).path).summary_path.exists()
-    # committed, and cloned on another machine
-    git("init", "-q", cwd=here)
-    git("add", "-A", cwd=here)
-    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "run", cwd=here)
-    there = tmp_path / "there"
-    git("clone", "-q", str(here), str(there), cwd=tmp_path)
-    shutil.rmtree(here)
-    resumed = Job(results=str(there), resume=True, **kw)
-    out = run_job(resumed)
-    assert out["status"] == "finished", out
-
-    assert_same_run(ref, resumed)
+    # killed in step 2 (checkpoint at 1), moved, resumed: the uninterrupted run's rows and summary
+    check_resume(algo, "climber", overrides, budget=steps, results=tmp_path, kill_after=2, move=commit_and_clone)
 
 
 POPULATION = [a for a in algorithm_names() if resolve_algorithm(a).partial_steps]
@@ -130,38 +110,16 @@ def test_the_population_methods_checkpoint_inside_a_generation():
 
 
 @pytest.mark.parametrize("algo", POPULATION)
-def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice(algo, tmp_path, monkeypatch):
-    import cuco_bench.rl.controller as controller
-
+def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice(algo, tmp_path):
+    """The kit's mid-step check (killed as the first generation's second job starts, resumed from the
+    checkpoint inside the step without running the finished job again, ending as the uninterrupted
+    run), then what the resumed run wrote: rates over whole steps and the log's events."""
+    from cuco_bench.testing import check_mid_step_resume
     overrides, steps = plan(algo)
-    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
-    kw = dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=0)
-    real, calls = controller.train_controller, {"n": 0}
-
-    def counted(**k):
-        calls["n"] += 1
-        if calls["n"] == calls.get("die"):
-            raise Killed
-        return real(**k)
-
-    monkeypatch.setattr(controller, "train_controller", counted)
-    ref = Job(results=str(tmp_path / "ref"), **kw)
-    assert run_job(ref)["status"] == "finished"
-    trainings = calls["n"]
-
-    calls.update(n=0, die=2)  # killed in the first generation's second training
     log = tmp_path / "campaign.log"
-    here = Job(results=str(tmp_path / "here"), log=str(log), **kw)
-    with pytest.raises(Killed):
-        run_job(here)
-    payload = RunDir(here.path).load_latest_checkpoint()
-    assert payload["step"] == 0 and [len(done) for _, done in payload["partial"]["maps"]] == [1]
-    calls.update(n=0, die=None)
-    out = run_job(Job(results=str(tmp_path / "here"), resume=True, log=str(log), **kw))
-    assert out["status"] == "finished", out
-    assert calls["n"] == trainings - 1  # the finished training came back from the checkpoint
+    here = check_mid_step_resume(algo, "climber", overrides, budget=steps, results=tmp_path, log=str(log))
     # a step's rate is over its whole wall time, the part before the kill included
-    rows = RunDir(here.path).read_progress()
+    rows = RunDir(here).read_progress()
     walls = [0.0] + [float(r["wall_time"]) for r in rows]
     spent = [0] + [int(float(r["env_steps"])) for r in rows]
     for i, r in enumerate(rows):  # (wall times are rounded to the millisecond)
@@ -172,8 +130,6 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     assert events[0].startswith("started (scale smoke")
     assert events[1] == "resumed at step 0 (0 env steps; 1 training of step 1 kept)"
     assert sum(e.startswith("started") for e in events) == 1 and events[-1].startswith("finished")
-
-    assert_same_run(ref, here)
 
 
 class StopBefore(Reporter):

@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 from cuco_bench.registry import algorithm_names
@@ -16,30 +15,17 @@ from cuco_bench.scales import budget
 from cuco_bench.store import RunDir, load_progress, load_runs
 
 CLI = [sys.executable, "-m", "cuco_bench"]
-RUN_FILES = {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt", "checkpoints"}
 
 
 @pytest.mark.parametrize("algo", algorithm_names())
 def test_every_algorithm_smoke_run(algo, tmp_path):
     # Climber: a two-stage task (3x3 -> 5x5), so the smallest smoke budget
-    job = Job("climber", algo, 0, "smoke", str(tmp_path), checkpoint_interval=0)
-    out = run_job(job)
-    assert out["status"] == "finished", out
-    rd = RunDir(job.path)
-    s = json.loads(rd.summary_path.read_text())
-    files = RUN_FILES if s["best_body"] is not None else RUN_FILES - {"best_body.json", "best_controller.pt"}
-    assert files <= {p.name for p in rd.path.iterdir()}
+    # the kit's smoke run: its budget spent, at most one unit over (DESIGN §7), no unit of work larger
+    # than the budget, rows 1..n, the run directory, the best controller; a finished run is skipped
+    from cuco_bench.testing import check_smoke_run
+    s = check_smoke_run(algo, "climber", results=tmp_path)
     # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)
     assert s["budget"] == budget("climber", "smoke") * (1.5 if algo == "cuco-ncu" else 1)
-    assert s["env_steps"] >= s["budget"]                             # it spent its budget
-    assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
-    assert 0 < s["largest_unit"] <= s["budget"]                     # and no unit of work larger than the budget
-    assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])
-    rows = rd.read_progress()
-    assert [int(r["step"]) for r in rows] == list(range(1, len(rows) + 1))
-    assert int(rows[-1]["env_steps"]) == s["env_steps"]
-    # a finished run is skipped
-    assert run_job(job)["status"] == "skipped (finished)"
 
 
 def test_the_example_plugin_is_installed_and_registered():

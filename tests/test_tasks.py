@@ -3,7 +3,6 @@
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 from cuco_bench.envs import State, TaskBatch, VoxelVectorEnv
 from cuco_bench.registry import gym_id, resolve_task, task_names
@@ -14,13 +13,12 @@ EVOGYM_FLAT_W5 = {"walker": 74, "pusher": 78, "up_stepper": 86, "jumper": 79, "p
                   "thrower": 78, "climber": 74, "lifter": 79}
 
 
-@pytest.mark.parametrize("view", ["flat", "modular"])
 @pytest.mark.parametrize("task", task_names())
-def test_check_env(task, view):
-    env = gymnasium.make(gym_id(task), body=W3, obs_view=view, render_mode="rgb_array")
-    check_env(env.unwrapped)
-    frame = env.unwrapped.render()
-    assert frame.ndim == 3 and frame.shape[2] == 3
+def test_check_env(task):
+    """The conformance kit's task checks: gymnasium's check_env in both views, rendering, the map and
+    the observation and action sizes at every curriculum size, step counts, the episode limit."""
+    from cuco_bench.testing import check_task
+    check_task(task)
 
 
 @pytest.mark.parametrize("task", task_names())
