@@ -75,6 +75,7 @@ class MapElites(Algorithm):
 
     Config = MapElitesConfig
     Controller = SineController   # loads the controller files best() saves
+    partial_steps = True          # a step's tunings are checkpointed as they finish (step() reads only the state)
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
@@ -152,22 +153,7 @@ class MapElites(Algorithm):
 
     def map(self, fn, jobs, cost) -> list:
         """The runner's map of ``fn`` over ``jobs``, none costing more than ``cost`` env steps."""
-        import inspect
-        if "cost" in inspect.signature(self.ctx.map).parameters:
-            return self.ctx.map(fn, jobs, cost)
-        # TEMPORARY until the runner's generic map (issue 29): in this process, counted through track
-        out = []
-        for job in jobs:
-            if self.ctx.exhausted:
-                out.append(None)
-                continue
-            ledger = self.ctx.track(_Ledger())
-            r = fn(**job)
-            ledger.env_steps += int(r["env_steps"])
-            self.ctx.retire(ledger)
-            self.ctx.unit_done(int(r["env_steps"]))
-            out.append(r)
-        return out
+        return self.ctx.map(fn, jobs, cost)
 
     # ---- the result
     def best_elite(self) -> dict | None:
@@ -205,7 +191,3 @@ class MapElites(Algorithm):
         self.archive, self.controllers = self.new_archive(), {}
         for e in state["elites"]:
             self.add(np.asarray(e["body"]), {"fitness": e["objective"], **e["controller"]})
-
-
-class _Ledger:
-    env_steps = 0
