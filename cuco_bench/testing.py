@@ -347,6 +347,8 @@ def check_task(cls_or_name, seed: int = 0) -> None:
                 k = sum(a.shape[1] for a in before + after)
                 assert obs.shape == (k + 2 * int(env.batch.n_pts[0]),), f"flat observation {obs.shape}"
     register_envs()
+    if gym_id(cls) not in gymnasium.registry:  # a task class not (yet) declared under cuco_bench.tasks
+        gymnasium.register(id=gym_id(cls), entry_point=cls)
     body = sample_body(cls.curriculum[0], rng)
     for view in ("flat", "modular"):
         env = gymnasium.make(gym_id(cls), body=body, obs_view=view, render_mode="rgb_array")
