@@ -22,8 +22,8 @@ run's budget of env steps further and ``overrides`` are ``--set`` settings, to k
   step, between two jobs of its map, resumes from the mid-step checkpoint without running the
   finished job again, and ends as the uninterrupted run.
 - :func:`check_bad_settings`: an unknown setting, a value of the wrong type, one outside its
-  ``LIMITS`` or not among its ``CHOICES`` is a one-line ``ValueError`` naming the setting, before any
-  file is written.
+  ``LIMITS`` or not among its ``CHOICES`` is a one-line ``cuco_bench.errors.UserError`` naming the
+  setting, before any file is written.
 - :func:`check_task`: the task's map loads, its design space and curriculum agree, its observation and
   action sizes are what its envs return (both views, every curriculum size), gymnasium's
   ``check_env`` passes, a vector env counts its steps, and an episode ends by ``max_steps``.
@@ -117,7 +117,7 @@ class _KillAfter:
     def __getattr__(self, hook):  # every other hook of cuco_bench.runner.Reporter: nothing
         return lambda *a, **k: None
 
-    def step(self, run, row):
+    def step(self, run, row, *info):
         if run.step == self.n:
             raise Killed
 
@@ -132,7 +132,7 @@ class _CountJobs:
     def __getattr__(self, hook):
         return lambda *a, **k: None
 
-    def start(self, run):
+    def start(self, run, *info):
         def mapper(fn, jobs):
             out = []
             for kw in jobs:
@@ -289,14 +289,15 @@ def bad_settings(cls_or_name) -> list[tuple[str, str, str]]:
 
 def check_bad_settings(cls_or_name, task: str = "walker") -> None:
     """Every bad ``--set`` of :func:`bad_settings` is refused by the runner's planning with a one-line
-    ``ValueError`` naming the setting, and nothing is written."""
+    :class:`~cuco_bench.errors.UserError` naming the setting, and nothing is written."""
+    from .errors import UserError
     from .runner import plan_jobs
     name = _name(cls_or_name)
     with tempfile.TemporaryDirectory(prefix="cuco-bench-check-") as tmp:
         for key, value, message in bad_settings(name):
             try:
                 plan_jobs([name], [task], [0], "smoke", tmp, overrides={key: value})
-            except ValueError as exc:
+            except UserError as exc:  # (a plain ValueError is a bug: it fails the check with its traceback)
                 text = str(exc)
                 assert message in text and "\n" not in text, f"--set {key}={value}: {text!r} (expected {message!r})"
             else:

@@ -22,8 +22,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cuco_bench.algorithm import AlgoConfig, Algorithm
+from cuco_bench.algorithm import AlgoConfig, Algorithm, WorkUnit
 from cuco_bench.bodies import MAX_TRIES, body_hash, mutate_body, sample_body
+from cuco_bench.errors import UserError
 
 from .controller import SineController, tune_body
 
@@ -57,7 +58,7 @@ class MapElitesConfig(AlgoConfig):
     def validate(self):
         super().validate()
         if self.period_max < self.period_min:
-            raise ValueError(f"setting 'period_max' must be >= period_min ({self.period_min}), got {self.period_max}")
+            raise UserError(f"setting 'period_max' must be >= period_min ({self.period_min}), got {self.period_max}")
         return self
 
     @classmethod
@@ -126,9 +127,16 @@ class MapElites(Algorithm):
             out.append((child, parent))
         return out
 
+    @classmethod
+    def work_unit(cls, task, scale, config):
+        """One body's tuning (at most ``cma_popsize x cma_generations`` episodes), ``batch_size`` a step."""
+        from cuco_bench.registry import resolve_task
+        steps = config.cma_popsize * config.cma_generations * int(resolve_task(task).max_steps)
+        return WorkUnit(steps, int(config.batch_size), "body's tuning", "step")
+
     def job_cost(self) -> int:
         """The most env steps one body's tuning takes."""
-        return self.config.cma_popsize * self.config.cma_generations * int(self.task.max_steps)
+        return self.work_unit(self.task, self.ctx.scale, self.config).steps
 
     def step(self) -> dict:
         c = self.config
