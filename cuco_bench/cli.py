@@ -95,7 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--restart", action="store_true",
                     help="start unfinished runs over from step 0, deleting their progress and checkpoints "
                          "(finished runs are still skipped)")
-    ru.add_argument("--set", action="append", metavar="KEY=VALUE", help="override an algorithm setting")
+    ru.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="override an algorithm setting (of every --algo: each must have it); ALGO.KEY=VALUE: "
+                         "of that algorithm of the run only; 'cuco-bench algorithms NAME' lists the settings")
     ru.add_argument("--checkpoint-interval", type=float, default=30.0,
                     help="seconds between checkpoints (default 30; 0: after every step)")
     ru.add_argument("--stop-after", type=int, default=0, metavar="STEPS",
@@ -145,7 +147,15 @@ def build_parser() -> argparse.ArgumentParser:
                                     "population methods' PPO updates per robot.")
     sc.set_defaults(func=cmd_scales)
 
-    al = sub.add_parser("algorithms", help="list the registered co-design algorithms")
+    al = sub.add_parser("algorithms", help="list the registered co-design algorithms, or one's settings",
+                        description="Without NAME: one line per registered algorithm. With NAME (or "
+                                    "--settings, for all of them): its settings, each with its type, its value "
+                                    "at --scale, its valid values and its meaning. A run sets them with --set "
+                                    "KEY=VALUE (every algorithm of the run must have KEY) or --set "
+                                    "NAME.KEY=VALUE (that algorithm of the run only).")
+    al.add_argument("name", nargs="?", default="", metavar="NAME", help="an algorithm, e.g. cuco or ga+corrected")
+    al.add_argument("--settings", action="store_true", help="every algorithm's settings")
+    al.add_argument("--scale", default="small", help="the scale whose presets are shown (default small)")
     al.set_defaults(func=cmd_algorithms)
 
     sh = sub.add_parser("show", help="a run's summary, a PNG of its best body and a GIF of it acting")
@@ -188,18 +198,23 @@ def cmd_bench(args) -> int:
 
 def cmd_tasks(args) -> int:
     from .envs import task_rows
-    rows = task_rows()
+    errors: list = []
+    rows = task_rows(errors)  # a task that cannot be built: its own error line, the others listed
+    for e in errors:
+        print(f"cuco-bench: error: {e}", file=sys.stderr)
     if args.json:
         for r in rows:
             print(json.dumps(r))
-        return 0
+        return 1 if errors else 0
+    if not rows:
+        return 1
     head = list(rows[0])
     width = {h: max(len(h), *(len(str(r[h])) for r in rows)) for h in head}
     print("  ".join(h.ljust(width[h]) for h in head))
     for r in rows:
         print("  ".join(str(r[h]).ljust(width[h]) for h in head))
     print("N = number of robot points; modular view: one 9-number token per design-grid cell, plus the task obs")
-    return 0
+    return 1 if errors else 0
 
 
 def cmd_rollout(args) -> int:
@@ -359,13 +374,32 @@ def cmd_scales(args) -> int:
 
 
 def cmd_algorithms(args) -> int:
-    from .registry import algorithm_names, algorithm_specs, describe_algorithm, resolve_algorithm
-    for name in algorithm_names():
+    from .registry import algorithm_name, algorithm_names, algorithm_specs, describe_algorithm, resolve_algorithm
+    from .scales import check_scale
+    check_scale(args.scale)
+    names = [algorithm_name(args.name)] if args.name else algorithm_names()
+    for name in names:
         cls = resolve_algorithm(name)
-        variants = ", ".join(f"{name}+{v}" for v in getattr(cls, "variants", {}) or {})
-        print(f"{name:<16} {describe_algorithm(cls, name)}  [{algorithm_specs()[name]}]"
-              + (f" (variants: {variants})" if variants else ""))
+        base = name.partition("+")[0]
+        variants = ", ".join(f"{base}+{v}" for v in getattr(cls, "variants", {}) or {})
+        print(f"{name:<16} {describe_algorithm(cls, name)}  [{algorithm_specs()[base]}]"
+              + (f" (variants: {variants})" if variants and "+" not in name else ""))
+        if args.name or args.settings:
+            print_settings(cls.Config, args.scale)
     return 0
+
+
+def print_settings(config_cls, scale: str) -> None:
+    """A table of a config's settings: name, type, value at ``scale``, valid values, meaning."""
+    from .settings import describe_settings
+    rows = describe_settings(config_cls, scale)
+    head = {"name": "setting", "type": "type", "default": f"{scale}", "valid": "valid", "meaning": "meaning"}
+    cells = [{k: str(r[k]) for k in head} for r in rows]
+    width = {k: max(len(head[k]), *(len(c[k]) for c in cells)) for k in head if k != "meaning"}
+    line = lambda c: "  " + "  ".join(c[k].ljust(width[k]) for k in width) + "  " + c["meaning"]
+    print(line(head).rstrip())
+    for c in cells:
+        print(line(c).rstrip())
 
 
 def cmd_show(args) -> int:

@@ -391,15 +391,22 @@ class VoxelVectorEnv(VectorEnv):
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
 
 
-def task_rows() -> list[dict]:
+def task_rows(errors=None) -> list[dict]:
     """One row per registered task for ``cuco-bench tasks``: id, design space, curriculum, episode length
-    and observation sizes (the flat view's for the body W5)."""
+    and observation sizes (the flat view's for the body W5). A task that cannot be built (its map not
+    found, ...) has no row; with ``errors`` (a list) its message is appended there, else it raises."""
     from .registry import resolve_task, task_names
     w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
     rows = []
     for name in task_names():
         cls = resolve_task(name)
-        batch = TaskBatch(cls, [w5], obs_view="flat")
+        try:
+            batch = TaskBatch(cls, [w5], obs_view="flat")
+        except ValueError as exc:
+            if errors is None:
+                raise
+            errors.append(f"task {name!r}: {exc}")
+            continue
         n = 2 * int(batch.n_pts[0])
         k = batch.single_observation_space.shape[0] - n
         rows.append({"task": name, "id": f"cuco_bench/{cls.world}",

@@ -123,14 +123,14 @@ def parse_queue_text(text: str, name: str = "queue") -> list[Entry]:
 
 def parse_line(line: str, n: int = 0) -> Entry:
     """One queue line (without its comment) as an :class:`Entry`; ``ValueError`` saying what is wrong."""
-    from .registry import resolve_task, short_name
+    from .registry import task_name
     from .scales import check_scale
 
     fields = line.split()
     if len(fields) < 3 or any("=" in f for f in fields[:3]):
         raise ValueError(f"a line is {LINE_FORMAT}")
-    task_name, algo_name, seed_text = fields[:3]
-    task = short_name(resolve_task(task_name).__name__)
+    task_text, algo_name, seed_text = fields[:3]
+    task = task_name(task_text)
     if not re.fullmatch(r"\d+", seed_text):
         raise ValueError(f"bad seed {seed_text!r}: a whole number >= 0 (a line is {LINE_FORMAT})")
     scale, stop_after, sets, subdir = DEFAULT_SCALE, 0, {}, ""
@@ -167,18 +167,18 @@ def _algorithm(name: str):
     ``variants`` attribute), the name is passed through as written (with the base's registered name)
     with the base's class: the entry's run then fails in its own process, with the runner's message,
     and the rest of the queue goes on."""
-    from .registry import resolve_algorithm
+    from . import registry
     try:
-        cls = resolve_algorithm(name)
-        return cls.name, cls
+        cls = registry.resolve_algorithm(name)
+        return registry.algorithm_name(name), cls
     except ValueError:
         base, plus, variant = name.partition("+")
         if not plus:
             raise
-        cls = resolve_algorithm(base)  # an unknown base: the registry's message with the valid names
+        cls = registry.resolve_algorithm(base)  # an unknown base: the registry's message with the valid names
         if hasattr(cls, "variants") or not re.fullmatch(r"[A-Za-z0-9_-]+", variant):
             raise  # the registry's own message: the variants it knows
-        return f"{cls.name}+{variant.lower()}", cls
+        return f"{registry.algorithm_name(base)}+{variant.lower()}", cls
 
 
 # ---- where a run stands ------------------------------------------------------------------------------

@@ -1,15 +1,29 @@
-"""Registries of tasks and algorithms: the in-repo ones plus third-party entry points.
+"""The registry of tasks and algorithms: the in-repo ones plus third-party entry points.
 
-Tasks answer to their gymnasium id (``cuco_bench/Walker-v0``), their map name (``Walker-v0``), their
-class name (``PlatformJumper``) and their short name (``platform_jumper``), case-insensitively.
-Third-party tasks are classes derived from :class:`cuco_bench.envs.VoxelTaskEnv`, declared under the
-entry point group ``cuco_bench.tasks`` as ``short_name = "package.module:Class"``.
+One rule for both kinds. A task's or an algorithm's **name** is the name it is registered under (its
+line below, or its entry point's name: ``low-hurdles = "pkg.hurdles:LowHurdler"`` is ``low-hurdles``),
+lower-cased, and nothing else: the job, its ``config.json`` and its run directory
+(``results/<scale>/<task>/<algo>/seed-N``) carry that name, and nothing re-derives it from a class
+name. A lookup ignores case and treats ``-`` and ``_`` as absent, so ``Low_Hurdles``, ``lowhurdles``
+and ``low-hurdles`` are one name (and ``PlatformJumper`` finds ``platform_jumper``). A task also
+answers to its world (``Walker-v0``, with its own version only) and gymnasium id
+(``cuco_bench/Walker-v0``) and to its class name; an algorithm to ``<name>+<variant>``
+(``cuco+corrected``: see ``Algorithm.variants``).
+
+Third-party tasks are :class:`cuco_bench.envs.VoxelTaskEnv` classes declared under the entry-point
+group ``cuco_bench.tasks``, algorithms :class:`cuco_bench.algorithm.Algorithm` classes under
+``cuco_bench.algorithms`` (docs/plugins.md). A third-party entry point whose name collides with a known
+one, or is not a plain name (letters, digits, ``-``, ``_``), or that cannot be imported, is skipped
+with one warning line on stderr naming it; the listings and every other plugin go on, and asking for
+it by name is a one-line error. The registry returns the classes as their modules define them: it sets
+no attribute on them.
 """
 
 from __future__ import annotations
 
 import importlib
 import re
+import sys
 from functools import lru_cache
 from importlib.metadata import entry_points
 
@@ -24,6 +38,7 @@ IN_REPO_TASKS = {
     "lifter": "tasks.lifter:Lifter",
 }
 NAMESPACE = "cuco_bench"
+TASK_GROUP, ALGORITHM_GROUP = "cuco_bench.tasks", "cuco_bench.algorithms"
 
 # algorithm name -> "module:Class"; third parties add theirs under the entry point group
 # ``cuco_bench.algorithms`` (name = "package.module:Class")
@@ -42,33 +57,172 @@ IN_REPO_ALGORITHMS = {
     "cuco-cppn": "algorithms.cuco:CuCoCPPN",
 }
 
-
-def _load(spec: str):
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)
+NAME_RE = re.compile(r"[a-z0-9][a-z0-9_-]*")
+_warned: set = set()
 
 
-def short_name(class_name: str) -> str:
-    """``PlatformJumper`` -> ``platform_jumper``."""
-    return re.sub(r"(?<!^)(?=[A-Z])", "_", class_name).lower()
+def warn(message: str) -> None:
+    """One line on stderr, once per message for the process."""
+    if message not in _warned:
+        _warned.add(message)
+        print(f"cuco-bench: warning: {message}", file=sys.stderr, flush=True)
 
 
-def _specs(in_repo: dict, group: str) -> dict:
-    """Name -> "module:Class": the in-repo entries first, then the entry points of ``group``."""
+def lookup_key(name: str) -> str:
+    """What two spellings of one name share: lower case, without ``-`` and ``_``."""
+    return re.sub(r"[-_]", "", str(name).strip().lower())
+
+
+def _specs(kind: str, in_repo: dict, group: str) -> dict:
+    """Name -> "module:Class": the in-repo entries first, then the entry points of ``group`` (a name that
+    is not plain, or that another entry already has, is skipped with a warning)."""
     specs = dict(in_repo)
+    keys = {lookup_key(k): k for k in specs}
     for ep in entry_points(group=group):
-        specs.setdefault(ep.name, ep.value)
+        name = ep.name.strip().lower()
+        where = f"{kind} entry point {ep.name!r} = {ep.value!r} ({group})"
+        if not NAME_RE.fullmatch(name):
+            warn(f"{where} skipped: a name is letters, digits, '-' and '_'")
+        elif lookup_key(name) in keys:
+            if specs[keys[lookup_key(name)]] != ep.value:  # the same package seen twice on the path: no news
+                warn(f"{where} skipped: the name is taken by {keys[lookup_key(name)]!r} "
+                     f"= {specs[keys[lookup_key(name)]]!r}")
+        else:
+            specs[name] = ep.value
+            keys[lookup_key(name)] = name
     return specs
 
 
 @lru_cache(maxsize=None)
 def task_specs() -> dict:
-    """Short name -> "module:Class" for every known task."""
-    return _specs(IN_REPO_TASKS, "cuco_bench.tasks")
+    """Name -> "module:Class" for every registered task (including ones whose import fails)."""
+    return _specs("task", IN_REPO_TASKS, TASK_GROUP)
 
 
+@lru_cache(maxsize=None)
+def algorithm_specs() -> dict:
+    """Name -> "module:Class" for every registered algorithm (including ones whose import fails)."""
+    return _specs("algorithm", IN_REPO_ALGORITHMS, ALGORITHM_GROUP)
+
+
+class Unloadable(ValueError):
+    """A third-party entry point whose module or class cannot be imported."""
+
+
+def _import(spec: str):
+    module, _, attr = spec.partition(":")
+    obj = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _load(spec: str, name: str = "", kind: str = "", in_repo: bool = True):
+    """The object ``module:attr`` names. A third-party one that fails to import is an :class:`Unloadable`
+    naming it and the cause; an in-repo one's failure is a bug and keeps its traceback."""
+    if in_repo:
+        return _import(spec)
+    try:
+        return _import(spec)
+    except Exception as exc:  # any failure of someone else's import: it must not take the others down
+        cause = f"{exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
+        raise Unloadable(f"{kind} {name!r} ({spec}) cannot be imported: {cause} "
+                         f"(python -c 'import {spec.partition(':')[0]}' shows the traceback)") from None
+
+
+class Registry:
+    """One kind of plugin (tasks or algorithms): its names, and their classes."""
+
+    def __init__(self, kind: str, specs, in_repo: dict):
+        self.kind, self._specs, self.in_repo = kind, specs, in_repo
+
+    def specs(self) -> dict:
+        return self._specs()
+
+    def load(self, name: str):
+        """The class registered as ``name`` (a registered name exactly)."""
+        spec = self.specs()[name]
+        return _load(spec, name, self.kind, in_repo=self.in_repo.get(name) == spec)
+
+    def loadable(self) -> dict:
+        """Name -> class for every name whose class imports; the others skipped with a warning each."""
+        out = {}
+        for name in self.specs():
+            try:
+                out[name] = self.load(name)
+            except Unloadable as exc:
+                warn(f"{exc}; skipped")
+        return out
+
+    def canonical(self, name: str, aliases=None) -> str | None:
+        """The registered name a spelling stands for, or None. ``aliases(name, cls) -> [spellings]``:
+        other names a class answers to, tried (loading the classes) only when no name matches."""
+        key = lookup_key(name)
+        specs = self.specs()
+        for k in specs:
+            if lookup_key(k) == key:
+                return k
+        if aliases is not None:
+            for k in specs:
+                try:
+                    cls = self.load(k)
+                except Unloadable:
+                    continue
+                if any(lookup_key(a) == key for a in aliases(k, cls)):
+                    return k
+        return None
+
+    def unknown(self, name) -> ValueError:
+        return ValueError(f"unknown {self.kind} {name!r}; valid {self.kind}s: {', '.join(self.specs())}")
+
+
+TASKS = Registry("task", task_specs, IN_REPO_TASKS)
+ALGORITHMS = Registry("algorithm", algorithm_specs, IN_REPO_ALGORITHMS)
+
+
+# ---- tasks -------------------------------------------------------------------------------------------
 def task_names() -> list[str]:
-    return list(task_specs())
+    """The names of the tasks that can be loaded (a broken entry point skipped with a warning)."""
+    return list(TASKS.loadable())
+
+
+def _split_task(name) -> tuple[str, int | None]:
+    key = str(name).strip()
+    if key.lower().startswith(NAMESPACE + "/"):
+        key = key[len(NAMESPACE) + 1:]
+    m = re.search(r"-[vV](\d+)$", key)
+    if m:
+        return key[:m.start()], int(m.group(1))
+    return key, None
+
+
+def _world_stem(cls) -> str:
+    return re.sub(r"-v\d+$", "", str(getattr(cls, "world", "")))
+
+
+def task_name(name) -> str:
+    """The registered name of a task given by any of its names (see the module docstring), or of a task
+    class; ``ValueError`` naming the valid ones otherwise."""
+    if isinstance(name, type):
+        for k in task_specs():
+            try:
+                if TASKS.load(k) is name:
+                    return k
+            except Unloadable:
+                continue
+        raise ValueError(f"task class {name.__module__}.{name.__qualname__} is not registered "
+                         f"(docs/plugins.md, 'Adding a task')")
+    key, version = _split_task(name)
+    short = TASKS.canonical(key, aliases=lambda k, cls: (_world_stem(cls), cls.__name__))
+    if short is None:
+        raise TASKS.unknown(name)
+    if version is not None:
+        cls = TASKS.load(short)
+        own = re.search(r"-v(\d+)$", str(getattr(cls, "world", "")))
+        if own is None or int(own.group(1)) != version:
+            raise ValueError(f"unknown version of task {short} in {name!r}: its version is "
+                             f"{getattr(cls, 'world', short)!r} (or give {short!r})")
+    return short
 
 
 def resolve_task(name):
@@ -76,25 +230,7 @@ def resolve_task(name):
     own: ``walker-v0``, not ``walker-v9``); ``ValueError`` naming the valid ones otherwise."""
     if isinstance(name, type):
         return name
-    key = str(name).strip()
-    if key.lower().startswith(NAMESPACE + "/"):
-        key = key[len(NAMESPACE) + 1:]
-    m = re.search(r"-[vV](\d+)$", key)
-    version = None
-    if m:
-        key, version = key[:m.start()], int(m.group(1))
-    specs = task_specs()
-    flat = {k.replace("_", "").lower(): k for k in specs}  # walker, platformjumper, ...
-    short = flat.get(key.replace("-", "").replace("_", "").lower())
-    if short is None:
-        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(specs)}")
-    cls = _load(specs[short])
-    if version is not None:
-        own = re.search(r"-v(\d+)$", str(getattr(cls, "world", "")))
-        if own is None or int(own.group(1)) != version:
-            raise ValueError(f"unknown version of task {short} in {name!r}: its version is "
-                             f"{getattr(cls, 'world', short)!r} (or give {short!r})")
-    return cls
+    return TASKS.load(task_name(name))
 
 
 def gym_id(task) -> str:
@@ -103,29 +239,44 @@ def gym_id(task) -> str:
 
 
 def register_envs() -> None:
-    """Register every task with gymnasium as ``cuco_bench/<Task>-v0`` (idempotent)."""
+    """Register every task with gymnasium as ``cuco_bench/<World>`` (idempotent; a broken entry point
+    is skipped with a warning)."""
     import gymnasium
 
-    for short, spec in task_specs().items():
-        cls = _load(spec)
+    for short, cls in TASKS.loadable().items():
         env_id = f"{NAMESPACE}/{cls.world}"
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=spec, disable_env_checker=False)
+            gymnasium.register(id=env_id, entry_point=task_specs()[short], disable_env_checker=False)
 
 
-@lru_cache(maxsize=None)
-def algorithm_specs() -> dict:
-    """Name -> "module:Class" for every known algorithm."""
-    return _specs(IN_REPO_ALGORITHMS, "cuco_bench.algorithms")
-
-
+# ---- algorithms --------------------------------------------------------------------------------------
 def algorithm_names() -> list[str]:
-    return list(algorithm_specs())
+    """The names of the algorithms that can be loaded (a broken entry point skipped with a warning)."""
+    return list(ALGORITHMS.loadable())
+
+
+def algorithm_name(name) -> str:
+    """The registered name of an algorithm, ``<name>+<variant>`` for a named variant (the variant
+    lower-cased); ``ValueError`` naming the valid ones otherwise."""
+    key, plus, variant = str(name).strip().partition("+")
+    base = ALGORITHMS.canonical(key)
+    if base is None:
+        raise ALGORITHMS.unknown(name)
+    if not plus:
+        return base
+    cls = ALGORITHMS.load(base)
+    variant = variant.strip().lower()
+    variants = getattr(cls, "variants", {}) or {}
+    if variant not in variants:
+        valid = ", ".join(f"{base}+{v}" for v in variants) or "none"
+        raise ValueError(f"unknown variant {variant!r} of {base} in {name!r}; its variants: {valid}")
+    return f"{base}+{variant}"
 
 
 def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
-    """A subclass of the algorithm ``base`` registered as ``name`` whose presets (every scale) have the
-    settings ``switches``: how a named variant is made (CuCo's ablations, the ``+corrected`` variants)."""
+    """A subclass of the algorithm ``base`` registered as ``name`` (its ``name`` attribute) whose presets
+    (every scale) have the settings ``switches``: how a named variant is made (CuCo's ablations, the
+    ``+corrected`` variants)."""
     import dataclasses
     from dataclasses import dataclass
     cfg_base = base.Config
@@ -139,7 +290,7 @@ def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
         def preset(cls, scale):
             return dataclasses.replace(cfg_base.preset(scale), **switches).validate()
 
-    own = name[len(base.name):] if base.name and name.startswith(base.name) else name.partition("-")[2]
+    own = name.partition("+")[2] if "+" in name else name.partition("-")[2]
     cls_name = base.__name__ + "".join(w.capitalize() for w in re.split(r"[-_+]", own) if w)
     Config.__name__ = Config.__qualname__ = cls_name + "Config"
     cls = type(cls_name, (base,),
@@ -152,28 +303,20 @@ _VARIANT_CLASSES: dict = {}
 
 
 def resolve_algorithm(name):
-    """The algorithm class registered as ``name`` (hyphens and underscores are the same), or one of its
-    named variants, ``<name>+<variant>`` (e.g. ``cuco+corrected``: see ``Algorithm.variants``)."""
+    """The algorithm class registered as ``name`` (see :func:`algorithm_name` for the spellings), or one
+    of its named variants, ``<name>+<variant>`` (e.g. ``cuco+corrected``: see ``Algorithm.variants``),
+    a subclass made once per process by :func:`with_settings`."""
     if isinstance(name, type):
         return name
-    key, _, variant = str(name).strip().lower().partition("+")
-    specs = algorithm_specs()
-    norm = {k.replace("_", "-"): k for k in specs}
-    if key.replace("_", "-") not in norm:
-        raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(specs)}")
-    k = norm[key.replace("_", "-")]
-    cls = _load(specs[k])
-    cls.name = k
+    full = algorithm_name(name)
+    base, _, variant = full.partition("+")
+    cls = ALGORITHMS.load(base)
     if not variant:
         return cls
-    variants = getattr(cls, "variants", {}) or {}
-    if variant not in variants:
-        valid = ", ".join(f"{k}+{v}" for v in variants) or "none"
-        raise ValueError(f"unknown variant {variant!r} of {k} in {name!r}; its variants: {valid}")
-    full = f"{k}+{variant}"
     if (cls, full) not in _VARIANT_CLASSES:
+        switches = cls.variants[variant]
         _VARIANT_CLASSES[cls, full] = with_settings(
-            cls, full, variants[variant], f"{full}: {k} with {', '.join(f'{a}={b}' for a, b in variants[variant].items())}.")
+            cls, full, switches, f"{full}: {base} with {', '.join(f'{a}={b}' for a, b in switches.items())}.")
     return _VARIANT_CLASSES[cls, full]
 
 

@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from .algorithm import Context
-from .registry import resolve_algorithm, resolve_task, short_name
+from .registry import algorithm_name, resolve_algorithm, resolve_task, task_name
 from .scales import check_scale
+from .settings import same_record, split_overrides
 from .executors import Stopped, holding_stops, make_executor
 from .store import LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json, run_dir, run_identity
 
@@ -99,16 +100,19 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     if log:  # a log that cannot be a file is refused now, not when the first job has started
         from .sim.render import check_output_file
         check_output_file(log, "--log")
-    classes = []
-    for algo in dict.fromkeys(algos):
-        cls = resolve_algorithm(algo)
-        cls.Config.preset(scale).with_overrides(overrides or {})  # raises on a bad --set
-        if cls not in classes:
-            classes.append(cls)
-    names = list(dict.fromkeys(short_name(resolve_task(task).__name__) for task in tasks))  # walker,walker: once
-    jobs = [Job(t, cls.name, int(seed), scale, str(results), dict(overrides or {}), resume, workers,
+    # every name once, as the registry spells it: the job's, its config.json's and its run directory's
+    algo_names = list(dict.fromkeys(algorithm_name(a) for a in algos))      # GA,ga: once
+    names = list(dict.fromkeys(task_name(t) for t in tasks))                 # walker,Walker-v0: once
+    for t in names:  # a task whose map is not installed: refused now, naming the task
+        try:
+            resolve_task(t).world_map()
+        except ValueError as exc:
+            raise ValueError(f"task {t!r}: {exc}") from None
+    # --set KEY=VALUE for every algorithm, --set ALGO.KEY=VALUE for one (raises on a bad one)
+    per_algo = split_overrides({a: resolve_algorithm(a) for a in algo_names}, overrides or {}, scale)
+    jobs = [Job(t, a, int(seed), scale, str(results), per_algo[a], resume, workers,
                 ci, executor, str(log or ""), device, int(stop_after), bool(restart))
-            for seed in seeds for t in names for cls in classes]
+            for seed in seeds for t in names for a in algo_names]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         try:
             check_run_dir(job, job_config(job))
@@ -128,10 +132,26 @@ def job_config(job: Job) -> dict:
     """What a job runs, as its config.json records it (raises ValueError on a bad setting)."""
     cls = resolve_algorithm(job.algo)
     task = resolve_task(job.task)
-    cfg = cls.Config.preset(job.scale).with_overrides(job.overrides)
-    return {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
-            "scale": job.scale, "budget": job_budget(cls, task, job.scale, cfg), "algo_config": _plain(cfg.to_dict()),
+    preset = cls.Config.preset(job.scale)
+    cfg = preset.with_overrides(job.overrides)
+    settings = _plain(cfg.to_dict())
+    recorded = _recorded_settings(job)
+    if recorded is not None and recorded != settings and same_record(recorded, settings, _plain(preset.to_dict())):
+        settings = recorded  # a run recorded before settings were added (at their presets): its record stands
+    return {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo, "seed": job.seed,
+            "scale": job.scale, "budget": job_budget(cls, task, job.scale, cfg), "algo_config": settings,
             "test_episodes": TEST_EPISODES}
+
+
+def _recorded_settings(job: Job):
+    """The ``algo_config`` of the job's config.json, if it has a readable one (check_run_dir reports a
+    damaged one)."""
+    import json
+    try:
+        recorded = json.loads((job.path / "config.json").read_text()).get("algo_config")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return recorded if isinstance(recorded, dict) else None
 
 
 def check_run_dir(job: Job, config: dict) -> str:
@@ -168,7 +188,10 @@ def check_run_dir(job: Job, config: dict) -> str:
     if differs:
         a, b = old.get("algo_config"), config["algo_config"]
         a = a if isinstance(a, dict) else {}
-        keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)] if "algo_config" in differs else []
+        preset = _plain(resolve_algorithm(job.algo).Config.preset(job.scale).to_dict())
+        keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)  # (a setting added since, at its
+                and not (a and k not in a and b.get(k) == preset.get(k))] \
+            if "algo_config" in differs else []                               # preset, is no difference)
         what = ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys) or \
             f"budget {old.get('budget')} there, {config['budget']} now"
         raise ValueError(f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
@@ -457,7 +480,7 @@ class JobRun:
             returns = test_controller(self.task, body, controller)
             save_body(body, rd.path / "best_body.json")
             controller.save(rd.path / "best_controller.pt")
-        summary = {"status": "finished", "task": job.task, "algo": self.cls.name, "seed": job.seed,
+        summary = {"status": "finished", "task": job.task, "algo": job.algo, "seed": job.seed,
                    "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
                    "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
                    "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),

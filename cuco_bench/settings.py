@@ -117,3 +117,130 @@ def coerce(key, raw, typ):
         name = getattr(typ, "__name__", str(typ))
         raise ValueError(f"setting {key!r} needs a value of type {name}, got {raw!r}") from None
     return raw
+
+
+# ---- what each setting means: the comment on its line in the config's class ----------------------------
+def field_comments(cls) -> dict:
+    """Field name -> its meaning, for every field of the config class ``cls``: the comment at the end of
+    the line that declares the field (in the class of ``cls``'s bases that declares it, the nearest
+    first), else the first sentence of the comment lines right above that line. That one rule documents
+    every built-in config; a field with neither means "" (and ``tests/test_settings.py`` fails)."""
+    import inspect
+    import io
+    import re
+    import tokenize
+
+    out: dict = {}
+    for klass in cls.__mro__:
+        own = klass.__dict__.get("__annotations__", {})
+        if not own or not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            source = inspect.getsource(klass)
+        except (OSError, TypeError):  # a class made at run time: no source to read
+            continue
+        lines = source.splitlines()
+        # line number -> (is the comment after code on its line, its text)
+        comments = {tok.start[0]: (bool(tok.line[:tok.start[1]].strip()), tok.string.lstrip("#").strip())
+                    for tok in tokenize.generate_tokens(io.StringIO(source).readline) if tok.type == tokenize.COMMENT}
+        head = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith("class "))  # after decorators
+        body = next(len(ln) - len(ln.lstrip()) for ln in lines[head + 1:] if ln.strip())  # the body's indent
+        for row, line in enumerate(lines, start=1):
+            m = re.match(r"(\s*)(\w+)\s*:", line)
+            if not m or len(m.group(1)) != body or m.group(2) not in own or m.group(2) in out:
+                continue
+            after, text = comments.get(row, (False, ""))
+            if not after:  # the comment block right above the line, up to its first sentence's end
+                block, r = [], row - 1
+                while r in comments and not comments[r][0]:
+                    block.insert(0, comments[r][1])
+                    r -= 1
+                text = " ".join(block).split(". ")[0].rstrip(".")
+            out[m.group(2)] = text
+    return {f.name: out.get(f.name, "") for f in dataclasses.fields(cls)}
+
+
+def gathered(cls, attr: str) -> dict:
+    """``LIMITS`` or ``CHOICES`` of a config class gathered over its bases (the nearest wins)."""
+    out: dict = {}
+    for klass in reversed(cls.__mro__):
+        out.update(klass.__dict__.get(attr, {}))
+    return out
+
+
+def describe_settings(cls, scale: str) -> list[dict]:
+    """One row per setting of the config class ``cls``: name, type, its value in ``preset(scale)``, the
+    valid values (range or choices) and its meaning (:func:`field_comments`)."""
+    preset = cls.preset(scale)
+    hints = typing.get_type_hints(cls)
+    limits, choices, meaning = gathered(cls, "LIMITS"), gathered(cls, "CHOICES"), field_comments(cls)
+    rows = []
+    for f in dataclasses.fields(cls):
+        typ = hints.get(f.name, f.type)
+        tname = getattr(typ, "__name__", None) or str(typ).replace("typing.", "")
+        valid = ""
+        if f.name in choices:
+            valid = "|".join(map(str, choices[f.name]))
+        elif f.name in limits:
+            low, high = limits[f.name]
+            valid = f"[{'' if low is None else low}, {'' if high is None else high}]".replace("[, ", "(-inf, ")
+            valid = valid.replace(", ]", ", inf)")
+        rows.append({"name": f.name, "type": tname, "default": getattr(preset, f.name), "valid": valid,
+                     "meaning": meaning.get(f.name, "")})
+    return rows
+
+
+def same_record(recorded: dict, now: dict, defaults: dict) -> bool:
+    """Whether a run's recorded settings (an older config.json's ``algo_config``) are the settings
+    ``now``: every recorded setting the same, and every setting added since (absent from the record) at
+    its preset value ``defaults`` (a setting is added with the behaviour that was, as its preset)."""
+    if not isinstance(recorded, dict) or set(recorded) - set(now):
+        return False
+    return all(recorded[k] == now[k] if k in recorded else now[k] == defaults.get(k) for k in now)
+
+
+# ---- --set of a run of several algorithms -------------------------------------------------------------
+def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
+    """``--set`` pairs as each algorithm's own: ``algos`` is name -> class, in the run's order; a key
+    ``NAME.KEY`` (``cuco.lr``, ``cuco+corrected.adam_eps``) applies to the algorithm NAME of the run only,
+    a plain ``KEY`` to every algorithm of the run, so it must be a setting of each. Returns name ->
+    {KEY: value}, each checked against its algorithm's config at ``scale`` (ValueError: one line)."""
+    from .registry import lookup_key, algorithm_name
+
+    by_key = {lookup_key(n): n for n in algos}
+    own: dict = {n: {} for n in algos}
+    plain: dict = {}
+    for key, value in dict(pairs).items():
+        scope, dot, rest = str(key).partition(".")
+        if dot and scope:
+            target = by_key.get(lookup_key(scope))
+            if target is None:
+                try:
+                    known = algorithm_name(scope)
+                except ValueError:
+                    known = None
+                if known is not None:
+                    raise ValueError(f"--set {key}: {known} is not an algorithm of this run "
+                                     f"({', '.join(algos)})")
+            else:
+                if not rest:
+                    raise ValueError(f"--set {key}: give a setting after '{scope}.'")
+                own[target][rest] = value
+                continue
+        plain[key] = value
+    for key in plain:
+        lacking = [n for n, cls in algos.items() if key not in {f.name for f in dataclasses.fields(cls.Config)}]
+        if lacking and len(lacking) < len(algos):
+            having = [n for n in algos if n not in lacking]
+            raise ValueError(f"--set {key}: {', '.join(lacking)} {'has' if len(lacking) == 1 else 'have'} no "
+                             f"setting {key!r} ({', '.join(having)} {'has' if len(having) == 1 else 'have'}); "
+                             f"give it to one algorithm as --set {having[0]}.{key}=...")
+    out = {}
+    for n, cls in algos.items():
+        mine = {**plain, **own[n]}
+        try:
+            cls.Config.preset(scale).with_overrides(mine)
+        except ValueError as exc:
+            raise ValueError(f"{exc} (cuco-bench algorithms {n} --scale {scale} lists them)") from None
+        out[n] = mine
+    return out

@@ -13,6 +13,7 @@ the last stage's final evaluation. The variants switch one thing each (see :data
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -52,7 +53,10 @@ TASK_SETTINGS = {
 
 
 @dataclass
-class CuCoConfig(AlgoConfig):
+class CuCoConfig(AlgoConfig, PPOConfig):
+    """CuCo's settings: its own, and PPO's (:class:`~cuco_bench.rl.ppo.PPOConfig`, every one of them, by
+    its own name: ``--set adam_eps=1e-6``) at Table 2's values where the paper gives them."""
+
     curriculum: bool = True          # False: one stage at the target size (CuCo-NCU)
     attention: bool = True           # False: a per-voxel MLP instead of self-attention (CuCo-NAT)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed (CuCo-NIM)
@@ -63,20 +67,13 @@ class CuCoConfig(AlgoConfig):
     # return, 0. With "linear" Walker 3x3 runs often collapse to designing invalid
     # bodies (smoke preset, seed 0: design success 0.13 -> 0.02 over 80 iterations; "relu": 0.28 -> 0.64).
     value_head: str = "relu"
-    num_envs: int = 4
+    # PPO's settings that Table 2 sets otherwise than PPOConfig's defaults
     num_steps: int = 2048            # steps per env per rollout
-    epochs: int = 8
-    minibatches: int = 8
-    lr: float = 2.5e-4
+    epochs: int = 8                  # passes over each rollout
+    minibatches: int = 8             # minibatches per epoch
     lr_decay_updates: int = 4880     # the official schedule's horizon: a stage ends near 0.8 lr
-    clip_coef: float = 0.1
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    max_grad_norm: float = 0.5
     eval_interval: int = 10          # iterations between deterministic evaluations
-    design_steps: int = DESIGN_STEPS
+    design_steps: int = DESIGN_STEPS  # NCA steps that grow the body before control starts
     episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
     stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
     # The official code's behaviour, and cuco-bench's three corrections of it (the "+corrected"
@@ -85,10 +82,8 @@ class CuCoConfig(AlgoConfig):
     action_map: str = "grid_index"   # "own_cell": output k drives its own token's voxel
     time_limit: str = "zero"         # a cut's advantage is 0; "bootstrap": V of the cut episode's last obs
 
-    LIMITS = {"num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None), "minibatches": (1, None),
-              "lr": (0.0, None), "lr_decay_updates": (1, None), "clip_coef": (0.0, None), "ent_coef": (0.0, None),
-              "vf_coef": (0.0, None), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "max_grad_norm": (0.0, None),
-              "eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
+    # PPO's own limits and choices come from PPOConfig
+    LIMITS = {"eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
     CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn"), "token_order": TOKEN_ORDERS,
                "action_map": ACTION_MAPS, "time_limit": TIME_LIMITS}
 
@@ -118,11 +113,8 @@ class CuCoConfig(AlgoConfig):
         return cls(eval_interval=interval)  # medium and paper: Table 2's settings
 
     def ppo(self) -> PPOConfig:
-        return PPOConfig(num_envs=self.num_envs, num_steps=self.num_steps, epochs=self.epochs,
-                         minibatches=self.minibatches, lr=self.lr, lr_decay_updates=self.lr_decay_updates,
-                         clip_coef=self.clip_coef, ent_coef=self.ent_coef, vf_coef=self.vf_coef,
-                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm,
-                         time_limit=self.time_limit)
+        """The PPO part of the settings, as PPO takes it."""
+        return PPOConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(PPOConfig)})
 
 
 class CuCoObsNorm:

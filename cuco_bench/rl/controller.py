@@ -29,7 +29,7 @@ class ControllerConfig(PPOConfig):
 
     num_updates: int = 1001           # rollouts (policy iterations) in a training run
     eval_interval: int = 50           # deterministic evaluation every this many updates (EvoGym's rule)
-    eval_episodes: int = 1
+    eval_episodes: int = 1            # deterministic episodes per evaluation
     final_eval: bool = False          # also evaluate after the last update (the smaller scales)
 
     LIMITS: typing.ClassVar[dict] = {"num_updates": (1, None), "eval_interval": (1, None),

@@ -34,16 +34,16 @@ class PPOConfig(Settings):
     minibatches: int = 4              # minibatches per epoch
     lr: float = 2.5e-4                # Adam learning rate at the start
     lr_decay_updates: int = 19531     # lr falls linearly to 0 over this many updates (EvoGym's horizon)
-    adam_eps: float = 1e-5
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
+    adam_eps: float = 1e-5            # Adam's epsilon
+    gamma: float = 0.99               # discount factor
+    gae_lambda: float = 0.95          # GAE's lambda
     clip_coef: float = 0.1            # surrogate clipping
     clip_value_loss: bool = True      # clip the value update around the old values
-    vf_coef: float = 0.5
-    ent_coef: float = 0.01
-    max_grad_norm: float = 0.5
-    norm_obs: bool = True
-    norm_reward: bool = True
+    vf_coef: float = 0.5              # weight of the value loss
+    ent_coef: float = 0.01            # weight of the entropy bonus
+    max_grad_norm: float = 0.5        # gradients clipped to this norm
+    norm_obs: bool = True             # running normalisation of the observations
+    norm_reward: bool = True          # running normalisation of the rewards (by the return's std)
     norm_clip: float = 10.0           # clip of normalised observations and rewards
     # what a time-limit cut is to GAE (cuco_bench.rl.gae): "terminal" as EvoGym 1.0's PPO, which trained
     # the paper's baselines; "bootstrap" (V of the cut episode's final observation) is the correction

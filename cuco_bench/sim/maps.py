@@ -38,7 +38,8 @@ def load_map(name: str, module: str = "tasks", file: str = "") -> dict:
         known = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json")) \
             if folder is not None and folder.is_dir() else []
         raise ValueError(f"world {name!r} has no map file {str(path)!r}; maps there: "
-                         f"{', '.join(known) or 'none'}") from None
+                         f"{', '.join(known) or 'none'} (a package ships its maps as package data: "
+                         "docs/plugins.md, 'Adding a task')") from None
     return json.loads(text)
 
 
