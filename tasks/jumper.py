@@ -42,6 +42,8 @@ class Jumper(VoxelTaskEnv):
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 500
+    # what CuCo does on this task (the official code's settings for Jumper: docs/plugins.md, "CuCo's hints")
+    cuco_hints = {"learn_std": True, "init_std": 1.0, "task_mlp": True, "inherit_morphology": False}
     floor_sight = 2
 
     @classmethod

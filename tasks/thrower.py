@@ -45,6 +45,8 @@ class Thrower(VoxelTaskEnv):
     curriculum = ((3, 3), (5, 5))
     max_steps = 300
     has_box = True
+    # what CuCo does on this task (the official code's settings for Thrower: docs/plugins.md, "CuCo's hints")
+    cuco_hints = {"task_mlp": True}
 
     @classmethod
     def task_obs(cls, s):

@@ -1,6 +1,6 @@
 """Algorithm settings as a user finds and sets them: the listing (``cuco-bench algorithms NAME``), a
 ``--set`` scoped to one algorithm of a run of several, CuCo's PPO settings (PPO's own, by name), and the
-runs recorded before settings were added still resuming."""
+runs recorded before settings were added still resuming; CuCo's per-task hints read from the tasks."""
 
 from __future__ import annotations
 
@@ -95,3 +95,32 @@ def test_every_built_in_setting_says_what_it_means():
     configs = [resolve_algorithm(n).Config for n in algorithm_names()] + [ControllerConfig]
     missing = [f"{c.__name__}.{k}" for c in configs for k, v in field_comments(c).items() if not v]
     assert not missing, missing
+
+
+# ---- CuCo's per-task hints --------------------------------------------------------------------------
+def test_cucos_task_settings_come_from_the_tasks_hints_and_are_what_they_were():
+    from algorithms.cuco.algorithm import TaskSettings
+    # the table algorithms/cuco/algorithm.py kept before the tasks said it themselves
+    before = {"Jumper-v0": TaskSettings(learn_std=True, init_std=1.0, task_mlp=True, inherit_morphology=False),
+              "Thrower-v0": TaskSettings(task_mlp=True)}
+    assert len(task_names()) >= 8
+    for name in task_names():
+        task = resolve_task(name)
+        if task.__module__.startswith("tasks."):
+            assert TaskSettings.of(task) == before.get(task.world, TaskSettings()), name
+
+
+def test_a_bad_hint_is_an_error_naming_the_task():
+    from algorithms.cuco.algorithm import TaskSettings
+    from tasks.walker import Walker
+
+    class Hinted(Walker):
+        cuco_hints = {"learn_sdt": True}
+
+    with pytest.raises(ValueError, match="task Hinted: unknown cuco_hints 'learn_sdt'; valid hints: learn_std"):
+        TaskSettings.of(Hinted)
+    Hinted.cuco_hints = {"init_std": "big"}
+    with pytest.raises(ValueError, match=r"cuco_hints\['init_std'\] must be a float"):
+        TaskSettings.of(Hinted)
+    Hinted.cuco_hints = {"init_std": 1, "learn_std": True}
+    assert TaskSettings.of(Hinted) == TaskSettings(init_std=1.0, learn_std=True)

@@ -38,18 +38,34 @@ NCU_STAGES = 3
 
 @dataclass(frozen=True)
 class TaskSettings:
-    """What the official code sets for some tasks (DESIGN §5), looked up by the task's world name."""
+    """What CuCo does on a task, as the task's ``cuco_hints`` says (the official code sets these for
+    Jumper and Thrower); a task without hints gets these defaults."""
 
     learn_std: bool = False          # a learnable std per token (else fixed), fresh at every stage
-    init_std: float = 0.2
+    init_std: float = 0.2            # the std a stage starts from
     task_mlp: bool = False           # the task observation through task obs -> 32 -> task obs (ReLU)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed
 
-
-TASK_SETTINGS = {
-    "Jumper-v0": TaskSettings(learn_std=True, init_std=1.0, task_mlp=True, inherit_morphology=False),
-    "Thrower-v0": TaskSettings(task_mlp=True),
-}  # any other task: TaskSettings()
+    @classmethod
+    def of(cls, task) -> "TaskSettings":
+        """The settings the task class's ``cuco_hints`` (a dict of the fields above) asks for;
+        ``ValueError`` naming the task and the valid hints for anything else."""
+        hints = getattr(task, "cuco_hints", None) or {}
+        name = getattr(task, "__name__", str(task))
+        types = {f.name: type(f.default) for f in dataclasses.fields(cls)}  # bool or float
+        if not isinstance(hints, dict):
+            raise ValueError(f"task {name}: cuco_hints must be a dict of {', '.join(types)}, got {hints!r}")
+        unknown = sorted(set(hints) - set(types))
+        if unknown:
+            raise ValueError(f"task {name}: unknown cuco_hints {', '.join(map(repr, unknown))}; valid hints: "
+                             f"{', '.join(types)}")
+        out = {}
+        for k, v in hints.items():
+            ok = isinstance(v, bool) if types[k] is bool else isinstance(v, (int, float)) and not isinstance(v, bool)
+            if not ok:
+                raise ValueError(f"task {name}: cuco_hints[{k!r}] must be a {types[k].__name__}, got {v!r}")
+            out[k] = types[k](v)
+        return cls(**out)
 
 
 @dataclass
@@ -279,7 +295,7 @@ class CuCo(Algorithm):
         self.stages = sizes if config.curriculum else sizes[-1:]
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))
-        self.task_settings = TASK_SETTINGS.get(self.task.world, TaskSettings())
+        self.task_settings = TaskSettings.of(self.task)  # the task's cuco_hints
         self.rule = "direct" if config.design_policy == "cppn" else "nca"
         self.stage, self.iter_in_stage, self.iteration = 0, 0, 0
         self.seed_grid = seed_design(self.stages[0])
