@@ -1,5 +1,5 @@
-"""BO: EvoGym's Bayesian optimisation of bodies (its ``examples/bo``, built on EvoGym's fork of GPyOpt;
-DESIGN §6), written anew from what that code does.
+"""BO: EvoGym's Bayesian optimisation of bodies (its ``examples/bo``, built on EvoGym's fork of GPyOpt),
+written anew from what that code does.
 
 The search space is categorical: each cell is one of the 5 materials (empty, rigid, soft, H and V
 actuator), one-hot encoded for the model (5 numbers per cell, GPyOpt's encoding of a categorical

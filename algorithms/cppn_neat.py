@@ -1,5 +1,5 @@
 """CPPN-NEAT: bodies drawn by compositional pattern-producing networks evolved with NEAT
-(Stanley 2007; EvoGym's ``cppn_neat``; DESIGN §6), using the released neat-python package (2.0).
+(Stanley 2007; EvoGym's ``cppn_neat``), using the released neat-python package (2.0).
 
 A genome's CPPN maps each cell's (x = row, y = column, d = distance to the grid centre) to 5 outputs;
 the argmax is the cell's material. NEAT's settings are EvoGym's ``neat.cfg``, every value, in

@@ -1,4 +1,4 @@
-"""GA: EvoGym's genetic algorithm for co-design (Bhatia et al. 2021, its ``ga/run.py``; DESIGN §6).
+"""GA: EvoGym's genetic algorithm for co-design (Bhatia et al. 2021, its ``ga/run.py``).
 
 A population of 12 bodies, each with a controller trained by PPO (fitness: the best deterministic
 evaluation return during training). Each generation keeps the best ``max(2, ceil(12 * 0.6 * r))``

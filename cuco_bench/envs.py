@@ -7,7 +7,7 @@ before and after a step. :class:`TaskBatch` is the engine both envs share: N wor
 one compiled observation call. :class:`VoxelTaskEnv` is a batch of one; :class:`VoxelVectorEnv`
 steps N envs (same or different bodies) with one simulator call per step.
 
-Observation views (DESIGN §4), chosen with ``obs_view``:
+Observation views (docs/design.md, "Tasks and observations"), chosen with ``obs_view``:
 
 - ``"flat"``: EvoGym's vector, the task's parts around P = robot point positions relative to the
   robot's COM (all x, then all y), in EvoGym's point order.

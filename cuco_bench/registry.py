@@ -322,11 +322,9 @@ def resolve_algorithm(name):
 
 def describe_algorithm(cls, name: str = "") -> str:
     """One line describing an algorithm class: the first paragraph of its own docstring (else its
-    module's), without a leading "<name>:" and without references to sections of design notes."""
+    module's), without a leading "<name>:"."""
     doc = (cls.__dict__.get("__doc__") or importlib.import_module(cls.__module__).__doc__ or "").strip()
     line = " ".join(doc.split("\n\n")[0].split())  # the first paragraph, on one line
-    line = re.sub(r"\s*\((?:see\s+)?DESIGN\s*§\s*[\d.]+\)", "", line)
-    line = re.sub(r"[,;]?\s*(?:see\s+)?DESIGN\s*§\s*[\d.]+", "", line)
     if name and line.lower().startswith(f"{name.lower()}:"):
         line = line[len(name) + 1:]
     return line.strip()

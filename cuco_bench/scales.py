@@ -1,6 +1,6 @@
 """Scales: the one place that says what ``smoke``, ``small``, ``medium`` and ``paper`` mean.
 
-Every algorithm gets the same budget of training env steps at a scale (DESIGN §7): the paper's CuCo
+Every algorithm gets the same budget of training env steps at a scale (docs/design.md, "Budgets and scales"): the paper's CuCo
 budget scaled down, ``iterations_per_stage`` CuCo iterations of :data:`ITERATION_STEPS` steps for each
 stage of the task's curriculum (``paper``: 1000 per stage, 24.6 M steps for three stages, 16.4 M for
 two). Besides the budget a scale sets the few things that must shrink with it, all in :data:`TABLE`:

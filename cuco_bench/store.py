@@ -1,4 +1,4 @@
-"""The results store (DESIGN §8): one directory per (scale, task, algorithm, seed) run.
+"""The results store (docs/design.md, "The results store, checkpoints and resume"): one directory per (scale, task, algorithm, seed) run.
 
 ::
 

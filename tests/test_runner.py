@@ -32,7 +32,7 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)
     assert s["budget"] == budget("climber", "smoke") * (1.5 if algo == "cuco-ncu" else 1)
     assert s["env_steps"] >= s["budget"]                             # it spent its budget
-    assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # DESIGN §7: at most one unit over
+    assert s["env_steps"] <= s["budget"] + s["largest_unit"]        # at most one unit over (docs/design.md, "Budgets and scales")
     assert 0 < s["largest_unit"] <= s["budget"]                     # and no unit of work larger than the budget
     assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"])
     rows = rd.read_progress()

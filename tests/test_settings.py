@@ -1,6 +1,7 @@
 """Algorithm settings as a user finds and sets them: the listing (``cuco-bench algorithms NAME``), a
 ``--set`` scoped to one algorithm of a run of several, CuCo's PPO settings (PPO's own, by name), and the
-runs recorded before settings were added still resuming; CuCo's per-task hints read from the tasks."""
+runs recorded before settings were added still resuming; CuCo's per-task hints read from the tasks;
+every docs/design.md section the code cites."""
 
 from __future__ import annotations
 
@@ -124,3 +125,17 @@ def test_a_bad_hint_is_an_error_naming_the_task():
         TaskSettings.of(Hinted)
     Hinted.cuco_hints = {"init_std": 1, "learn_std": True}
     assert TaskSettings.of(Hinted) == TaskSettings(init_std=1.0, learn_std=True)
+
+
+def test_every_reference_to_docs_design_md_names_one_of_its_sections():
+    import re
+    root = Path(__file__).resolve().parents[1]
+    sections = set(re.findall(r"^## (.+)$", (root / "docs" / "design.md").read_text(), re.M))
+    cited = []
+    for folder in ("cuco_bench", "algorithms", "tasks", "reports", "tests"):
+        for path in (root / folder).rglob("*"):
+            if path.suffix in (".py", ".cfg") and path.is_file():
+                text = " ".join(path.read_text().replace("#", " ").split())
+                cited += [(path.name, m) for m in re.findall(r'docs/design\.md,? "([^"]+)"', text)]
+                assert "DESIGN " + "§" not in text, path  # (spelt so, this file does not cite it)
+    assert cited and all(name in sections for _, name in cited), [c for c in cited if c[1] not in sections]

@@ -8,7 +8,7 @@ from cuco_bench.sim import constants as C
 
 
 def test_corner_sharing_matches_evogym():
-    # DESIGN §3's example: diagonal neighbours without a bridge keep two coincident points
+    # an example of docs/design.md, "The simulator" (shared corners): diagonal neighbours without a bridge keep two coincident points
     obj = build_object(np.array([[3, 3, 3], [3, 0, 3], [3, 3, 0]]), 0, 0)
     assert len(obj.pos) == 16
     coincident = len(obj.pos) - len(np.unique(obj.pos.round(9), axis=0))

@@ -39,7 +39,8 @@ NCU_STAGES = 3
 @dataclass(frozen=True)
 class TaskSettings:
     """What CuCo does on a task, as the task's ``cuco_hints`` says (the official code sets these for
-    Jumper and Thrower); a task without hints gets these defaults."""
+    Jumper and Thrower; docs/design.md, "Departures from the official code"); a task without hints gets
+    these defaults."""
 
     learn_std: bool = False          # a learnable std per token (else fixed), fresh at every stage
     init_std: float = 0.2            # the std a stage starts from
@@ -136,7 +137,7 @@ class CuCoConfig(AlgoConfig, PPOConfig):
 class CuCoObsNorm:
     """Running normalisation of the control observations, as the official ``VecNormalize`` does it: one
     mean and variance per token slot and feature (the official normalises its flat modular vector element
-    by element; our slots are the design grid's cells, DESIGN §5's departure 2, so for a full body the two
+    by element; our slots are the design grid's cells (docs/design.md, "Algorithms"), so for a full body the two
     are the same computation), empty cells' zero tokens counted as the official counts its zero padding,
     and one per task-observation feature; updated from control steps only. Design observations are
     already in [0, 1] and pass unchanged. The slots are the token order's places (a grid cell, or the

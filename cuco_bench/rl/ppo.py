@@ -25,7 +25,7 @@ from .normalize import ObsNormalizer, RewardNormalizer
 @dataclass
 class PPOConfig(Settings):
     """The settings of PPO's iteration (rollout and update; defaults: EvoGym's inner loop for the
-    baselines, DESIGN §6). How many iterations to run and when to evaluate is the caller's
+    baselines, docs/design.md "Algorithms"). How many iterations to run and when to evaluate is the caller's
     (:class:`~cuco_bench.rl.controller.ControllerConfig`, CuCo's config)."""
 
     num_envs: int = 4                 # parallel envs in the rollout

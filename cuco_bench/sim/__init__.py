@@ -1,4 +1,4 @@
-"""EvoGym's 2-D voxel physics, compiled with numba and batched over many worlds (DESIGN §3)."""
+"""EvoGym's 2-D voxel physics, compiled with numba and batched over many worlds (docs/design.md, "The simulator")."""
 
 from .batch import BatchSim
 from .body import (EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, actuator_cells, as_body_array, components,

@@ -245,7 +245,7 @@ class BatchSim:
         return self.vel[self.object_slice(w, obj)].mean(axis=0)
 
     def orientation(self, w: int, obj: int = 0) -> float:
-        """EvoGym's orientation estimate of an object in [0, 2*pi) (DESIGN §3)."""
+        """EvoGym's orientation estimate of an object in [0, 2*pi)."""
         sl = self.object_slice(w, obj)
         return orientation(self.pos[sl], self.pos0[sl])
 

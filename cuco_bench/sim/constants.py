@@ -1,4 +1,4 @@
-"""EvoGym's physical constants (DESIGN §3). Units: voxel edge 0.1 length units, mass 1 per point.
+"""EvoGym's physical constants (docs/design.md, "The simulator"). Units: voxel edge 0.1 length units, mass 1 per point.
 
 The numba kernels read these at compile time and cache the machine code keyed on kernels.py: after
 changing a value here, touch kernels.py (or delete its __pycache__) so the cache is rebuilt.

@@ -6,7 +6,7 @@ move and the rest are its fixed terrain points). Worlds are independent: :func:`
 them over numba's threads (``prange``), :func:`step_batch_serial` runs them on the calling thread,
 and a world's numbers depend neither on what else is in the batch nor on which of the two ran it.
 
-One substep (DESIGN §3), in EvoGym's order:
+One substep (docs/design.md, "The simulator"), in EvoGym's order:
 contact forces (held over the RK4 stages) -> rest-length relaxation -> RK4 (springs, drag, gravity,
 contact, ground) -> strain limits -> rigid-side limits -> finite-difference velocity. The
 instability rule is checked on the bounding boxes taken at the start of the substep; an unstable

@@ -1,4 +1,5 @@
-"""What the tasks read from the simulator, for every world of a batch in one compiled call (DESIGN §3-4)."""
+"""What the tasks read from the simulator, for every world of a batch in one compiled call (docs/design.md,
+"Tasks and observations")."""
 
 from __future__ import annotations
 

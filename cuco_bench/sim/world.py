@@ -1,6 +1,6 @@
 """A world: fixed terrain plus moving voxel objects (the robot, boxes), turned into point masses and springs.
 
-The construction follows EvoGym's object creator (DESIGN §3): one point mass per voxel corner, shared
+The construction follows EvoGym's object creator (docs/design.md, "The simulator"): one point mass per voxel corner, shared
 between voxels that share a side (and, through them, around a corner); four side springs per voxel
 (shared with a side neighbour) and two diagonal springs (never shared). Points are numbered in the
 order EvoGym creates them (voxels in row-major order, corners TL, TR, BL, BR), springs likewise
@@ -142,8 +142,8 @@ def build_object(cells: np.ndarray, x: int, y: int) -> ObjectArrays:
 
     # --- surface sides and their orientation -------------------------------------------------------
     # EvoGym reverses the bottom and left surface sides after building an object, so that every
-    # contact normal (the side's direction rotated +90 degrees) points out of the voxel. DESIGN §3 says
-    # otherwise; the drop tests and the walker trajectories of tests/data match EvoGym only this way.
+    # contact normal (the side's direction rotated +90 degrees) points out of the voxel (docs/design.md,
+    # "The simulator"); the drop tests and the walker trajectories of tests/data match EvoGym only this way.
     side_surf = np.zeros((len(vox), 4), dtype=bool)
     side_ab = np.zeros((len(vox), 4, 2), dtype=np.int64)
     for i, (r, c) in enumerate(vox):
