@@ -170,7 +170,7 @@ def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
     cls, task = resolve_algorithm(job.algo), resolve_task(job.task)
     rd = RunDir(job.path)
     atomic_write_json(rd.config_path, {  # what run_job wrote when the run started
-        "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": cls.name, "seed": job.seed,
+        "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo, "seed": job.seed,
         "scale": job.scale, "budget": budget(task, job.scale), "algo_config": cls.Config.preset(job.scale).to_dict(),
         "test_episodes": TEST_EPISODES})
     bad = _plant_checkpoint(rd, 1, evil(tmp_path / "evil.pt", algo={}, spent=0, units=0, step=1, wall_time=0.0,
