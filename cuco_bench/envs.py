@@ -7,7 +7,7 @@ before and after a step. :class:`TaskBatch` is the engine both envs share: N wor
 one compiled observation call. :class:`VoxelTaskEnv` is a batch of one; :class:`VoxelVectorEnv`
 steps N envs (same or different bodies) with one simulator call per step.
 
-Observation views (DESIGN §4), chosen with ``obs_view``:
+Observation views (docs/design.md, "Tasks and observations"), chosen with ``obs_view``:
 
 - ``"flat"``: EvoGym's vector, the task's parts around P = robot point positions relative to the
   robot's COM (all x, then all y), in EvoGym's point order.
@@ -395,15 +395,22 @@ class VoxelVectorEnv(VectorEnv):
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
 
 
-def task_rows() -> list[dict]:
+def task_rows(errors=None) -> list[dict]:
     """One row per registered task for ``cuco-bench tasks``: id, design space, curriculum, episode length
-    and observation sizes (the flat view's for the body W5)."""
+    and observation sizes (the flat view's for the body W5). A task that cannot be built (its map not
+    found, ...) has no row; with ``errors`` (a list) its message is appended there, else it raises."""
     from .registry import resolve_task, task_names
     w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
     rows = []
     for name in task_names():
         cls = resolve_task(name)
-        batch = TaskBatch(cls, [w5], obs_view="flat")
+        try:
+            batch = TaskBatch(cls, [w5], obs_view="flat")
+        except ValueError as exc:
+            if errors is None:
+                raise
+            errors.append(f"task {name!r}: {exc}")
+            continue
         n = 2 * int(batch.n_pts[0])
         k = batch.single_observation_space.shape[0] - n
         rows.append({"task": name, "id": f"cuco_bench/{cls.world}",

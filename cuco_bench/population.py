@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithm import AlgoConfig, Algorithm, WorkUnit
+from .algorithm import AlgoConfig, Algorithm, WorkUnit, algorithm_id
 from .bodies import MAX_TRIES, body_hash, sample_body
 from .rl.controller import ControllerResult, MLPController, controller_config
 from .rl.gae import TIME_LIMITS
@@ -117,7 +117,7 @@ class PopulationAlgorithm(Algorithm):
             if h not in self.seen:
                 self.seen.add(h)
                 out.append(b)
-        raise RuntimeError(f"{self.name or type(self).__name__}: no {n} unseen valid bodies in {MAX_TRIES} draws")
+        raise RuntimeError(f"{algorithm_id(type(self))}: no {n} unseen valid bodies in {MAX_TRIES} draws")
 
     def controller_config(self):
         """The inner PPO that trains each robot: the config's ``ppo()`` (:class:`PopulationConfig`), else
@@ -146,5 +146,5 @@ class PopulationAlgorithm(Algorithm):
 
     def best(self):
         if self.best_result is None:
-            raise RuntimeError(f"{self.name} has not evaluated any robot yet")
+            raise RuntimeError(f"{algorithm_id(type(self))} has not evaluated any robot yet")
         return np.array(self.best_result.body), MLPController.from_result(self.best_result)

@@ -20,8 +20,8 @@ CLI = [sys.executable, "-m", "cuco_bench"]
 @pytest.mark.parametrize("algo", algorithm_names())
 def test_every_algorithm_smoke_run(algo, tmp_path):
     # Climber: a two-stage task (3x3 -> 5x5), so the smallest smoke budget
-    # the kit's smoke run: its budget spent, at most one unit over (DESIGN §7), no unit of work larger
-    # than the budget, rows 1..n, the run directory, the best controller; a finished run is skipped
+    # the kit's smoke run: its budget spent, at most one unit over (docs/design.md, "Budgets and
+    # scales"), no unit of work larger than the budget, rows 1..n, the run directory, the best controller; a finished run is skipped
     from cuco_bench.testing import check_smoke_run
     s = check_smoke_run(algo, "climber", results=tmp_path)
     # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)

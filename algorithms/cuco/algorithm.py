@@ -13,6 +13,7 @@ the last stage's final evaluation. The variants switch one thing each (see :data
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -38,22 +39,42 @@ NCU_STAGES = 3
 
 @dataclass(frozen=True)
 class TaskSettings:
-    """What the official code sets for some tasks (DESIGN §5), looked up by the task's world name."""
+    """What CuCo does on a task, as the task's ``cuco_hints`` says (the official code sets these for
+    Jumper and Thrower; docs/design.md, "Departures from the official code"); a task without hints gets
+    these defaults."""
 
     learn_std: bool = False          # a learnable std per token (else fixed), fresh at every stage
-    init_std: float = 0.2
+    init_std: float = 0.2            # the std a stage starts from
     task_mlp: bool = False           # the task observation through task obs -> 32 -> task obs (ReLU)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed
 
-
-TASK_SETTINGS = {
-    "Jumper-v0": TaskSettings(learn_std=True, init_std=1.0, task_mlp=True, inherit_morphology=False),
-    "Thrower-v0": TaskSettings(task_mlp=True),
-}  # any other task: TaskSettings()
+    @classmethod
+    def of(cls, task) -> "TaskSettings":
+        """The settings the task class's ``cuco_hints`` (a dict of the fields above) asks for;
+        ``ValueError`` naming the task and the valid hints for anything else."""
+        hints = getattr(task, "cuco_hints", None) or {}
+        name = getattr(task, "__name__", str(task))
+        types = {f.name: type(f.default) for f in dataclasses.fields(cls)}  # bool or float
+        if not isinstance(hints, dict):
+            raise ValueError(f"task {name}: cuco_hints must be a dict of {', '.join(types)}, got {hints!r}")
+        unknown = sorted(set(hints) - set(types))
+        if unknown:
+            raise ValueError(f"task {name}: unknown cuco_hints {', '.join(map(repr, unknown))}; valid hints: "
+                             f"{', '.join(types)}")
+        out = {}
+        for k, v in hints.items():
+            ok = isinstance(v, bool) if types[k] is bool else isinstance(v, (int, float)) and not isinstance(v, bool)
+            if not ok:
+                raise ValueError(f"task {name}: cuco_hints[{k!r}] must be a {types[k].__name__}, got {v!r}")
+            out[k] = types[k](v)
+        return cls(**out)
 
 
 @dataclass
-class CuCoConfig(AlgoConfig):
+class CuCoConfig(AlgoConfig, PPOConfig):
+    """CuCo's settings: its own, and PPO's (:class:`~cuco_bench.rl.ppo.PPOConfig`, every one of them, by
+    its own name: ``--set adam_eps=1e-6``) at Table 2's values where the paper gives them."""
+
     curriculum: bool = True          # False: one stage at the target size (CuCo-NCU)
     attention: bool = True           # False: a per-voxel MLP instead of self-attention (CuCo-NAT)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed (CuCo-NIM)
@@ -64,20 +85,13 @@ class CuCoConfig(AlgoConfig):
     # return, 0. With "linear" Walker 3x3 runs often collapse to designing invalid
     # bodies (smoke preset, seed 0: design success 0.13 -> 0.02 over 80 iterations; "relu": 0.28 -> 0.64).
     value_head: str = "relu"
-    num_envs: int = 4
+    # PPO's settings that Table 2 sets otherwise than PPOConfig's defaults
     num_steps: int = 2048            # steps per env per rollout
-    epochs: int = 8
-    minibatches: int = 8
-    lr: float = 2.5e-4
+    epochs: int = 8                  # passes over each rollout
+    minibatches: int = 8             # minibatches per epoch
     lr_decay_updates: int = 4880     # the official schedule's horizon: a stage ends near 0.8 lr
-    clip_coef: float = 0.1
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    max_grad_norm: float = 0.5
     eval_interval: int = 10          # iterations between deterministic evaluations
-    design_steps: int = DESIGN_STEPS
+    design_steps: int = DESIGN_STEPS  # NCA steps that grow the body before control starts
     episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
     stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
     # The official code's behaviour, and cuco-bench's three corrections of it (the "+corrected"
@@ -86,10 +100,8 @@ class CuCoConfig(AlgoConfig):
     action_map: str = "grid_index"   # "own_cell": output k drives its own token's voxel
     time_limit: str = "zero"         # a cut's advantage is 0; "bootstrap": V of the cut episode's last obs
 
-    LIMITS = {"num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None), "minibatches": (1, None),
-              "lr": (0.0, None), "lr_decay_updates": (1, None), "clip_coef": (0.0, None), "ent_coef": (0.0, None),
-              "vf_coef": (0.0, None), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "max_grad_norm": (0.0, None),
-              "eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
+    # PPO's own limits and choices come from PPOConfig
+    LIMITS = {"eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
     CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn"), "token_order": TOKEN_ORDERS,
                "action_map": ACTION_MAPS, "time_limit": TIME_LIMITS}
 
@@ -119,17 +131,14 @@ class CuCoConfig(AlgoConfig):
         return cls(eval_interval=interval)  # medium and paper: Table 2's settings
 
     def ppo(self) -> PPOConfig:
-        return PPOConfig(num_envs=self.num_envs, num_steps=self.num_steps, epochs=self.epochs,
-                         minibatches=self.minibatches, lr=self.lr, lr_decay_updates=self.lr_decay_updates,
-                         clip_coef=self.clip_coef, ent_coef=self.ent_coef, vf_coef=self.vf_coef,
-                         gamma=self.gamma, gae_lambda=self.gae_lambda, max_grad_norm=self.max_grad_norm,
-                         time_limit=self.time_limit)
+        """The PPO part of the settings, as PPO takes it."""
+        return PPOConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(PPOConfig)})
 
 
 class CuCoObsNorm:
     """Running normalisation of the control observations, as the official ``VecNormalize`` does it: one
     mean and variance per token slot and feature (the official normalises its flat modular vector element
-    by element; our slots are the design grid's cells, DESIGN §5's departure 2, so for a full body the two
+    by element; our slots are the design grid's cells (docs/design.md, "Algorithms"), so for a full body the two
     are the same computation), empty cells' zero tokens counted as the official counts its zero padding,
     and one per task-observation feature; updated from control steps only. Design observations are
     already in [0, 1] and pass unchanged. The slots are the token order's places (a grid cell, or the
@@ -293,7 +302,7 @@ class CuCo(Algorithm):
         self.stages = sizes if config.curriculum else sizes[-1:]
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))
-        self.task_settings = TASK_SETTINGS.get(self.task.world, TaskSettings())
+        self.task_settings = TaskSettings.of(self.task)  # the task's cuco_hints
         self.rule = "direct" if config.design_policy == "cppn" else "nca"
         self.stage, self.iter_in_stage, self.iteration = 0, 0, 0
         self.seed_grid = seed_design(self.stages[0])
