@@ -533,13 +533,43 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def changed_settings(config: dict) -> dict | None:
+    """The settings a run ran with (its config.json's ``algo_config``) that differ from its algorithm's
+    preset at its scale, as {name: value}: {} for a run of the defaults. The algorithm is resolved by
+    its name, so a named variant (``cuco+corrected``) is compared with its variant's presets. Only the
+    settings in both are compared: a config.json written before a setting existed lacks it, and it ran
+    with that setting's default of the time. None when this code knows no such algorithm, variant or
+    scale (e.g. a retired variant's runs), so the settings cannot be checked."""
+    import json as _json
+
+    from .registry import resolve_algorithm
+    try:
+        preset = resolve_algorithm(config["algo"]).Config.preset(config["scale"]).to_dict()
+    except (KeyError, ValueError):
+        return None
+    ran = config.get("algo_config")
+    if not isinstance(ran, dict):
+        return None
+    preset = _json.loads(_json.dumps(preset))  # as config.json holds it (tuples are lists)
+    return {k: v for k, v in ran.items() if k in preset and v != preset[k]}
+
+
+def settings_text(changed: dict | None) -> str:
+    """``changed_settings``' result as ``--set`` writes it: "pop_size=4 lr=0.001" ("" for none)."""
+    return " ".join(f"{k}={v}" for k, v in sorted((changed or {}).items()))
+
+
 def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     """Summaries of run directories (or directories holding them, searched recursively) as a DataFrame,
-    one row per run; unfinished runs appear with ``status`` 'running' or 'partial'."""
+    one row per run; unfinished runs appear with ``status`` 'running' or 'partial'. ``settings``: the
+    settings in which the run differs from its scale's defaults (:func:`changed_settings`, as
+    :func:`settings_text` writes them; "" for none); ``settings_checked``: False where they could not be
+    compared (an algorithm or variant this code does not know)."""
     import pandas as pd
 
     rows = []
-    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score"]
+    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score", "settings",
+            "settings_checked"]
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
@@ -559,6 +589,8 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
                 if prog:
                     row["env_steps"] = int(float(prog[-1]["env_steps"]))
                     row["best_score"] = float(prog[-1]["best_score"]) if prog[-1].get("best_score") else np.nan
+            changed = changed_settings(cfg)
+            row["settings"], row["settings_checked"] = settings_text(changed), changed is not None
             rows.append(row)
     return pd.DataFrame(rows, columns=None if rows else cols)
 
@@ -576,7 +608,7 @@ def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
                 converted = pd.to_numeric(df[c], errors="coerce")
                 if converted.notna().sum() == (df[c] != "").sum():  # a numeric column (blanks are NaN)
                     df[c] = converted
-            for k in ("task", "algo", "seed", "scale", "run_dir"):
+            for k in ("task", "algo", "seed", "scale", "run_dir", "settings", "settings_checked"):
                 df[k] = run[k]
             frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

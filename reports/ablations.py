@@ -16,7 +16,7 @@ from pathlib import Path
 from cuco_bench.store import load_progress
 
 from .curves import draw_panel
-from .figures import save_figure, out_dir, read_results, report_parser
+from .figures import note_figure, save_figure, out_dir, read_results, report_parser
 from .paper import ALGORITHM_NAMES, variant_caption
 
 ABLATION_TASKS = ["walker", "pusher"]
@@ -53,6 +53,7 @@ def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS, varia
         draw_panel(ax, rows, task, methods, NAMES, x_from_zero=stage <= 1, empty="no runs (make ablations)")
     fig.suptitle(f"{title}, scale '{scale}', mean ± standard error over seeds\n{variant_caption(variant)}")
     fig.tight_layout()
+    note_figure(fig, progress)
     return save_figure(fig, out, name)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from cuco_bench.store import atomic_write_bytes, load_runs
 
-from .figures import save_figure, out_dir, read_results, report_parser
+from .figures import save_figure, out_dir, read_results, report_parser, settings_note
 from .paper import METHOD_NAMES, METHODS, variant_caption, variant_label
 
 
@@ -64,6 +64,7 @@ def main(argv=None) -> int:
     md = [f"Aggregate at scale `{a.scale}`, {variant_caption(a.variant)}: IQM of per-task min-max normalised final "
           "scores, 95 % stratified bootstrap CI over runs.", "", "| Method | IQM | 95 % CI | runs | tasks |", "|---|---|---|---|---|"]
     md += [f"| {METHOD_NAMES.get(m, m)} | {v:.3f} | [{lo:.3f}, {hi:.3f}] | {n} | {t} |" for m, v, lo, hi, n, t in rows]
+    md += ["", settings_note(runs)] if settings_note(runs) else []  # runs of settings other than the defaults
     atomic_write_bytes(out / "aggregate.md", ("\n".join(md) + "\n").encode())
     import matplotlib
     matplotlib.use("Agg")

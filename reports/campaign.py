@@ -100,8 +100,10 @@ def read_run(path: Path, stop_after: int = 0) -> dict | None:
         rows = list(csv.DictReader(f))
     summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
     config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
+    from cuco_bench.store import changed_settings, settings_text
     return {"rows": rows, "summary": summary, "config": config, "path": path,
-            "live": lock_holder(path) is not None, "stop_after": stop_after}
+            "live": lock_holder(path) is not None, "stop_after": stop_after,
+            "settings": settings_text(changed_settings(config))}
 
 
 def stop_afters(results) -> dict:
@@ -121,10 +123,11 @@ def stop_afters(results) -> dict:
     return out
 
 
-def read_runs(root: Path, seeds=None, variant=None, stops=None) -> dict:
+def read_runs(root: Path, seeds=None, variant=None, stops=None, defaults_only=False) -> dict:
     """algorithm name (``cuco``, ``cuco+corrected``, ...) -> seed -> run, for every started
     ``<method>[+<variant>]/seed-<n>`` of Table 1's methods under ``root`` (or the given seeds; only
-    ``variant``'s folders if given: "official" for the plain names); ``stops``: :func:`stop_afters`."""
+    ``variant``'s folders if given: "official" for the plain names); ``stops``: :func:`stop_afters`;
+    ``defaults_only``: without the runs of settings other than their scale's defaults (``settings``)."""
     root = Path(root)
     out: dict = {}
     if not root.is_dir():
@@ -139,7 +142,7 @@ def read_runs(root: Path, seeds=None, variant=None, stops=None) -> dict:
                 continue
             rows = _rows_done(d)
             stop = next((n for n in sorted((stops or {}).get(d.resolve(), [])) if rows >= n), 0)
-            if (run := read_run(d, stop)) is not None:
+            if (run := read_run(d, stop)) is not None and not (defaults_only and run["settings"]):
                 out.setdefault(folder.name, {})[int(seed)] = run
     return out
 
@@ -329,6 +332,9 @@ def bodies(runs: dict) -> list:
 def _variant_footer(fig, runs: dict, y: float = 0.005):
     """The notes of the variants shown, at the foot of a figure."""
     notes = [variant_note(v) for v in _variants(runs)]
+    changed = [f"{_label(name, seed)} ({run['settings']})" for name, seed, run in each_run(runs) if run.get("settings")]
+    if changed:
+        notes.append("settings other than the scale's defaults: " + ", ".join(changed))
     if notes:
         fig.text(0.5, y, "; ".join(notes), ha="center", va="bottom", fontsize=7, wrap=True)
 
@@ -519,12 +525,18 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
             by_seed = mine[name]
             for seed, run in sorted(by_seed.items()):
                 ours, far = _cell(run)
+                if run.get("settings"):  # not the scale's defaults: marked, and listed under the table
+                    ours += " ⁵"
                 lines.append(f"| {METHOD_NAMES[m]} | {v} | {seed} | {ours} | {far} | {paper} |")
             done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
             if len(done) > 1:
                 s = statistics.stdev(done) / math.sqrt(len(done))  # as Table 1's cells
                 lines.append(f"| {METHOD_NAMES[m]} | {v} | mean of {len(done)} finished | "
                              f"{statistics.mean(done):.2f} ± {s:.2f} | | {paper} |")
+    changed = [f"{_label(name, seed)}: {run['settings']}" for name, seed, run in each_run(runs) if run.get("settings")]
+    if changed:
+        lines += ["", "⁵ a run made with settings other than the scale's defaults (--set), in its mean too: " +
+                  "; ".join(changed) + ". --defaults-only leaves them out."]
     lines += ["", "A (method, variant)'s mean is over that variant's finished seeds only. \"paused at stop-after=N\": "
               "the campaign's queue (reports/campaign/queue) stopped the run, checkpointed, after N steps; "
               "\"unfinished\": no process is running it now.", "",
@@ -725,13 +737,15 @@ def main(argv=None) -> int:
     p.add_argument("--variant", default=None, metavar="NAME",
                    help="only this variant's runs (the <method>+NAME folders; official: the plain names); "
                         "default: every variant, each its own rows and lines")
+    from .figures import DEFAULTS_ONLY_HELP
+    p.add_argument("--defaults-only", action="store_true", help=DEFAULTS_ONLY_HELP)
     a = p.parse_args(argv)
     results = Path(a.results)
     stops = stop_afters(results)
-    runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops)
+    runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops, a.defaults_only)
     study_root = results / STUDY / "paper"
     study_runs = {t.name: r for t in sorted(study_root.iterdir()) if t.is_dir()
-                  and (r := read_runs(t, a.seeds, a.variant, stops))} if study_root.is_dir() else {}
+                  and (r := read_runs(t, a.seeds, a.variant, stops, a.defaults_only))} if study_root.is_dir() else {}
     official = official_runs()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,7 @@ import numpy as np
 
 from cuco_bench.store import load_progress
 
-from .figures import save_figure, out_dir, read_results, report_parser
+from .figures import note_figure, save_figure, out_dir, read_results, report_parser
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS, variant_caption
 
 
@@ -64,6 +64,8 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
 
 
 def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS, variant="") -> list[Path]:
+    """The curves of ``progress``' runs; its runs of settings other than the defaults are named at the
+    foot (:func:`reports.figures.note_figure`)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -73,6 +75,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS, variant=
         draw_panel(ax, progress, task, methods, METHOD_NAMES)
     fig.suptitle(f"Learning curves at scale '{scale}' (mean ± standard error over seeds)\n{variant_caption(variant)}")
     fig.tight_layout()
+    note_figure(fig, progress)
     return save_figure(fig, out, "curves")
 
 

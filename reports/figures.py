@@ -37,7 +37,56 @@ def report_parser(description: str):
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>")
     p.add_argument("--variant", default="", metavar="NAME", help=VARIANT_HELP)
+    p.add_argument("--defaults-only", action="store_true", help=DEFAULTS_ONLY_HELP)
     return p
+
+
+DEFAULTS_ONLY_HELP = ("leave out the runs made with settings other than their scale's defaults (--set); "
+                      "without it they are included and marked")
+
+
+def _run_label(row) -> str:
+    """"Walker CuCo (corrected) seed 0"."""
+    from .paper import TASK_NAMES, method_label
+    name = row["algorithm"] if "algorithm" in row else row["algo"]
+    return f"{TASK_NAMES.get(row['task'], row['task'])} {method_label(name)} seed {row['seed']}"
+
+
+def select_defaults(frame, defaults_only: bool = False):
+    """``frame`` (``load_runs`` or ``load_progress``) with its runs of other settings than their scale's
+    defaults (``settings`` not empty: :func:`cuco_bench.store.changed_settings`) left out if
+    ``defaults_only``. ``frame.attrs``: "changed" {run label: its settings} of those runs (kept or left
+    out: "left_out"), and "unchecked" [run labels] whose settings could not be compared."""
+    attrs = dict(frame.attrs)
+    if not len(frame) or "settings" not in frame:
+        frame.attrs.update(changed={}, unchecked=[], left_out=False)
+        return frame
+    runs = frame.drop_duplicates("run_dir")
+    changed = {_run_label(r): r["settings"] for _, r in runs.iterrows() if r["settings"]}
+    unchecked = [_run_label(r) for _, r in runs.iterrows() if not r["settings_checked"]]
+    out = frame[frame["settings"] == ""].copy() if defaults_only else frame
+    out.attrs = {**attrs, "changed": changed, "unchecked": unchecked, "left_out": bool(defaults_only and changed)}
+    return out
+
+
+def settings_note(frame, included: bool = True) -> str:
+    """One line saying which runs of ``frame`` (:func:`select_defaults`) ran with settings other than
+    their scale's defaults, and whether they are included (``included=False``: only the runs left out,
+    for a report that marks the included ones itself), and which could not be checked; "" when every
+    run is of the defaults."""
+    changed, unchecked = frame.attrs.get("changed") or {}, frame.attrs.get("unchecked") or []
+    parts = []
+    if changed and (included or frame.attrs.get("left_out")):
+        runs = "; ".join(f"{k} ({v})" for k, v in sorted(changed.items()))
+        parts.append(f"Left out (--defaults-only): {len(changed)} run{'s' * (len(changed) != 1)} with settings "
+                     f"other than the scale's defaults: {runs}." if frame.attrs.get("left_out") else
+                     f"Includes {len(changed)} run{'s' * (len(changed) != 1)} with settings other than the "
+                     f"scale's defaults: {runs} (--defaults-only leaves them out).")
+    if unchecked:
+        parts.append(f"Settings not checked against the defaults for {len(unchecked)} run"
+                     f"{'s' * (len(unchecked) != 1)} of an algorithm or variant this code does not know "
+                     f"(e.g. {unchecked[0]}).")
+    return " ".join(parts)
 
 
 def select_variant(frame, variant, where="the results"):
@@ -78,10 +127,23 @@ def results_root(args, make: str = "table1") -> Path:
 
 def read_results(args, loader, make: str = "table1"):
     """``loader`` (``load_runs`` or ``load_progress``) over ``RESULTS/<scale>``, the runs of
-    ``args.variant`` only (:func:`select_variant`: ``algo`` is then the plain method name); a
+    ``args.variant`` only (:func:`select_variant`: ``algo`` is then the plain method name), without the
+    runs of other settings than the defaults with ``args.defaults_only`` (:func:`select_defaults`: its
+    attrs say which they are, :func:`settings_note` in a line); a
     ``ValueError`` (one line) when it holds no run, or none of that variant: see :func:`results_root`."""
     root = results_root(args, make)
-    return select_variant(loader(root), getattr(args, "variant", ""), str(root))
+    runs = select_variant(loader(root), getattr(args, "variant", ""), str(root))
+    return select_defaults(runs, getattr(args, "defaults_only", False))
+
+
+def note_figure(fig, frame) -> None:
+    """:func:`settings_note` of ``frame`` at the foot of ``fig`` (room made for it), if it has one."""
+    note = settings_note(frame)
+    if note:
+        import textwrap
+        lines = textwrap.fill(note, 200)
+        fig.tight_layout(rect=(0, 0.02 + 0.025 * (lines.count("\n") + 1), 1, 1))
+        fig.text(0.5, 0.005, lines, ha="center", va="bottom", fontsize=7)
 
 
 def run_main(main, argv=None) -> int:

@@ -11,7 +11,7 @@ import numpy as np
 from cuco_bench.scales import budget
 from cuco_bench.store import atomic_write_bytes, load_runs
 
-from .figures import out_dir, read_results, report_parser
+from .figures import out_dir, read_results, report_parser, settings_note
 
 from .paper import (METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND, normal_variant,
                     variant_caption, variant_label)
@@ -49,7 +49,19 @@ def aggregate(runs, tasks=TASKS, methods=METHODS):
     return out
 
 
-SUP = {"1": "¹", "2": "²", "3": "³", "4": "⁴"}  # the footnote marks
+SUP = {"1": "¹", "2": "²", "3": "³", "4": "⁴", "5": "⁵"}  # the footnote marks
+
+
+def changed_cells(runs, tasks=TASKS, methods=METHODS) -> dict:
+    """{(task, method): {"seed N": settings}} of the runs made with settings other than their scale's
+    defaults (load_runs' ``settings``), for Table 1's ⁵ mark."""
+    out: dict = {}
+    if not len(runs) or "settings" not in runs:
+        return out
+    for _, r in runs[runs["settings"] != ""].iterrows():
+        if r["task"] in tasks and r["algo"] in methods:
+            out.setdefault((r["task"], r["algo"]), {})[f"seed {r['seed']}"] = r["settings"]
+    return out
 
 
 def _cell(mean, se, bold, star, n=2):
@@ -106,9 +118,12 @@ def ranking(agg) -> list[str]:
     return lines
 
 
-def render(agg, scale, seeds_note, variant="", others=None) -> tuple[str, str]:
+def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="") -> tuple[str, str]:
     """Markdown and LaTeX of the table of ``variant``'s runs ("": the plain names, official); ``others``:
-    {method: the other variants it has runs of} (:func:`reports.figures.select_variant`), for the gaps."""
+    {method: the other variants it has runs of} (:func:`reports.figures.select_variant`), for the gaps;
+    ``changed``: :func:`changed_cells`, the cells marked ⁵ (runs of settings other than the defaults);
+    ``note``: :func:`reports.figures.settings_note`, a line under the table."""
+    changed = changed or {}
     label = variant_label(variant)
     md = [f"Table 1 at scale `{scale}`, {variant_caption(variant)} (budget per run: " +
           ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1]) +
@@ -139,6 +154,8 @@ def render(agg, scale, seeds_note, variant="", others=None) -> tuple[str, str]:
             else:  # ³ unfinished runs left out of the mean, ⁴ runs that never had a valid body
                 marks = ("3" if partial else "") + ("4" if no_body else "")
                 md_cell, tex_cell = _md(*c), _tex(*c)
+            if (t, m) in changed:  # ⁵ runs of settings other than the scale's defaults
+                marks += "5"
             notes.update(marks)
             row_md.append(md_cell + "".join(SUP[k] for k in marks))
             row_tex.append(tex_cell + "".join(f"$^{k}$" for k in marks))
@@ -149,6 +166,10 @@ def render(agg, scale, seeds_note, variant="", others=None) -> tuple[str, str]:
         md.append("| " + " | ".join(row_md) + " |")
         tex.append(" & ".join(row_tex) + r" \\")
     tex += [r"\bottomrule", r"\end{tabular}"]
+    if changed:
+        tex.append("% $^5$: runs with settings other than the scale's defaults: " +
+                   "; ".join(f"{t} {m} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
+                             for (t, m), seeds in sorted(changed.items())))
     md.append("")
     if "1" in notes:
         md.append("¹ runs started but not finished (a gap, not a zero).")
@@ -164,6 +185,14 @@ def render(agg, scale, seeds_note, variant="", others=None) -> tuple[str, str]:
                           for t in TASKS for m in METHODS if agg[t][m][4])
         md.append("⁴ runs in which no deterministic design was ever valid score 0 (the paper's reward for an "
                   f"invalid body), not a gap: {which}.")
+    if "5" in notes:
+        which = "; ".join(f"{TASK_NAMES[t]} {METHOD_NAMES[m]} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
+                          for (t, m), seeds in sorted(changed.items(), key=lambda kv: (TASKS.index(kv[0][0]),
+                                                                                       METHODS.index(kv[0][1]))))
+        md.append(f"⁵ includes runs made with settings other than the scale's defaults (--set): {which}. "
+                  "--defaults-only leaves them out.")
+    if note:  # what the marks do not say: runs left out, settings that could not be checked
+        md.append(note)
     md.append("Budget: " + budget_note(variant))
     md += ranking(agg) + [""]
     md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
@@ -180,7 +209,7 @@ def main(argv=None) -> int:
     seeds = sorted(set(runs["seed"])) if len(runs) else []
     agg = aggregate(runs)
     md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}", a.variant,
-                     runs.attrs.get("variants"))
+                     runs.attrs.get("variants"), changed_cells(runs), settings_note(runs, included=False))
     out = out_dir(a)
     atomic_write_bytes(out / "table1.md", md.encode())
     atomic_write_bytes(out / "table1.tex", tex.encode())

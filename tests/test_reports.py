@@ -393,3 +393,81 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
     assert "9.90" not in table and "99.00" not in table
     assert (tmp_path / "out" / "departures.png").stat().st_size > 0
     assert "The departure study's own runs" in (tmp_path / "out" / "pusher.md").read_text()
+
+
+def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
+    """A finished run whose config.json is the runner's own (``job_config``), made with ``overrides``
+    (--set) and without the settings in ``drop`` (a config.json written before they existed)."""
+    from cuco_bench.runner import Job, job_config
+    d = root / "smoke" / task / algo / f"seed-{seed}"
+    d.mkdir(parents=True)
+    cfg = job_config(Job(task, algo, seed, "smoke", str(root), dict(overrides or {})))
+    for k in drop:
+        del cfg["algo_config"][k]
+    (d / "config.json").write_text(json.dumps(cfg))
+    (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score, "best_body": [[3]]}))
+
+
+def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path):
+    from reports.aggregate import main as aggregate_main
+    from reports.figures import report_parser, read_results, settings_note
+    settings_run(tmp_path, "walker", "ga", 0, 1.0)
+    settings_run(tmp_path, "walker", "ga", 1, 2.0, {"pop_size": 4})               # marked
+    settings_run(tmp_path, "walker", "bo", 0, 1.2, drop=("pop_size",))             # an older config: not marked
+    settings_run(tmp_path, "walker", "cuco+corrected", 0, 3.0)   # a variant: its own presets, not marked
+    settings_run(tmp_path, "pusher", "cuco", 0, 2.5, {"lr": 0.001, "epochs": 3})    # marked
+    runs = load_runs(tmp_path / "smoke").set_index("algo")
+    assert runs.loc["bo", "settings"] == "" and runs.loc["cuco+corrected", "settings"] == ""
+    assert runs.loc["cuco", "settings"] == "epochs=3 lr=0.001" and runs["settings_checked"].all()
+    out = tmp_path / "out"
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
+    md, tex = (out / "table1.md").read_text(), (out / "table1.tex").read_text()
+    walker = next(line for line in md.splitlines() if line.startswith("| Walker"))
+    cells = [c.strip() for c in walker.strip("|").split("|")]
+    assert cells[5] == "**1.50 ± 0.50**⁵" and cells[9] == "1.20 ± –"     # GA's mean holds seed 1's pop_size=4
+    assert "⁵ includes runs made with settings other than the scale's defaults (--set): Walker GA seed 1 " \
+           "(pop_size=4); Pusher CuCo seed 0 (epochs=3 lr=0.001). --defaults-only leaves them out." in md
+    assert r"\textbf{1.50 $\pm$ 0.50}$^5$" in tex and "% $^5$: runs with settings other than" in tex
+    assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out), "--defaults-only"]) == 0
+    md = (out / "table1.md").read_text()
+    walker = next(line for line in md.splitlines() if line.startswith("| Walker"))
+    assert [c.strip() for c in walker.strip("|").split("|")][5] == "1.00 ± –" and "⁵" not in md
+    assert "Left out (--defaults-only): 2 runs with settings other than the scale's defaults: Pusher CuCo seed 0 " \
+           "(epochs=3 lr=0.001); Walker GA seed 1 (pop_size=4)." in md
+    a = report_parser("x").parse_args(["--scale", "smoke", "--results", str(tmp_path)])
+    prog_note = settings_note(read_results(a, load_runs))
+    assert prog_note.startswith("Includes 2 runs with settings other than the scale's defaults")
+    assert aggregate_main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
+    assert prog_note in (out / "aggregate.md").read_text()
+
+
+def test_the_committed_campaign_runs_are_of_their_scales_defaults():
+    """Every committed campaign run ran its scale's defaults; a retired variant's (corrected-v0) cannot
+    be checked, and says so."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
+    runs = load_runs(root)
+    assert len(runs) and (runs["settings"] == "").all()
+    unchecked = set(runs[~runs["settings_checked"]]["algo"])
+    assert all(a.endswith("+corrected-v0") for a in unchecked)
+
+
+def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
+    from cuco_bench.runner import Job, job_config
+    from reports.campaign import main as campaign_main, read_runs
+
+    ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
+    for seed, final, sets in [(0, 12.0, {}), (1, 10.0, {"pop_size": 4})]:
+        d = campaign_run(tmp_path, "ga", seed, ga_cols, [[1, 24576000, 3600.0, 0, final, json.dumps([[3, 3]]), f"[{final}]"]],
+                         summary={"final_score": final, "best_body": [[3, 3]]})
+        (d / "config.json").write_text(json.dumps(job_config(Job("pusher", "ga", seed, "paper", str(tmp_path), sets))))
+    root = tmp_path / "paper" / "pusher"
+    assert [r["settings"] for r in read_runs(root)["ga"].values()] == ["", "pop_size=4"]
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "pusher.md").read_text()
+    assert "| GA | official | 1 | 10.00 ⁵ | finished: " in table and "| GA | official | 0 | 12.00 | finished" in table
+    assert "⁵ a run made with settings other than the scale's defaults (--set), in its mean too: GA (official), " \
+           "seed 1: pop_size=4. --defaults-only leaves them out." in table
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "d"), "--defaults-only"]) == 0
+    table = (tmp_path / "d" / "pusher.md").read_text()
+    assert "| GA | official | 1 |" not in table and "⁵" not in table
