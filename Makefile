@@ -5,7 +5,14 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 SCALE   ?= small
-SEEDS   ?= 3
+# NSEEDS: how many seeds each run list has, counted from 0 (NSEEDS=3: seeds 0, 1, 2; SEEDS=3, its older
+# name, means the same: a number of seeds, unlike cuco-bench run --seeds 3, which is seed 3 alone);
+# SEED_LIST: the seeds themselves, as --seeds takes them (SEED_LIST=3: seed 3 only; 0-6; 0,2,5)
+NSEEDS  ?= $(or $(SEEDS),3)
+ifeq ($(shell echo '$(NSEEDS)' | grep -Ex '[1-9][0-9]*'),)
+$(error NSEEDS=$(NSEEDS) (or SEEDS) is a number of seeds, counted from 0: NSEEDS=3 runs seeds 0-2; to pick seeds as --seeds does, give SEED_LIST=3 or SEED_LIST=0-6)
+endif
+SEED_LIST ?= 0-$(shell echo $$(($(NSEEDS)-1)))
 JOBS    ?= 2
 # pytest workers for make test (pytest-xdist): auto = one per core
 TEST_WORKERS ?= auto
@@ -55,13 +62,13 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench cuco --json
 	$(VENV)/bin/cuco-bench bench load --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; SEEDS=3 JOBS=2; VARIANT=corrected: the +corrected runs), then write the table to OUT (default RESULTS/out/SCALE)
-	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; NSEEDS=3: seeds 0-2, or SEED_LIST=0,2,5; JOBS=2; VARIANT=corrected: the +corrected runs), then write the table to OUT (default RESULTS/out/SCALE)
+	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASKS) --seeds $(SEED_LIST) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
 	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_FLAGS)
 
-ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, SEEDS, JOBS, VARIANT), then draw them
-	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(ABLATION_METHODS)) --task $(ABLATION_TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, NSEEDS or SEED_LIST, JOBS, VARIANT), then draw them
+	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(ABLATION_METHODS)) --task $(ABLATION_TASKS) --seeds $(SEED_LIST) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
 	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
@@ -117,9 +124,9 @@ campaign: install  ## work through the campaign's queue (reports/campaign/queue)
 	$(background)
 
 campaign-small: BG := small
-campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds 0-$$(($(SEEDS)-1)) \
+campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds $(SEED_LIST) \
 	--scale small $(BG_RUN); $(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) \
-	--seeds 0-$$(($(SEEDS)-1)) --scale small $(BG_RUN)
+	--seeds $(SEED_LIST) --scale small $(BG_RUN)
 campaign-small: install  ## resume the small-scale Table 1 runs, then the ablation variants', under reports/campaign/small/ in the background as make campaign does (a line per step in reports/campaign/small.log)
 	$(background)
 

@@ -260,6 +260,8 @@ def cmd_train(args) -> int:
     if not out_path.parent.is_dir():  # (a typo in a folder's name must not grow a tree of folders)
         raise ValueError(f"--out {str(args.out)!r}: the folder {str(out_path.parent)!r} does not exist; "
                          "create it first, or give a file in an existing folder")
+    from .store import check_writable
+    check_writable(out_path)  # a full disk fails now, not after the training
     cfg = controller_config(args.scale, **parse_sets(args.set))
     device = resolve_device(args.device)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True,

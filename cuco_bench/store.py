@@ -67,7 +67,7 @@ def atomic_write(path, write) -> Path:
     ``RuntimeError`` of torch's own file writer (``torch.save`` to a file name on a full disk).
     Returns ``path``."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = _tmp_path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():
@@ -90,6 +90,30 @@ def atomic_write(path, write) -> Path:
     except BaseException:
         _remove_quietly(tmp)
         raise
+    return path
+
+
+def _tmp_path(path: Path) -> Path:
+    """The temporary file :func:`atomic_write` writes ``path`` through."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def check_writable(path, probe_bytes: int = 4096) -> Path:
+    """``path`` if a file can be written there now: ``probe_bytes`` written (and flushed to disk) to the
+    temporary file :func:`atomic_write` would write it through, then removed; a one-line
+    :class:`WriteError` naming ``path`` if not (a full disk, no permission, a read-only file system).
+    For a command that would otherwise learn it only after its work (``cuco-bench train --out``)."""
+    path = Path(path)
+    tmp = _tmp_path(path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(b"\0" * probe_bytes)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    finally:
+        _remove_quietly(tmp)
     return path
 
 
@@ -596,7 +620,11 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
 
 
 def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
-    """Every progress row of the given runs, with their task, algorithm, seed and scale."""
+    """Every progress row of the given runs, with their task, algorithm, seed and scale (and their
+    ``settings``: :func:`load_runs`). ``best_score_run``, derived here, is the best score over the whole
+    run so far: the running maximum of ``best_score``, which for CuCo is the best evaluation of the
+    curriculum stage the row is in (it starts anew, so falls, at each stage change); for the population
+    methods the two are the same."""
     import pandas as pd
 
     frames = []
@@ -608,6 +636,8 @@ def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
                 converted = pd.to_numeric(df[c], errors="coerce")
                 if converted.notna().sum() == (df[c] != "").sum():  # a numeric column (blanks are NaN)
                     df[c] = converted
+            if "best_score" in df and df["best_score"].dtype.kind == "f":
+                df["best_score_run"] = df["best_score"].cummax().ffill()
             for k in ("task", "algo", "seed", "scale", "run_dir", "settings", "settings_checked"):
                 df[k] = run[k]
             frames.append(df)

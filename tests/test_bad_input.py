@@ -473,3 +473,40 @@ def test_a_torch_save_that_fails_for_a_full_disk_is_one_line(tmp_path):
         atomic_write(target, lambda tmp: torch.save({"w": torch.zeros(1000)}, tmp))
     assert str(target) in str(info.value) and "\n" not in str(info.value), info.value
     assert not target.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_train_out_on_a_full_disk_is_refused_before_the_training(tmp_path, capsys, monkeypatch):
+    """The probe writes where the controller's temporary file will be: /dev/full stands for a full disk."""
+    import cuco_bench.rl.controller as controller
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    out = tmp_path / "c.pt"
+    (tmp_path / f".c.pt.{os.getpid()}.tmp").symlink_to("/dev/full")
+    trained = []
+    monkeypatch.setattr(controller, "train_controller", lambda *a, **k: trained.append(1))
+    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
+                            "--set", "num_updates=1", "--out", out)
+    line = one_error_line(err)
+    assert rc == 2 and "no space left" in line and str(out) in line, err
+    assert not trained and not out.exists() and not list(tmp_path.glob(".*.tmp"))
+    assert os.path.exists("/dev/full")  # the probe removed its own file, not what it pointed at
+
+
+@pytest.mark.parametrize("args, seeds", [([], "0-2"), (["SEEDS=3"], "0-2"), (["NSEEDS=5"], "0-4"),
+                                          (["SEED_LIST=3"], "3"), (["SEED_LIST=0,2,5"], "0,2,5")])
+def test_make_seeds_is_a_number_of_seeds_and_seed_list_the_seeds(args, seeds):
+    import shutil
+    if shutil.which("make") is None:
+        pytest.skip("no make")
+    r = subprocess.run(["make", "-n", "table1", *args], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 0 and f"--seeds {seeds} " in r.stdout, r.stdout + r.stderr
+
+
+def test_make_seeds_that_is_not_a_number_of_seeds_is_one_line():
+    import shutil
+    if shutil.which("make") is None:
+        pytest.skip("no make")
+    r = subprocess.run(["make", "-n", "table1", "SEEDS=0-2"], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 2 and "number of seeds" in r.stderr and "SEED_LIST" in r.stderr and "cuco-bench" not in r.stdout

@@ -471,3 +471,19 @@ def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
     assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "d"), "--defaults-only"]) == 0
     table = (tmp_path / "d" / "pusher.md").read_text()
     assert "| GA | official | 1 |" not in table and "⁵" not in table
+
+
+def test_load_progress_gives_the_best_score_over_the_whole_run(tmp_path):
+    """CuCo's best_score is its stage's best: it falls at a stage change (0.0354 -> 0.0064, as in a
+    campaign run); best_score_run, derived on reading, never falls. The files are not changed."""
+    from cuco_bench.store import load_progress
+    d = tmp_path / "smoke" / "walker" / "cuco" / "seed-0"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "cuco", "seed": 0, "scale": "smoke",
+                                               "budget": 4}))
+    text = "step,env_steps,stage,best_score\n1,1,1,\n2,2,1,0.0354\n3,3,2,0.0064\n4,4,2,0.05\n"
+    (d / "progress.csv").write_text(text)
+    prog = load_progress(tmp_path / "smoke")
+    assert prog["best_score"].tolist()[1:] == [0.0354, 0.0064, 0.05]
+    assert prog["best_score_run"].tolist()[1:] == [0.0354, 0.0354, 0.05]
+    assert (d / "progress.csv").read_text() == text
