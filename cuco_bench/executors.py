@@ -175,9 +175,11 @@ def _results(items, get, on_error):
 class Executor:
     """Runs tasks ``fn(**kw)``; see the module docstring."""
 
-    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+    def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
         """``[fn(**kw) for kw in kwargs_list]``, in order. ``poll()`` is called while waiting;
-        ``on_error(i, exc)`` gives the result of a task that raised (None: the error propagates)."""
+        ``on_error(i, exc)`` gives the result of a task that raised (None: the error propagates);
+        ``retry(i, kw, exc, attempt)``: the arguments to run task ``i`` with again when the machine under
+        it was lost (:class:`Ray` only: a local task's machine is this one)."""
         raise NotImplementedError
 
     def sink(self, handler):
@@ -198,7 +200,7 @@ class Executor:
 class Inline(Executor):
     """In this process, one task after the other."""
 
-    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+    def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
         return _results(kwargs_list, lambda kw: fn(**kw), on_error)
 
 
@@ -241,7 +243,7 @@ class ProcessPool(Executor):
                 return
             self._handler(*item)
 
-    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+    def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
         from concurrent.futures import wait
         futures = [self.pool.submit(_in_worker, fn, kw) for kw in kwargs_list]
         pending = set(futures)
@@ -282,22 +284,55 @@ def _ray_task(fn, kw):
     return fn(**kw)
 
 
-class Ray(Executor):
-    """Ray tasks of one CPU each, on the cluster at ``RAY_ADDRESS`` (or a local Ray started here)."""
+RAY_RETRIES = 3  # how many times a Ray task whose node or worker died is run again, each time
 
-    def __init__(self):
+
+def ray_lost_errors() -> tuple:
+    """The errors of a Ray task that did not fail itself but lost the machine under it: its node died
+    (a preempted or removed node, a crashed raylet) or its worker process was killed (the OOM killer).
+    Only these are retried: a task that raised is not run again."""
+    from ray import exceptions as e
+    return tuple(getattr(e, name) for name in ("NodeDiedError", "WorkerCrashedError", "LocalRayletDiedError",
+                                               "ObjectLostError") if hasattr(e, name))
+
+
+def lost_reason(exc) -> str:
+    """What a :func:`ray_lost_errors` error says happened, in a few words."""
+    name = type(exc).__name__
+    if name in ("NodeDiedError", "LocalRayletDiedError"):
+        return f"the Ray node running it died ({name})"
+    if name == "WorkerCrashedError":
+        return f"the Ray worker process running it died ({name})"
+    return f"Ray lost it ({name})"
+
+
+class Ray(Executor):
+    """Ray tasks of one CPU each, on the cluster at ``RAY_ADDRESS`` (or a local Ray started here).
+
+    Nodes come and go (preemptible ones are the norm): a task whose node or worker dies under it
+    (:func:`ray_lost_errors`) is submitted again, up to ``retries`` times, on whatever node is free;
+    ``map``'s ``retry(i, kw, exc, attempt)`` gives the new task's arguments (None: do not retry), e.g. a
+    job resumed from its checkpoint. Ray's own retries are off, so these are the only ones. The queue
+    of :meth:`sink` lives on this process's node, so losing another node does not lose it."""
+
+    def __init__(self, retries: int = RAY_RETRIES):
         import ray
         if not ray.is_initialized():
             ray.init(address=os.environ.get("RAY_ADDRESS") or None, include_dashboard=False,
                      log_to_driver=False, ignore_reinit_error=True)
         self._ray = ray
-        self._remote = ray.remote(num_cpus=1)(_ray_task)
+        self.retries = int(retries)
+        self._remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(_ray_task)
         self._queue = self._handler = None
 
     def sink(self, handler):
         from ray.util.queue import Queue
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
         if self._queue is None:
-            self._queue = Queue()
+            # on this process's node, needing no CPU (a soft affinity let Ray place it elsewhere)
+            here = self._ray.get_runtime_context().get_node_id()
+            self._queue = Queue(actor_options={"num_cpus": 0, "scheduling_strategy":
+                                               NodeAffinitySchedulingStrategy(here, soft=False)})
         self._handler = handler
         return _QueueSink(self._queue)
 
@@ -305,11 +340,32 @@ class Ray(Executor):
         while self._queue is not None and not self._queue.empty():
             self._handler(*self._queue.get())
 
-    def map(self, fn, kwargs_list, poll=None, on_error=None) -> list:
+    def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
+        kwargs_list = list(kwargs_list)
         refs = [self._remote.remote(fn, kw) for kw in kwargs_list]
+        index = {ref: i for i, ref in enumerate(refs)}
+        tries = [0] * len(refs)
+        lost = ray_lost_errors()
         pending = list(refs)
         while pending:
-            _, pending = self._ray.wait(pending, timeout=0.2)
+            ready, pending = self._ray.wait(pending, timeout=0.2)
+            for ref in ready:
+                i = index[ref]
+                try:
+                    self._ray.get(ref)
+                except lost as exc:
+                    if tries[i] >= self.retries:
+                        continue
+                    kw = kwargs_list[i] if retry is None else retry(i, kwargs_list[i], exc, tries[i] + 1)
+                    if kw is None:
+                        continue
+                    tries[i] += 1
+                    kwargs_list[i] = kw
+                    refs[i] = self._remote.remote(fn, kw)
+                    index[refs[i]] = i
+                    pending.append(refs[i])
+                except Exception:  # the task's own error: given by _results below
+                    pass
             self._drain()
             if poll is not None:
                 poll()

@@ -606,7 +606,8 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
         results = ex.map(_run_job_task, [{"job": j, "sink": sink, "shared": shared} for j in todo],
                          on_error=lambda i, exc: {"job": todo[i].key, "status": "failed",
                                                   "message": f"{exc.__class__.__name__}: {exc}",
-                                                  "run_dir": str(todo[i].path)})
+                                                  "run_dir": str(todo[i].path)},
+                         retry=lambda i, kw, exc, attempt: _resumed(kw, exc, attempt, handle))
         ex.close()
     except BaseException:  # Ctrl-C or SIGTERM in the parent: no worker outlives it
         ex.stop()
@@ -618,6 +619,18 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     for j, r in zip(todo, results):
         outcomes[j.key] = r
     return [outcomes[j.key] for j in jobs]
+
+
+def _resumed(kw: dict, exc, attempt: int, handle) -> dict:
+    """A job whose machine was lost under it (its Ray node died), to run again: from its last
+    checkpoint (``resume``, never ``restart`` again), said in one warning line."""
+    from dataclasses import replace
+
+    from .executors import RAY_RETRIES, lost_reason
+    job = kw["job"]
+    handle("warning", job.key, f"{lost_reason(exc)}; running it again from its last checkpoint on another "
+                               f"node (retry {attempt} of {RAY_RETRIES})")
+    return {**kw, "job": replace(job, resume=True, restart=False)}
 
 
 def _run_job_task(job, sink, shared=None):
