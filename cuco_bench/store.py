@@ -69,7 +69,7 @@ def atomic_write(path, write) -> Path:
     ``RuntimeError`` of torch's own file writer (``torch.save`` to a file name on a full disk).
     Returns ``path``."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = _tmp_path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():
@@ -92,6 +92,30 @@ def atomic_write(path, write) -> Path:
     except BaseException:
         _remove_quietly(tmp)
         raise
+    return path
+
+
+def _tmp_path(path: Path) -> Path:
+    """The temporary file :func:`atomic_write` writes ``path`` through."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def check_writable(path, probe_bytes: int = 4096) -> Path:
+    """``path`` if a file can be written there now: ``probe_bytes`` written (and flushed to disk) to the
+    temporary file :func:`atomic_write` would write it through, then removed; a one-line
+    :class:`WriteError` naming ``path`` if not (a full disk, no permission, a read-only file system).
+    For a command that would otherwise learn it only after its work (``cuco-bench train --out``)."""
+    path = Path(path)
+    tmp = _tmp_path(path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(b"\0" * probe_bytes)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    finally:
+        _remove_quietly(tmp)
     return path
 
 
@@ -535,13 +559,43 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def changed_settings(config: dict) -> dict | None:
+    """The settings a run ran with (its config.json's ``algo_config``) that differ from its algorithm's
+    preset at its scale, as {name: value}: {} for a run of the defaults. The algorithm is resolved by
+    its name, so a named variant (``cuco+corrected``) is compared with its variant's presets. Only the
+    settings in both are compared: a config.json written before a setting existed lacks it, and it ran
+    with that setting's default of the time. None when this code knows no such algorithm, variant or
+    scale (e.g. a retired variant's runs), so the settings cannot be checked."""
+    import json as _json
+
+    from .registry import resolve_algorithm
+    try:
+        preset = resolve_algorithm(config["algo"]).Config.preset(config["scale"]).to_dict()
+    except (KeyError, ValueError):
+        return None
+    ran = config.get("algo_config")
+    if not isinstance(ran, dict):
+        return None
+    preset = _json.loads(_json.dumps(preset))  # as config.json holds it (tuples are lists)
+    return {k: v for k, v in ran.items() if k in preset and v != preset[k]}
+
+
+def settings_text(changed: dict | None) -> str:
+    """``changed_settings``' result as ``--set`` writes it: "pop_size=4 lr=0.001" ("" for none)."""
+    return " ".join(f"{k}={v}" for k, v in sorted((changed or {}).items()))
+
+
 def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     """Summaries of run directories (or directories holding them, searched recursively) as a DataFrame,
-    one row per run; unfinished runs appear with ``status`` 'running' or 'partial'."""
+    one row per run; unfinished runs appear with ``status`` 'running' or 'partial'. ``settings``: the
+    settings in which the run differs from its scale's defaults (:func:`changed_settings`, as
+    :func:`settings_text` writes them; "" for none); ``settings_checked``: False where they could not be
+    compared (an algorithm or variant this code does not know)."""
     import pandas as pd
 
     rows = []
-    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score"]
+    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score", "settings",
+            "settings_checked"]
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
@@ -561,12 +615,18 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
                 if prog:
                     row["env_steps"] = int(float(prog[-1]["env_steps"]))
                     row["best_score"] = float(prog[-1]["best_score"]) if prog[-1].get("best_score") else np.nan
+            changed = changed_settings(cfg)
+            row["settings"], row["settings_checked"] = settings_text(changed), changed is not None
             rows.append(row)
     return pd.DataFrame(rows, columns=None if rows else cols)
 
 
 def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
-    """Every progress row of the given runs, with their task, algorithm, seed and scale."""
+    """Every progress row of the given runs, with their task, algorithm, seed and scale (and their
+    ``settings``: :func:`load_runs`). ``best_score_run``, derived here, is the best score over the whole
+    run so far: the running maximum of ``best_score``, which for CuCo is the best evaluation of the
+    curriculum stage the row is in (it starts anew, so falls, at each stage change); for the population
+    methods the two are the same."""
     import pandas as pd
 
     frames = []
@@ -578,7 +638,9 @@ def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
                 converted = pd.to_numeric(df[c], errors="coerce")
                 if converted.notna().sum() == (df[c] != "").sum():  # a numeric column (blanks are NaN)
                     df[c] = converted
-            for k in ("task", "algo", "seed", "scale", "run_dir"):
+            if "best_score" in df and df["best_score"].dtype.kind == "f":
+                df["best_score_run"] = df["best_score"].cummax().ffill()
+            for k in ("task", "algo", "seed", "scale", "run_dir", "settings", "settings_checked"):
                 df[k] = run[k]
             frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

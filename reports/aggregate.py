@@ -27,7 +27,7 @@ import numpy as np
 
 from cuco_bench.store import atomic_write_bytes, load_runs
 
-from .figures import save_figure, out_dir, read_results, report_parser
+from .figures import save_figure, out_dir, read_results, report_parser, settings_note
 from .normalisation import reference_table, references
 from .paper import METHOD_NAMES, METHODS, TASKS, variant_caption, variant_label
 
@@ -160,6 +160,7 @@ def main(argv=None) -> int:
                                          for o in methods) + " |" for m in methods]
     md += ["", "The normalisation's references (reports/normalisation.py, reports/data/random_search.json):", "",
            *reference_table(refs)]
+    md += ["", settings_note(runs)] if settings_note(runs) else []  # runs of settings other than the defaults
     atomic_write_bytes(out / "aggregate.md", ("\n".join(md) + "\n").encode())
     import matplotlib
     matplotlib.use("Agg")
