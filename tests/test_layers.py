@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cuco_bench"
 
 # bottom to top; a new module goes into the lowest layer whose modules it may import
 LAYERS = [
-    ["store", "registry", "executors", "rl", "rl.device", "rl.gae", "rl.normalize", "rl.policy", "sim.constants",
+    ["errors", "store", "registry", "executors", "rl", "rl.device", "rl.gae", "rl.normalize", "rl.policy", "sim.constants",
      "sim.body", "sim.observe"],
     ["sim", "sim.kernels", "sim.world", "sim.maps", "sim.batch", "sim.render"],  # the simulator
     ["scales", "bodies"],
@@ -22,9 +22,9 @@ LAYERS = [
     ["rl.controller"],
     ["algorithm"],                                  # the plugin interface
     ["population"],
-    ["runner"],
+    ["runner", "tensorboard"],                      # the runner and its TensorBoard reporter
     ["queue"],                                      # the campaign's run queue (runs cuco-bench run)
-    ["rollout", "bench"],                           # replays and benchmarks
+    ["rollout", "bench", "testing"],                # replays, benchmarks, the plugins' conformance kit
     ["cli", "__main__", ""],                        # the command line ("": the package itself)
 ]
 LAYER = {("cuco_bench." + m).rstrip("."): i for i, layer in enumerate(LAYERS) for m in layer}
