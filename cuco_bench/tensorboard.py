@@ -169,13 +169,16 @@ class TensorBoardEvents:
         self.file = None
         self.anchor = 0.0
 
-    def start(self, run) -> None:
+    def start(self, run, info: dict) -> None:
         self.anchor = time.time() - run.wall_time()
         path = Path(run.rd.path) / EVENT_FILE
         write_events(path, run.rows, self.anchor)  # a new run: the header only; a resumed one: its rows
         self.file = open(path, "ab")
 
     def before_step(self, run) -> None:
+        pass
+
+    def unit(self, run, info: dict) -> None:
         pass
 
     def step(self, run, row: dict) -> None:
