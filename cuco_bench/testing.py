@@ -107,7 +107,7 @@ def assert_same_run(ref_path, other_path) -> None:
     assert sb == sa, f"summary differs from the uninterrupted run's: {sa} vs {sb}"
 
 
-class _KillAfter:
+class KillAfter:
     """A reporter that kills the run once its step ``n`` has written its progress row, before the
     step is checkpointed."""
 
@@ -210,7 +210,7 @@ def check_resume(cls_or_name, task: str = "walker", overrides=None, budget=None,
         k = max(1, min(int(kill_after), len(RunDir(ref.path).read_progress())))
         here = _job(cls_or_name, task, folder / "here", overrides)
         try:
-            _run(here, [_KillAfter(k)])
+            _run(here, [KillAfter(k)])
         except Killed:
             pass
         else:
@@ -369,5 +369,5 @@ def check_task(cls_or_name, seed: int = 0) -> None:
     assert venv.env_steps == 2 * (t + 1), "the vector env does not count one step per env per step"
 
 
-__all__ = ["Killed", "assert_same_run", "bad_settings", "check_algorithm", "check_bad_settings", "check_controller",
+__all__ = ["KillAfter", "Killed", "assert_same_run", "bad_settings", "check_algorithm", "check_bad_settings", "check_controller",
            "check_mid_step_resume", "check_resume", "check_smoke_run", "check_task", "rows_without_timing"]

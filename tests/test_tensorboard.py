@@ -14,7 +14,8 @@ from cuco_bench import tensorboard as tb
 from cuco_bench.cli import main
 from cuco_bench.runner import Job, run_job
 from cuco_bench.store import RunDir
-from test_resume import Killed, KillAfter, plan
+from cuco_bench.testing import KillAfter, Killed
+from test_resume import plan
 
 REPO = Path(__file__).resolve().parents[1]
 CAMPAIGN_GA = REPO / "reports" / "campaign" / "paper" / "pusher" / "ga+corrected" / "seed-0"
