@@ -178,8 +178,9 @@ class Registry:
         return UserError(f"unknown {self.kind} {name!r}; valid {self.kind}s: {', '.join(self.specs())}")
 
 
-TASKS = Registry("task", task_specs, IN_REPO_TASKS)
-ALGORITHMS = Registry("algorithm", algorithm_specs, IN_REPO_ALGORITHMS)
+# (the spec functions looked up at each call, so a test or a host program may replace them)
+TASKS = Registry("task", lambda: task_specs(), IN_REPO_TASKS)
+ALGORITHMS = Registry("algorithm", lambda: algorithm_specs(), IN_REPO_ALGORITHMS)
 
 
 # ---- tasks -------------------------------------------------------------------------------------------

@@ -275,4 +275,4 @@ def test_a_bad_set_is_still_one_line_and_exit_2(tmp_path, capsys):
     assert main(["run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
                  "--set", "pop_size=lots"]) == 2
     err = capsys.readouterr().err
-    assert err == "cuco-bench: error: setting 'pop_size' needs a value of type int, got 'lots'\n"
+    assert err == "cuco-bench: error: setting 'pop_size' needs a value of type int, got 'lots' (cuco-bench algorithms ga --scale smoke lists them)\n"

@@ -421,8 +421,12 @@ def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
     (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score, "best_body": [[3]]}))
 
 
-def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path):
+def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, monkeypatch):
+    from reports import normalisation
     from reports.aggregate import main as aggregate_main
+    record = tmp_path / "random_search.json"  # smoke's references for the aggregate: random search's scores
+    record.write_text(json.dumps({"scales": {"smoke": {t: {"mean": 0.0, "runs": {"0": 0.0}} for t in ("walker", "pusher")}}}))
+    monkeypatch.setattr(normalisation, "RECORD", record)
     from reports.figures import report_parser, read_results, settings_note
     settings_run(tmp_path, "walker", "ga", 0, 1.0)
     settings_run(tmp_path, "walker", "ga", 1, 2.0, {"pop_size": 4})               # marked

@@ -45,8 +45,8 @@ class MapElitesConfig(AlgoConfig):
     cma_popsize: int = 8             # CMA-ES candidates per generation (each one episode)
     cma_generations: int = 20        # CMA-ES generations per body
     cma_sigma: float = 0.3           # CMA-ES's initial step size, in the [-1, 1] search box
-    period_min: float = 10.0         # the shared sine period's range, in env steps
-    period_max: float = 40.0
+    period_min: float = 10.0         # the shared sine period's lower end, in env steps
+    period_max: float = 40.0         # the shared sine period's upper end, in env steps
     bins_actuators: int = 10         # archive cells along the actuator fraction
     bins_voxels: int = 10            # ... and along the voxel count
     inherit: bool = True             # a child's CMA-ES starts from its parent's controller
