@@ -109,9 +109,9 @@ def test_no_tensorboard_and_no_package_write_no_event_file(tmp_path, monkeypatch
     missing = Job(results=str(tmp_path / "missing"), **kw)
     assert run_job(missing)["status"] == "finished"
     assert not list(missing.path.glob("*tfevents*"))
-    one = {"pop_size": 1}  # a generation the test's small budget holds (plan_jobs refuses one it cannot)
-    assert runner.plan_jobs(["ga"], ["walker"], [0], "smoke", str(tmp_path), one)[0].tensorboard
-    assert not runner.plan_jobs(["ga"], ["walker"], [0], "smoke", str(tmp_path), one, tensorboard=False)[0].tensorboard
+    plan = ([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path), kw["overrides"])  # (settings its budget holds)
+    assert runner.plan_jobs(*plan)[0].tensorboard
+    assert not runner.plan_jobs(*plan, tensorboard=False)[0].tensorboard
 
 
 def test_export_tb_writes_the_live_files_numbers_from_progress_csv(tmp_path, monkeypatch, capsys):
