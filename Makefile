@@ -65,30 +65,30 @@ bench: install  ## print the benchmarks (JSON lines)
 table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; NSEEDS=3: seeds 0-2, or SEED_LIST=0,2,5; JOBS=2; VARIANT=corrected: the +corrected runs), then write the table to OUT (default RESULTS/out/SCALE)
 	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASKS) --seeds $(SEED_LIST) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_FLAGS)
+	$(PY) -m cuco_bench.reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_FLAGS)
 
 ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, NSEEDS or SEED_LIST, JOBS, VARIANT), then draw them
 	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(ABLATION_METHODS)) --task $(ABLATION_TASKS) --seeds $(SEED_LIST) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
 curves: install  ## learning curves, ablation figures, morphology gallery, IQM aggregate and CuCo stage times at SCALE (of VARIANT's runs)
-	$(PY) -m reports.curves --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
-	$(PY) -m reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
-	$(PY) -m reports.aggregate --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
-	$(PY) -m reports.stage_times --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.curves --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.ablations --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.aggregate --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.stage_times --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
 publish: install  ## write Table 1 and every figure of SCALE (of VARIANT's runs) into the committed reports/out/SCALE/, and copy the runs' summaries next to them
 	$(MAKE) --no-print-directory curves OUT=reports/out/$(SCALE)
 	$(MAKE) --no-print-directory publish-table OUT=reports/out/$(SCALE)
 
 publish-table: install
-	$(PY) -m reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
-	$(PY) -m reports.export --scale $(SCALE) --results $(RESULTS) --out $(OUT)/runs $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.export --scale $(SCALE) --results $(RESULTS) --out $(OUT)/runs $(VARIANT_FLAG)
 
 gallery: install  ## each method's best body per task at SCALE (of VARIANT's runs), with its score
-	$(PY) -m reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +
@@ -131,7 +131,7 @@ campaign-small: install  ## resume the small-scale Table 1 runs, then the ablati
 	$(background)
 
 campaign-report: install  ## reports/out/paper/: the campaign's curves beside the official runs, the Pusher row of Table 1 per (method, variant, seed; unfinished runs marked), the departure study (every variant, or VARIANT's)
-	$(PY) -m reports.campaign --results $(CAMPAIGN) $(VARIANT_FLAG)
+	$(PY) -m cuco_bench.reports.campaign --results $(CAMPAIGN) $(VARIANT_FLAG)
 
 campaign-status:  ## the campaign's queue: each entry's state and progress, and the core-hours left
 	@$(VENV)/bin/cuco-bench queue status $(CAMPAIGN_QUEUE)

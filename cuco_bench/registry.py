@@ -30,14 +30,14 @@ from importlib.metadata import entry_points
 from .errors import UserError
 
 IN_REPO_TASKS = {
-    "walker": "tasks.walker:Walker",
-    "pusher": "tasks.pusher:Pusher",
-    "up_stepper": "tasks.up_stepper:UpStepper",
-    "jumper": "tasks.jumper:Jumper",
-    "platform_jumper": "tasks.platform_jumper:PlatformJumper",
-    "thrower": "tasks.thrower:Thrower",
-    "climber": "tasks.climber:Climber",
-    "lifter": "tasks.lifter:Lifter",
+    "walker": "cuco_bench.tasks.walker:Walker",
+    "pusher": "cuco_bench.tasks.pusher:Pusher",
+    "up_stepper": "cuco_bench.tasks.up_stepper:UpStepper",
+    "jumper": "cuco_bench.tasks.jumper:Jumper",
+    "platform_jumper": "cuco_bench.tasks.platform_jumper:PlatformJumper",
+    "thrower": "cuco_bench.tasks.thrower:Thrower",
+    "climber": "cuco_bench.tasks.climber:Climber",
+    "lifter": "cuco_bench.tasks.lifter:Lifter",
 }
 NAMESPACE = "cuco_bench"
 TASK_GROUP, ALGORITHM_GROUP = "cuco_bench.tasks", "cuco_bench.algorithms"
@@ -45,18 +45,18 @@ TASK_GROUP, ALGORITHM_GROUP = "cuco_bench.tasks", "cuco_bench.algorithms"
 # algorithm name -> "module:Class"; third parties add theirs under the entry point group
 # ``cuco_bench.algorithms`` (name = "package.module:Class")
 IN_REPO_ALGORITHMS = {
-    "random-search": "algorithms.random_search:RandomSearch",
-    "ga": "algorithms.ga:GA",
-    "cppn_neat": "algorithms.cppn_neat:CPPNNEAT",
-    "bo": "algorithms.bo:BO",
-    "cuco": "algorithms.cuco:CuCo",
-    "cuco-ncu": "algorithms.cuco:CuCoNCU",
-    "cuco-nat": "algorithms.cuco:CuCoNAT",
-    "cuco-nim": "algorithms.cuco:CuCoNIM",
-    "cuco-nid": "algorithms.cuco:CuCoNID",
-    "cuco-nic": "algorithms.cuco:CuCoNIC",
-    "cuco-nidc": "algorithms.cuco:CuCoNIDC",
-    "cuco-cppn": "algorithms.cuco:CuCoCPPN",
+    "random-search": "cuco_bench.algorithms.random_search:RandomSearch",
+    "ga": "cuco_bench.algorithms.ga:GA",
+    "cppn_neat": "cuco_bench.algorithms.cppn_neat:CPPNNEAT",
+    "bo": "cuco_bench.algorithms.bo:BO",
+    "cuco": "cuco_bench.algorithms.cuco:CuCo",
+    "cuco-ncu": "cuco_bench.algorithms.cuco:CuCoNCU",
+    "cuco-nat": "cuco_bench.algorithms.cuco:CuCoNAT",
+    "cuco-nim": "cuco_bench.algorithms.cuco:CuCoNIM",
+    "cuco-nid": "cuco_bench.algorithms.cuco:CuCoNID",
+    "cuco-nic": "cuco_bench.algorithms.cuco:CuCoNIC",
+    "cuco-nidc": "cuco_bench.algorithms.cuco:CuCoNIDC",
+    "cuco-cppn": "cuco_bench.algorithms.cuco:CuCoCPPN",
 }
 
 NAME_RE = re.compile(r"[a-z0-9][a-z0-9_-]*")

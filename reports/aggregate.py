@@ -16,7 +16,7 @@ project's ``pandas>=2.0`` installs; it would also bring 8 packages (statsmodels,
 ``library.StratifiedBootstrap``), and tests/test_aggregate.py checks them against numbers rliable 1.2.0
 computed on a fixed score matrix.
 
-``python -m reports.aggregate --scale small`` writes ``reports/out/<scale>/aggregate.png``/``.pdf``/``.md``;
+``python -m cuco_bench.reports.aggregate --scale small`` writes ``reports/out/<scale>/aggregate.png``/``.pdf``/``.md``;
 ``--variant NAME`` reads the ``<method>+NAME`` runs (default: the plain, official ones).
 """
 
@@ -189,5 +189,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

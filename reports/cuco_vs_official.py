@@ -3,7 +3,7 @@ first stage (3x3), evaluation and training score every 10 iterations beside the 
 official run ``CuCo_Pusher-v0_seed_101/stage_3/fitness_log3.csv`` (Yuxing-Wang-THU/ModularEvoGym)
 and the mean of the four official seeds (``reports/data/official_cuco_pusher.csv``).
 
-``python -m reports.cuco_vs_official [--iterations 120]`` runs it (about 25 minutes on one core here);
+``python -m cuco_bench.reports.cuco_vs_official [--iterations 120]`` runs it (about 25 minutes on one core here);
 ``--run reports/campaign/paper/pusher/cuco/seed-0`` reads the same numbers from the first stage of a
 paper-scale run instead (the campaign's run is this very computation: the same seed, settings and
 3x3 stage), so no compute is spent twice. Either way it prints the table and writes
@@ -28,7 +28,7 @@ OFFICIAL_PUSHER_3X3 = {
 def run(iterations: int = 120, seed: int = 0):
     import torch
 
-    from algorithms.cuco import CuCo, CuCoConfig
+    from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
     from cuco_bench.algorithm import Context
 
     torch.set_num_threads(1)

@@ -1,6 +1,6 @@
 """Copy the runs' light files (config, progress log, summary, best body; not the checkpoints or the
 controllers) to ``reports/out/<scale>/runs/``, so committed reports keep the data they were drawn
-from, and every report can be redrawn from it (``python -m reports.table1 --scale small --results
+from, and every report can be redrawn from it (``python -m cuco_bench.reports.table1 --scale small --results
 reports/out/small/runs`` reads it like a results directory). ``make publish SCALE=small``.
 ``--variant NAME`` copies the runs of the ``<method>+NAME`` folders (default: the plain names', the
 official code's); they keep their folder names.
@@ -57,5 +57,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

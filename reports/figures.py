@@ -151,7 +151,7 @@ def run_main(main, argv=None) -> int:
     exit status 2, not a traceback."""
     import sys
     spec = getattr(sys.modules.get(main.__module__), "__spec__", None)
-    name = spec.name if spec is not None else main.__module__  # reports.table1, also under python -m
+    name = spec.name if spec is not None else main.__module__  # cuco_bench.reports.table1, also under python -m
     try:
         return int(main(argv) or 0)
     except ValueError as exc:

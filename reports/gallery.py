@@ -1,5 +1,5 @@
 """Morphology gallery (paper Figures 4 and 16): each method's best body per task, with its final score,
-from run directories only. ``python -m reports.gallery --scale smoke`` (``make gallery``) writes
+from run directories only. ``python -m cuco_bench.reports.gallery --scale smoke`` (``make gallery``) writes
 ``reports/out/<scale>/gallery.png`` and ``.pdf``; ``--variant NAME`` draws the ``<method>+NAME`` runs
 (default: the plain, official ones)."""
 
@@ -85,5 +85,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

@@ -8,9 +8,9 @@
 * 1 = the best Table 1 mean of the paper (:data:`reports.paper.TABLE1`), or the task's upper bound
   (:data:`reports.paper.UPPER_BOUND`) where the paper's best reaches it (Walker: 10.46 >= 10.45).
 
-``python -m reports.normalisation --scale small --results DIR --record`` records the finished
+``python -m cuco_bench.reports.normalisation --scale small --results DIR --record`` records the finished
 random-search runs of ``DIR/<scale>`` as that scale's reference (run them with ``cuco-bench run --algo random-search
---task all-eight --seeds 0-2 --scale small``); ``python -m reports.normalisation --scale small`` prints
+--task all-eight --seeds 0-2 --scale small``); ``python -m cuco_bench.reports.normalisation --scale small`` prints
 the references.
 """
 
@@ -66,7 +66,7 @@ def references(scale: str, tasks, path=None) -> dict:
         raise ValueError(f"no fixed normalisation at scale {scale!r} for {', '.join(missing)}: "
                          f"{'not a Table 1 task; ' if any(t not in TABLE1 for t in missing) else ''}"
                          f"run 'cuco-bench run --algo {RANDOM_ALGO} --task {','.join(missing)} --seeds 0-2 --scale "
-                         f"{scale}', then 'python -m reports.normalisation --scale {scale} --results RESULTS --record'")
+                         f"{scale}', then 'python -m cuco_bench.reports.normalisation --scale {scale} --results RESULTS --record'")
     out = {}
     for t in tasks:
         r = rec[t]
@@ -126,5 +126,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

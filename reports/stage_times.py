@@ -1,5 +1,5 @@
 """Wall time per CuCo iteration at each curriculum stage, split into rollout and PPO update, from the
-progress logs of CuCo-family runs. ``python -m reports.stage_times --scale small`` writes
+progress logs of CuCo-family runs. ``python -m cuco_bench.reports.stage_times --scale small`` writes
 ``reports/out/<scale>/cuco_stage_times.md``; ``--variant NAME`` reads the ``<method>+NAME`` runs (default:
 the plain, official ones).
 
@@ -58,5 +58,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

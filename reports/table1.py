@@ -1,5 +1,5 @@
 """Table 1: each method's final score per task (mean ± standard error over seeds), ours beside the
-paper's, from run directories only. ``python -m reports.table1 --scale smoke`` (``make table1``);
+paper's, from run directories only. ``python -m cuco_bench.reports.table1 --scale smoke`` (``make table1``);
 ``--variant corrected`` reads the ``<method>+corrected`` runs instead of the plain (official) ones."""
 
 from __future__ import annotations
@@ -224,5 +224,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     raise SystemExit(run_main(main))

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from reports import aggregate as agg
-from reports import normalisation as norm
-from reports.paper import TABLE1, UPPER_BOUND
+from cuco_bench.reports import aggregate as agg
+from cuco_bench.reports import normalisation as norm
+from cuco_bench.reports.paper import TABLE1, UPPER_BOUND
 
 # a fixed score matrix (runs x tasks) of two methods, and what rliable 1.2.0 (arch 7.2.0, numpy 2.4,
 # scipy 1.17, pandas 2.3) computed on it: get_interval_estimates(aggregate_iqm, reps=50000),
@@ -88,7 +88,7 @@ def test_references_normalise_random_search_to_0_and_the_paper_to_1(tmp_path):
 
 
 def test_the_recorded_small_references_cover_every_task():
-    from reports.paper import TASKS
+    from cuco_bench.reports.paper import TASKS
     refs = norm.references("small", TASKS)
     assert all(r.one > r.zero for r in refs.values())
 

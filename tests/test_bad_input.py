@@ -259,10 +259,10 @@ def test_load_runs_names_a_damaged_config(tmp_path):
 
 
 def test_a_report_at_an_unknown_scale_is_one_line(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "reports.table1", "--scale", "huge", "--results", tmp_path,
+    p = subprocess.run([sys.executable, "-m", "cuco_bench.reports.table1", "--scale", "huge", "--results", tmp_path,
                         "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert p.stderr.strip() == "reports.table1: error: unknown scale 'huge'; valid scales: smoke, small, medium, paper"
+    assert p.stderr.strip() == "cuco_bench.reports.table1: error: unknown scale 'huge'; valid scales: smoke, small, medium, paper"
 
 
 # ---- 3. where things went
@@ -298,13 +298,13 @@ def test_a_report_without_runs_writes_nothing(tmp_path, module, empty):
     out = tmp_path / "out"
     out.mkdir()
     (out / "table1.md").write_text("committed")
-    main = importlib.import_module(f"reports.{module}").main
+    main = importlib.import_module(f"cuco_bench.reports.{module}").main
     with pytest.raises(ValueError) as info:
         main(["--scale", "smoke", "--results", str(results), "--out", str(out)])
     assert str(info.value) == f"no runs under {results / 'smoke'}: run `make " \
                               f"{'ablations' if module == 'ablations' else 'table1'}` first"
     assert [p.name for p in out.iterdir()] == ["table1.md"] and (out / "table1.md").read_text() == "committed"
-    from reports.figures import run_main
+    from cuco_bench.reports.figures import run_main
     assert run_main(main, ["--scale", "smoke", "--results", str(results), "--out", str(out)]) == 2
 
 
@@ -335,9 +335,9 @@ def test_an_unknown_benchmark_case_is_one_line():
 
 def test_ga_bo_and_random_search_draw_their_own_first_bodies():
     """At smoke they used to give identical scores: one random generation from the same seed."""
-    from algorithms.bo import BO
-    from algorithms.ga import GA
-    from algorithms.random_search import RandomSearch
+    from cuco_bench.algorithms.bo import BO
+    from cuco_bench.algorithms.ga import GA
+    from cuco_bench.algorithms.random_search import RandomSearch
     from cuco_bench.algorithm import Context
     from cuco_bench.bodies import sample_body
     firsts = set()
@@ -366,8 +366,8 @@ def test_run_on_a_run_directory_with_a_damaged_json_file_names_it(tmp_path, name
 
 def test_task_names_are_case_insensitive_and_another_version_is_refused():
     from cuco_bench.registry import resolve_task
-    from tasks.platform_jumper import PlatformJumper
-    from tasks.walker import Walker
+    from cuco_bench.tasks.platform_jumper import PlatformJumper
+    from cuco_bench.tasks.walker import Walker
     for name in ("walker", "WALKER", "Walker", "walker-v0", "Walker-v0", "WALKER-V0", "cuco_bench/Walker-v0"):
         assert resolve_task(name) is Walker, name
     for name in ("platform_jumper", "PlatformJumper", "PLATFORM_JUMPER", "platform-jumper", "PlatformJumper-v0"):
@@ -454,7 +454,7 @@ def test_a_summary_with_a_score_that_is_not_a_number_names_its_file(tmp_path):
     with pytest.raises(ValueError, match="final_score") as info:
         load_runs(tmp_path)
     assert str(d / "summary.json") in str(info.value)
-    p = subprocess.run([sys.executable, "-m", "reports.table1", "--scale", "smoke", "--results", tmp_path,
+    p = subprocess.run([sys.executable, "-m", "cuco_bench.reports.table1", "--scale", "smoke", "--results", tmp_path,
                         "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode == 2 and "Traceback" not in p.stderr and str(d / "summary.json") in p.stderr, p.stderr
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from algorithms.bo import BO, expected_improvement, one_hot
-from algorithms.cppn_neat import CONFIG_FILE, CPPNNEAT, cppn_inputs, genome_body, neat_config
-from algorithms.ga import GA, n_survivors
-from algorithms.random_search import RandomSearch
+from cuco_bench.algorithms.bo import BO, expected_improvement, one_hot
+from cuco_bench.algorithms.cppn_neat import CONFIG_FILE, CPPNNEAT, cppn_inputs, genome_body, neat_config
+from cuco_bench.algorithms.ga import GA, n_survivors
+from cuco_bench.algorithms.random_search import RandomSearch
 from cuco_bench.bodies import CELL_PROBS, body_hash, mutate_body, try_mutate
 from cuco_bench.rl.controller import ControllerResult
 from cuco_bench.sim import is_valid_body
@@ -238,7 +238,7 @@ def test_cppn_node_without_inputs_gives_its_raw_bias_as_pytorch_neat():
     hidden = next(k for k in h.nodes if k not in cfg.genome_config.output_keys)
     h.nodes[hidden].bias = 1.2
     add_connection(cfg, h, (hidden, 1), 0.5)
-    from algorithms.cppn_neat import cppn_outputs
+    from cuco_bench.algorithms.cppn_neat import cppn_outputs
     assert cppn_outputs(h, cfg, (2, 2))[1] == pytest.approx([1 / (1 + np.exp(-3.0))] * 4, rel=1e-6)
     assert (genome_body(h, cfg, (2, 2)) == 1).all()
 
@@ -279,7 +279,7 @@ def test_cppn_neat_improves_the_surrogate_and_resumes_exactly():
     assert all(is_valid_body(b) for b in ctx.bodies)   # invalid bodies never simulated
     # resume: the same future from a checkpoint read with weights_only=True
     a1, a2 = resumes_exactly(CPPNNEAT, 2, 120, 3, 3)
-    from algorithms.cppn_neat import population_state
+    from cuco_bench.algorithms.cppn_neat import population_state
     s1, s2 = population_state(a1.pop), population_state(a2.pop)
     assert s1 == s2 and len(s1["species"]) >= 1 and s1["generation"] == 6
 

@@ -4,8 +4,8 @@ anchors improved on EI, invalid rounded bodies scored -10 without a training."""
 import numpy as np
 import pytest
 
-import algorithms.bo as bo
-from algorithms.bo import BO, one_hot
+import cuco_bench.algorithms.bo as bo
+from cuco_bench.algorithms.bo import BO, one_hot
 from cuco_bench.bodies import body_hash
 from cuco_bench.sim import is_valid_body
 from test_baselines import TARGET, SurrogateContext, match, resumes_exactly

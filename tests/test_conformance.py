@@ -58,7 +58,7 @@ def test_a_third_party_task_class_passes_the_task_checks(tmp_path, monkeypatch):
     world = {"name": "Flat-v0", "width": 60, "height": 3, "robot_cell": [2, 1], "legend": {},
              "objects": [{"name": "ground", "kind": "terrain", "x": 0, "y": 0, "rows": ["#" * 60]}]}
     (pkg / "worlds" / "Flat-v0.json").write_text(json.dumps(world))
-    (pkg / "flat.py").write_text("from tasks.walker import Walker\n\n"
+    (pkg / "flat.py").write_text("from cuco_bench.tasks.walker import Walker\n\n"
                                  "class Flat(Walker):\n    world = 'Flat-v0'\n    max_steps = 50\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     from kit_tasks.flat import Flat

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from algorithms.cuco import VARIANTS, CuCo, CuCoConfig, CuCoNCU
-from algorithms.cuco.design_env import DesignControlEnv, centre, neighbourhoods, nca_update, seed_design
-from algorithms.cuco.policy import CuCoPolicy, TokenNet
+from cuco_bench.algorithms.cuco import VARIANTS, CuCo, CuCoConfig, CuCoNCU
+from cuco_bench.algorithms.cuco.design_env import DesignControlEnv, centre, neighbourhoods, nca_update, seed_design
+from cuco_bench.algorithms.cuco.policy import CuCoPolicy, TokenNet
 from cuco_bench.algorithm import Context
 from cuco_bench.registry import resolve_algorithm, resolve_task
 
@@ -150,7 +150,7 @@ def test_cppn_variant_draws_the_whole_body_in_one_step():
     cfg = dataclasses.replace(cls.Config.preset("smoke"), num_steps=32, stage_sizes="3,5", epochs=1, minibatches=1)
     algo = cls("walker", cfg, 0, Context("walker", 4 * 32 * 2, "smoke"))
     assert algo.env.rule == "direct" and algo.env.design_steps == 1
-    from algorithms.cuco.policy import CPPNDesign
+    from cuco_bench.algorithms.cuco.policy import CPPNDesign
     assert isinstance(algo.policy.nca, CPPNDesign)
     first = algo.policy
     algo.step()   # one iteration per stage here: stage 2 starts right after it
@@ -260,7 +260,7 @@ def test_a_failed_evaluation_scores_zero_and_the_next_stage_starts_from_the_plai
 
 def test_final_performance_is_the_final_evaluation_and_its_test_counts_the_design_steps():
     from cuco_bench.envs import play_episode
-    from tasks.walker import Walker
+    from cuco_bench.tasks.walker import Walker
     algo = _small_cuco(stage_sizes="3")
     _force_design(algo, 3)
     algo.iters_per_stage = 1
@@ -309,7 +309,7 @@ def test_smoke_run_raises_design_success_and_the_evaluation_score():
     time limits seed 1 ends at -0.10 from -0.11 (the departure study in docs/validation.md compares
     the two at the paper's settings)."""
     from cuco_bench.rollout import rollout
-    from tasks.jumper import Jumper
+    from cuco_bench.tasks.jumper import Jumper
     recs = _smoke_run("jumper", 60, seed=1, **CuCo.variants["corrected"])
     success = np.array([r["design_success"] for r in recs], dtype=float)
     assert np.nanmean(success[-20:]) > np.nanmean(success[:20]) + 0.2, success
@@ -338,7 +338,7 @@ def test_smoke_run_learns_to_design_valid_bodies():
 def test_tokens_are_normalised_per_cell_and_feature_as_the_official_flat_vector():
     """The official VecNormalize keeps one mean and variance per element of the flat modular vector
     (slot x feature), its zero padding included; for a full body its slots are our cells."""
-    from algorithms.cuco.algorithm import CuCoObsNorm
+    from cuco_bench.algorithms.cuco.algorithm import CuCoObsNorm
     from cuco_bench.rl.normalize import RunningMeanStd
     rng = np.random.default_rng(0)
     G, n = 9, 64
@@ -362,7 +362,7 @@ def test_tokens_are_normalised_per_cell_and_feature_as_the_official_flat_vector(
 
 
 def test_show_draws_cucos_attention_through_the_controllers_views_hook(tmp_path):
-    from algorithms.cuco.algorithm import CuCoController, CuCoObsNorm
+    from cuco_bench.algorithms.cuco.algorithm import CuCoController, CuCoObsNorm
     body = np.array([[3, 3, 3], [1, 2, 1], [4, 0, 4]])
     views = {}
     for attention in (True, False):
@@ -392,7 +392,7 @@ def test_the_runners_test_episode_sees_and_acts_as_training_does(token_order, ac
     """The controller the runner tests (fed the task's grid-order modular view) orders the tokens and
     maps the outputs as the training env and policy did, on a body whose first cells are empty (so
     the official order is not the grid's): the same actions for the same state."""
-    from algorithms.cuco.algorithm import CuCoController, CuCoObsNorm, act_deterministic
+    from cuco_bench.algorithms.cuco.algorithm import CuCoController, CuCoObsNorm, act_deterministic
     from cuco_bench.envs import TaskBatch
     body = np.array([[0, 0, 3], [1, 4, 3], [0, 2, 4]])
     torch.manual_seed(0)

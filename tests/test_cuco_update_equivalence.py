@@ -33,10 +33,10 @@ import torch
 from torch import nn
 from torch.distributions import Categorical
 
-from algorithms.cuco import CuCo, CuCoConfig
-from algorithms.cuco import algorithm as cuco_algorithm
-from algorithms.cuco.design_env import order_tokens
-from algorithms.cuco.policy import LOG_SQRT_2PI, NCA, OUTPUTS, CPPNDesign, CuCoPolicy
+from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
+from cuco_bench.algorithms.cuco import algorithm as cuco_algorithm
+from cuco_bench.algorithms.cuco.design_env import order_tokens
+from cuco_bench.algorithms.cuco.policy import LOG_SQRT_2PI, NCA, OUTPUTS, CPPNDesign, CuCoPolicy
 from cuco_bench.algorithm import Context
 
 

@@ -42,7 +42,7 @@ def test_cuda_without_a_gpu_says_so(capsys, tmp_path):
 def _cuco_iteration(device):
     import dataclasses
 
-    from algorithms.cuco import CuCo, CuCoConfig
+    from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
     from cuco_bench.algorithm import Context
 
     cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
@@ -53,7 +53,7 @@ def _cuco_iteration(device):
 
 @pytest.mark.skipif(not GPU, reason="needs a CUDA GPU")
 def test_cuco_and_the_baselines_learn_on_a_gpu_and_their_files_load_on_the_cpu(tmp_path):
-    from algorithms.cuco.algorithm import CuCoController
+    from cuco_bench.algorithms.cuco.algorithm import CuCoController
     from cuco_bench.rl.controller import MLPController, controller_config, save_controller, train_controller
 
     algo = _cuco_iteration("cuda")

@@ -68,7 +68,10 @@ def test_imports_go_down_and_never_into_a_plugin(path):
     me = module_name(path)
     for other in sorted(imported(path)):
         top = other.split(".")[0]
-        assert top not in ("algorithms", "tasks"), f"{me} imports the plugin {other}: use the registry"
+        plugin = other.split(".")[:2] in (["cuco_bench", "algorithms"], ["cuco_bench", "tasks"]) or \
+            top in ("algorithms", "tasks")
+        assert not plugin, f"{me} imports the plugin {other}: use the registry"
+        assert other.split(".")[:2] != ["cuco_bench", "reports"], f"{me} imports the reports ({other})"
         if top == "cuco_bench" and other in LAYER and me in LAYER:
             assert LAYER[other] <= LAYER[me], (f"{me} (layer {LAYER[me]}) imports {other} (layer "
                                                f"{LAYER[other]}), a higher layer")

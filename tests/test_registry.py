@@ -17,7 +17,7 @@ from cuco_bench.runner import Job, job_config, plan_jobs, run_job
 WALKER_MAP = Path(__file__).resolve().parents[1] / "tasks" / "worlds" / "Walker-v0.json"
 
 HURDLES = '''
-from tasks.walker import Walker
+from cuco_bench.tasks.walker import Walker
 
 
 class LowHurdler(Walker):
@@ -81,7 +81,7 @@ def test_a_hyphenated_task_name_is_the_name_of_its_jobs_and_run_directory(fake_p
 
 
 def test_the_registry_sets_nothing_on_the_classes_it_returns():
-    from algorithms.ga import GA
+    from cuco_bench.algorithms.ga import GA
     assert registry.resolve_algorithm("GA") is GA and "name" not in GA.__dict__
     assert registry.algorithm_name("Random_Search") == "random-search"
     assert registry.algorithm_name("CPPN-NEAT") == "cppn_neat"
@@ -125,7 +125,7 @@ def test_a_broken_entry_point_is_skipped_with_one_warning(fake_plugin, tmp_path,
 
 def test_an_entry_point_taking_a_known_name_is_skipped(fake_plugin):
     fake_plugin({"Walker": "fakepkg.hurdles:LowHurdler"})
-    from tasks.walker import Walker
+    from cuco_bench.tasks.walker import Walker
     assert registry.resolve_task("walker") is Walker
     assert list(registry.task_specs()).count("walker") == 1
 

@@ -2,9 +2,9 @@
 
 import json
 
-from reports.paper import UPPER_BOUND
-from reports.figures import run_main
-from reports.table1 import aggregate, main, render
+from cuco_bench.reports.paper import UPPER_BOUND
+from cuco_bench.reports.figures import run_main
+from cuco_bench.reports.table1 import aggregate, main, render
 from cuco_bench.store import load_runs
 
 
@@ -65,7 +65,7 @@ def test_table1_from_run_directories(tmp_path):
 def test_curves_from_progress_logs(tmp_path):
     import numpy as np
 
-    from reports.curves import curve, main as curves_main
+    from cuco_bench.reports.curves import curve, main as curves_main
     from cuco_bench.store import load_progress
     for seed, rows in enumerate([[(100, 1.0), (200, 2.0)], [(100, 3.0), (300, 4.0)]]):
         d = tmp_path / "smoke" / "walker" / "ga" / f"seed-{seed}"
@@ -82,7 +82,7 @@ def test_curves_from_progress_logs(tmp_path):
 
 
 def test_gallery_from_run_directories(tmp_path):
-    from reports.gallery import best_runs, finished_counts, main as gallery_main
+    from cuco_bench.reports.gallery import best_runs, finished_counts, main as gallery_main
     for seed, score in enumerate([1.0, 2.0]):
         fake_run(tmp_path, "climber", "ga", seed, score)
         (tmp_path / "smoke" / "climber" / "ga" / f"seed-{seed}" / "best_body.json").write_text(json.dumps([[3, seed + 1]]))
@@ -104,8 +104,8 @@ def test_gallery_from_run_directories(tmp_path):
 def test_iqm_and_aggregate(tmp_path, monkeypatch):
     import numpy as np
 
-    from reports import normalisation
-    from reports.aggregate import iqm, iqm_ci, main as agg_main, normalised_scores
+    from cuco_bench.reports import normalisation
+    from cuco_bench.reports.aggregate import iqm, iqm_ci, main as agg_main, normalised_scores
     assert iqm([0, 1, 2, 3, 100, -100, 1.5, 2.5]) == np.mean([1, 1.5, 2, 2.5])
     record = tmp_path / "random_search.json"  # smoke's references: random search scored 1.0 on Walker
     record.write_text(json.dumps({"scales": {"smoke": {"walker": {"mean": 1.0, "runs": {"0": 1.0}}}}}))
@@ -131,7 +131,7 @@ def test_iqm_and_aggregate(tmp_path, monkeypatch):
 
 
 def test_ablation_figures_from_the_variants_runs(tmp_path):
-    from reports.ablations import FIGURES, from_stage, main as ablations_main
+    from cuco_bench.reports.ablations import FIGURES, from_stage, main as ablations_main
     from cuco_bench.store import load_progress
     for algo, rows in {"cuco": [(1, 100, 1.0), (2, 200, 0.5), (2, 300, 2.0)],
                        "cuco-nid": [(1, 100, 1.0), (2, 300, 1.5)], "cuco-ncu": [(1, 300, 0.2)]}.items():
@@ -152,7 +152,7 @@ def test_ablation_figures_from_the_variants_runs(tmp_path):
 
 
 def test_stage_times_split_each_iteration(tmp_path):
-    from reports.stage_times import main as times_main, per_iteration
+    from cuco_bench.reports.stage_times import main as times_main, per_iteration
     from cuco_bench.store import load_progress
     d = tmp_path / "smoke" / "walker" / "cuco" / "seed-0"
     d.mkdir(parents=True)
@@ -170,7 +170,7 @@ def test_stage_times_split_each_iteration(tmp_path):
 
 def test_ranking_against_the_paper():
     import math
-    from reports.table1 import kendall_tau
+    from cuco_bench.reports.table1 import kendall_tau
     a = {"x": 3.0, "y": 2.0, "z": 1.0}
     assert kendall_tau(a, {"x": 30, "y": 20, "z": 10}) == 1.0
     assert kendall_tau(a, {"x": 1, "y": 2, "z": 3}) == -1.0
@@ -179,8 +179,8 @@ def test_ranking_against_the_paper():
 
 
 def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
-    from reports.export import export
-    from reports.table1 import aggregate
+    from cuco_bench.reports.export import export
+    from cuco_bench.reports.table1 import aggregate
     fake_run(tmp_path, "walker", "ga", 0, 1.5)
     run = tmp_path / "smoke" / "walker" / "ga" / "seed-0"
     (run / "checkpoints").mkdir()
@@ -198,7 +198,7 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
     import os
     import socket
 
-    from reports.campaign import main as campaign_main
+    from cuco_bench.reports.campaign import main as campaign_main
 
     cuco_cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
     cuco_rows = [[1, 8192, 20.0, 1, 3, 1, "", 0.1], [2, 16384, 40.0, 1, 3, 2, 0.5, 0.5]]
@@ -218,7 +218,7 @@ def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path
 
 
 def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_path):
-    from reports.campaign import main as campaign_main
+    from cuco_bench.reports.campaign import main as campaign_main
 
     runs = {"cuco": (["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"],
                      [[1, 8192, 1800.0, 1, 3, 1, 0.1, 0.1], [2, 16384, 3600.0, 1, 3, 2, "", 0.1],
@@ -241,7 +241,7 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
 def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
     """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
-    from reports.campaign import _numbers, bodies, main as campaign_main, read_run
+    from cuco_bench.reports.campaign import _numbers, bodies, main as campaign_main, read_run
 
     root = tmp_path / "paper" / "pusher"
     s3, s3_late, s5 = [[3, 3, 4]] * 3, [[3, 4, 4]] * 3, [[0, 1, 1, 1, 0]] + [[3, 3, 4, 3, 3]] * 4
@@ -265,7 +265,7 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
 
 
 def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_ones(tmp_path):
-    from reports.campaign import bodies, main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import bodies, main as campaign_main, read_runs
 
     root = tmp_path / "paper" / "pusher"
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
@@ -292,7 +292,7 @@ def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_
 
 
 def test_methods_and_their_variants_have_one_name_and_label():
-    from reports.paper import method_label, method_name, split_method, variant_caption, variant_note
+    from cuco_bench.reports.paper import method_label, method_name, split_method, variant_caption, variant_note
     assert split_method("cuco+corrected") == ("cuco", "corrected") and split_method("cuco-ncu") == ("cuco-ncu", "")
     assert method_name("ga", "corrected") == "ga+corrected" and method_name("ga", "official") == "ga"
     assert method_label("cuco+corrected") == "CuCo (corrected)" and method_label("cuco") == "CuCo"
@@ -336,7 +336,7 @@ def test_table1_reads_the_folders_of_the_variant_it_is_asked_for(tmp_path):
 def test_the_campaign_report_gives_each_method_variant_and_seed_its_own_row(tmp_path):
     """A plain (official) seed and a corrected seed are never averaged together: a (method, variant)'s
     mean is over that variant's finished seeds only."""
-    from reports.campaign import bodies, main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import bodies, main as campaign_main, read_runs
 
     cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for algo, seed, final in [("ga", 0, 10.0), ("ga+corrected", 0, 12.0), ("ga+corrected", 1, 14.0)]:
@@ -371,7 +371,7 @@ def test_the_campaign_report_gives_each_method_variant_and_seed_its_own_row(tmp_
 def test_the_departure_table_puts_ours_and_all_official_beside_the_official_range(tmp_path, monkeypatch):
     """Ours for Pusher seed 0 from the study's own folder (not the main run), for seed 1 from the main run
     limited to 300 iterations; all-official from the plain runs; the official logs' min–max and mean."""
-    import reports.campaign as campaign
+    import cuco_bench.reports.campaign as campaign
 
     cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
 
@@ -422,12 +422,12 @@ def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
 
 
 def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, monkeypatch):
-    from reports import normalisation
-    from reports.aggregate import main as aggregate_main
+    from cuco_bench.reports import normalisation
+    from cuco_bench.reports.aggregate import main as aggregate_main
     record = tmp_path / "random_search.json"  # smoke's references for the aggregate: random search's scores
     record.write_text(json.dumps({"scales": {"smoke": {t: {"mean": 0.0, "runs": {"0": 0.0}} for t in ("walker", "pusher")}}}))
     monkeypatch.setattr(normalisation, "RECORD", record)
-    from reports.figures import report_parser, read_results, settings_note
+    from cuco_bench.reports.figures import report_parser, read_results, settings_note
     settings_run(tmp_path, "walker", "ga", 0, 1.0)
     settings_run(tmp_path, "walker", "ga", 1, 2.0, {"pop_size": 4})               # marked
     settings_run(tmp_path, "walker", "bo", 0, 1.2, drop=("pop_size",))             # an older config: not marked
@@ -471,7 +471,7 @@ def test_the_committed_campaign_runs_are_of_their_scales_defaults():
 
 def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
     from cuco_bench.runner import Job, job_config
-    from reports.campaign import main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import main as campaign_main, read_runs
 
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for seed, final, sets in [(0, 12.0, {}), (1, 10.0, {"pop_size": 4})]:

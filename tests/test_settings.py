@@ -100,7 +100,7 @@ def test_every_built_in_setting_says_what_it_means():
 
 # ---- CuCo's per-task hints --------------------------------------------------------------------------
 def test_cucos_task_settings_come_from_the_tasks_hints_and_are_what_they_were():
-    from algorithms.cuco.algorithm import TaskSettings
+    from cuco_bench.algorithms.cuco.algorithm import TaskSettings
     # the table algorithms/cuco/algorithm.py kept before the tasks said it themselves
     before = {"Jumper-v0": TaskSettings(learn_std=True, init_std=1.0, task_mlp=True, inherit_morphology=False),
               "Thrower-v0": TaskSettings(task_mlp=True)}
@@ -112,8 +112,8 @@ def test_cucos_task_settings_come_from_the_tasks_hints_and_are_what_they_were():
 
 
 def test_a_bad_hint_is_an_error_naming_the_task():
-    from algorithms.cuco.algorithm import TaskSettings
-    from tasks.walker import Walker
+    from cuco_bench.algorithms.cuco.algorithm import TaskSettings
+    from cuco_bench.tasks.walker import Walker
 
     class Hinted(Walker):
         cuco_hints = {"learn_sdt": True}

@@ -216,7 +216,7 @@ def test_a_third_party_task_brings_its_own_world(tmp_path, monkeypatch):
              "objects": [{"name": "ground", "kind": "terrain", "x": 0, "y": 0, "rows": ["#" * 30]}]}
     (pkg / "worlds" / "Hopper-v0.json").write_text(json.dumps(world))
     (pkg / "hopper.py").write_text(
-        "from tasks.walker import Walker\n\n"
+        "from cuco_bench.tasks.walker import Walker\n\n"
         "class Hopper(Walker):\n"
         "    world = 'Hopper-v0'\n")
     monkeypatch.syspath_prepend(str(tmp_path))
