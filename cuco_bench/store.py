@@ -357,8 +357,10 @@ class RunDir:
         torch.save({"format": CHECKPOINT_FORMAT, **identity, **payload}, buf)
         data = buf.getvalue()
         path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
-        atomic_write_bytes(path, data)
+        # the checksum first: a checkpoint file is there only once its checksum is, so a run killed
+        # between the two writes (SIGKILL, power) leaves no checkpoint that reads as damaged
         atomic_write_bytes(path.with_suffix(".sha256"), hashlib.sha256(data).hexdigest().encode())
+        atomic_write_bytes(path, data)
         for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
             old.unlink(missing_ok=True)
             old.with_suffix(".sha256").unlink(missing_ok=True)

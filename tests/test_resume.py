@@ -400,3 +400,30 @@ def test_a_failed_job_whose_traceback_cannot_be_written_still_says_what_failed(t
     out = run_job(job, reporters=[Broken()])
     assert out["status"] == "failed" and "RuntimeError: something broke" in out["message"], out
     assert "error.txt" in out["message"] and "could not" in out["message"], out
+
+
+def test_a_run_killed_between_a_checkpoints_two_files_leaves_none_that_reads_as_damaged(tmp_path, monkeypatch):
+    """A checkpoint is two files (the payload and its checksum): a SIGKILL between their writes must not
+    leave a checkpoint without its checksum, which would read as damaged, and a run whose only checkpoint
+    it was could not resume (found by the SIGKILL test of tests/test_runner.py, killing as the first
+    checkpoint appeared)."""
+    import cuco_bench.store as store
+
+    rd = RunDir(tmp_path / "run")
+    rd.path.mkdir(parents=True)
+    rd.save_checkpoint(1, {"x": 1})
+    real = store.atomic_write_bytes
+    writes = []
+
+    def killed_after_the_first(path, data):
+        if writes:
+            raise Killed  # the process dies here: the second file is never written
+        writes.append(path)
+        real(path, data)
+
+    monkeypatch.setattr(store, "atomic_write_bytes", killed_after_the_first)
+    with pytest.raises(Killed):
+        rd.save_checkpoint(2, {"x": 2})
+    monkeypatch.setattr(store, "atomic_write_bytes", real)
+    problems = []
+    assert rd.load_latest_checkpoint(warn=problems.append, required=True)["x"] == 1 and not problems
