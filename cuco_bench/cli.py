@@ -118,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     qu = sub.add_parser("queue", help="a queue of runs in a text file, kept going a few at a time (the campaign)",
                         description=f"A queue file lists runs, one a line: {LINE_FORMAT} (scale default "
-                                    "paper; results=SUBDIR: a folder under the queue's; KEY=VALUE: an algorithm "
+                                    "paper; results=SUBDIR: a folder under the queue's; order=file: a started run "
+                                    "keeps its place in the file; KEY=VALUE: an algorithm "
                                     "setting; # comments). Its results go to the queue file's folder. 'run' keeps "
                                     "--slots of them going, each as its own 'cuco-bench run --resume'; 'status' "
                                     "shows where each stands and the core-hours left.")
@@ -127,8 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     qr = qsub.add_parser("run", help="run the queue: --slots runs at once, started runs first, then file order",
                          description="Keep --slots entries of QUEUE running, each as 'cuco-bench run ... --resume "
                                      "--jobs 1 --workers 1'. An entry is done when its run is finished, or with "
-                                     "stop-after=N when its run has N steps; runs already started go first, then "
-                                     "the others in file order; two entries of one run never run at once. The "
+                                     "stop-after=N when its run has N steps; runs already started go first (unless "
+                                     "their line says order=file), then the others in file order; two entries of one run never run at once. The "
                                      "file is read again whenever a slot is free, so edits take effect without a "
                                      "restart. A run that fails is logged and skipped until the next start. "
                                      "SIGTERM or Ctrl-C: nothing new starts; the runs save a checkpoint and stop.")

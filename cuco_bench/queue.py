@@ -2,11 +2,12 @@
 
 A queue file holds one run per line (``#`` starts a comment, blank lines are ignored)::
 
-    TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [KEY=VALUE ...]
+    TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=file] [KEY=VALUE ...]
 
 e.g. ``walker cuco+corrected 1 stop-after=300`` or ``pusher ga 0``. ``scale`` defaults to ``paper``;
 ``stop-after=N`` pauses the run (checkpointed, unfinished) once it has done N steps; ``results=SUBDIR``
-puts its run in a folder under the queue's (a run kept apart from the main one of the same name); any other
+puts its run in a folder under the queue's (a run kept apart from the main one of the same name); ``order=file``
+keeps a started run in its place in the file instead of going first (to park it behind the entries above); any other
 ``KEY=VALUE`` is an algorithm setting (``cuco-bench run --set KEY=VALUE``). The results live in the
 queue file's folder: an entry's run is ``<folder>/<scale>/<task>/<algo>/seed-<seed>/``, so two entries
 may name the same run (a first part with ``stop-after``, then the rest).
@@ -17,8 +18,8 @@ its own ``cuco-bench run ... --resume --jobs 1 --workers 1`` process; ``cuco-ben
 
 The rules (:func:`runnable`): an entry is *done* when its run is finished, or, with ``stop-after=N``,
 when its run has N progress rows; among the entries not done, those whose run has started (progress
-rows) go first, then the others in file order; of two entries naming one run, the later waits for the
-earlier; a run another process holds (its ``.lock``) waits too. The scheduler re-reads the file whenever
+rows) go first, unless their line says ``order=file``, then the others in file order; of two entries
+naming one run, the later waits for the earlier; a run another process holds (its ``.lock``) waits too. The scheduler re-reads the file whenever
 a slot is free, so an edited queue takes effect without a restart.
 """
 
@@ -39,7 +40,7 @@ from pathlib import Path
 
 from .store import RunDir, _lock_is_stale, atomic_write_json, run_dir
 
-LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [KEY=VALUE ...]"
+LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=file] [KEY=VALUE ...]"
 DEFAULT_SCALE = "paper"
 RATE_ROWS = 20            # the progress rows a remaining-time estimate is measured over
 CHECKPOINT_INTERVAL = 600  # seconds between a queued run's checkpoints
@@ -60,6 +61,7 @@ class Entry:
     sets: tuple = ()          # ((key, value), ...): --set KEY=VALUE, in the line's order
     text: str = field(default="", compare=False)  # the line as written, without its comment
     subdir: str = ""          # results=SUBDIR: its results folder under the queue's (a run kept apart)
+    file_order: bool = False  # order=file: started or not, the run waits for the entries above it
 
     @property
     def key(self) -> str:
@@ -133,7 +135,7 @@ def parse_line(line: str, n: int = 0) -> Entry:
     task = task_name(task_text)
     if not re.fullmatch(r"\d+", seed_text):
         raise ValueError(f"bad seed {seed_text!r}: a whole number >= 0 (a line is {LINE_FORMAT})")
-    scale, stop_after, sets, subdir = DEFAULT_SCALE, 0, {}, ""
+    scale, stop_after, sets, subdir, file_order = DEFAULT_SCALE, 0, {}, "", False
     for item in fields[3:]:
         key, eq, value = item.partition("=")
         if not eq or not key or not value:
@@ -150,6 +152,11 @@ def parse_line(line: str, n: int = 0) -> Entry:
             if Path(value).is_absolute() or ".." in parts or not re.fullmatch(r"[A-Za-z0-9_./-]+", value):
                 raise ValueError(f"bad results={value}: a folder under the queue's, e.g. results=study")
             subdir = str(Path(value))
+        elif key == "order":
+            if value not in ("file", "started-first"):
+                raise ValueError(f"bad order={value}: order=file (a started run keeps its place in the file) "
+                                 "or order=started-first (the default)")
+            file_order = value == "file"
         elif key in ("task", "algo", "seed", "seeds", "stop_after"):
             raise ValueError(f"{key}= is not a setting: a line is {LINE_FORMAT}")
         elif key in sets:
@@ -158,7 +165,7 @@ def parse_line(line: str, n: int = 0) -> Entry:
             sets[key] = value
     algo, cls = _algorithm(algo_name)
     cls.Config.preset(scale).with_overrides(sets)  # an unknown or bad setting: ValueError naming the valid ones
-    return Entry(n, task, algo, int(seed_text), scale, stop_after, tuple(sets.items()), line, subdir)
+    return Entry(n, task, algo, int(seed_text), scale, stop_after, tuple(sets.items()), line, subdir, file_order)
 
 
 def _algorithm(name: str):
@@ -219,8 +226,9 @@ def lock_holder(path) -> str | None:
 def runnable(entries: list[Entry], results, busy=(), skip=(), done=None) -> list[Entry]:
     """The entries that may start now, in the order to start them: not done, not in ``skip`` (idents),
     the first entry not done of its run (a later one naming the same run waits for it), its run neither
-    in ``busy`` (run directories) nor locked by a live process; those whose run has started first, then
-    the rest in file order. ``done``: a precomputed ``{entry: bool}`` (default: :func:`is_done`)."""
+    in ``busy`` (run directories) nor locked by a live process; those whose run has started first (but
+    not those whose line says ``order=file``), then the rest in file order. ``done``: a precomputed
+    ``{entry: bool}`` (default: :func:`is_done`)."""
     busy = {Path(p) for p in busy}
     first = {}
     for e in entries:
@@ -228,7 +236,7 @@ def runnable(entries: list[Entry], results, busy=(), skip=(), done=None) -> list
             continue
         first.setdefault(e.path(results), e)
     out = [e for p, e in first.items() if p not in busy and lock_holder(p) is None]
-    started = {e: rows_done(e.path(results)) > 0 for e in out}
+    started = {e: not e.file_order and rows_done(e.path(results)) > 0 for e in out}
     return sorted(out, key=lambda e: (not started[e], entries.index(e)))
 
 
@@ -335,7 +343,8 @@ def totals(rows: list[dict], results, slots: int = 2) -> dict:
             per_run[p] = max(per_run.get(p, 0.0), r["left_h"])
     unknown -= set(per_run)
     order = sorted(per_run, key=lambda p: next(i for i, r in enumerate(rows) if r["entry"].path(results) == p))
-    order.sort(key=lambda p: not any(r["steps"] for r in rows if r["entry"].path(results) == p))  # started first
+    order.sort(key=lambda p: not any(r["steps"] and not r["entry"].file_order  # started first, as runnable
+                                     for r in rows if r["entry"].path(results) == p))
     free = [0.0] * max(1, int(slots))
     for p in order:
         i = free.index(min(free))

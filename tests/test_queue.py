@@ -154,6 +154,18 @@ def test_started_runs_go_first_then_file_order(tmp_path):
     assert [e.line for e in runnable(entries, tmp_path, skip={entries[2].ident})] == [4, 1, 5]
 
 
+def test_order_file_parks_a_started_run_behind_the_entries_above_it(tmp_path):
+    entries = parse_queue_text("walker ga 0\npusher ga 0\npusher cuco 0 order=file\nwalker ga 1\n")
+    assert [e.file_order for e in entries] == [False, False, True, False]
+    write_rows(entries[2].path(tmp_path), 3)  # started, but parked: it keeps its place in the file
+    write_rows(entries[3].path(tmp_path), 1)  # started: first
+    assert [e.line for e in runnable(entries, tmp_path)] == [4, 1, 2, 3]
+    rows = q.status_rows(entries, tmp_path)
+    assert rows[2]["state"] == "started"
+    with pytest.raises(ValueError, match="order=file"):
+        parse_line("pusher cuco 0 order=last")
+
+
 def test_two_entries_of_one_run_never_run_at_once(tmp_path):
     entries = parse_queue_text("pusher cuco 0 stop-after=3\nwalker ga 0\npusher cuco 0\n")
     first, other, rest = entries
