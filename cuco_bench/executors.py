@@ -308,8 +308,16 @@ def lost_reason(exc) -> str:
     return f"Ray lost it ({name})"
 
 
+def ray_address() -> str:
+    """Where :class:`Ray` runs: ``RAY_ADDRESS`` if set (an address, or ``auto``), else ``"local"``."""
+    return os.environ.get("RAY_ADDRESS") or "local"
+
+
 class Ray(Executor):
-    """Ray tasks of one CPU each, on the cluster at ``RAY_ADDRESS`` (or a local Ray started here).
+    """Ray tasks of one CPU each, on the cluster at ``RAY_ADDRESS`` (``auto``: the one this machine
+    belongs to), or, with ``RAY_ADDRESS`` unset, on a local Ray started here for the run. (Ray's own
+    default, ``ray.init()`` with no address, attaches to whichever cluster was started last on the
+    machine, e.g. another user's or another run's: a run would land on a stranger's cluster unasked.)
 
     Nodes come and go (preemptible ones are the norm): a task whose node or worker dies under it
     (:func:`ray_lost_errors`) is submitted again, up to ``retries`` times, on whatever node is free;
@@ -320,7 +328,7 @@ class Ray(Executor):
     def __init__(self, retries: int = RAY_RETRIES):
         import ray
         if not ray.is_initialized():
-            ray.init(address=os.environ.get("RAY_ADDRESS") or None, include_dashboard=False,
+            ray.init(address=ray_address(), include_dashboard=False,
                      log_to_driver=False, ignore_reinit_error=True)
         self._ray = ray
         self.retries = int(retries)

@@ -120,7 +120,7 @@ def test_the_ray_executor_retries_a_lost_task_only(tmp_path, monkeypatch):
         raise ValueError(f"the task's own error {value}")
 
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
         ex = Ray()
         asked = []

@@ -143,6 +143,26 @@ def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     assert len(load_runs(tmp_path)) == 2
 
 
+def test_the_ray_executor_starts_its_own_ray_unless_ray_address_names_one(monkeypatch):
+    """ray.init() with no address attaches to the cluster started last on the machine (another run's,
+    another user's): with RAY_ADDRESS unset the executor asks for a local Ray of its own."""
+    import types
+    from cuco_bench import executors
+    calls = []
+    fake = types.SimpleNamespace(is_initialized=lambda: False, init=lambda **kw: calls.append(kw),
+                                 remote=lambda **kw: (lambda fn: fn))
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    executors.Ray()
+    monkeypatch.setenv("RAY_ADDRESS", "")
+    executors.Ray()
+    monkeypatch.setenv("RAY_ADDRESS", "auto")
+    executors.Ray()
+    monkeypatch.setenv("RAY_ADDRESS", "10.0.0.1:6379")
+    executors.Ray()
+    assert [c["address"] for c in calls] == ["local", "local", "auto", "10.0.0.1:6379"]
+
+
 def _descendants(pid):
     """Every live process below ``pid`` (read from /proc)."""
     kids = {}
