@@ -36,3 +36,35 @@ def test_the_readme_gymnasium_examples_run_as_written(tmp_path):
     for block in blocks:
         p = fresh(block, tmp_path)
         assert p.returncode == 0, f"{block}\n{p.stderr}"
+
+
+def test_the_wheel_holds_the_package_and_its_data_and_no_results(tmp_path):
+    """A wheel built from a checkout has the modules, the worlds, NEAT's config and the reports'
+    reference data, and none of the results that live beside them in reports/ (the published tables'
+    run copies, the campaign), even where the checkout's cuco_bench.egg-info (an editable install's,
+    an earlier build's) lists them: with setuptools' default include-package-data it took every file
+    that SOURCES.txt named (438 of reports/out in this project's working copy)."""
+    import shutil
+    import zipfile
+    repo = README.parent
+    src = tmp_path / "src"
+    keep = shutil.ignore_patterns("__pycache__", "campaign", "*.egg-info", "build")
+    for d in ("cuco_bench", "tasks", "algorithms", "reports"):
+        shutil.copytree(repo / d, src / d, ignore=keep)
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy(repo / f, src / f)
+    stale = "reports/out/small/runs/small/walker/ga/seed-0/summary.json"  # a result, as an old build listed it
+    (src / stale).parent.mkdir(parents=True, exist_ok=True)
+    (src / stale).write_text("{}")
+    (src / "cuco_bench.egg-info").mkdir()
+    (src / "cuco_bench.egg-info" / "SOURCES.txt").write_text(f"pyproject.toml\n{stale}\n")
+    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                        "-w", str(tmp_path / "dist"), str(src)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    names = zipfile.ZipFile(next((tmp_path / "dist").glob("cuco_bench-*.whl"))).namelist()
+    data = sorted(n for n in names if not n.endswith(".py") and ".dist-info/" not in n)
+    assert "cuco_bench/tasks/worlds/Walker-v0.json" in data and "cuco_bench/algorithms/cppn_neat.cfg" in data
+    assert "cuco_bench/reports/data/official_cuco_pusher.csv" in data
+    assert "cuco_bench/tasks/walker.py" in names and "cuco_bench/reports/table1.py" in names
+    assert [n for n in data if not n.startswith(("cuco_bench/tasks/worlds/", "cuco_bench/reports/data/"))] \
+        == ["cuco_bench/algorithms/cppn_neat.cfg"], data
