@@ -9,12 +9,25 @@ import time
 
 import pytest
 
-from cuco_bench.registry import algorithm_names
+from cuco_bench.registry import algorithm_names, resolve_algorithm
 from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
 from cuco_bench.scales import budget
 from cuco_bench.store import RunDir, load_progress, load_runs
 
 CLI = [sys.executable, "-m", "cuco_bench"]
+
+
+# CuCo's ablations differ from CuCo in what a stage hands on and in their networks (tests/test_cuco.py
+# tests each); their run contract is CuCo's, so they run it at a tenth of the smoke budget: 8 iterations
+# of 256 steps over Climber's two stages, evaluated every 2, a stage change included (about 6 s each
+# instead of 30-60 s; CuCo and CuCo-NCU, Table 1's, run the whole smoke budget)
+TINY = {"cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc", "cuco-cppn"}
+TINY_BUDGET = 8 * 4 * 64
+
+
+def test_the_tiny_smoke_runs_are_the_ablations_of_cuco():
+    assert TINY <= set(algorithm_names())
+    assert all(issubclass(resolve_algorithm(a), resolve_algorithm("cuco")) for a in TINY)
 
 
 @pytest.mark.parametrize("algo", algorithm_names())
@@ -23,6 +36,11 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     # the kit's smoke run: its budget spent, at most one unit over (docs/design.md, "Budgets and
     # scales"), no unit of work larger than the budget, rows 1..n, the run directory, the best controller; a finished run is skipped
     from cuco_bench.testing import check_smoke_run
+    if algo in TINY:
+        s = check_smoke_run(algo, "climber", overrides={"num_steps": "64", "eval_interval": "2"},
+                            budget=TINY_BUDGET, results=tmp_path)
+        assert s["budget"] == TINY_BUDGET and s["steps"] == 8
+        return
     s = check_smoke_run(algo, "climber", results=tmp_path)
     # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)
     assert s["budget"] == budget("climber", "smoke") * (1.5 if algo == "cuco-ncu" else 1)
