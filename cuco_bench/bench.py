@@ -12,6 +12,7 @@ import time
 import numba
 import numpy as np
 
+from .errors import UserError
 from .sim import BatchSim, task_world
 
 BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
@@ -71,7 +72,7 @@ def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
     known = [c[0] for c in SIM_CASES]
     unknown = [c for c in (cases or []) if c not in known]
     if unknown:
-        raise ValueError(f"unknown benchmark case {unknown[0]!r}; valid cases: {', '.join(known)}")
+        raise UserError(f"unknown benchmark case {unknown[0]!r}; valid cases: {', '.join(known)}")
     all_threads = numba.config.NUMBA_NUM_THREADS
     for case, world, body, n_worlds, threads in SIM_CASES:
         if cases and case not in cases:
@@ -336,7 +337,7 @@ def run_bench(what: str, seconds: float = 2.0, cases=None, profile: bool = False
     if what == "load":
         return bench_load(seconds=seconds, updates=updates or 5)
     if what != "sim":
-        raise ValueError(f"unknown benchmark {what!r}; valid: sim, ppo, cuco, load")
+        raise UserError(f"unknown benchmark {what!r}; valid: sim, ppo, cuco, load")
     records = bench_sim(seconds=seconds, cases=cases)
     if profile:
         records.append(profile_substep())

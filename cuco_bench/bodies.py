@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import UserError
 from .store import atomic_write
 from .sim.body import as_body_array, is_valid_body, validate_body
 
@@ -74,17 +75,27 @@ def save_body(body, path) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
+def check_task_body(task, body) -> np.ndarray:
+    """A body a user gave (a file's, a run's best) checked for ``task`` (a task class) before anything is
+    built: valid and within its design space, else a one-line ``UserError`` saying why, as the env would
+    (whose own check, a ``ValueError``, is for the bodies an algorithm makes: one that fails is a bug)."""
+    try:
+        return validate_body(body, max_shape=task.design_space)
+    except ValueError as exc:
+        raise UserError(f"{task.__name__}: {exc}") from None
+
+
 def load_body(path) -> np.ndarray:
     """Read a body from a JSON file (a nested list, or an object with a "body" key) or a ``.npy``.
 
     Every problem (missing, a directory, unreadable, not JSON or numpy, not a valid body) is a
-    one-line ``ValueError`` naming the file."""
+    one-line ``UserError`` naming the file."""
     path = Path(path)
     name = f"body file {str(path)!r}"
     if not path.exists():
-        raise ValueError(f"{name} does not exist")
+        raise UserError(f"{name} does not exist")
     if path.is_dir():
-        raise ValueError(f"{name} is a directory; give a JSON nested list or a .npy file")
+        raise UserError(f"{name} is a directory; give a JSON nested list or a .npy file")
     try:
         if path.suffix == ".npy":
             data = np.load(path, allow_pickle=False)
@@ -93,18 +104,18 @@ def load_body(path) -> np.ndarray:
                 data = json.loads(path.read_text())
             except (json.JSONDecodeError, UnicodeDecodeError) as exc:
                 where = f"{exc.msg}, line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else "not text"
-                raise ValueError(f"{name} is not valid JSON ({where})") from None
+                raise UserError(f"{name} is not valid JSON ({where})") from None
             if isinstance(data, dict):
                 if "body" not in data:
-                    raise ValueError(f"{name} holds an object without a 'body' key")
+                    raise UserError(f"{name} holds an object without a 'body' key")
                 data = data["body"]
     except OSError as exc:
-        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+        raise UserError(f"{name} could not be read: {exc.strerror or exc}") from None
     except ValueError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-        raise ValueError(msg if msg.startswith(name) else f"{name} could not be read: {msg}") from None
+        raise UserError(msg if msg.startswith(name) else f"{name} could not be read: {msg}") from None
     try:
         return as_body_array(data)
     except (ValueError, TypeError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-        raise ValueError(f"{name} does not hold a valid body: {msg}") from None
+        raise UserError(f"{name} does not hold a valid body: {msg}") from None

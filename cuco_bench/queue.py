@@ -38,6 +38,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import UserError
 from .store import RunDir, _lock_is_stale, atomic_write_json, run_dir
 
 LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=file] [KEY=VALUE ...]"
@@ -98,15 +99,15 @@ class Entry:
 
 # ---- reading a queue ---------------------------------------------------------------------------------
 def parse_queue(path) -> list[Entry]:
-    """The entries of the queue file ``path``, every line checked: a one-line ``ValueError`` naming the
+    """The entries of the queue file ``path``, every line checked: a one-line ``UserError`` naming the
     file, the line and what would be valid for the first bad one."""
     path = Path(path)
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ValueError(f"queue {str(path)!r} does not exist") from None
+        raise UserError(f"queue {str(path)!r} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"queue {str(path)!r} could not be read ({getattr(exc, 'strerror', None) or exc})") from None
+        raise UserError(f"queue {str(path)!r} could not be read ({getattr(exc, 'strerror', None) or exc})") from None
     return parse_queue_text(text, str(path))
 
 
@@ -118,53 +119,53 @@ def parse_queue_text(text: str, name: str = "queue") -> list[Entry]:
         if line:
             try:
                 entries.append(parse_line(line, n))
-            except ValueError as exc:
-                raise ValueError(f"queue {name!r}, line {n} ({line!r}): {exc}") from None
+            except UserError as exc:  # (a plain ValueError is a bug: its traceback)
+                raise UserError(f"queue {name!r}, line {n} ({line!r}): {exc}") from None
     return entries
 
 
 def parse_line(line: str, n: int = 0) -> Entry:
-    """One queue line (without its comment) as an :class:`Entry`; ``ValueError`` saying what is wrong."""
+    """One queue line (without its comment) as an :class:`Entry`; ``UserError`` saying what is wrong."""
     from .registry import task_name
     from .scales import check_scale
 
     fields = line.split()
     if len(fields) < 3 or any("=" in f for f in fields[:3]):
-        raise ValueError(f"a line is {LINE_FORMAT}")
+        raise UserError(f"a line is {LINE_FORMAT}")
     task_text, algo_name, seed_text = fields[:3]
     task = task_name(task_text)
     if not re.fullmatch(r"\d+", seed_text):
-        raise ValueError(f"bad seed {seed_text!r}: a whole number >= 0 (a line is {LINE_FORMAT})")
+        raise UserError(f"bad seed {seed_text!r}: a whole number >= 0 (a line is {LINE_FORMAT})")
     scale, stop_after, sets, subdir, file_order = DEFAULT_SCALE, 0, {}, "", False
     for item in fields[3:]:
         key, eq, value = item.partition("=")
         if not eq or not key or not value:
-            raise ValueError(f"{item!r} is not KEY=VALUE: after TASK ALGO SEED come stop-after=N, scale=S "
-                             "or algorithm settings KEY=VALUE")
+            raise UserError(f"{item!r} is not KEY=VALUE: after TASK ALGO SEED come stop-after=N, scale=S "
+                            "or algorithm settings KEY=VALUE")
         if key == "stop-after":
             if not re.fullmatch(r"\d+", value) or int(value) < 1:
-                raise ValueError(f"bad stop-after={value}: a number of steps >= 1")
+                raise UserError(f"bad stop-after={value}: a number of steps >= 1")
             stop_after = int(value)
         elif key == "scale":
             scale = check_scale(value)
         elif key == "results":
             parts = Path(value).parts
             if Path(value).is_absolute() or ".." in parts or not re.fullmatch(r"[A-Za-z0-9_./-]+", value):
-                raise ValueError(f"bad results={value}: a folder under the queue's, e.g. results=study")
+                raise UserError(f"bad results={value}: a folder under the queue's, e.g. results=study")
             subdir = str(Path(value))
         elif key == "order":
             if value not in ("file", "started-first"):
-                raise ValueError(f"bad order={value}: order=file (a started run keeps its place in the file) "
-                                 "or order=started-first (the default)")
+                raise UserError(f"bad order={value}: order=file (a started run keeps its place in the file) "
+                                "or order=started-first (the default)")
             file_order = value == "file"
         elif key in ("task", "algo", "seed", "seeds", "stop_after"):
-            raise ValueError(f"{key}= is not a setting: a line is {LINE_FORMAT}")
+            raise UserError(f"{key}= is not a setting: a line is {LINE_FORMAT}")
         elif key in sets:
-            raise ValueError(f"{key} is set twice")
+            raise UserError(f"{key} is set twice")
         else:
             sets[key] = value
     algo, cls = _algorithm(algo_name)
-    cls.Config.preset(scale).with_overrides(sets)  # an unknown or bad setting: ValueError naming the valid ones
+    cls.Config.preset(scale).with_overrides(sets)  # an unknown or bad setting: UserError naming the valid ones
     return Entry(n, task, algo, int(seed_text), scale, stop_after, tuple(sets.items()), line, subdir, file_order)
 
 
@@ -203,7 +204,7 @@ def rows_done(path) -> int:
     except FileNotFoundError:
         return 0
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
-        raise ValueError(f"progress log {str(p)!r} could not be read ({exc.__class__.__name__}): damaged?") from None
+        raise UserError(f"progress log {str(p)!r} could not be read ({exc.__class__.__name__}): damaged?") from None
 
 
 def is_done(entry: Entry, results) -> bool:
@@ -433,9 +434,9 @@ class Scheduler:
 
     def __init__(self, queue, slots: int = 2, log: str = "", poll: float = 5.0, out=None):
         if int(slots) < 1:
-            raise ValueError(f"--slots must be at least 1, got {slots}")
+            raise UserError(f"--slots must be at least 1, got {slots}")
         if not float(poll) > 0:
-            raise ValueError(f"--poll must be a number of seconds > 0, got {poll}")
+            raise UserError(f"--poll must be a number of seconds > 0, got {poll}")
         self.queue, self.results = Path(queue), Path(queue).parent
         self.slots, self.log_path, self.poll = int(slots), str(log or ""), float(poll)
         self.out = out or sys.stdout

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .envs import TaskBatch
+from .errors import UserError
 from .registry import resolve_task
 
 
@@ -23,8 +24,12 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     if actions.ndim == 1 and n_act == 1:
         actions = actions[:, None]
     if actions.ndim != 2 or actions.shape[1] != n_act:
-        raise ValueError(f"actions must have shape (steps, {n_act}) for this body ({n_act} actuators), "
-                         f"got {actions.shape}")
+        raise UserError(f"actions must have shape (steps, {n_act}) for this body ({n_act} actuators), "
+                        f"got {actions.shape}")
+    if not np.isfinite(actions).all():  # the env refuses them too, but as a bug of the code that stepped it
+        k = int(np.flatnonzero(~np.isfinite(actions).all(axis=1))[0])
+        raise UserError(f"{cls.__name__}: actions must be finite, got {actions[k][~np.isfinite(actions[k])][0]} "
+                        f"at step {k}")
     frames, coms, box = [], [], []
     total, term, trunc, steps = 0.0, False, False, 0
     if gif:
@@ -54,7 +59,7 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
 
 
 def controller_actions(task, body, controller, path=None) -> np.ndarray:
-    """The actions a (flat-view) controller takes in one deterministic episode; a one-line ``ValueError``
+    """The actions a (flat-view) controller takes in one deterministic episode; a one-line ``UserError``
     if its network does not fit ``body`` in ``task`` (trained for another body), naming ``path``."""
     from .envs import play_episode
     check_controller_fits(task, body, controller, path)
@@ -64,7 +69,7 @@ def controller_actions(task, body, controller, path=None) -> np.ndarray:
 
 
 def check_controller_fits(task, body, controller, path=None) -> None:
-    """A one-line ``ValueError`` unless a flat-view controller's network takes ``body``'s observations in
+    """A one-line ``UserError`` unless a flat-view controller's network takes ``body``'s observations in
     ``task`` and gives an action per actuator of it."""
     policy = getattr(controller, "policy", None)
     want_obs, want_act = getattr(policy, "obs_dim", None), getattr(policy, "act_dim", None)
@@ -74,43 +79,43 @@ def check_controller_fits(task, body, controller, path=None) -> None:
     n_obs, n_act = int(batch.observations().shape[-1]), int(batch.single_action_space.shape[0])
     if (n_obs, n_act) != (int(want_obs), int(want_act)):
         name = f"controller file {str(path)!r}" if path is not None else "the controller"
-        raise ValueError(f"{name} was trained for another body: its network drives {want_act} actuators from "
-                         f"{want_obs} observations, this body in {batch.task.world} "
-                         f"has {n_act} actuators and {n_obs} observations; give the body it was trained for "
-                         "(leave --body out to use it)")
+        raise UserError(f"{name} was trained for another body: its network drives {want_act} actuators from "
+                        f"{want_obs} observations, this body in {batch.task.world} "
+                        f"has {n_act} actuators and {n_obs} observations; give the body it was trained for "
+                        "(leave --body out to use it)")
 
 
 def load_actions(path) -> np.ndarray:
-    """An actions ``.npy``; any problem is a one-line ``ValueError`` naming the file."""
+    """An actions ``.npy``; any problem is a one-line ``UserError`` naming the file."""
     path = Path(path)
     name = f"actions file {str(path)!r}"
     if not path.exists():
-        raise ValueError(f"{name} does not exist")
+        raise UserError(f"{name} does not exist")
     if path.is_dir():
-        raise ValueError(f"{name} is a directory; give a .npy of shape (steps, actuators)")
+        raise UserError(f"{name} is a directory; give a .npy of shape (steps, actuators)")
     try:
         actions = np.load(path, allow_pickle=False)
     except OSError as exc:
-        raise ValueError(f"{name} could not be read: {exc.strerror or exc}") from None
+        raise UserError(f"{name} could not be read: {exc.strerror or exc}") from None
     except (ValueError, EOFError) as exc:
-        raise ValueError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
+        raise UserError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
     if not isinstance(actions, np.ndarray) or not np.issubdtype(actions.dtype, np.number):
-        raise ValueError(f"{name} does not hold a numeric array")
+        raise UserError(f"{name} does not hold a numeric array")
     if np.issubdtype(actions.dtype, np.complexfloating):
-        raise ValueError(f"{name} holds complex numbers ({actions.dtype}); actions are real numbers in [-1, 1]")
+        raise UserError(f"{name} holds complex numbers ({actions.dtype}); actions are real numbers in [-1, 1]")
     return actions
 
 
 def controller_body(controller, path) -> np.ndarray:
-    """The body a saved (flat-view) controller was trained for; a one-line ``ValueError`` if it has none."""
+    """The body a saved (flat-view) controller was trained for; a one-line ``UserError`` if it has none."""
     body = getattr(controller, "data", {}).get("body")
     if body is None:
-        raise ValueError(f"controller file {str(path)!r} holds no body; give one with --body")
+        raise UserError(f"controller file {str(path)!r} holds no body; give one with --body")
     try:
         from .sim.body import as_body_array
         return as_body_array(np.asarray(body))
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
+        raise UserError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
 
 
 def replay_gif(task, body, controller, path, every: int = 2):

@@ -27,6 +27,8 @@ import os
 import time
 from pathlib import Path
 
+from .errors import UserError
+
 EVENT_FILE = "events.out.tfevents.cuco-bench"  # TensorBoard reads every file whose name holds "tfevents"
 HISTOGRAM_BUCKETS = 30
 
@@ -219,7 +221,7 @@ def export_run(run_dir, out=None) -> Path:
     rd = RunDir(Path(run_dir))
     rows = rd.read_progress()
     if not rows:
-        raise ValueError(f"{str(run_dir)!r} has no progress rows (no progress.csv, or an empty one)")
+        raise UserError(f"{str(run_dir)!r} has no progress rows (no progress.csv, or an empty one)")
     last = _number(rows[-1].get("wall_time")) or 0.0
     anchor = rd.progress_path.stat().st_mtime - last
     out = Path(out) if out is not None else rd.path
@@ -233,7 +235,7 @@ def export(path, out=None) -> list[Path]:
     path = Path(path)
     dirs = run_dirs(path)
     if not dirs:
-        raise ValueError(f"no run directory (a folder with a progress.csv) at or under {str(path)!r}")
+        raise UserError(f"no run directory (a folder with a progress.csv) at or under {str(path)!r}")
     return [export_run(d, None if out is None else Path(out) / d.relative_to(path)) for d in dirs]
 
 

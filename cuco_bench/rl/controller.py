@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from ..envs import VoxelVectorEnv, play_episode
+from ..errors import UserError
 from ..registry import resolve_task
 from ..scales import DEFAULT_SCALE, settings
 from ..store import atomic_write
@@ -190,28 +191,28 @@ def save_controller(result: ControllerResult, path) -> Path:
 
 def read_torch_file(path, what: str = "controller file"):
     """The contents of a file written by ``torch.save``, read with ``weights_only=True``: tensors and plain
-    containers only, so a crafted file cannot run code. A ``ValueError`` of one line naming the file
+    containers only, so a crafted file cannot run code. A ``UserError`` of one line naming the file
     if it is missing or cannot be read that way (not a cuco-bench file, damaged, or holding objects)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{what} {str(path)!r} does not exist")
+        raise UserError(f"{what} {str(path)!r} does not exist")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise ValueError(f"{what} {str(path)!r} could not be read ({exc.__class__.__name__}): it is not a "
-                         "cuco-bench file, or it is damaged, or it holds more than tensors and plain data") from None
+        raise UserError(f"{what} {str(path)!r} could not be read ({exc.__class__.__name__}): it is not a "
+                        "cuco-bench file, or it is damaged, or it holds more than tensors and plain data") from None
 
 
 def controller_from_data(data, path) -> "MLPController":
     """An :class:`MLPController` from the contents of a controller file (checked: its format tag first)."""
     if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
-        raise ValueError(f"{str(path)!r} is not a cuco-bench controller file")
+        raise UserError(f"{str(path)!r} is not a cuco-bench controller file")
     try:
         result = ControllerResult.from_dict(data)
         return MLPController.from_result(result)
     except Exception as exc:
-        raise ValueError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
-                         f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+        raise UserError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                        f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
 
 
 def load_controller(path):
@@ -227,7 +228,7 @@ def load_any_controller(path):
 
     The file is read with ``torch.load(..., weights_only=True)`` (tensors and plain containers only, so a
     crafted file cannot run code) and its format tag checked before anything else; a file that is not
-    a cuco-bench controller gives a one-line ``ValueError`` naming it."""
+    a cuco-bench controller gives a one-line ``UserError`` naming it."""
     data = read_torch_file(path)
     fmt = data.get("format") if isinstance(data, dict) else None
     if fmt == CONTROLLER_FORMAT:
@@ -242,9 +243,9 @@ def load_any_controller(path):
         except ValueError:
             raise
         except Exception as exc:  # the right tag, a damaged spec
-            raise ValueError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
-    raise ValueError(f"{str(path)!r} is not a controller file cuco-bench knows")
+            raise UserError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                            f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    raise UserError(f"{str(path)!r} is not a controller file cuco-bench knows")
 
 
 class MLPController:
