@@ -213,6 +213,10 @@ def _split(values) -> list[str]:
 
 def cmd_bench(args) -> int:
     from .bench import format_record, run_bench
+    if not args.seconds > 0:  # (also NaN)
+        raise UserError(f"--seconds must be a time per case > 0, got {args.seconds}")
+    if args.updates is not None and args.updates < 1:
+        raise UserError(f"--updates must be at least 1, got {args.updates}")
     for r in run_bench(args.what, seconds=args.seconds, cases=args.case, profile=args.profile,
                        updates=args.updates, device=args.device):
         if args.json:
@@ -246,33 +250,35 @@ def cmd_tasks(args) -> int:
 def cmd_rollout(args) -> int:
     import numpy as np
 
-    from .bodies import load_body
+    from .bodies import check_task_body, load_body
     from .registry import resolve_task
     from .rl.controller import load_any_controller
     from .rollout import controller_actions, controller_body, load_actions, rollout
     from .sim.render import check_output_file
 
-    resolve_task(args.task)  # an unknown task is the first error to report
+    task = resolve_task(args.task)  # an unknown task is the first error to report
     if (args.actions is None) == (args.controller is None):
-        raise ValueError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
+        raise UserError("give exactly one of --actions ACTIONS.npy or --controller CONTROLLER.pt")
     if args.gif:
         check_output_file(args.gif, "--gif")  # before any work
     if args.controller is not None:
         controller = load_any_controller(args.controller)
         if getattr(controller, "obs_view", "flat") != "flat":
-            raise ValueError(f"controller file {str(args.controller)!r} is a CuCo policy; rollout --controller "
-                             "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
+            raise UserError(f"controller file {str(args.controller)!r} is a CuCo policy; rollout --controller "
+                            "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
         body = load_body(args.body) if args.body else controller_body(controller, args.controller)
+        check_task_body(task, body)
         try:
             actions = controller_actions(args.task, body, controller, args.controller)
         except (RuntimeError, IndexError) as exc:  # the network does not fit this body or task
-            raise ValueError(f"controller file {str(args.controller)!r} does not fit this body and task "
-                             f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
-                             "it was trained for its own body (--body left out) and task") from None
+            raise UserError(f"controller file {str(args.controller)!r} does not fit this body and task "
+                            f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                            "it was trained for its own body (--body left out) and task") from None
     else:
         if not args.body:
-            raise ValueError("--body is required with --actions")
+            raise UserError("--body is required with --actions")
         body = load_body(args.body)
+        check_task_body(task, body)
         actions = load_actions(args.actions)
     out = rollout(args.task, body, actions, gif=args.gif)
     if args.json:
@@ -289,7 +295,7 @@ def cmd_rollout(args) -> int:
 def cmd_train(args) -> int:
     from tqdm import tqdm
 
-    from .bodies import load_body
+    from .bodies import check_task_body, load_body
     from .registry import resolve_task
     from .rl.controller import controller_config, save_controller, train_controller
     from .rl.device import resolve_device
@@ -297,10 +303,11 @@ def cmd_train(args) -> int:
 
     task = resolve_task(args.task)
     body = load_body(args.body)
+    check_task_body(task, body)
     out_path = check_output_file(args.out, "--out")  # before the training, not after it
     if not out_path.parent.is_dir():  # (a typo in a folder's name must not grow a tree of folders)
-        raise ValueError(f"--out {str(args.out)!r}: the folder {str(out_path.parent)!r} does not exist; "
-                         "create it first, or give a file in an existing folder")
+        raise UserError(f"--out {str(args.out)!r}: the folder {str(out_path.parent)!r} does not exist; "
+                        "create it first, or give a file in an existing folder")
     from .store import check_writable
     check_writable(out_path)  # a full disk fails now, not after the training
     cfg = controller_config(args.scale, **parse_sets(args.set))
@@ -364,7 +371,7 @@ def cmd_run(args) -> int:
 def _need_tensorboard(what: str) -> None:
     from .tensorboard import available
     if not available():
-        raise ValueError(f"{what} needs the tensorboard package: pip install tensorboard")
+        raise UserError(f"{what} needs the tensorboard package: pip install tensorboard")
 
 
 def cmd_tensorboard(args) -> int:
@@ -375,7 +382,7 @@ def cmd_tensorboard(args) -> int:
     from .tensorboard import EVENT_FILE
     root = Path(args.results)
     if not root.is_dir():
-        raise ValueError(f"no results folder {args.results!r}")
+        raise UserError(f"no results folder {args.results!r}")
     found = sum(1 for _ in root.rglob(EVENT_FILE))
     cmd = [sys.executable, "-m", "tensorboard.main", "--logdir", str(root), "--port", str(args.port)]
     print(f"{found} run(s) with an event file under {root}"
@@ -405,7 +412,7 @@ def cmd_queue_run(args) -> int:
 def cmd_queue_status(args) -> int:
     from .queue import status_table
     if args.slots < 1:
-        raise ValueError(f"--slots must be at least 1, got {args.slots}")
+        raise UserError(f"--slots must be at least 1, got {args.slots}")
     print(status_table(args.queue, slots=args.slots))
     return 0
 
@@ -480,21 +487,21 @@ def cmd_show(args) -> int:
     from .store import CONFIG_KEYS, RunDir, read_json
 
     if args.attention_step < 0:
-        raise ValueError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
+        raise UserError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
     rd = RunDir(args.run_dir)
     if not rd.path.is_dir():
-        raise ValueError(f"{args.run_dir} is not a run directory (no such folder)")
+        raise UserError(f"{args.run_dir} is not a run directory (no such folder)")
     if not rd.config_path.exists():
-        raise ValueError(f"{args.run_dir} is not a run directory (no config.json)")
+        raise UserError(f"{args.run_dir} is not a run directory (no config.json)")
     out_dir = Path(args.out or rd.path)
     if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"--out {str(out_dir)!r} is a file; give a folder for the PNG and GIF")
+        raise UserError(f"--out {str(out_dir)!r} is a file; give a folder for the PNG and GIF")
     cfg = read_json(rd.config_path, "run config", CONFIG_KEYS)
     try:
         print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
               f"budget {int(cfg['budget']):,} env steps")
     except (TypeError, ValueError):
-        raise ValueError(f"run config {str(rd.config_path)!r} is damaged: budget {cfg['budget']!r} is not a number") from None
+        raise UserError(f"run config {str(rd.config_path)!r} is damaged: budget {cfg['budget']!r} is not a number") from None
     if not rd.summary_path.exists():
         prog = rd.read_progress()
         print(f"unfinished: {len(prog)} steps logged" + (f", {int(float(prog[-1]['env_steps'])):,} env steps, "
@@ -507,7 +514,7 @@ def cmd_show(args) -> int:
               f"episodes); {int(s['env_steps']):,} env steps (overshoot {int(s['overshoot']):,}), {s['units']} "
               f"units of work, {float(s['wall_time']):.0f} s")
     except (TypeError, ValueError):
-        raise ValueError(f"run summary {str(rd.summary_path)!r} is damaged: a value has the wrong type") from None
+        raise UserError(f"run summary {str(rd.summary_path)!r} is damaged: a value has the wrong type") from None
     if s.get("best_body") is None:
         print("no valid body was found in this run (final score 0)")
         return 0
@@ -517,7 +524,7 @@ def cmd_show(args) -> int:
         print("  " + " ".join(str(v) for v in row))
     try:
         has_box = bool(resolve_task(cfg["task"]).has_box)
-    except ValueError:
+    except UserError:  # a task this installation does not have: its picture without a box
         has_box = False
     png = save_png(body_image(body, legend=True, box=has_box), out_dir / "best_body.png")
     print(f"wrote {png}")
@@ -549,11 +556,7 @@ def main(argv=None) -> int:
     except UserError as exc:  # bad input: one line naming the value and what would be valid
         print(f"cuco-bench: error: {exc}", file=sys.stderr)
         return 2
-    except ValueError as exc:
-        if args.command == "run":  # every check of run's input raises UserError: any other is a bug
-            raise
-        print(f"cuco-bench: error: {exc}", file=sys.stderr)  # (the other commands' checks: not yet UserError)
-        return 2
+    # any other exception, a plain ValueError too, is a bug of cuco-bench or of a plugin: its traceback
     except (KeyboardInterrupt, Stopped):
         hint = " (unfinished runs continue from their last checkpoint with the same command and --resume)" \
             if args.command == "run" else ""
