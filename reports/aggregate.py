@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cuco_bench.errors import UserError
 from cuco_bench.store import atomic_write_bytes, load_runs
 
 from .figures import save_figure, out_dir, read_results, report_parser, settings_note
@@ -54,7 +55,7 @@ def normalised_scores(runs, refs=None, scale=None) -> dict:
     if refs is None:
         scales = sorted(set(fin["scale"])) if scale is None else [scale]
         if len(scales) > 1:
-            raise ValueError(f"runs of several scales ({', '.join(scales)}): aggregate one at a time")
+            raise UserError(f"runs of several scales ({', '.join(scales)}): aggregate one at a time")
         refs = references(scales[0], sorted(set(fin["task"]))) if scales else {}
     out: dict = {}
     for task, grp in fin.groupby("task"):

@@ -741,6 +741,9 @@ def main(argv=None) -> int:
     p.add_argument("--defaults-only", action="store_true", help=DEFAULTS_ONLY_HELP)
     a = p.parse_args(argv)
     results = Path(a.results)
+    if not results.is_dir():  # a typo: one line, not empty tables over the committed ones
+        from cuco_bench.errors import UserError
+        raise UserError(f"no results folder {str(results)!r}")
     stops = stop_afters(results)
     runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops, a.defaults_only)
     study_root = results / STUDY / "paper"
@@ -766,4 +769,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from cuco_bench.reports.figures import run_main
+    raise SystemExit(run_main(main))

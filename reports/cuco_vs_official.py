@@ -17,6 +17,8 @@ import dataclasses
 import time
 from pathlib import Path
 
+from cuco_bench.errors import UserError
+
 # official log, 3x3 stage of Pusher, seed 101: iteration -> (deterministic evaluation, training score)
 OFFICIAL_PUSHER_3X3 = {
     10: (0.058, -0.027), 20: (0.052, -0.009), 30: (0.106, 0.214), 40: (0.091, 0.042), 50: (0.014, -0.036),
@@ -48,11 +50,11 @@ def from_run(path, iterations: int):
     from .campaign import read_run
     run = read_run(Path(path))
     if run is None:
-        raise SystemExit(f"{path} has no progress rows")
+        raise UserError(f"{path} has no progress rows")
     cfg = run["config"]
     from .paper import split_method
     if cfg.get("task") != "pusher" or split_method(cfg.get("algo", ""))[0] != "cuco" or cfg.get("scale") != "paper":
-        raise SystemExit(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
+        raise UserError(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
     rows = [r for r in run["rows"] if int(float(r["size"])) == 3]
     for r in rows[:iterations]:
         i = int(float(r["iteration"]))
@@ -95,4 +97,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from cuco_bench.reports.figures import run_main
+    raise SystemExit(run_main(main))

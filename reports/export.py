@@ -12,6 +12,7 @@ import argparse
 import shutil
 from pathlib import Path
 
+from cuco_bench.errors import UserError
 from cuco_bench.scales import DEFAULT_SCALE
 
 LIGHT_FILES = ("config.json", "progress.csv", "summary.json", "best_body.json")
@@ -51,7 +52,7 @@ def main(argv=None) -> int:
     n = export(Path(a.results), a.scale, out, a.variant)
     from .paper import variant_label
     if not n:
-        raise ValueError(f"no runs of variant {variant_label(a.variant)} under {Path(a.results) / a.scale}")
+        raise UserError(f"no runs of variant {variant_label(a.variant)} under {Path(a.results) / a.scale}")
     print(f"copied {n} runs' summaries (variant {variant_label(a.variant)}) to {out / a.scale}")
     return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cuco_bench.errors import UserError
 from cuco_bench.scales import check_scale
 from cuco_bench.store import atomic_write
 
@@ -92,7 +93,7 @@ def settings_note(frame, included: bool = True) -> str:
 def select_variant(frame, variant, where="the results"):
     """The rows of ``frame`` (``load_runs`` or ``load_progress``) whose run is of ``variant`` ("" or
     "official": the plain names), with ``algo`` the plain method name (the full name in ``algorithm``).
-    ``frame.attrs["variants"]``: {method: the other variants it has runs of}. A one-line ``ValueError``
+    ``frame.attrs["variants"]``: {method: the other variants it has runs of}. A one-line ``UserError``
     when ``frame`` holds runs but none of this variant (a report never draws an empty table of it)."""
     from .paper import normal_variant, split_method, variant_label
     variant = normal_variant(variant)
@@ -106,8 +107,8 @@ def select_variant(frame, variant, where="the results"):
         others.setdefault(base, set()).add(variant_label(v))
     if not keep.any():
         seen = sorted({variant_label(v) for _, v in parts})
-        raise ValueError(f"no runs of variant {variant_label(variant)} under {where} (its runs are of "
-                         f"variant{'s' * (len(seen) != 1)} {', '.join(seen)}: --variant NAME picks one)")
+        raise UserError(f"no runs of variant {variant_label(variant)} under {where} (its runs are of "
+                        f"variant{'s' * (len(seen) != 1)} {', '.join(seen)}: --variant NAME picks one)")
     out = frame[keep].copy()
     out["algorithm"] = out["algo"]
     out["algo"] = [p[0] for p in parts[keep]]
@@ -116,12 +117,12 @@ def select_variant(frame, variant, where="the results"):
 
 
 def results_root(args, make: str = "table1") -> Path:
-    """``RESULTS/<scale>``, checked: a one-line ``ValueError`` for an unknown scale, and for a folder that
+    """``RESULTS/<scale>``, checked: a one-line ``UserError`` for an unknown scale, and for a folder that
     is missing or holds no run (so a report never overwrites a committed one with an empty table)."""
     check_scale(args.scale)
     root = Path(args.results) / args.scale
     if not root.is_dir() or not any(root.rglob("config.json")):
-        raise ValueError(f"no runs under {root}: run `make {make}` first")
+        raise UserError(f"no runs under {root}: run `make {make}` first")
     return root
 
 
@@ -130,7 +131,7 @@ def read_results(args, loader, make: str = "table1"):
     ``args.variant`` only (:func:`select_variant`: ``algo`` is then the plain method name), without the
     runs of other settings than the defaults with ``args.defaults_only`` (:func:`select_defaults`: its
     attrs say which they are, :func:`settings_note` in a line); a
-    ``ValueError`` (one line) when it holds no run, or none of that variant: see :func:`results_root`."""
+    ``UserError`` (one line) when it holds no run, or none of that variant: see :func:`results_root`."""
     root = results_root(args, make)
     runs = select_variant(loader(root), getattr(args, "variant", ""), str(root))
     return select_defaults(runs, getattr(args, "defaults_only", False))
@@ -147,14 +148,14 @@ def note_figure(fig, frame) -> None:
 
 
 def run_main(main, argv=None) -> int:
-    """``main(argv)`` as a command: a ``ValueError`` (bad input, no runs) is one line on stderr and
-    exit status 2, not a traceback."""
+    """``main(argv)`` as a command: a ``UserError`` (bad input, no runs) is one line on stderr and
+    exit status 2; any other exception, a plain ``ValueError`` too, is a bug and keeps its traceback."""
     import sys
     spec = getattr(sys.modules.get(main.__module__), "__spec__", None)
     name = spec.name if spec is not None else main.__module__  # cuco_bench.reports.table1, also under python -m
     try:
         return int(main(argv) or 0)
-    except ValueError as exc:
+    except UserError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
 

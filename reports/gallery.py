@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from cuco_bench.errors import UserError
 from cuco_bench.store import load_runs
 
 from .figures import save_figure, out_dir, read_results, report_parser
@@ -30,7 +31,7 @@ def best_runs(runs, tasks=TASKS, methods=METHODS) -> dict:
                 try:
                     body = json.loads(path.read_text())
                 except (OSError, ValueError) as exc:
-                    raise ValueError(f"best body {str(path)!r} could not be read ({exc.__class__.__name__})") from None
+                    raise UserError(f"best body {str(path)!r} could not be read ({exc.__class__.__name__})") from None
                 out[(task, algo)] = (float(run["final_score"]), body, int(run["seed"]))
                 break
     return out

@@ -20,6 +20,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from cuco_bench.errors import UserError
 from cuco_bench.store import atomic_write_bytes
 
 from .paper import METHOD_NAMES, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
@@ -59,14 +60,14 @@ def read_record(path=None) -> dict:
 
 
 def references(scale: str, tasks, path=None) -> dict:
-    """{task: :class:`Reference`} at ``scale``; a one-line ``ValueError`` for a task that has none."""
+    """{task: :class:`Reference`} at ``scale``; a one-line ``UserError`` for a task that has none."""
     rec = read_record(path).get(scale, {})
     missing = [t for t in tasks if t not in rec or t not in TABLE1]
     if missing:
-        raise ValueError(f"no fixed normalisation at scale {scale!r} for {', '.join(missing)}: "
-                         f"{'not a Table 1 task; ' if any(t not in TABLE1 for t in missing) else ''}"
-                         f"run 'cuco-bench run --algo {RANDOM_ALGO} --task {','.join(missing)} --seeds 0-2 --scale "
-                         f"{scale}', then 'python -m cuco_bench.reports.normalisation --scale {scale} --results RESULTS --record'")
+        raise UserError(f"no fixed normalisation at scale {scale!r} for {', '.join(missing)}: "
+                        f"{'not a Table 1 task; ' if any(t not in TABLE1 for t in missing) else ''}"
+                        f"run 'cuco-bench run --algo {RANDOM_ALGO} --task {','.join(missing)} --seeds 0-2 --scale "
+                        f"{scale}', then 'python -m cuco_bench.reports.normalisation --scale {scale} --results RESULTS --record'")
     out = {}
     for t in tasks:
         r = rec[t]
@@ -76,8 +77,8 @@ def references(scale: str, tasks, path=None) -> dict:
                            f"random search at {scale}: mean of {len(seeds)} run(s) (seeds {','.join(map(str, seeds))})",
                            one_note)
         if not out[t].one > out[t].zero:
-            raise ValueError(f"{t}: random search's {out[t].zero:.3f} at {scale} is not below the paper's "
-                             f"{one:.3f}, so it cannot be 0 of a scale whose 1 is the paper's")
+            raise UserError(f"{t}: random search's {out[t].zero:.3f} at {scale} is not below the paper's "
+                            f"{one:.3f}, so it cannot be 0 of a scale whose 1 is the paper's")
     return out
 
 
@@ -95,10 +96,10 @@ def record(results, scale: str, path=None) -> dict:
     root = Path(results) / scale
     runs = load_runs(root) if root.is_dir() else None
     if runs is None or not len(runs):
-        raise ValueError(f"no runs under {str(root)!r}")
+        raise UserError(f"no runs under {str(root)!r}")
     fin = runs[(runs.algo == RANDOM_ALGO) & (runs.status == "finished") & (runs.scale == scale)]
     if not len(fin):
-        raise ValueError(f"no finished {RANDOM_ALGO} run under {str(root)!r}")
+        raise UserError(f"no finished {RANDOM_ALGO} run under {str(root)!r}")
     data = {"scales": read_record(path)}
     data["scales"][scale] = {
         t: {"mean": float(g.final_score.astype(float).mean()),
@@ -116,6 +117,8 @@ def main(argv=None) -> int:
     p = report_parser("Record (--results) or print the fixed normalisation's references of a scale.")
     p.add_argument("--record", action="store_true", help="record the random-search runs of --results/<scale>")
     a = p.parse_args(argv)
+    from cuco_bench.scales import check_scale
+    check_scale(a.scale)  # an unknown scale: one line, not an empty table
     if a.record:
         rec = record(a.results, a.scale)
         print(f"recorded {sum(len(r['runs']) for r in rec.values())} random-search run(s) of {len(rec)} task(s) "
