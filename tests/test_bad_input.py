@@ -510,3 +510,168 @@ def test_make_seeds_that_is_not_a_number_of_seeds_is_one_line():
         pytest.skip("no make")
     r = subprocess.run(["make", "-n", "table1", "SEEDS=0-2"], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert r.returncode == 2 and "number of seeds" in r.stderr and "SEED_LIST" in r.stderr and "cuco-bench" not in r.stdout
+
+
+# ---- 7. for every command: a user's mistake is one line (exit 2), a bug keeps its traceback
+
+def _boom(*args, **kwargs):
+    raise ValueError("boom")
+
+
+def _queue(tmp_path, text="walker ga 0 scale=smoke\n"):
+    q = tmp_path / "queue"
+    q.write_text(text)
+    return q
+
+
+# (command line, module and function patched to raise a plain ValueError: a bug inside the command)
+BUGS = {
+    "show": (lambda p: ["show", _fake_run(p), "--no-gif"], "cuco_bench.store", "read_json"),
+    "queue status": (lambda p: ["queue", "status", _queue(p)], "cuco_bench.queue", "status_table"),
+    "queue run": (lambda p: ["queue", "run", _queue(p)], "cuco_bench.queue", "parse_queue"),
+    "algorithms": (lambda p: ["algorithms", "ga"], "cuco_bench.registry", "describe_algorithm"),
+    "scales": (lambda p: ["scales"], "cuco_bench.scales", "settings"),
+    "tasks": (lambda p: ["tasks"], "cuco_bench.envs", "task_rows"),
+    "bench": (lambda p: ["bench", "sim"], "cuco_bench.bench", "run_bench"),
+    "export-tb": (lambda p: ["export-tb", p], "cuco_bench.tensorboard", "export"),
+    "rollout": (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p)],
+                "cuco_bench.rollout", "rollout"),
+    "train": (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "smoke", "--out", p / "c.pt"],
+              "cuco_bench.rl.controller", "controller_config"),
+}
+
+
+def _w3(tmp_path):
+    body = tmp_path / "w3.json"
+    body.write_text(json.dumps(W3))
+    return body
+
+
+def _acts(tmp_path, value=0.0):
+    path = tmp_path / f"a{value}.npy"
+    np.save(path, np.full((3, 4), value))
+    return path
+
+
+@pytest.mark.parametrize("command", list(BUGS))
+def test_a_plain_value_error_inside_any_command_is_a_bug_with_its_traceback(tmp_path, capsys, monkeypatch, command):
+    import importlib
+
+    from cuco_bench.cli import main
+    make_args, module, name = BUGS[command]
+    args = [str(a) for a in make_args(tmp_path)]
+    monkeypatch.setattr(importlib.import_module(module), name, _boom)
+    with pytest.raises(ValueError, match="^boom$"):  # out of main, so Python prints its traceback
+        main(args)
+    assert "cuco-bench: error" not in capsys.readouterr().err
+
+
+def test_a_bug_in_queue_status_prints_its_traceback_and_bad_input_one_line(tmp_path):
+    code = ("import sys, cuco_bench.queue as q\n"
+            "def boom(*a, **k): raise ValueError('boom')\n"
+            "q.status_table = boom\n"
+            "from cuco_bench.cli import main\n"
+            "sys.exit(main(['queue', 'status', sys.argv[1]]))\n")
+    p = subprocess.run([sys.executable, "-c", code, str(_queue(tmp_path))], capture_output=True, text=True,
+                       cwd=ROOT, timeout=120)
+    assert p.returncode == 1 and "Traceback" in p.stderr and p.stderr.strip().endswith("ValueError: boom"), p.stderr
+    assert "cuco-bench: error" not in p.stderr
+    rc, out, err = cli("queue", "status", _queue(tmp_path, "walker ga x\n"))  # the same command, a bad line
+    assert rc == 2 and "bad seed 'x'" in one_error_line(err), err
+
+
+def test_a_bug_in_a_report_keeps_its_traceback_and_bad_input_is_one_line(tmp_path, capsys, monkeypatch):
+    from cuco_bench.errors import UserError
+    from cuco_bench.reports import table1
+    from cuco_bench.reports.figures import run_main
+    argv = ["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]
+    monkeypatch.setattr(table1, "read_results", _boom)
+    with pytest.raises(ValueError, match="^boom$"):
+        run_main(table1.main, argv)
+    assert "error" not in capsys.readouterr().err
+
+    def mistake(*args, **kwargs):
+        raise UserError("no runs here")
+    monkeypatch.setattr(table1, "read_results", mistake)
+    assert run_main(table1.main, argv) == 2
+    assert capsys.readouterr().err.strip() == "cuco_bench.reports.table1: error: no runs here"
+
+
+def _controller_file(tmp_path):
+    path = tmp_path / "c.pt"
+    import torch
+    torch.save({"format": "something else"}, path)
+    return path
+
+
+def _dir_with_a_run_without_progress(tmp_path):
+    (tmp_path / "runs" / "r").mkdir(parents=True)
+    return tmp_path / "runs"
+
+
+# bad input to each command other than run (the cases tested elsewhere are not repeated here)
+BAD_INPUT = [
+    (lambda p: ["train", "--task", "swimmer", "--body", _w3(p), "--out", p / "c.pt"], "unknown task 'swimmer'"),
+    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "huge", "--out", p / "c.pt"],
+     "unknown scale 'huge'"),
+    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--device", "tpu", "--out", p / "c.pt"],
+     "device 'tpu' is not valid"),
+    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--set", "num_updates=0", "--out", p / "c.pt"],
+     "setting 'num_updates' must be >= 1"),
+    (lambda p: ["train", "--task", "walker", "--body", _body(p, [[3, 0, 3]]), "--out", p / "c.pt"],
+     "Walker: body is disconnected"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _body(p, [[1, 1, 1]]), "--actions", _acts(p)],
+     "Walker: body has no actuator"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p, np.nan)],
+     "Walker: actions must be finite, got nan at step 0"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--controller", _controller_file(p)],
+     "is not a controller file cuco-bench knows"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p)], "give exactly one of --actions"),
+    (lambda p: ["show", p / "nowhere"], "is not a run directory (no such folder)"),
+    (lambda p: ["show", p], "is not a run directory (no config.json)"),
+    (lambda p: ["bench", "ppo", "--updates", "0"], "--updates must be at least 1, got 0"),
+    (lambda p: ["bench", "sim", "--seconds", "0"], "--seconds must be a time per case > 0"),
+    (lambda p: ["queue", "status", p / "nowhere"], "does not exist"),
+    (lambda p: ["queue", "status", _queue(p), "--slots", "0"], "--slots must be at least 1, got 0"),
+    (lambda p: ["queue", "status", _queue(p, "swimmer ga 0\n")], "unknown task 'swimmer'"),
+    (lambda p: ["queue", "status", _queue(p, "walker nope 0\n")], "unknown algorithm 'nope'"),
+    (lambda p: ["queue", "status", _queue(p, "walker ga 0 scale=huge\n")], "unknown scale 'huge'"),
+    (lambda p: ["queue", "status", _queue(p, "walker ga 0 mutation_rate=2\n")], "'mutation_rate'"),
+    (lambda p: ["queue", "run", _queue(p, "walker ga 0 order=sideways\n")], "bad order=sideways"),
+    (lambda p: ["queue", "run", _queue(p), "--poll", "0"], "--poll must be a number of seconds > 0"),
+    (lambda p: ["export-tb", _dir_with_a_run_without_progress(p)], "no run directory (a folder with a progress.csv)"),
+    (lambda p: ["algorithms", "ga", "--scale", "huge"], "unknown scale 'huge'"),
+    (lambda p: ["algorithms", "cuco+nosuch"], "unknown variant 'nosuch' of cuco"),
+]
+
+
+def _body(tmp_path, cells):
+    path = tmp_path / "body.json"
+    path.write_text(json.dumps(cells))
+    return path
+
+
+@pytest.mark.parametrize("make_args, says", BAD_INPUT, ids=[f"{i}" for i in range(len(BAD_INPUT))])
+def test_bad_input_to_any_command_is_one_line_and_exit_2(tmp_path, capsys, make_args, says):
+    args = make_args(tmp_path)
+    rc, _, err = in_process(capsys, *args)
+    assert rc == 2 and says in one_error_line(err), (args, err)
+
+
+@pytest.mark.parametrize("module, argv, says", [
+    ("normalisation", ["--scale", "huge"], "unknown scale 'huge'"),
+    ("normalisation", ["--scale", "smoke", "--record", "--results", "{p}"], "no runs under"),
+    ("campaign", ["--results", "{p}/nowhere", "--out", "{p}/o"], "no results folder"),
+    ("cuco_vs_official", ["--run", "{p}", "--out", "{p}/o"], "has no progress rows"),
+    ("curves", ["--scale", "huge", "--results", "{p}"], "unknown scale 'huge'"),
+])
+def test_bad_input_to_a_report_is_one_line_and_exit_2(tmp_path, capsys, module, argv, says):
+    import importlib
+
+    from cuco_bench.reports.figures import run_main
+    main = importlib.import_module(f"cuco_bench.reports.{module}").main
+    assert run_main(main, [a.format(p=tmp_path) for a in argv]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"cuco_bench.reports.{module}: error: ") and says in lines[0], err
+    assert not (tmp_path / "o").exists()
