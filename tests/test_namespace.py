@@ -29,6 +29,19 @@ def test_the_plugins_and_reports_install_under_the_namespace(tmp_path):
     assert p.stdout.strip() == "[]"  # no top-level module of those names to collide with a user's
 
 
+def test_the_built_in_worlds_load_outside_the_checkout(tmp_path):
+    """load_map's default package is cuco_bench.tasks (it was "tasks", which only a checkout's folder
+    provides: `cuco-bench bench sim` failed outside it with "No module named 'tasks'")."""
+    p = fresh("from cuco_bench.sim.maps import load_map, world_path\n"
+              "m = load_map('Walker-v0')\n"
+              "print(sorted(m)[:3], str(world_path('Walker-v0')).endswith('worlds/Walker-v0.json'))\n", tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip().endswith("True"), p.stdout
+    r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--seconds", "0.05", "--case", "walker_W3"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "walker_W3" in r.stdout, r.stdout + r.stderr
+
+
 def test_the_readme_gymnasium_examples_run_as_written(tmp_path):
     blocks = [b for b in re.findall(r"```python\n(.*?)```", README.read_text(), re.S) if "gymnasium.make" in b]
     assert blocks, "the README shows gymnasium.make"

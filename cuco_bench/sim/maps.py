@@ -17,7 +17,7 @@ from .world import KIND_ROBOT, Placement, World, build_world
 _CHARS = {".": EMPTY, "#": FIXED, "S": SOFT, "R": RIGID}
 
 
-def world_path(name: str, module: str = "tasks", file: str = ""):
+def world_path(name: str, module: str = "cuco_bench.tasks", file: str = ""):
     """Where a task's world lives: ``file`` (default ``worlds/<name>.json``) resolved against the package
     of ``module``, the module that defines the task (so a third-party task brings its own world)."""
     mod = importlib.import_module(module)
@@ -27,7 +27,7 @@ def world_path(name: str, module: str = "tasks", file: str = ""):
 
 
 @lru_cache(maxsize=None)
-def load_map(name: str, module: str = "tasks", file: str = "") -> dict:
+def load_map(name: str, module: str = "cuco_bench.tasks", file: str = "") -> dict:
     """The JSON map of a world, e.g. ``load_map("Walker-v0")`` (a built-in one); a task's own is found
     beside its module (:func:`world_path`)."""
     path = world_path(name, module, file)
