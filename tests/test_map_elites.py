@@ -94,3 +94,14 @@ def test_a_step_state_round_trip_and_the_archive_figure(tmp_path):
     assert runner.test_controller("climber", body, ctrl) == [a.best_elite()["objective"]] * 5
     png = archive_figure(a, tmp_path / "archive.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_figure_command_says_a_bad_run_directory_in_one_line_and_keeps_a_bugs_traceback(tmp_path, capsys,
+                                                                                            monkeypatch):
+    from map_elites import figure
+    assert figure.main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("map-elites-figure: error:") and "not a run directory" in err and "\n" not in err
+    monkeypatch.setattr(figure, "algorithm_of_run", lambda run_dir: (_ for _ in ()).throw(ValueError("boom")))
+    with pytest.raises(ValueError, match="boom"):
+        figure.main([str(tmp_path)])

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cuco_bench.errors import UserError
+
 FORMAT = "cuco-bench-map-elites-sine/1"
 
 
@@ -83,7 +85,7 @@ class SineController:
         from cuco_bench.rl.controller import read_torch_file
         data = read_torch_file(path)
         if not isinstance(data, dict) or data.get("format") != FORMAT:
-            raise ValueError(f"{str(path)!r} is not a map-elites sine controller file")
+            raise UserError(f"{str(path)!r} is not a map-elites sine controller file")
         return cls(data["amplitude"], data["phase"], data["period"], body=data.get("body"), task=data.get("task", ""))
 
 

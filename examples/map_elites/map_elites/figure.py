@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from cuco_bench.errors import UserError
+
 
 def archive_figure(algo, path, title: str = "") -> Path:
     """Write the heat map of ``algo``'s archive (a :class:`~map_elites.MapElites`) to ``path`` (PNG),
@@ -53,14 +55,14 @@ def algorithm_of_run(run_dir):
     from cuco_bench.store import RunDir
     rd = RunDir(Path(run_dir))
     if not rd.config_path.is_file():
-        raise ValueError(f"{str(run_dir)!r} is not a run directory (no config.json)")
+        raise UserError(f"{str(run_dir)!r} is not a run directory (no config.json)")
     config = json.loads(rd.config_path.read_text())
     cls = resolve_algorithm(config["algo"])
     if not hasattr(cls, "archive_stats"):
-        raise ValueError(f"{str(run_dir)!r} is a run of {config['algo']}, not of map-elites")
+        raise UserError(f"{str(run_dir)!r} is a run of {config['algo']}, not of map-elites")
     payload = rd.load_latest_checkpoint()
     if payload is None:
-        raise ValueError(f"{str(run_dir)!r} has no readable checkpoint")
+        raise UserError(f"{str(run_dir)!r} has no readable checkpoint")
     cfg = cls.Config.from_dict(config["algo_config"])
     algo = cls(config["task"], cfg, config["seed"], Context(config["task"], config["budget"], config["scale"]))
     algo.load_state_dict(payload["algo"])
@@ -75,7 +77,7 @@ def main(argv=None) -> int:
     try:
         algo = algorithm_of_run(args.run_dir)
         out = archive_figure(algo, args.out or Path(args.run_dir) / "archive.png")
-    except ValueError as exc:
+    except UserError as exc:  # a bad run directory: one line; anything else keeps its traceback
         print(f"map-elites-figure: error: {exc}", file=sys.stderr)
         return 2
     print(out)
