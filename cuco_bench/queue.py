@@ -19,8 +19,9 @@ its own ``cuco-bench run ... --resume --jobs 1 --workers 1`` process; ``cuco-ben
 The rules (:func:`runnable`): an entry is *done* when its run is finished, or, with ``stop-after=N``,
 when its run has N progress rows; among the entries not done, those whose run has started (progress
 rows) go first, unless their line says ``order=file``, then the others in file order; of two entries
-naming one run, the later waits for the earlier; a run another process holds (its ``.lock``) waits too. The scheduler re-reads the file whenever
-a slot is free, so an edited queue takes effect without a restart.
+naming one run, the later waits for the earlier; a run another process holds (its ``.lock``) waits
+too. The scheduler re-reads the file whenever a slot is free, so an edited queue takes effect without
+a restart.
 """
 
 from __future__ import annotations
@@ -224,6 +225,12 @@ def lock_holder(path) -> str | None:
     return None if _lock_is_stale(holder) else holder
 
 
+def goes_first(entry: Entry, started: bool) -> bool:
+    """Whether the entry starts before the not-started ones: its run has started and its line does not
+    say ``order=file``."""
+    return started and not entry.file_order
+
+
 def runnable(entries: list[Entry], results, busy=(), skip=(), done=None) -> list[Entry]:
     """The entries that may start now, in the order to start them: not done, not in ``skip`` (idents),
     the first entry not done of its run (a later one naming the same run waits for it), its run neither
@@ -237,7 +244,7 @@ def runnable(entries: list[Entry], results, busy=(), skip=(), done=None) -> list
             continue
         first.setdefault(e.path(results), e)
     out = [e for p, e in first.items() if p not in busy and lock_holder(p) is None]
-    started = {e: not e.file_order and rows_done(e.path(results)) > 0 for e in out}
+    started = {e: goes_first(e, rows_done(e.path(results)) > 0) for e in out}
     return sorted(out, key=lambda e: (not started[e], entries.index(e)))
 
 
@@ -344,7 +351,7 @@ def totals(rows: list[dict], results, slots: int = 2) -> dict:
             per_run[p] = max(per_run.get(p, 0.0), r["left_h"])
     unknown -= set(per_run)
     order = sorted(per_run, key=lambda p: next(i for i, r in enumerate(rows) if r["entry"].path(results) == p))
-    order.sort(key=lambda p: not any(r["steps"] and not r["entry"].file_order  # started first, as runnable
+    order.sort(key=lambda p: not any(goes_first(r["entry"], r["steps"] > 0)  # as runnable orders them
                                      for r in rows if r["entry"].path(results) == p))
     free = [0.0] * max(1, int(slots))
     for p in order:
