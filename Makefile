@@ -29,7 +29,7 @@ comma := ,
 with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
+.PHONY: help install test test-fast bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session, in the
@@ -89,6 +89,9 @@ publish-table: install
 
 gallery: install  ## each method's best body per task at SCALE (of VARIANT's runs), with its score
 	$(PY) -m cuco_bench.reports.gallery --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG)
+
+before-after: install  ## issue 26's changed methods (BO, CuCo-NCU, CuCo-NAT) at SCALE: their corrected-v0 runs beside the corrected reruns, with the change, to OUT/before_after.md
+	$(PY) -m cuco_bench.reports.before_after --scale $(SCALE) --results $(RESULTS) --out $(OUT)
 
 clean:  ## remove caches (keeps .venv)
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -504,3 +504,22 @@ def test_load_progress_gives_the_best_score_over_the_whole_run(tmp_path):
     assert prog["best_score"].tolist()[1:] == [0.0354, 0.0064, 0.05]
     assert prog["best_score_run"].tolist()[1:] == [0.0354, 0.0354, 0.05]
     assert (d / "progress.csv").read_text() == text
+
+
+def test_before_after_sets_each_changed_cell_of_one_variant_beside_the_others(tmp_path):
+    """The rerun's table: a method's cell before (corrected-v0) and after (corrected), the change of the
+    means, an unfinished rerun counted but not averaged, the paper's cell; other methods left out."""
+    from cuco_bench.reports.before_after import main as before_after
+    fake_run(tmp_path, "walker", "bo+corrected-v0", 0, 1.0)
+    fake_run(tmp_path, "walker", "bo+corrected-v0", 1, 2.0)
+    fake_run(tmp_path, "walker", "bo+corrected", 0, 4.0)
+    fake_run(tmp_path, "walker", "bo+corrected", 1)             # still running
+    fake_run(tmp_path, "pusher", "cuco-nat+corrected-v0", 0, 0.5)
+    fake_run(tmp_path, "walker", "ga+corrected", 0, 9.0)        # not a changed method
+    out = tmp_path / "out"
+    assert before_after(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
+    md = (out / "before_after.md").read_text()
+    assert "| Walker | BO | 1.50 ± 0.50 (n=2) | 4.00 (n=1, 1 unfinished) | +2.50 | 9.38 ± 1.13 |" in md
+    assert "| Pusher | CuCo-NAT | 0.50 (n=1) | — | — | — |" in md
+    assert "GA" not in md.split("| task |")[1]
+    assert run_main(before_after, ["--scale", "smoke", "--results", str(tmp_path), "--methods", "bogus"]) == 2
