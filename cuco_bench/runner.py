@@ -26,6 +26,7 @@ from .errors import UserError
 from .registry import algorithm_name, resolve_algorithm, resolve_task, task_name
 from .scales import check_scale
 from .settings import same_record, split_overrides
+from . import provenance
 from .executors import Stopped, holding_stops, make_executor
 from .store import LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json, run_dir, run_identity
 
@@ -322,6 +323,10 @@ class LogFile(Reporter):
     def finish(self, run, summary):
         self.line(f"finished: final score {summary['final_score']:.4f}")
 
+    def warning(self, run, message):
+        self.key = self.key or run.job.key
+        self.line(f"warning: {message}")
+
 
 class Checkpoints(Reporter):
     """A checkpoint when ``interval`` seconds have passed since the last one, and at the end; for
@@ -505,6 +510,9 @@ class JobRun:
         self.emit("start", {"job": job.key, "scale": job.scale, "budget": self.budget, "spent": self.ctx.spent,
                             "units": self.ctx.ledger.units, "resumed_at": self.resumed_at,
                             "kept": self.ctx.replay.kept})
+        moved = provenance.record(rd.path, self.step, "start" if self.resumed_at is None else "resume")
+        if moved:
+            self.emit("warning", moved)
 
     def unit_info(self) -> dict:
         """What the ``unit`` hook of the reporters gets (see :meth:`Reporter.unit`)."""

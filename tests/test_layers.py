@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cuco_bench"
 
 # bottom to top; a new module goes into the lowest layer whose modules it may import
 LAYERS = [
-    ["errors", "store", "registry", "executors", "rl", "rl.device", "rl.gae", "rl.normalize", "rl.policy", "sim.constants",
+    ["errors", "store", "provenance", "registry", "executors", "rl", "rl.device", "rl.gae", "rl.normalize", "rl.policy", "sim.constants",
      "sim.body", "sim.observe"],
     ["sim", "sim.kernels", "sim.world", "sim.maps", "sim.batch", "sim.render"],  # the simulator
     ["scales", "bodies"],

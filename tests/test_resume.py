@@ -427,3 +427,30 @@ def test_a_run_killed_between_a_checkpoints_two_files_leaves_none_that_reads_as_
     monkeypatch.setattr(store, "atomic_write_bytes", real)
     problems = []
     assert rd.load_latest_checkpoint(warn=problems.append, required=True)["x"] == 1 and not problems
+
+
+def test_a_run_says_on_which_machine_each_part_ran_and_warns_when_it_moves(tmp_path, monkeypatch):
+    """machines.jsonl: a line per start and resume (the step it went on from, the CPU, the libraries);
+    a resume on another CPU or libraries than the last part's is a warning, in the log too."""
+    from cuco_bench import provenance
+    kw = small_job_kw(monkeypatch)
+    log = tmp_path / "run.log"
+    job = Job(results=str(tmp_path), stop_after=1, log=str(log), **kw)
+    assert run_job(job)["status"] == "paused at step 1"
+    lines = provenance.read(job.path)
+    here = provenance.environment()
+    assert [(x["event"], x["step"]) for x in lines] == [("start", 0)]
+    assert {k: lines[0][k] for k in here} == here and here["torch"] and here["cpu"]
+    # the last part ran elsewhere: the resume says so, and what changed
+    lines[0]["cpu"], lines[0]["numba"] = "Other CPU", "0.1"
+    (job.path / provenance.FILE).write_text(json.dumps(lines[0]) + "\n")
+    seen = Warnings()
+    assert run_job(Job(results=str(tmp_path), resume=True, log=str(log), **kw), reporters=[seen])["status"] == "finished"
+    assert len(seen.messages) == 1 and seen.messages[0].startswith("resumed on another machine or libraries")
+    lines = provenance.read(job.path)
+    assert [(x["event"], x["step"]) for x in lines] == [("start", 0), ("resume", 1)]
+    assert {k: lines[1][k] for k in here} == here
+    warning = next(line for line in log.read_text().splitlines() if "warning:" in line)
+    assert "cpu 'Other CPU' -> " in warning and "numba '0.1' -> " in warning and "from step 1 on" in warning
+    # the same machine again: a line, no warning
+    assert provenance.record(job.path, 2, "resume") is None and len(provenance.read(job.path)) == 3
