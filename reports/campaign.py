@@ -691,6 +691,61 @@ def departures_table(study: dict, results="<results>") -> str:
     return "\n".join(lines) + "\n"
 
 
+def ga_first_generation(path) -> tuple[list, bool]:
+    """A GA run's first generation, each robot's fitness in the order they were drawn, and whether the
+    generation is complete: its first progress row's ``scores``, or, while that generation still runs,
+    the trainings its latest mid-step checkpoint holds (read with ``weights_only=True``)."""
+    from cuco_bench.store import RunDir
+    path = Path(path)
+    if (path / "progress.csv").exists():
+        with open(path / "progress.csv") as f:
+            first = next(csv.DictReader(f), None)
+        if first is not None:
+            return _numbers(first.get("scores")), True
+    if not path.is_dir():
+        return [], False
+    payload = RunDir(path).load_latest_checkpoint(warn=lambda m: None)
+    maps = ((payload or {}).get("partial") or {}).get("maps") or []
+    return ([float(r["fitness"]) for r in maps[0][1]] if maps else []), False
+
+
+def ga_pairs(results, seed: int = 0, task: str = "pusher") -> dict:
+    """GA's first generation under both time-limit rules: the same seed draws the same robots and PPO
+    seeds, so robot i of ``ga`` (a cut is a terminal, the official) pairs with robot i of
+    ``ga+corrected`` (bootstrapped). {"official", "corrected": fitness lists, "complete": {...}}."""
+    root = Path(results) / "paper" / task
+    out = {"official": [], "corrected": [], "complete": {}}
+    for who, name in (("official", "ga"), ("corrected", "ga+corrected")):
+        out[who], out["complete"][who] = ga_first_generation(root / name / f"seed-{seed}")
+    return out
+
+
+def ga_pairs_table(pairs: dict, seed: int = 0) -> str:
+    """The pairs of :func:`ga_pairs` as a table, with the mean difference and its standard error."""
+    off, cor = pairs["official"], pairs["corrected"]
+    n = min(len(off), len(cor))
+    lines = ["", f"## GA's time-limit rule, robot by robot (Pusher seed {seed}, first generation)", "",
+             "The same seed draws the same 12 first robots and their PPO seeds in `ga` and `ga+corrected`, so "
+             "each robot is trained twice by EvoGym's PPO at paper scale (1001 updates), once with a time-limit "
+             "cut as a terminal (the official, `ga`) and once bootstrapped (`ga+corrected`). The two may have "
+             "run on different machines (`machines.jsonl` says where each part of a run ran; `ga+corrected` "
+             "ran before the file existed): retrained by the same code on another machine, its robot 0 "
+             "reached 8.635 against the 8.526 it had recorded, a measure of what a machine alone moves a "
+             "robot's fitness.", ""]
+    if not n:
+        state = "not started" if not off else f"{len(off)} trained"
+        return "\n".join(lines + [f"No pair yet (official: {state}; corrected: {len(cor)} trained)."]) + "\n"
+    lines += ["| robot | terminal (official) | bootstrap (corrected) | bootstrap − terminal |", "|---|---|---|---|"]
+    diffs = [cor[i] - off[i] for i in range(n)]
+    lines += [f"| {i} | {off[i]:.2f} | {cor[i]:.2f} | {diffs[i]:+.2f} |" for i in range(n)]
+    mean = statistics.mean(diffs)
+    se = statistics.stdev(diffs) / math.sqrt(n) if n > 1 else math.nan
+    lines += ["", f"{n} pairs{'' if pairs['complete'].get('official') else ' (the official generation still trains)'}: "
+              f"bootstrap − terminal {mean:+.2f} ± {_f(se)} (mean ± standard error), bootstrap higher in "
+              f"{sum(d > 0 for d in diffs)} of {n}; best robot: terminal {max(off[:n]):.2f}, bootstrap {max(cor[:n]):.2f}."]
+    return "\n".join(lines) + "\n"
+
+
 def draw_departures(study: dict, out):
     """A panel per task: our lines per seed (ours solid, all-official dashed), the official runs' range
     as a shaded band and their mean as a grey line."""
@@ -758,7 +813,7 @@ def main(argv=None) -> int:
     draw_cuco(of_method(runs, "cuco"), official, out)
     draw_ga(of_method(runs, "ga"), out)
     study = departures(results)
-    atomic_write_bytes(out / "departures.md", departures_table(study, results).encode())
+    atomic_write_bytes(out / "departures.md", (departures_table(study, results) + ga_pairs_table(ga_pairs(results))).encode())
     draw_departures(study, out)
     wrote = [out / "pusher.md", out / "pusher_best_so_far.png", out / "cuco_pusher_stages.png",
              out / "ga_pusher_generations.png", out / "departures.md", out / "departures.png"]

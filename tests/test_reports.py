@@ -523,3 +523,25 @@ def test_before_after_sets_each_changed_cell_of_one_variant_beside_the_others(tm
     assert "| Pusher | CuCo-NAT | 0.50 (n=1) | — | — | — |" in md
     assert "GA" not in md.split("| task |")[1]
     assert run_main(before_after, ["--scale", "smoke", "--results", str(tmp_path), "--methods", "bogus"]) == 2
+
+
+def test_ga_pairs_set_each_first_robot_trained_both_ways_side_by_side(tmp_path):
+    """departures.md's GA section: robot i of ga (a cut as a terminal) beside robot i of ga+corrected
+    (bootstrapped), from the first progress row's scores, or, while the official generation still
+    trains, from its mid-step checkpoint; the mean difference and how many are higher."""
+    from cuco_bench.reports.campaign import ga_pairs, ga_pairs_table
+    from cuco_bench.store import RunDir
+    cols = ["step", "env_steps", "scores", "generation"]
+    campaign_run(tmp_path, "ga+corrected", 0, cols, [[1, 100, "[8.5, 3.5, 4.0]", 0]])
+    assert "No pair yet (official: not started; corrected: 3 trained)." in ga_pairs_table(ga_pairs(tmp_path))
+    official = tmp_path / "paper" / "pusher" / "ga" / "seed-0"
+    official.mkdir(parents=True)
+    RunDir(official).save_checkpoint(0, {"step": 0, "partial": {"maps": [["key", [{"fitness": 8.0}, {"fitness": 4.0}]]]}})
+    md = ga_pairs_table(ga_pairs(tmp_path))
+    assert "| 0 | 8.00 | 8.50 | +0.50 |" in md and "| 1 | 4.00 | 3.50 | -0.50 |" in md and "| 2 |" not in md
+    assert "2 pairs (the official generation still trains): bootstrap − terminal +0.00 ± 0.50" in md
+    assert "bootstrap higher in 1 of 2; best robot: terminal 8.00, bootstrap 8.50." in md
+    # the generation done: its progress row decides
+    (official / "progress.csv").write_text('step,env_steps,scores\n1,100,"[8.0, 4.0, 5.0]"\n')
+    md = ga_pairs_table(ga_pairs(tmp_path))
+    assert "| 2 | 5.00 | 4.00 | -1.00 |" in md and "3 pairs: " in md
