@@ -361,6 +361,14 @@ def totals(rows: list[dict], results, slots: int = 2) -> dict:
             "wall_h": max(free) if per_run else 0.0, "slots": max(1, int(slots))}
 
 
+def algo_label(e: Entry) -> str:
+    """The status table's algo column: the algorithm, and what sets the entry's run apart from the plain
+    one: another scale, a results subfolder, settings (``cuco (small)``, ``cuco [study-tokens]
+    token_order=grid``)."""
+    return (e.algo + ("" if e.scale == DEFAULT_SCALE else f" ({e.scale})") + (f" [{e.subdir}]" if e.subdir else "")
+            + "".join(f" {k}={v}" for k, v in e.sets))
+
+
 def status_table(queue, slots: int = 2) -> str:
     """``cuco-bench queue status``: a row per entry and the totals."""
     queue = Path(queue)
@@ -374,7 +382,7 @@ def status_table(queue, slots: int = 2) -> str:
     for r in rows:
         pct = f"{r['env_steps']:,}/{r['budget']:,} ({100 * r['env_steps'] / r['budget']:.1f}%)" \
             if r["budget"] and r["steps"] else "-"
-        table.append([str(r["line"]), r["task"], r["algo"] + ("" if r["scale"] == DEFAULT_SCALE else f" ({r['scale']})"),
+        table.append([str(r["line"]), r["task"], algo_label(r["entry"]),
                       str(r["seed"]), str(r["stop_after"] or "-"), r["state"], str(r["steps"]), pct,
                       r["stage"] or "-", f"{r['wall_h']:.2f}" if r["steps"] else "-",
                       "?" if r["left_h"] is None else f"{r['left_h']:.1f}"])

@@ -410,3 +410,15 @@ def test_a_sigterm_to_the_process_group_stops_the_runs_saved(tmp_path):
     assert all(q.RunDir(p).checkpoints() for p in runs[:2]) and not runs[2].exists()
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pid, 0)  # nothing of the group outlives it
+
+
+def test_status_names_what_sets_an_entrys_run_apart(tmp_path):
+    """Two entries of one task, algorithm and seed kept apart by results= and settings are told apart
+    in the status table's algo column, as is another scale."""
+    queue = tmp_path / "queue"
+    queue.write_text("walker cuco 0 stop-after=300 results=study-tokens token_order=grid action_map=own_cell\n"
+                     "walker cuco 0 stop-after=300 results=study-time-limit time_limit=bootstrap\n"
+                     "walker ga 0 scale=small\n")
+    lines = q.status_table(queue).splitlines()
+    assert "cuco [study-tokens] token_order=grid action_map=own_cell" in lines[1]
+    assert "cuco [study-time-limit] time_limit=bootstrap" in lines[2] and "ga (small)" in lines[3]
