@@ -69,6 +69,13 @@ OURS, ALL_OFFICIAL = "cuco+corrected", "cuco"
 # (task, seed) whose "ours" is the study's own run: Pusher seed 0's main run began under an older code,
 # so the study runs its first 300 iterations anew; the others are the main runs' first 300 iterations
 STUDY_OURS = {("pusher", 0)}
+# the training score's window for the study's table: the mean over these iterations of each run's training
+# score (ours: the last 20 training episodes' mean return at each iteration; the official logs': the last 10)
+TRAIN_WINDOW = (251, 300)
+# one setting at a time (all-official with one correction), each in its own results folder under the
+# campaign's: label -> (folder, the settings it changes)
+SINGLE_SETTINGS = {"time limit only": ("study-time-limit", "time_limit=bootstrap"),
+                   "tokens and map only": ("study-tokens", "token_order=grid action_map=own_cell")}
 
 
 def official_runs(path=OFFICIAL) -> dict:
@@ -79,6 +86,32 @@ def official_runs(path=OFFICIAL) -> dict:
             out.setdefault(int(row["seed"]), {}).setdefault(int(row["stage_size"]), []).append(
                 (int(row["iteration"]), float(row["eval_score"]), int(row["episodes"])))
     return out
+
+
+def official_train_window(path, window=TRAIN_WINDOW, size: int = 3) -> dict:
+    """seed -> the mean of the official log's training score over ``window`` (inclusive) of stage ``size``."""
+    at: dict = {}
+    with open(path) as f:
+        for row in csv.DictReader(line for line in f if not line.startswith("#")):
+            if int(row["stage_size"]) == size and window[0] <= int(row["iteration"]) <= window[1]:
+                at.setdefault(int(row["seed"]), []).append(float(row["train_score"]))
+    return {seed: statistics.mean(v) for seed, v in sorted(at.items())}
+
+
+def train_window(run: dict | None, window=TRAIN_WINDOW, size: int = 3) -> float | None:
+    """The mean training score of a CuCo run over ``window`` of its stage ``size`` (None until it has
+    reached the window's end)."""
+    if run is None:
+        return None
+    first, scores = None, []
+    for r in run["rows"]:
+        if int(_num(r.get("size"))) != size:
+            continue
+        it = int(_num(r["iteration"]))
+        first = it - 1 if first is None else first
+        if window[0] <= it - first <= window[1] and not math.isnan(_num(r.get("train_score"))):
+            scores.append(_num(r["train_score"]))
+    return statistics.mean(scores) if len(scores) == window[1] - window[0] + 1 else None
 
 
 def _num(v):
@@ -619,12 +652,18 @@ def departures(results, tasks=DEPARTURE_TASKS, seeds=DEPARTURE_SEEDS, logs=None)
         per_seed = {}
         for seed in seeds:
             per_seed[seed] = {}
-            for who, path in departure_sources(results, task, seed).items():
+            sources = departure_sources(results, task, seed)
+            sources.update({label: Path(results) / folder / "paper" / task / ALL_OFFICIAL / f"seed-{seed}"
+                            for label, (folder, _) in SINGLE_SETTINGS.items()})
+            for who, path in sources.items():
                 run = read_run(path) if path.is_dir() else None
-                per_seed[seed][who] = {"path": path, "run": run, "evals": first_stage_evaluations(run)}
+                per_seed[seed][who] = {"path": path, "run": run, "evals": first_stage_evaluations(run),
+                                       "train": train_window(run)}
         bests = [max(v for it, v, _ in st[3] if it <= DEPARTURE_ITERATIONS) for st in official.values()
                  if any(it <= DEPARTURE_ITERATIONS for it, _, _ in st.get(3, []))]
+        train = official_train_window(logs[task]) if task in logs and Path(logs[task]).exists() else {}
         out[task] = {"official": official_range(official), "official_seeds": sorted(official),
+                     "official_train": train,
                      "official_bests": bests, "source": SOURCES.get(task, ""), "seeds": per_seed}
     return out
 
@@ -682,12 +721,44 @@ def departures_table(study: dict, results="<results>") -> str:
             mean = statistics.mean(per_official) if per_official else None
             lines.append(f"| {TASK_NAMES[task]} | {seed} | best so far (≤ {DEPARTURE_ITERATIONS}) | {_f(bests[0])} | "
                          f"{_f(bests[1])} | {span} | {_f(mean)} |")
+            tr = list(d["official_train"].values())
+            span = f"{min(tr):.2f} – {max(tr):.2f}" if tr else "—"
+            lines.append(f"| {TASK_NAMES[task]} | {seed} | training score, iterations {TRAIN_WINDOW[0]}–{TRAIN_WINDOW[1]} | "
+                         f"{_f(who['ours']['train'])} | {_f(who['all-official']['train'])} | {span} | "
+                         f"{_f(statistics.mean(tr) if tr else None)} |")
     lines += ["", "How far each of ours got:", ""]
     for task, d in study.items():
         for seed, who in d["seeds"].items():
             lines.append(f"- {TASK_NAMES[task]} seed {seed}: ours {_far(who['ours'])}; "
                          f"all-official {_far(who['all-official'])}")
-    lines += ["", "— : no evaluation there (not reached yet, or the run has not started)."]
+    lines += ["", "— : no evaluation there (not reached yet, or the run has not started). Training score: the mean "
+              "over those iterations of each iteration's training score (ours: the mean return of the last 20 "
+              "training episodes; the official logs': of the last 10), steadier than one deterministic evaluation."]
+    return "\n".join(lines) + "\n" + single_settings_table(study, results)
+
+
+def single_settings_table(study: dict, results="<results>") -> str:
+    """All-official with one correction at a time (:data:`SINGLE_SETTINGS`) beside all-official and
+    ours, for the (task, seed) pairs that have such a run; "" when none has."""
+    labels = list(SINGLE_SETTINGS)
+    pairs = [(t, s, who) for t, d in study.items() for s, who in d["seeds"].items()
+             if any(who[label]["run"] is not None for label in labels)]
+    if not pairs:
+        return ""
+    lines = ["", "## One setting at a time", "",
+             "All-official with one of our corrections: " + "; ".join(
+                 f"**{label}** (`{ALL_OFFICIAL}` with `{sets}`, {results}/{folder}/paper/<task>/{ALL_OFFICIAL}/seed-<n>)"
+                 for label, (folder, sets) in SINGLE_SETTINGS.items()) + ".", "",
+             "| task | seed | iteration | all-official | " + " | ".join(labels) + " | ours (corrected) |",
+             "|---|---|---|---|" + "---|" * len(labels) + "---|"]
+    for task, seed, who in pairs:
+        order = ["all-official", *labels, "ours"]
+        for it in range(DEPARTURE_EVERY, DEPARTURE_ITERATIONS + 1, DEPARTURE_EVERY):
+            lines.append(f"| {TASK_NAMES[task]} | {seed} | {it} | " + " | ".join(_f(who[k]["evals"].get(it)) for k in order) + " |")
+        lines.append(f"| {TASK_NAMES[task]} | {seed} | training score, iterations {TRAIN_WINDOW[0]}–{TRAIN_WINDOW[1]} | "
+                     + " | ".join(_f(who[k]["train"]) for k in order) + " |")
+    lines += ["", "How far each got: " + "; ".join(f"{TASK_NAMES[t]} seed {s} {label}: {_far(who[label])}"
+                                                for t, s, who in pairs for label in labels) + "."]
     return "\n".join(lines) + "\n"
 
 

@@ -408,6 +408,40 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
     assert "The departure study's own runs" in (tmp_path / "out" / "pusher.md").read_text()
 
 
+def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(tmp_path, monkeypatch):
+    """The training score's mean over iterations 251-300 (ours, all-official, the official logs'), and
+    all-official with one correction each (results=study-time-limit, study-tokens) in a table of their own,
+    only where such a run exists."""
+    import cuco_bench.reports.campaign as campaign
+
+    cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "train_score"]
+
+    def cuco(evals, train, last=300):
+        return [[i, 8192 * i, 1, 3, i, evals.get(i, ""), train] for i in range(1, last + 1)]
+
+    campaign_run(tmp_path, "cuco+corrected", 0, cols, cuco({300: 4.5}, 2.0), task="walker")
+    campaign_run(tmp_path, "cuco", 0, cols, cuco({300: 3.0}, 1.0), task="walker")
+    campaign_run(tmp_path / "study-tokens", "cuco", 0, cols, cuco({300: 4.0}, 1.5), task="walker")
+    campaign_run(tmp_path / "study-time-limit", "cuco", 0, cols, cuco({100: 0.5}, 1.0, last=120), task="walker")
+    logs = tmp_path / "official.csv"
+    logs.write_text("seed,stage_size,iteration,env_steps,episodes,eval_score,train_score\n"
+                    "101,3,250,1,1,1.0,9.0\n101,3,260,1,1,1.0,2.0\n101,3,300,1,1,1.0,4.0\n103,3,300,1,1,1.0,5.0\n"
+                    "103,5,280,1,1,1.0,70.0\n")
+    monkeypatch.setitem(campaign.OFFICIAL_LOGS, "walker", logs)
+    table = campaign.departures_table(campaign.departures(tmp_path), tmp_path)
+    assert "| Walker | 0 | training score, iterations 251–300 | 2.00 | 1.00 | 3.00 – 5.00 | 4.00 |" in table
+    assert "| Pusher | 0 | training score, iterations 251–300 | — | — | " in table   # no run of ours there
+    head, single = table.split("## One setting at a time")
+    assert "| task | seed | iteration | all-official | time limit only | tokens and map only | ours (corrected) |" in single
+    assert "| Walker | 0 | 300 | 3.00 | — | 4.00 | 4.50 |" in single and "| Walker | 0 | 100 | — | 0.50 | — | — |" in single
+    assert "| Walker | 0 | training score, iterations 251–300 | 1.00 | — | 1.50 | 2.00 |" in single   # not at 300 yet: —
+    assert "Pusher" not in single.split("How far")[0]
+    # no single-setting run at all: no such table
+    import shutil
+    shutil.rmtree(tmp_path / "study-tokens"), shutil.rmtree(tmp_path / "study-time-limit")
+    assert "One setting at a time" not in campaign.departures_table(campaign.departures(tmp_path), tmp_path)
+
+
 def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
     """A finished run whose config.json is the runner's own (``job_config``), made with ``overrides``
     (--set) and without the settings in ``drop`` (a config.json written before they existed)."""
