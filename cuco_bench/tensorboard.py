@@ -34,7 +34,7 @@ HISTOGRAM_BUCKETS = 30
 
 # tag groups of the known columns (TensorBoard groups tags by what comes before the first "/")
 GROUPS = {
-    "score": ("train_score", "eval_score", "best_score", "design_success"),
+    "score": ("train_score", "eval_score", "best_score", "design_success", "empty_cell_designs"),
     "ppo": ("entropy", "approx_kl"),
     "time": ("wall_time", "steps_per_s", "rollout_s", "update_s"),
 }

@@ -43,6 +43,24 @@ def test_invalid_design_ends_the_episode_with_zero_reward():
     assert obs["act_mask"][1].sum() == 9 and env.t[1] == 10
 
 
+def test_the_env_counts_the_built_designs_with_an_empty_cell():
+    """designs_with_empty: the bodies for which the official token order and action map differ from
+    ours (progress column empty_cell_designs); a checkpoint from before the counter loads as 0."""
+    env = DesignControlEnv("walker", 2, 3)
+    env.reset()
+    acts = np.full((2, 9), 3.0)
+    acts[1, 0] = 0.0                       # env 1 leaves its corner empty
+    for _ in range(10):
+        env.step(acts)
+    assert env.designs_done == 2 and env.designs_with_empty == 1
+    assert (env.batch.bodies[1] == 0).sum() == 1 and (env.batch.bodies[0] == 3).all()
+    old = env.state_dict()
+    del old["designs_with_empty"]
+    again = DesignControlEnv("walker", 2, 3)
+    again.load_state_dict(old)
+    assert again.designs_with_empty == 0 and again.designs_done == 2
+
+
 def test_inheritance_centres_the_design():
     d = np.array([[3, 3], [4, 0]])
     g = centre(d, 5)

@@ -377,9 +377,10 @@ class CuCo(Algorithm):
 
     # ------------------------------------------------------------------ the runner's step
     def step(self):
-        done0, failed0 = self.env.designs_done, self.env.designs_failed
+        done0, failed0, empty0 = self.env.designs_done, self.env.designs_failed, self.env.designs_with_empty
         stats = self.ppo.iteration()
         done, failed = self.env.designs_done - done0, self.env.designs_failed - failed0
+        with_empty = self.env.designs_with_empty - empty0
         self.iter_in_stage += 1
         self.iteration += 1
         size = self.stages[self.stage]
@@ -387,6 +388,8 @@ class CuCo(Algorithm):
         rec = {"stage": self.stage + 1, "size": size, "iteration": self.iteration,
                "train_score": float(np.mean(recent)) if recent else float("nan"),
                "design_success": done / (done + failed) if done + failed else float("nan"),
+               # the share of this iteration's built designs with an empty cell
+               "empty_cell_designs": with_empty / done if done else float("nan"),
                "eval_score": float("nan"),
                "rollout_s": self.ppo.timings.env + self.ppo.timings.policy + self.ppo.timings.other,
                "update_s": self.ppo.timings.update, "entropy": stats["entropy"], "approx_kl": stats["approx_kl"]}

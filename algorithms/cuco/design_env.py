@@ -136,6 +136,9 @@ class DesignControlEnv(VectorEnv):
         self.env_steps = 0
         self.designs_done = 0      # episodes that reached control
         self.designs_failed = 0    # episodes whose design became invalid
+        # designs built with an empty cell: the only bodies for which the official token order and action
+        # map differ from the grid order and own-cell map (docs/validation.md, the departure study)
+        self.designs_with_empty = 0
 
     # ------------------------------------------------------------------ observations
     def _observations(self):
@@ -195,6 +198,7 @@ class DesignControlEnv(VectorEnv):
         for i in built:  # the design is complete: build its world, control starts now
             self.batch.set_body(i, self.grids[i])
             self.designs_done += 1
+            self.designs_with_empty += int((self.grids[i] == 0).any())
         trunc = (self.t >= self.max_steps) & ~term
         obs = self._observations()
         info = {"unstable": unstable, "design": design}
@@ -213,10 +217,12 @@ class DesignControlEnv(VectorEnv):
         """Where every episode stands (grids, steps, the worlds' bodies and simulator state) and the
         design counters: a rebuilt env continues bit-identically after :meth:`load_state_dict`."""
         return {"grids": self.grids.copy(), "t": self.t.copy(), "designs_done": self.designs_done,
-                "designs_failed": self.designs_failed, "batch": self.batch.state_dict()}
+                "designs_failed": self.designs_failed, "designs_with_empty": self.designs_with_empty,
+                "batch": self.batch.state_dict()}
 
     def load_state_dict(self, d: dict) -> None:
         self.grids[...] = np.asarray(d["grids"], dtype=np.int64)
         self.t[...] = np.asarray(d["t"], dtype=np.int64)
         self.designs_done, self.designs_failed = int(d["designs_done"]), int(d["designs_failed"])
+        self.designs_with_empty = int(d.get("designs_with_empty", 0))  # (not in checkpoints before 2026-12-18)
         self.batch.load_state_dict(d["batch"])
