@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 
 from cuco_bench.errors import UserError
-from cuco_bench.store import atomic_write_bytes, load_runs
+from cuco_bench.store import load_runs
 
-from .figures import out_dir, report_parser, results_root, select_variant
+from .figures import out_dir, publish_md, report_parser, results_root, select_variant
 from .paper import ALGORITHM_NAMES, TABLE1, TASK_NAMES, TASKS, variant_label, variant_note
 from .table1 import aggregate
 
@@ -80,11 +80,7 @@ def main(argv=None) -> int:
     runs = load_runs(root)
     before, after = (select_variant(runs.copy(), v, str(root)) for v in (a.before, a.after))
     md = render(compare(before, after, methods), a.scale, a.before, a.after)
-    out = out_dir(a) / "before_after.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(out, md.encode())
-    print(md)
-    print(f"wrote {out}")
+    publish_md(out_dir(a) / "before_after.md", md)
     return 0
 
 

@@ -160,5 +160,14 @@ def run_main(main, argv=None) -> int:
         return 2
 
 
+def publish_md(path, md: str) -> Path:
+    """A report's Markdown: written atomically to ``path``, and printed with where it went."""
+    from cuco_bench.store import atomic_write_bytes
+    atomic_write_bytes(Path(path), md.encode())
+    print(md)
+    print(f"wrote {path}")
+    return Path(path)
+
+
 def out_dir(args) -> Path:
     return Path(args.out or Path("reports") / "out" / args.scale)

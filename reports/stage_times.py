@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cuco_bench.store import atomic_write_bytes, load_progress
+from cuco_bench.store import load_progress
 
-from .figures import out_dir, read_results, report_parser
+from .figures import out_dir, publish_md, read_results, report_parser
 from .paper import variant_caption
 
 
@@ -50,10 +50,7 @@ def main(argv=None) -> int:
     progress = read_results(a, load_progress)
     md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
           f"{variant_caption(a.variant)}\n\n" + table(progress))
-    out = out_dir(a) / "cuco_stage_times.md"
-    atomic_write_bytes(out, md.encode())
-    print(md)
-    print(f"wrote {out}")
+    publish_md(out_dir(a) / "cuco_stage_times.md", md)
     return 0
 
 
