@@ -103,14 +103,8 @@ def train_window(run: dict | None, window=TRAIN_WINDOW, size: int = 3) -> float 
     reached the window's end)."""
     if run is None:
         return None
-    first, scores = None, []
-    for r in run["rows"]:
-        if int(_num(r.get("size"))) != size:
-            continue
-        it = int(_num(r["iteration"]))
-        first = it - 1 if first is None else first
-        if window[0] <= it - first <= window[1] and not math.isnan(_num(r.get("train_score"))):
-            scores.append(_num(r["train_score"]))
+    scores = [_num(r.get("train_score")) for s, it, r in _stage_rows(run)
+              if s == size and window[0] <= it <= window[1] and not math.isnan(_num(r.get("train_score")))]
     return statistics.mean(scores) if len(scores) == window[1] - window[0] + 1 else None
 
 
@@ -265,14 +259,21 @@ def running_text(run: dict) -> str:
     return f"{_state(run)} ({text})" if text else _state(run)
 
 
-def _evaluations(run: dict):
-    """(stage size, iteration within the stage, eval score, row) of each evaluation of a CuCo run."""
+def _stage_rows(run: dict):
+    """(stage size, iteration within the stage, row) of each progress row of a CuCo run."""
     first: dict = {}
     for r in run["rows"]:
-        size, it, score = int(_num(r["size"])), int(_num(r["iteration"])), _num(r.get("eval_score"))
+        size, it = int(_num(r["size"])), int(_num(r["iteration"]))
         first.setdefault(size, it - 1)
+        yield size, it - first[size], r
+
+
+def _evaluations(run: dict):
+    """(stage size, iteration within the stage, eval score, row) of each evaluation of a CuCo run."""
+    for size, it, r in _stage_rows(run):
+        score = _num(r.get("eval_score"))
         if not math.isnan(score):
-            yield size, it - first[size], score, r
+            yield size, it, score, r
 
 
 def cuco_stages(run: dict) -> dict:
@@ -767,15 +768,13 @@ def ga_first_generation(path) -> tuple[list, bool]:
     generation is complete: its first progress row's ``scores``, or, while that generation still runs,
     the trainings its latest mid-step checkpoint holds (read with ``weights_only=True``)."""
     from cuco_bench.store import RunDir
-    path = Path(path)
-    if (path / "progress.csv").exists():
-        with open(path / "progress.csv") as f:
-            first = next(csv.DictReader(f), None)
-        if first is not None:
-            return _numbers(first.get("scores")), True
-    if not path.is_dir():
+    rd = RunDir(path)
+    rows = rd.read_progress()
+    if rows:
+        return _numbers(rows[0].get("scores")), True
+    if not rd.path.is_dir():
         return [], False
-    payload = RunDir(path).load_latest_checkpoint(warn=lambda m: None)
+    payload = rd.load_latest_checkpoint(warn=lambda m: None)
     maps = ((payload or {}).get("partial") or {}).get("maps") or []
     return ([float(r["fitness"]) for r in maps[0][1]] if maps else []), False
 
@@ -799,10 +798,10 @@ def ga_pairs_table(pairs: dict, seed: int = 0) -> str:
              "The same seed draws the same 12 first robots and their PPO seeds in `ga` and `ga+corrected`, so "
              "each robot is trained twice by EvoGym's PPO at paper scale (1001 updates), once with a time-limit "
              "cut as a terminal (the official, `ga`) and once bootstrapped (`ga+corrected`). The two may have "
-             "run on different machines (`machines.jsonl` says where each part of a run ran; `ga+corrected` "
-             "ran before the file existed): retrained by the same code on another machine, its robot 0 "
-             "reached 8.635 against the 8.526 it had recorded, a measure of what a machine alone moves a "
-             "robot's fitness.", ""]
+             "run on different machines (`machines.jsonl` says where each part of a run ran)"
+             + (": `ga+corrected` seed 0 ran before the file existed, and its robot 0, retrained by the same "
+                "code on another machine, reached 8.635 against the 8.526 it had recorded, a measure of what a "
+                "machine alone moves a robot's fitness." if seed == 0 else "."), ""]
     if not n:
         state = "not started" if not off else f"{len(off)} trained"
         return "\n".join(lines + [f"No pair yet (official: {state}; corrected: {len(cor)} trained)."]) + "\n"
