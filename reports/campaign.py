@@ -716,7 +716,8 @@ def departures_table(study: dict, results="<results>") -> str:
                 span = "—" if lo is None else f"{lo:.2f} – {hi:.2f}"
                 lines.append(f"| {TASK_NAMES[task]} | {seed} | {it} | {_f(ours.get(it))} | {_f(plain.get(it))} | "
                              f"{span} | {_f(mean)} |")
-            bests = [max(v.values()) if v else None for v in (ours, plain)]
+            # a best so far only once the run has reached the window's end: a running one's would read as final
+            bests = [max(v.values()) if v and max(v) >= DEPARTURE_ITERATIONS else None for v in (ours, plain)]
             per_official = d["official_bests"]
             span = f"{min(per_official):.2f} – {max(per_official):.2f}" if per_official else "—"
             mean = statistics.mean(per_official) if per_official else None

@@ -399,6 +399,7 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
                  "| Pusher | 1 | 50 | 0.75 | — | 1.00 – 3.00 | 2.00 |",
                  "| Pusher | 1 | 300 | 2.00 | — | 4.00 – 6.00 | 5.00 |",
                  "| Pusher | 1 | best so far (≤ 300) | 2.00 | — | 4.00 – 6.00 | 5.00 |",
+                 "| Pusher | 0 | best so far (≤ 300) | 2.50 | — | 4.00 – 6.00 | 5.00 |",   # all-official: at 120
                  "| Walker | 0 | 50 | — | — |",
                  f"Pusher seed 0: ours {tmp_path / 'study' / 'paper' / 'pusher' / 'cuco+corrected' / 'seed-0'}",
                  f"Pusher seed 1: ours {tmp_path / 'paper' / 'pusher' / 'cuco+corrected' / 'seed-1'}"]:
