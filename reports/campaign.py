@@ -728,6 +728,7 @@ def departures_table(study: dict, results="<results>") -> str:
             lines.append(f"| {TASK_NAMES[task]} | {seed} | training score, iterations {TRAIN_WINDOW[0]}–{TRAIN_WINDOW[1]} | "
                          f"{_f(who['ours']['train'])} | {_f(who['all-official']['train'])} | {span} | "
                          f"{_f(statistics.mean(tr) if tr else None)} |")
+    lines += pair_summary(study)
     lines += ["", "How far each of ours got:", ""]
     for task, d in study.items():
         for seed, who in d["seeds"].items():
@@ -737,6 +738,34 @@ def departures_table(study: dict, results="<results>") -> str:
               "over those iterations of each iteration's training score (ours: the mean return of the last 20 "
               "training episodes; the official logs': of the last 10), steadier than one deterministic evaluation."]
     return "\n".join(lines) + "\n" + single_settings_table(study, results)
+
+
+def _paired(diffs: list, higher: str) -> str:
+    """Paired differences' mean ± standard error and in how many ``higher`` is above, as the reports say it."""
+    n = len(diffs)
+    se = statistics.stdev(diffs) / math.sqrt(n) if n > 1 else math.nan
+    return (f"{statistics.mean(diffs):+.2f} ± {_f(se)} (mean ± standard error), {higher} higher in "
+            f"{sum(d > 0 for d in diffs)} of {n}")
+
+
+def pair_summary(study: dict) -> list[str]:
+    """Ours − all-official over the (task, seed) pairs where both have reached iteration
+    :data:`DEPARTURE_ITERATIONS`: at that evaluation, best so far, and training score."""
+    done = [who for d in study.values() for who in d["seeds"].values()
+            if all(who[k]["evals"] and max(who[k]["evals"]) >= DEPARTURE_ITERATIONS for k in ("ours", "all-official"))]
+    if not done:
+        return []
+    it = DEPARTURE_ITERATIONS
+    measures = {f"evaluation at {it}": lambda e: e["evals"][it], f"best so far (≤ {it})": lambda e: max(e["evals"].values()),
+                f"training score, iterations {TRAIN_WINDOW[0]}–{TRAIN_WINDOW[1]}": lambda e: e["train"]}
+    lines = ["", f"Ours − all-official over the {len(done)} (task, seed) pairs that have both reached iteration {it} "
+             "(the standard error over the pairs):", ""]
+    for name, get in measures.items():
+        diffs = [get(w["ours"]) - get(w["all-official"]) for w in done
+                 if get(w["ours"]) is not None and get(w["all-official"]) is not None]
+        if diffs:
+            lines.append(f"- {name}: {_paired(diffs, 'ours')}")
+    return lines
 
 
 def single_settings_table(study: dict, results="<results>") -> str:
@@ -809,11 +838,9 @@ def ga_pairs_table(pairs: dict, seed: int = 0) -> str:
     lines += ["| robot | terminal (official) | bootstrap (corrected) | bootstrap − terminal |", "|---|---|---|---|"]
     diffs = [cor[i] - off[i] for i in range(n)]
     lines += [f"| {i} | {off[i]:.2f} | {cor[i]:.2f} | {diffs[i]:+.2f} |" for i in range(n)]
-    mean = statistics.mean(diffs)
-    se = statistics.stdev(diffs) / math.sqrt(n) if n > 1 else math.nan
     lines += ["", f"{n} pairs{'' if pairs['complete'].get('official') else ' (the official generation still trains)'}: "
-              f"bootstrap − terminal {mean:+.2f} ± {_f(se)} (mean ± standard error), bootstrap higher in "
-              f"{sum(d > 0 for d in diffs)} of {n}; best robot: terminal {max(off[:n]):.2f}, bootstrap {max(cor[:n]):.2f}."]
+              f"bootstrap − terminal {_paired(diffs, 'bootstrap')}; best robot: terminal "
+              f"{max(off[:n]):.2f}, bootstrap {max(cor[:n]):.2f}."]
     return "\n".join(lines) + "\n"
 
 

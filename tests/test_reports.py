@@ -424,6 +424,9 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     campaign_run(tmp_path, "cuco", 0, cols, cuco({300: 3.0}, 1.0), task="walker")
     campaign_run(tmp_path / "study-tokens", "cuco", 0, cols, cuco({300: 4.0}, 1.5), task="walker")
     campaign_run(tmp_path / "study-time-limit", "cuco", 0, cols, cuco({100: 0.5}, 1.0, last=120), task="walker")
+    campaign_run(tmp_path, "cuco+corrected", 1, cols, cuco({10: 3.0, 300: 2.0}, 1.5))      # Pusher seed 1's pair
+    campaign_run(tmp_path, "cuco", 1, cols, cuco({300: 2.5}, 1.0))
+    campaign_run(tmp_path, "cuco", 0, cols, cuco({100: 9.0}, 9.0, last=120))             # not at 300: no pair
     logs = tmp_path / "official.csv"
     logs.write_text("seed,stage_size,iteration,env_steps,episodes,eval_score,train_score\n"
                     "101,3,250,1,1,1.0,9.0\n101,3,260,1,1,1.0,2.0\n101,3,300,1,1,1.0,4.0\n103,3,300,1,1,1.0,5.0\n"
@@ -433,6 +436,11 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     assert "| Walker | 0 | training score, iterations 251–300 | 2.00 | 1.00 | 3.00 – 5.00 | 4.00 |" in table
     assert "| Pusher | 0 | training score, iterations 251–300 | — | — | " in table   # no run of ours there
     head, single = table.split("## One setting at a time")
+    # ours − all-official over the pairs that both reached 300 (Walker 0: +1.50, Pusher 1: -0.50)
+    assert "over the 2 (task, seed) pairs that have both reached iteration 300" in head
+    assert "- evaluation at 300: +0.50 ± 1.00 (mean ± standard error), ours higher in 1 of 2" in head
+    assert "- best so far (≤ 300): +1.00 ± 0.50 (mean ± standard error), ours higher in 2 of 2" in head
+    assert "- training score, iterations 251–300: +0.75 ± 0.25 (mean ± standard error), ours higher in 2 of 2" in head
     assert "| task | seed | iteration | all-official | time limit only | tokens and map only | ours (corrected) |" in single
     assert "| Walker | 0 | 300 | 3.00 | — | 4.00 | 4.50 |" in single and "| Walker | 0 | 100 | — | 0.50 | — | — |" in single
     assert "| Walker | 0 | training score, iterations 251–300 | 1.00 | — | 1.50 | 2.00 |" in single   # not at 300 yet: —
