@@ -673,6 +673,20 @@ def _f(x) -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
 
 
+def empty_cell_shares(run: dict | None, thirds: int = 3, size: int = 3) -> tuple[list, int]:
+    """The mean of a CuCo run's ``empty_cell_designs`` (the share of an iteration's built designs with an
+    empty cell: the bodies where the official token order and action map differ from ours) over each
+    third of the study's iterations of stage ``size`` (None where no row records it: the column dates
+    from 2026-12-18), and the number of iterations that record it."""
+    span = DEPARTURE_ITERATIONS // thirds
+    parts: list = [[] for _ in range(thirds)]
+    for s, it, r in _stage_rows(run) if run else ():
+        v = _num(r.get("empty_cell_designs"))
+        if s == size and 1 <= it <= DEPARTURE_ITERATIONS and not math.isnan(v):
+            parts[(it - 1) // span].append(v)
+    return [statistics.mean(p) if p else None for p in parts], sum(map(len, parts))
+
+
 def _far(entry: dict) -> str:
     run = entry["run"]
     if run is None:
@@ -680,9 +694,15 @@ def _far(entry: dict) -> str:
     evals = entry["evals"]
     last = max(evals) if evals else None
     n = len([r for r in run["rows"] if int(_num(r.get("size"))) == 3])
+    shares, recorded = empty_cell_shares(run)
+    span = DEPARTURE_ITERATIONS // len(shares)
+    empty = ("" if not recorded else
+             "; built designs with an empty cell: " + " / ".join(_f(v) for v in shares) + " over iterations "
+             + " / ".join(f"{i * span + 1}–{(i + 1) * span}" for i in range(len(shares)))
+             + f" (recorded at {recorded} iterations)")
     return (f"{min(n, DEPARTURE_ITERATIONS)} of its 3x3 stage's first {DEPARTURE_ITERATIONS} iterations"
             + (f", last evaluation at {last}" if last else ", no evaluation yet")
-            + ("" if run["summary"] or n >= DEPARTURE_ITERATIONS else f" ({_state(run)})"))
+            + ("" if run["summary"] or n >= DEPARTURE_ITERATIONS else f" ({_state(run)})") + empty)
 
 
 def departures_table(study: dict, results="<results>") -> str:

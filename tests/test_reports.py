@@ -588,3 +588,23 @@ def test_ga_pairs_set_each_first_robot_trained_both_ways_side_by_side(tmp_path):
     (official / "progress.csv").write_text('step,env_steps,scores\n1,100,"[8.0, 4.0, 5.0]"\n')
     md = ga_pairs_table(ga_pairs(tmp_path))
     assert "| 2 | 5.00 | 4.00 | -1.00 |" in md and "3 pairs: " in md
+
+
+def test_the_departure_study_says_how_many_built_designs_had_an_empty_cell(tmp_path):
+    """The share of built designs with an empty cell (where the official token order and map differ from
+    ours), per third of the 300 iterations, from the rows that record it (the column is newer than
+    some runs: a run that lacks it says nothing)."""
+    import cuco_bench.reports.campaign as campaign
+
+    cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "empty_cell_designs"]
+    rows = [[i, 8192 * i, 1, 3, i, 1.0 if i % 10 == 0 else "", "" if i <= 50 else (0.5 if i <= 100 else 0.0)]
+            for i in range(1, 251)]
+    campaign_run(tmp_path, "cuco+corrected", 0, cols, rows, task="walker")
+    campaign_run(tmp_path, "cuco", 0, cols[:-1], [r[:-1] for r in rows], task="walker")
+    run = campaign.read_run(tmp_path / "paper" / "walker" / "cuco+corrected" / "seed-0")
+    assert campaign.empty_cell_shares(run) == ([0.5, 0.0, 0.0], 200)
+    table = campaign.departures_table(campaign.departures(tmp_path, tasks=("walker",)), tmp_path)
+    ours, plain = table.split("- Walker seed 0: ours ")[1].split("\n")[0].split("; all-official ")
+    assert ("250 of its 3x3 stage's first 300 iterations, last evaluation at 250 (unfinished); built designs with "
+            "an empty cell: 0.50 / 0.00 / 0.00 over iterations 1–100 / 101–200 / 201–300 (recorded at 200 iterations)") in ours
+    assert "empty cell" not in plain
