@@ -65,6 +65,7 @@ DEPARTURE_TASKS = ("walker", "pusher")
 DEPARTURE_SEEDS = (0, 1)
 DEPARTURE_ITERATIONS = 300
 DEPARTURE_EVERY = 50  # the table's rows
+OFFICIAL_LOG_EVERY = 10  # the official fitness logs keep every 10th iteration (evaluation and training score)
 OURS, ALL_OFFICIAL = "cuco+corrected", "cuco"
 # (task, seed) whose "ours" is the study's own run: Pusher seed 0's main run began under an older code,
 # so the study runs its first 300 iterations anew; the others are the main runs' first 300 iterations
@@ -88,14 +89,41 @@ def official_runs(path=OFFICIAL) -> dict:
     return out
 
 
+def _official_train_scores(path, size: int = 3):
+    """(seed, iteration, training score) of each row of stage ``size`` in an official log."""
+    with open(path) as f:
+        for row in csv.DictReader(line for line in f if not line.startswith("#")):
+            if int(row["stage_size"]) == size:
+                yield int(row["seed"]), int(row["iteration"]), float(row["train_score"])
+
+
 def official_train_window(path, window=TRAIN_WINDOW, size: int = 3) -> dict:
     """seed -> the mean of the official log's training score over ``window`` (inclusive) of stage ``size``."""
     at: dict = {}
-    with open(path) as f:
-        for row in csv.DictReader(line for line in f if not line.startswith("#")):
-            if int(row["stage_size"]) == size and window[0] <= int(row["iteration"]) <= window[1]:
-                at.setdefault(int(row["seed"]), []).append(float(row["train_score"]))
+    for seed, it, score in _official_train_scores(path, size):
+        if window[0] <= it <= window[1]:
+            at.setdefault(seed, []).append(score)
     return {seed: statistics.mean(v) for seed, v in sorted(at.items())}
+
+
+def official_train_range(path, limit: int = DEPARTURE_ITERATIONS, size: int = 3) -> dict:
+    """iteration -> (min, max, mean) over the official seeds of the logged training score (every 10
+    iterations), iterations <= ``limit`` of stage ``size``."""
+    at: dict = {}
+    for _, it, score in _official_train_scores(path, size):
+        if it <= limit:
+            at.setdefault(it, []).append(score)
+    return {it: (min(v), max(v), statistics.mean(v)) for it, v in sorted(at.items())}
+
+
+def train_curve(run: dict | None, limit: int = DEPARTURE_ITERATIONS, every: int = OFFICIAL_LOG_EVERY,
+                size: int = 3) -> dict:
+    """iteration -> a CuCo run's training score at every ``every``-th iteration of stage ``size`` up to
+    ``limit``: the iterations the official logs keep."""
+    if run is None:
+        return {}
+    return {it: v for s, it, r in _stage_rows(run) if s == size and it <= limit and it % every == 0
+            and not math.isnan(v := _num(r.get("train_score")))}
 
 
 def train_window(run: dict | None, window=TRAIN_WINDOW, size: int = 3) -> float | None:
@@ -659,12 +687,13 @@ def departures(results, tasks=DEPARTURE_TASKS, seeds=DEPARTURE_SEEDS, logs=None)
             for who, path in sources.items():
                 run = read_run(path) if path.is_dir() else None
                 per_seed[seed][who] = {"path": path, "run": run, "evals": first_stage_evaluations(run),
-                                       "train": train_window(run)}
+                                       "train": train_window(run), "train_curve": train_curve(run)}
         bests = [max(v for it, v, _ in st[3] if it <= DEPARTURE_ITERATIONS) for st in official.values()
                  if any(it <= DEPARTURE_ITERATIONS for it, _, _ in st.get(3, []))]
-        train = official_train_window(logs[task]) if task in logs and Path(logs[task]).exists() else {}
+        have = task in logs and Path(logs[task]).exists()
+        train = official_train_window(logs[task]) if have else {}
         out[task] = {"official": official_range(official), "official_seeds": sorted(official),
-                     "official_train": train,
+                     "official_train": train, "official_train_curve": official_train_range(logs[task]) if have else {},
                      "official_bests": bests, "source": SOURCES.get(task, ""), "seeds": per_seed}
     return out
 
@@ -865,38 +894,41 @@ def ga_pairs_table(pairs: dict, seed: int = 0) -> str:
 
 
 def draw_departures(study: dict, out):
-    """A panel per task: our lines per seed (ours solid, all-official dashed), the official runs' range
-    as a shaded band and their mean as a grey line."""
+    """A column per task: the deterministic evaluation (top) and the training score (bottom, at the
+    iterations the official logs keep it), our lines per seed (ours solid, all-official dashed), the
+    official runs' range as a shaded band and their mean as a grey line."""
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
-    fig, axes = plt.subplots(1, len(study), figsize=(6.2 * len(study), 4.4), squeeze=False)
-    for ax, (task, d) in zip(axes[0], study.items()):
-        off = d["official"]
-        if off:
-            its = list(off)
-            ax.fill_between(its, [off[i][0] for i in its], [off[i][1] for i in its], color="0.8", alpha=0.7,
-                            label=f"official runs' logs: min–max ({len(d['official_seeds'])} seeds)")
-            ax.plot(its, [off[i][2] for i in its], color="0.45", lw=1.0, label="official runs' logs: mean")
-        drawn = False
-        for i, (seed, who) in enumerate(d["seeds"].items()):
-            for key, ls, what in (("ours", "-", f"ours ({OURS})"), ("all-official", "--", f"all-official ({ALL_OFFICIAL})")):
-                ev = who[key]["evals"]
-                if ev:
-                    drawn = True
-                    ax.plot(list(ev), list(ev.values()), color=_colour(i), ls=ls, lw=1.5, label=f"{what}, seed {seed}")
-        if not drawn:
-            ax.text(0.5, 0.5, "no run of ours yet", ha="center", va="center", transform=ax.transAxes)
-        ax.set_title(f"{TASK_NAMES[task]}, 3x3 stage")
-        ax.set_xlim(0, DEPARTURE_ITERATIONS)
-        ax.set_xlabel("iteration")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+    fig, axes = plt.subplots(2, len(study), figsize=(6.2 * len(study), 8.0), squeeze=False, sharex=True)
+    for col, (task, d) in enumerate(study.items()):
+        for ax, band, key in ((axes[0][col], d["official"], "evals"), (axes[1][col], d["official_train_curve"], "train_curve")):
+            if band:
+                its = list(band)
+                ax.fill_between(its, [band[i][0] for i in its], [band[i][1] for i in its], color="0.8", alpha=0.7,
+                                label=f"official runs' logs: min–max ({len(d['official_seeds'])} seeds)")
+                ax.plot(its, [band[i][2] for i in its], color="0.45", lw=1.0, label="official runs' logs: mean")
+            drawn = False
+            for i, (seed, who) in enumerate(d["seeds"].items()):
+                for name, ls, what in (("ours", "-", f"ours ({OURS})"), ("all-official", "--", f"all-official ({ALL_OFFICIAL})")):
+                    curve = who[name][key]
+                    if curve:
+                        drawn = True
+                        ax.plot(list(curve), list(curve.values()), color=_colour(i), ls=ls, lw=1.5, label=f"{what}, seed {seed}")
+            if not drawn:
+                ax.text(0.5, 0.5, "no run of ours yet", ha="center", va="center", transform=ax.transAxes)
+            ax.set_xlim(0, DEPARTURE_ITERATIONS)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper left")
+        axes[0][col].set_title(f"{TASK_NAMES[task]}, 3x3 stage")
+        axes[1][col].set_xlabel("iteration")
     axes[0][0].set_ylabel("deterministic evaluation")
+    axes[1][0].set_ylabel(f"training score (every {OFFICIAL_LOG_EVERY} iterations)")
     fig.suptitle(f"The departure study: CuCo's first {DEPARTURE_ITERATIONS} iterations, ours (corrected) against "
                  "all-official, beside the official runs", fontsize=10)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    fig.text(0.5, 0.005, f"{variant_note('corrected')}; {variant_note('official')}", ha="center", va="bottom",
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.text(0.5, 0.005, f"{variant_note('corrected')}; {variant_note('official')}\ntraining score: ours the mean "
+             "return of the last 20 training episodes, the official logs' of the last 10", ha="center", va="bottom",
              fontsize=7)
     return save_figure(fig, out, "departures")
 

@@ -432,8 +432,12 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
                     "101,3,250,1,1,1.0,9.0\n101,3,260,1,1,1.0,2.0\n101,3,300,1,1,1.0,4.0\n103,3,300,1,1,1.0,5.0\n"
                     "103,5,280,1,1,1.0,70.0\n")
     monkeypatch.setitem(campaign.OFFICIAL_LOGS, "walker", logs)
-    table = campaign.departures_table(campaign.departures(tmp_path), tmp_path)
+    study = campaign.departures(tmp_path)
+    table = campaign.departures_table(study, tmp_path)
     assert "| Walker | 0 | training score, iterations 251–300 | 2.00 | 1.00 | 3.00 – 5.00 | 4.00 |" in table
+    # the figure's training-score curves: ours at the iterations the official logs keep (every 10th)
+    assert study["walker"]["seeds"][0]["ours"]["train_curve"] == {it: 2.0 for it in range(10, 301, 10)}
+    assert study["walker"]["official_train_curve"] == {250: (9.0, 9.0, 9.0), 260: (2.0, 2.0, 2.0), 300: (4.0, 5.0, 4.5)}
     assert "| Pusher | 0 | training score, iterations 251–300 | — | — | " in table   # no run of ours there
     head, single = table.split("## One setting at a time")
     # ours − all-official over the pairs that both reached 300 (Walker 0: +1.50, Pusher 1: -0.50)
