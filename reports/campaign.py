@@ -743,7 +743,9 @@ def departures_table(study: dict, results="<results>") -> str:
              "of the 3x3 stage at paper scale (Table 2's settings): **ours** "
              f"(`{OURS}`, {variant_caption('corrected')}) against **all-official** (`{ALL_OFFICIAL}`, "
              f"{variant_caption('official')}), beside the official runs' logs: their min–max and mean over "
-             "the official seeds at each iteration. The same seed gives both of ours the same random draws.", "",
+             "the official seeds at each iteration (the official logs' iteration i is their evaluation after update "
+             "i + 1, their row 0 having 8,192 env steps, ours after update i: a one-update offset left as it is). "
+             "The same seed gives both of ours the same random draws.", "",
              "Where each comes from: "
              + "; ".join(f"{TASK_NAMES[t]} seed {s}: ours {departure_sources(results, t, s)['ours']}"
                          for t in study for s in study[t]["seeds"])
