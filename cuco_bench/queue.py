@@ -38,6 +38,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from statistics import median
 
 from .errors import UserError
 from .store import RunDir, _lock_is_stale, atomic_write_json, run_dir
@@ -250,22 +251,26 @@ def runnable(entries: list[Entry], results, busy=(), skip=(), done=None) -> list
 
 def remaining_core_hours(rows: list[dict], budget: float, stop_after: int = 0) -> float | None:
     """What is left of a run, in core-hours, measured on its own last :data:`RATE_ROWS` progress rows:
-    with ``stop_after`` N, (N - steps done) x their mean wall time per step; otherwise (budget - env
-    steps done) / their env steps per wall-second. None for a run with no rows (or no time measured)."""
+    with ``stop_after`` N, (N - steps done) x their median wall time per step; otherwise (budget - env
+    steps done) x their median wall time per env step. The median, not the mean: a row that spans a
+    pause (``make campaign-pause``, a stop and resume, a machine busy with a test) would otherwise count
+    its hours of waiting as the run's pace. None for a run with no rows (or no time measured)."""
     if not rows:
         return None
     wall = [0.0] + [float(r.get("wall_time") or 0.0) for r in rows]
     env = [0.0] + [float(r.get("env_steps") or 0.0) for r in rows]
     k = min(RATE_ROWS, len(rows))
-    dt = wall[-1] - wall[-1 - k]
+    dt = [wall[i] - wall[i - 1] for i in range(len(wall) - k, len(wall))]
+    de = [env[i] - env[i - 1] for i in range(len(env) - k, len(env))]
     if stop_after:
         left = max(0, stop_after - len(rows))
-        return 0.0 if left == 0 else (left * dt / k / 3600 if dt > 0 else None)
+        per_step = [t for t in dt if t > 0]
+        return 0.0 if left == 0 else (left * median(per_step) / 3600 if per_step else None)
     left = max(0.0, float(budget) - env[-1])
     if left == 0:
         return 0.0
-    rate = (env[-1] - env[-1 - k]) / dt if dt > 0 else 0.0
-    return left / rate / 3600 if rate > 0 else None
+    per_env = [t / e for t, e in zip(dt, de) if t > 0 and e > 0]
+    return left * median(per_env) / 3600 if per_env else None
 
 
 def run_budget(entry: Entry, results) -> int:

@@ -207,6 +207,14 @@ def test_remaining_core_hours_are_measured_on_the_runs_last_20_rows():
     assert remaining_core_hours([], budget=100_000) is None
 
 
+def test_a_paused_row_does_not_count_as_the_runs_pace():
+    rows = _rows(30)
+    for r in rows[25:]:  # row 26 spans a 2-hour pause (make campaign-pause, a stop and resume)
+        r["wall_time"] = str(float(r["wall_time"]) + 7200.0)
+    assert remaining_core_hours(rows, budget=100_000, stop_after=100) == pytest.approx(70 * 20 / 3600)
+    assert remaining_core_hours(rows, budget=100_000) == pytest.approx(70_000 / 50 / 3600)
+
+
 def test_status_shows_each_entry_and_the_total(tmp_path):
     queue = tmp_path / "queue"
     queue.write_text("walker cuco 0 stop-after=100\nwalker cuco 0\nwalker ga 0\nwalker ga 1\npusher ga 0\n")
