@@ -20,20 +20,34 @@ LIGHT_FILES = ("config.json", "progress.csv", "summary.json", "best_body.json")
 
 def export(results: Path, scale: str, out: Path, variant="") -> int:
     """Copy the light files of every run of ``variant`` ("" or "official": the plain names) under
-    ``results/<scale>`` to ``out/<scale>/...``; returns the runs copied."""
+    ``results/<scale>`` to ``out/<scale>/...``, replacing what was there: the published runs are the
+    ones the reports beside them were drawn from, so a run renamed or of another variant does not stay
+    behind. Returns the runs copied."""
     from .paper import normal_variant, split_method
     root = Path(results) / scale
+    dest_root = Path(out) / scale
+    new = dest_root.with_name(f".{scale}.new")
+    shutil.rmtree(new, ignore_errors=True)
     n = 0
     for cfg in sorted(root.glob("*/*/seed-*/config.json")):
         run = cfg.parent
         if split_method(run.parent.name)[1] != normal_variant(variant):
             continue
-        dest = Path(out) / scale / run.relative_to(root)
+        dest = new / run.relative_to(root)
         dest.mkdir(parents=True, exist_ok=True)
         for name in LIGHT_FILES:
             if (run / name).exists():
                 shutil.copy2(run / name, dest / name)
         n += 1
+    if n:  # swap the new copy in whole; with no runs, leave what was published
+        old = dest_root.with_name(f".{scale}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        if dest_root.exists():
+            dest_root.rename(old)
+        new.rename(dest_root)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        shutil.rmtree(new, ignore_errors=True)
     return n
 
 

@@ -192,6 +192,21 @@ def test_export_keeps_the_summaries_not_the_checkpoints(tmp_path):
     assert aggregate(load_runs(tmp_path / "pub" / "smoke"))["walker"]["ga"][:3] == (1.5, 0.0, 1)
 
 
+def test_export_replaces_what_was_published(tmp_path):
+    """The published runs are those the reports were drawn from: a run of another variant, or one
+    renamed since, does not stay behind; exporting nothing keeps what was published."""
+    from cuco_bench.reports.export import export
+    fake_run(tmp_path / "a", "walker", "ga", 0, 1.5)
+    fake_run(tmp_path / "b", "walker", "ga+corrected", 0, 2.5)
+    pub = tmp_path / "pub" / "smoke" / "walker"
+    assert export(tmp_path / "a", "smoke", tmp_path / "pub") == 1
+    assert export(tmp_path / "b", "smoke", tmp_path / "pub", "corrected") == 1
+    assert sorted(p.name for p in pub.iterdir()) == ["ga+corrected"]
+    assert export(tmp_path / "a", "smoke", tmp_path / "pub", "corrected") == 0
+    assert sorted(p.name for p in pub.iterdir()) == ["ga+corrected"]
+    assert sorted(p.name for p in (tmp_path / "pub").iterdir()) == ["smoke"]
+
+
 def test_the_campaign_report_reads_a_run_whose_first_step_is_unfinished(tmp_path):
     """A GA generation at paper scale is 12 robots: for a while its run has a header and no row. A run
     a live process holds is running; one the queue's stop-after paused says so; others are unfinished."""
