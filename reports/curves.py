@@ -56,7 +56,9 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
     ax.set_title(TASK_NAMES.get(task, task))
     ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
     ax.set_xlabel("env steps")
-    ax.set_ylabel("best score")
+    # a CuCo run's best_score is its stage's best: it starts anew, and may fall, at a stage change
+    ax.set_ylabel("best score (CuCo: best of its stage)" if any(m.startswith("cuco") for m in methods)
+                  else "best score")
     if ax.lines:
         ax.legend(fontsize=7)
     else:
