@@ -74,7 +74,8 @@ def test_the_committed_campaign_queue_is_valid():
     entries = parse_queue(REPO / "reports" / "campaign" / "queue")
     assert any(e.key == "pusher/cuco/seed-0" and e.stop_after == 300 for e in entries)
     assert any(e.algo == "cuco+corrected" for e in entries)
-    assert not any(e.algo == "bo" for e in entries)
+    # BO at the paper's budget entered the queue only once it was EvoGym's algorithm (issue 26)
+    assert {e.seed for e in entries if e.algo == "bo" and e.scale == "paper"} == {0, 1}
 
 
 @pytest.mark.parametrize("line, message", [
