@@ -374,6 +374,12 @@ class Checkpoints(Reporter):
         else:  # a copy: the algorithm's next step changes its state in place
             self.unsaved = (run.step, copy.deepcopy(run.checkpoint()))
 
+    def finish(self, run, summary):
+        # summary.json, the best body and its controller are what a finished run keeps: its checkpoints
+        # served only to resume it (a finished run is never resumed), so they go (a run killed before
+        # this line keeps them, harmlessly)
+        run.rd.clear_checkpoints()
+
     def stop(self, run):
         if self.unsaved is not None:
             step, payload = self.unsaved

@@ -370,10 +370,15 @@ class RunDir:
         return sorted(self.ckpt_dir.glob("ckpt-*.pt")) if self.ckpt_dir.exists() else []
 
     def clear_checkpoints(self) -> None:
-        """Delete every checkpoint and its checksum (a run started over)."""
+        """Delete every checkpoint and its checksum, and the checkpoint folder once empty (a run started
+        over, or finished)."""
         if self.ckpt_dir.exists():
             for path in [*self.ckpt_dir.glob("ckpt-*.pt"), *self.ckpt_dir.glob("ckpt-*.sha256")]:
                 path.unlink(missing_ok=True)
+            try:
+                self.ckpt_dir.rmdir()
+            except OSError:  # something else lives there: leave it
+                pass
 
     def load_latest_checkpoint(self, warn=print, run_id: str | None = None, required: bool = False):
         """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped).
