@@ -531,6 +531,25 @@ def test_the_committed_campaign_runs_are_of_their_scales_defaults():
     assert all(a.endswith("+corrected-v0") for a in unchecked)
 
 
+def test_the_committed_finished_campaign_runs_hold_what_reports_them():
+    """A committed campaign run that is finished holds its config, progress rows, summary, best body and
+    controller (at paper scale: most small runs were committed before the queue without their
+    controllers) and no checkpoint."""
+    from pathlib import Path
+    from cuco_bench.store import RunDir
+    root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
+    dirs = sorted(p.parent for p in root.rglob("config.json") if (p.parent / "progress.csv").exists())
+    assert len(dirs) > 100
+    for d in dirs:
+        rd = RunDir(d)
+        names = {p.name for p in d.iterdir()}
+        if rd.is_finished():
+            keeps_body = json.loads(rd.summary_path.read_text())["best_body"] is not None and "/paper/" in str(d)
+            assert {"config.json", "progress.csv", "summary.json"} <= names, d
+            assert not keeps_body or {"best_body.json", "best_controller.pt"} <= names, d
+            assert not rd.checkpoints(), f"{d} is finished but keeps its checkpoints"
+
+
 def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
     from cuco_bench.runner import Job, job_config
     from cuco_bench.reports.campaign import main as campaign_main, read_runs
