@@ -144,8 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
                          description="A row per entry of QUEUE in queue order: state (done, running, started, "
                                      "waiting, failed), steps, env steps of the budget, CuCo's stage, wall hours, "
                                      "and the core-hours left, at the median pace of the run's own last 20 progress "
-                                     "rows (a row spanning a pause does not count as its pace); then the total, "
-                                     "and the wall hours at --slots runs at once.")
+                                     "rows (a row spanning a pause does not count as its pace; marked + when "
+                                     "measured in a stage smaller than the task's largest, whose larger stages "
+                                     "ahead run slower: a lower bound); then the total, and the wall hours at "
+                                     "--slots runs at once.")
     qs.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
     qs.add_argument("--slots", type=int, default=2, help="runs at once, for the wall-time estimate (default 2)")
     qs.set_defaults(func=cmd_queue_status)

@@ -337,8 +337,27 @@ def status_rows(entries: list[Entry], results, state: dict | None = None) -> lis
                     "budget": budget, "stage": stage,
                     "wall_h": float(last.get("wall_time") or 0) / 3600 if rows else 0.0,
                     "left_h": 0.0 if done[e] else remaining_core_hours(rows, budget, e.stop_after),
+                    "lower_bound": not done[e] and not e.stop_after and _before_largest_stage(e.task, last),
                     "failure": failed.get(e.ident) if st == "failed" else None})
     return out
+
+
+def _before_largest_stage(task: str, row: dict) -> bool:
+    """Whether a curriculum run's latest row (its ``size`` column: CuCo's) is in a stage smaller than the
+    task's largest: its stages ahead run slower per step (more voxels to simulate and observe; CuCo's
+    Pusher 5x5 iterations took about 1.8 times its 3x3 ones), so an estimate at its current pace is low."""
+    try:
+        size = int(float(row.get("size") or 0))
+    except (TypeError, ValueError):
+        return False
+    if not size:
+        return False
+    from .registry import resolve_task
+    try:
+        largest = max(s[0] for s in resolve_task(task).curriculum)
+    except Exception:  # (a task that cannot be loaded here: its run's own error says why)
+        return False
+    return size < largest
 
 
 def totals(rows: list[dict], results, slots: int = 2) -> dict:
@@ -390,14 +409,18 @@ def status_table(queue, slots: int = 2) -> str:
         table.append([str(r["line"]), r["task"], algo_label(r["entry"]),
                       str(r["seed"]), str(r["stop_after"] or "-"), r["state"], str(r["steps"]), pct,
                       r["stage"] or "-", f"{r['wall_h']:.2f}" if r["steps"] else "-",
-                      "?" if r["left_h"] is None else f"{r['left_h']:.1f}"])
+                      "?" if r["left_h"] is None else f"{r['left_h']:.1f}" + ("+" if r["lower_bound"] else "")])
     width = [max(len(h), *(len(t[i]) for t in table)) if table else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, width)).rstrip()]
     lines += ["  ".join(c.ljust(w) for c, w in zip(t, width)).rstrip() for t in table]
     t = totals(rows, results, slots)
     not_est = f" (+{t['unknown']} not started, not estimated)" if t["unknown"] else ""
-    lines.append(f"remaining: {t['core_h']:.1f} core-hours over {t['runs']} run(s){not_est}; at {t['slots']} "
-                 f"slot(s) about {t['wall_h']:.1f} h of wall time")
+    low = any(r["lower_bound"] and r["left_h"] is not None and r["state"] not in ("done", "failed") for r in rows)
+    lines.append(f"remaining: {'at least ' if low else ''}{t['core_h']:.1f} core-hours over {t['runs']} run(s)"
+                 f"{not_est}; at {t['slots']} slot(s) about {t['wall_h']:.1f} h of wall time")
+    if low:
+        lines.append("+: at the pace of a stage smaller than the task's largest; the larger stages ahead run "
+                     "slower per step, so more")
     for r in rows:
         if r["failure"]:
             lines.append(f"line {r['line']} failed: {r['failure']}")

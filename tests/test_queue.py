@@ -239,7 +239,14 @@ def test_status_shows_each_entry_and_the_total(tmp_path):
     lines = text.splitlines()
     assert lines[0].split()[:6] == ["line", "task", "algo", "seed", "stop-after", "state"]
     assert "stage 1 (3x3)" in lines[1] and "running" in lines[1] and " 100 " in lines[1]
-    assert "remaining:" in text and "at 2 slot(s)" in text and "scheduler: not running" in text
+    assert "remaining: at least " in text and "at 2 slot(s)" in text and "scheduler: not running" in text
+    # the whole CuCo run, measured in its 3x3 stage, has Walker's 5x5 and 7x7 ahead: a lower bound, marked; its
+    # stop-after part ends at the pace measured, and GA has no stages
+    assert [r["lower_bound"] for r in rows] == [False, True, False, False, False]
+    assert lines[2].endswith(f"{rows[1]['left_h']:.1f}+") and lines[1].endswith(f"{rows[0]['left_h']:.1f}")
+    assert "+: at the pace of a stage smaller than the task's largest" in text
+    write_rows(run, 30, step_s=20.0, env_per_step=8192, extra={"stage": 3, "size": 7})  # in the largest
+    assert not q.status_rows(entries, tmp_path)[1]["lower_bound"]
 
 
 # ---- the scheduler, with stand-in children -----------------------------------------------------------
