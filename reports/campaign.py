@@ -312,6 +312,22 @@ def cuco_stages(run: dict) -> dict:
     return out
 
 
+STAGE_TAIL = 50  # a stage's last iterations whose logged training scores (every 10th) the stage tables average
+
+
+def stage_summary(run: dict) -> dict:
+    """stage size -> (its latest evaluation's iteration within the stage, that evaluation, the stage's
+    best evaluation, the mean training score at the logged iterations (every 10th, as the official logs
+    keep them) of the :data:`STAGE_TAIL` iterations up to that evaluation, None if none): one deterministic
+    evaluation can land on a body training never builds (docs/validation.md), the training score not."""
+    out = {}
+    for size, evals in cuco_stages(run).items():
+        it, score = evals[-1]
+        tail = [v for i, v in train_curve(run, limit=it, size=size).items() if i >= it - STAGE_TAIL]
+        out[size] = (it, score, max(v for _, v in evals), statistics.mean(tail) if tail else None)
+    return out
+
+
 def hours_per(run: dict, key: str) -> list:
     """[value, steps, hours] per run of equal ``key`` in the progress rows (CuCo's stage ``size``, GA's
     ``generation``): the wall time its steps took (a resumed run's clock continues from its
@@ -603,11 +619,17 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
               "the campaign's queue (reports/campaign/queue) stopped the run, checkpointed, after N steps; "
               "\"unfinished\": no process is running it now.", "",
               "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
-              f"source: {SOURCE}), with their training episodes per stage (their logs hold no times):", "",
-              "| seed | 3x3 | 5x5 | 7x7 | training episodes per stage |", "|---|---|---|---|---|"]
+              f"source: {SOURCE}), the best one of the stage, the mean training score at the logged iterations "
+              f"{1000 - STAGE_TAIL}–1000, and their training episodes per stage (their logs hold no times):", "",
+              "| seed | 3x3 | 5x5 | 7x7 | best in stage | training score, "
+              f"iterations {1000 - STAGE_TAIL}–1000 | training episodes per stage |", "|---|---|---|---|---|---|---|"]
+    windows = {s: official_train_window(OFFICIAL, (1000 - STAGE_TAIL, 1000), size=s) for s in (3, 5, 7)} \
+        if official else {}
     for seed, stages in sorted(official.items()):
         ends = [stages[s][-1] for s in (3, 5, 7)]
         lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
+                     " / ".join(f"{max(r[1] for r in stages[s]):.2f}" for s in (3, 5, 7)) + " | " +
+                     " / ".join(_f(windows[s].get(seed)) for s in (3, 5, 7)) + " | " +
                      " / ".join(f"{e[2]:,}" for e in ends) + " |")
     keys = {"cuco": ("size", "stage"), "ga": ("generation", "generation"), "cppn_neat": ("generation", "generation")}
     timed = [(name, seed, run) for name, seed, run in each_run(runs)
@@ -623,11 +645,13 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
                              f"{hours:.2f} h")
     for name, by_seed in sorted(of_method(runs, "cuco").items(), key=lambda kv: method_order(kv[0])):
         for seed, run in sorted(by_seed.items()):
-            stages = cuco_stages(run)
-            lines += ["", f"Ours, {_label(name, seed)}: the latest evaluation of each stage reached:", ""]
+            stages = stage_summary(run)
+            lines += ["", f"Ours, {_label(name, seed)}: the latest evaluation of each stage reached, the best "
+                      f"of the stage, and the mean training score at the logged iterations of its last {STAGE_TAIL}:", ""]
             for size in sorted(stages):
-                it, score = stages[size][-1]
-                lines.append(f"- {size}x{size}: {score:.2f} at iteration {it}")
+                it, score, best, train = stages[size]
+                lines.append(f"- {size}x{size}: {score:.2f} at iteration {it} (best {best:.2f}; training score "
+                             f"{_f(train)}, iterations {max(0, it - STAGE_TAIL)}–{it})")
             if not stages:
                 lines.append("- no evaluation yet")
     if study:

@@ -253,6 +253,25 @@ def test_the_campaign_report_gives_the_hours_of_each_stage_and_generation(tmp_pa
         assert line in table, line
 
 
+def test_the_campaign_report_gives_each_stages_end_best_and_training_score(tmp_path):
+    """Beside a stage's latest evaluation (which can dip on a body training never builds), the stage's
+    best and its training score at the logged iterations (every 10th) of its last 50, for ours and the
+    official runs alike."""
+    from cuco_bench.reports.campaign import main as campaign_main, read_run, stage_summary
+
+    cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "train_score", "eval_score", "best_score"]
+    rows = [[i, 8192 * i, 20.0 * i, 1, 3, i, float(i), (9.0 if i == 30 else 1.0) if i % 10 == 0 else "", 1.0]
+            for i in range(1, 71)]
+    rows += [[i, 8192 * i, 20.0 * i, 2, 5, i, 2.0, 0.5 if i % 10 == 0 else "", 0.5] for i in range(71, 81)]
+    d = campaign_run(tmp_path, "cuco", 0, cols, rows)
+    # 3x3: last evaluation 1.0 at 70, best 9.0 (at 30), training score at 20, 30, ..., 70: 45
+    assert stage_summary(read_run(d)) == {3: (70, 1.0, 9.0, 45.0), 5: (10, 0.5, 0.5, 2.0)}
+    assert campaign_main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    table = (tmp_path / "out" / "pusher.md").read_text()
+    assert "- 3x3: 1.00 at iteration 70 (best 9.00; training score 45.00, iterations 20–70)" in table
+    assert "| 101 | 6.59 | 7.46 | 12.80 | 6.92 / 7.46 / 12.84 | 6.19 / 6.93 / 10.88 | 17,922 / 16,410 / 16,415 |" in table
+
+
 def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
     """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
