@@ -540,12 +540,15 @@ def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, mon
 
 
 def test_the_committed_campaign_runs_are_of_their_scales_defaults():
-    """Every committed campaign run ran its scale's defaults; a retired variant's (corrected-v0) cannot
-    be checked, and says so."""
+    """Every committed campaign run ran its scale's defaults, but for the single-setting study runs whose
+    queue entry names their settings; a retired variant's (corrected-v0) cannot be checked, and says so."""
     from pathlib import Path
+    from cuco_bench.queue import parse_queue
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
     runs = load_runs(root)
-    assert len(runs) and (runs["settings"] == "").all()
+    named = {str(e.path(root).resolve()): " ".join(f"{k}={v}" for k, v in sorted(e.sets))
+             for e in parse_queue(root / "queue") if e.sets}
+    assert len(runs) and all(s == named.get(str(Path(d).resolve()), "") for d, s in zip(runs["run_dir"], runs["settings"]))
     unchecked = set(runs[~runs["settings_checked"]]["algo"])
     assert all(a.endswith("+corrected-v0") for a in unchecked)
 
