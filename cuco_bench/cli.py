@@ -106,6 +106,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="pause each run once it has done this many steps (CuCo: PPO iterations; population "
                          "methods: generations), checkpointed and unfinished: a later --resume without it "
                          "continues the same run (default 0: run to the end of the budget)")
+    ru.add_argument("--drop-checkpoints", action="store_true",
+                    help="delete a run's checkpoints once it has finished (its config, progress rows, summary, "
+                         "best body and controller stay): for runs committed to a repository, as the campaign's "
+                         "queue runs them; by default a finished run keeps its last two (its final state, which "
+                         "an algorithm's own tools may read, e.g. examples/map_elites' figure)")
     ru.add_argument("--no-progress", action="store_true",
                     help="no progress bars: a line per job when a unit of its work (a robot trained, an iteration) "
                          "is done, at most every 30 s (cuco_bench.runner.PROGRESS_LINE_INTERVAL_S)")
@@ -145,9 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "waiting, failed), steps, env steps of the budget, CuCo's stage, wall hours, "
                                      "and the core-hours left, at the median pace of the run's own last 20 progress "
                                      "rows (a row spanning a pause does not count as its pace; marked + when "
-                                     "measured in a stage smaller than the task's largest, whose larger stages "
-                                     "ahead run slower: a lower bound); then the total, and the wall hours at "
-                                     "--slots runs at once.")
+                                     "measured in a stage smaller than one still ahead of the run or its "
+                                     "stop-after, as larger stages run slower: a lower bound); then the total, "
+                                     "and the wall hours at --slots runs at once.")
     qs.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
     qs.add_argument("--slots", type=int, default=2, help="runs at once, for the wall-time estimate (default 2)")
     qs.set_defaults(func=cmd_queue_status)
@@ -352,7 +357,7 @@ def cmd_run(args) -> int:
                      overrides=parse_sets(args.set), resume=args.resume, workers=workers,
                      checkpoint_interval=args.checkpoint_interval, executor=args.executor, log=args.log,
                      device=args.device, stop_after=args.stop_after, restart=args.restart,
-                     tensorboard=not args.no_tensorboard)
+                     tensorboard=not args.no_tensorboard, drop_checkpoints=args.drop_checkpoints)
     budgets = sorted({(job_config(j)["budget"], j.task) for j in jobs})
     per_task = ", ".join(f"{t} {b:,}" for b, t in budgets[:3]) + (", ..." if len(budgets) > 3 else "")
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "

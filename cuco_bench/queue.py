@@ -89,7 +89,8 @@ class Entry:
         """The ``cuco-bench run`` command line that runs this entry."""
         cmd = [sys.executable, "-m", "cuco_bench", "run", "--algo", self.algo, "--task", self.task,
                "--seeds", str(self.seed), "--scale", self.scale, "--results", str(self.root(results)), "--resume",
-               "--jobs", "1", "--workers", "1", "--no-progress", "--checkpoint-interval", str(CHECKPOINT_INTERVAL)]
+               "--jobs", "1", "--workers", "1", "--no-progress", "--checkpoint-interval", str(CHECKPOINT_INTERVAL),
+               "--drop-checkpoints"]  # (a finished run is committed without them)
         if log:
             cmd += ["--log", str(log)]
         for k, v in self.sets:
@@ -337,27 +338,34 @@ def status_rows(entries: list[Entry], results, state: dict | None = None) -> lis
                     "budget": budget, "stage": stage,
                     "wall_h": float(last.get("wall_time") or 0) / 3600 if rows else 0.0,
                     "left_h": 0.0 if done[e] else remaining_core_hours(rows, budget, e.stop_after),
-                    "lower_bound": not done[e] and not e.stop_after and _before_largest_stage(e.task, last),
+                    "lower_bound": st not in ("done", "failed") and larger_stage_ahead(e.task, rows, budget, e.stop_after),
                     "failure": failed.get(e.ident) if st == "failed" else None})
     return out
 
 
-def _before_largest_stage(task: str, row: dict) -> bool:
-    """Whether a curriculum run's latest row (its ``size`` column: CuCo's) is in a stage smaller than the
-    task's largest: its stages ahead run slower per step (more voxels to simulate and observe; CuCo's
-    Pusher 5x5 iterations took about 1.8 times its 3x3 ones), so an estimate at its current pace is low."""
+def larger_stage_ahead(task: str, rows: list[dict], budget: float, stop_after: int = 0) -> bool:
+    """Whether a curriculum run (its progress rows' ``size`` column: CuCo's stage grid) still has, before
+    its end or its ``stop_after`` step, a stage larger than any its last :data:`RATE_ROWS` rows were
+    measured in: larger stages run slower per step (more voxels to simulate and observe; CuCo's Pusher
+    5x5 iterations took about 1.8 times its 3x3 ones), so an estimate at the measured pace is low. The
+    stages are taken as equal shares of the budget along the task's curriculum, as CuCo's are."""
     try:
-        size = int(float(row.get("size") or 0))
+        sizes = [int(float(r["size"])) for r in rows[-RATE_ROWS:] if r.get("size") not in (None, "")]
     except (TypeError, ValueError):
         return False
-    if not size:
+    if not sizes:
         return False
     from .registry import resolve_task
     try:
-        largest = max(s[0] for s in resolve_task(task).curriculum)
+        curriculum = [s[0] for s in resolve_task(task).curriculum]
     except Exception:  # (a task that cannot be loaded here: its run's own error says why)
         return False
-    return size < largest
+    end = float(budget)
+    if stop_after:  # where the stop falls, at the run's env steps per step so far
+        end = min(end, stop_after * float(rows[-1].get("env_steps") or 0) / len(rows))
+    share = float(budget) / len(curriculum)
+    last_stage = min(len(curriculum) - 1, max(0, int((end - 1) // share))) if share > 0 else len(curriculum) - 1
+    return max(curriculum[:last_stage + 1]) > min(sizes)
 
 
 def totals(rows: list[dict], results, slots: int = 2) -> dict:
@@ -415,12 +423,12 @@ def status_table(queue, slots: int = 2) -> str:
     lines += ["  ".join(c.ljust(w) for c, w in zip(t, width)).rstrip() for t in table]
     t = totals(rows, results, slots)
     not_est = f" (+{t['unknown']} not started, not estimated)" if t["unknown"] else ""
-    low = any(r["lower_bound"] and r["left_h"] is not None and r["state"] not in ("done", "failed") for r in rows)
+    low = any(r["lower_bound"] and r["left_h"] is not None for r in rows)
     lines.append(f"remaining: {'at least ' if low else ''}{t['core_h']:.1f} core-hours over {t['runs']} run(s)"
                  f"{not_est}; at {t['slots']} slot(s) about {t['wall_h']:.1f} h of wall time")
     if low:
-        lines.append("+: at the pace of a stage smaller than the task's largest; the larger stages ahead run "
-                     "slower per step, so more")
+        lines.append("+: measured in a stage smaller than one still ahead of the run (or of its stop-after); "
+                     "larger stages run slower per step, so more")
     for r in rows:
         if r["failure"]:
             lines.append(f"line {r['line']} failed: {r['failure']}")

@@ -55,6 +55,7 @@ class Job:
     stop_after: int = 0              # pause the run (checkpointed, unfinished) once it has done this many steps
     restart: bool = False            # start an unfinished run over from step 0, deleting its progress and checkpoints
     tensorboard: bool = True         # keep a TensorBoard event file in the run directory (if tensorboard is installed)
+    drop_checkpoints: bool = False   # delete the checkpoints once the run has finished (a run committed to a repository)
 
     @property
     def key(self) -> str:
@@ -82,7 +83,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
               checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0,
-              restart=False, tensorboard=True) -> list[Job]:
+              restart=False, tensorboard=True, drop_checkpoints=False) -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -125,7 +126,8 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         for name in names:
             check_work_fits(cls, resolve_task(name), scale, cfg, per_algo[a])
     jobs = [Job(t, a, int(seed), scale, str(results), per_algo[a], resume, workers,
-                ci, executor, str(log or ""), device, int(stop_after), bool(restart), bool(tensorboard))
+                ci, executor, str(log or ""), device, int(stop_after), bool(restart), bool(tensorboard),
+                bool(drop_checkpoints))
             for seed in seeds for t in names for a in algo_names]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         try:
@@ -374,12 +376,6 @@ class Checkpoints(Reporter):
         else:  # a copy: the algorithm's next step changes its state in place
             self.unsaved = (run.step, copy.deepcopy(run.checkpoint()))
 
-    def finish(self, run, summary):
-        # summary.json, the best body and its controller are what a finished run keeps: its checkpoints
-        # served only to resume it (a finished run is never resumed), so they go (a run killed before
-        # this line keeps them, harmlessly)
-        run.rd.clear_checkpoints()
-
     def stop(self, run):
         if self.unsaved is not None:
             step, payload = self.unsaved
@@ -583,6 +579,8 @@ class JobRun:
                    "best_body": None if body is None else np.asarray(body).tolist()}
         summary.update(self.algo.summary())  # what an algorithm keeps beside its final score
         atomic_write_json(rd.summary_path, summary)
+        if job.drop_checkpoints:  # after the summary: a run killed before it resumes from them
+            drop_checkpoints(rd, lambda m: self.emit("warning", m))
         self.emit("finish", summary)
         return summary
 
@@ -600,6 +598,16 @@ class JobRun:
             self.threads = None
 
 
+def drop_checkpoints(rd: RunDir, warn) -> None:
+    """``--drop-checkpoints``: a finished run's checkpoints go (its config, progress rows, summary, best
+    body and controller stay), as for runs committed to a repository (the campaign); one that cannot be
+    deleted is a warning, not a failed run."""
+    try:
+        rd.clear_checkpoints()
+    except OSError as exc:
+        warn(f"the finished run's checkpoints in {rd.ckpt_dir} could not be deleted: {exc}")
+
+
 def run_job(job: Job, reporters=None) -> dict:
     """Run (or resume, or skip) one job; returns its outcome. ``reporters``: observers of the run besides
     its progress rows, log file and checkpoints (default: warnings printed)."""
@@ -610,6 +618,8 @@ def run_job(job: Job, reporters=None) -> dict:
     except UserError as exc:
         return {"job": job.key, "status": "error", "message": str(exc), "run_dir": str(rd.path)}
     if state == "finished":
+        if job.drop_checkpoints and rd.checkpoints():  # a run stopped between its summary and their removal
+            drop_checkpoints(rd, lambda m: print(f"warning: {job.key}: {m}"))
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
     extra = [PrintWarnings()] if reporters is None else list(reporters)
     from . import tensorboard as tb

@@ -5,7 +5,7 @@
     results/<scale>/<task>/<algo>/seed-<n>/
         config.json            what ran: task, algorithm, seed, scale, budget, the algorithm's config
         progress.csv           one row per algorithm step: env steps, wall time, best and current score, ...
-        checkpoints/ckpt-<step>.pt (+ .sha256)   the last two checkpoints
+        checkpoints/ckpt-<step>.pt (+ .sha256)   the last two checkpoints (none once finished with --drop-checkpoints)
         best_body.json         the best body found
         best_controller.pt     its controller
         summary.json           the final score (5 deterministic test episodes) and the run's totals

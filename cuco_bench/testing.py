@@ -43,8 +43,7 @@ import numpy as np
 
 TIMING = {"wall_time", "steps_per_s", "rollout_s", "update_s"}  # progress columns allowed to differ
 SUMMARY_TIMING = {"wall_time"}
-RUN_FILES = {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt"}  # (no checkpoints: a
-# finished run drops them)
+RUN_FILES = {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt", "checkpoints"}
 
 
 class Killed(BaseException):

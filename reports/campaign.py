@@ -582,9 +582,10 @@ def _cell(run: dict) -> tuple:
     return running_text(run), progress_text(run)
 
 
-def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
-    """``runs``: :func:`read_runs`' algorithm name -> seed -> run; ``study``: task -> the same, of the
-    departure study's own results folder."""
+def pusher_table(runs: dict, official: dict, study: dict | None = None, official_log=OFFICIAL) -> str:
+    """``runs``: :func:`read_runs`' algorithm name -> seed -> run; ``official``: :func:`official_runs` of
+    ``official_log``, whose training scores the stage table reads; ``study``: task -> the same as
+    ``runs``, of the departure study's own results folder."""
     lines = ["# Pusher at paper scale: our campaign beside the paper", "",
              "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each (method, variant, seed) "
              f"run so far ({_seeds(runs) if runs else 'none'}); the paper: mean ± standard error over 7 runs "
@@ -623,7 +624,7 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None) -> str:
               f"{1000 - STAGE_TAIL}–1000, and their training episodes per stage (their logs hold no times):", "",
               "| seed | 3x3 | 5x5 | 7x7 | best in stage | training score, "
               f"iterations {1000 - STAGE_TAIL}–1000 | training episodes per stage |", "|---|---|---|---|---|---|---|"]
-    windows = {s: official_train_window(OFFICIAL, (1000 - STAGE_TAIL, 1000), size=s) for s in (3, 5, 7)} \
+    windows = {s: official_train_window(official_log, (1000 - STAGE_TAIL, 1000), size=s) for s in (3, 5, 7)} \
         if official else {}
     for seed, stages in sorted(official.items()):
         ends = [stages[s][-1] for s in (3, 5, 7)]

@@ -53,8 +53,8 @@ def test_a_queue_is_one_run_a_line_with_comments_and_defaults():
     assert cmd[:3] == CLI and cmd[3] == "run"
     text = " ".join(cmd[3:])
     assert text == ("run --algo cuco --task pusher --seeds 0 --scale paper --results reports/campaign --resume "
-                    "--jobs 1 --workers 1 --no-progress --checkpoint-interval 600 --log reports/campaign/campaign.log "
-                    "--stop-after 300")
+                    "--jobs 1 --workers 1 --no-progress --checkpoint-interval 600 --drop-checkpoints "
+                    "--log reports/campaign/campaign.log --stop-after 300")
     assert "--set pop_size=3 --set controller_updates=2" in " ".join(entries[1].command("r"))
     assert "--log" not in entries[1].command("r") and "--stop-after" not in entries[1].command("r")
 
@@ -244,9 +244,16 @@ def test_status_shows_each_entry_and_the_total(tmp_path):
     # stop-after part ends at the pace measured, and GA has no stages
     assert [r["lower_bound"] for r in rows] == [False, True, False, False, False]
     assert lines[2].endswith(f"{rows[1]['left_h']:.1f}+") and lines[1].endswith(f"{rows[0]['left_h']:.1f}")
-    assert "+: at the pace of a stage smaller than the task's largest" in text
+    assert "+: measured in a stage smaller than one still ahead" in text
+    # a stop-after whose step falls in a later stage (paper Walker: 1000 iterations of 8192 steps a stage)
+    rows3 = q.progress_rows(run)
+    budget = q.run_budget(entries[0], tmp_path)
+    assert not q.larger_stage_ahead("walker", rows3, budget, stop_after=1000)
+    assert q.larger_stage_ahead("walker", rows3, budget, stop_after=1001)
     write_rows(run, 30, step_s=20.0, env_per_step=8192, extra={"stage": 3, "size": 7})  # in the largest
     assert not q.status_rows(entries, tmp_path)[1]["lower_bound"]
+    mixed = rows3[:20] + q.progress_rows(run)[20:]  # the last 20 rows straddle a stage change: still low
+    assert q.larger_stage_ahead("walker", mixed, budget)
 
 
 # ---- the scheduler, with stand-in children -----------------------------------------------------------

@@ -540,15 +540,18 @@ def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, mon
 
 
 def test_the_committed_campaign_runs_are_of_their_scales_defaults():
-    """Every committed campaign run ran its scale's defaults, but for the single-setting study runs whose
-    queue entry names their settings; a retired variant's (corrected-v0) cannot be checked, and says so."""
+    """Every committed campaign run ran its scale's defaults, but for the departure study's single-setting
+    runs, each in its own folder with its one correction; a retired variant's (corrected-v0) cannot be
+    checked, and says so."""
     from pathlib import Path
-    from cuco_bench.queue import parse_queue
+    from cuco_bench.reports.campaign import SINGLE_SETTINGS
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
     runs = load_runs(root)
-    named = {str(e.path(root).resolve()): " ".join(f"{k}={v}" for k, v in sorted(e.sets))
-             for e in parse_queue(root / "queue") if e.sets}
-    assert len(runs) and all(s == named.get(str(Path(d).resolve()), "") for d, s in zip(runs["run_dir"], runs["settings"]))
+    allowed = {folder: " ".join(sorted(sets.split())) for folder, sets in SINGLE_SETTINGS.values()}
+    assert len(runs)
+    for d, settings in zip(runs["run_dir"], runs["settings"]):
+        folder = Path(d).resolve().relative_to(root).parts[0]
+        assert settings == allowed.get(folder, ""), (d, settings)
     unchecked = set(runs[~runs["settings_checked"]]["algo"])
     assert all(a.endswith("+corrected-v0") for a in unchecked)
 
@@ -566,7 +569,8 @@ def test_the_committed_finished_campaign_runs_hold_what_reports_them():
         rd = RunDir(d)
         names = {p.name for p in d.iterdir()}
         if rd.is_finished():
-            keeps_body = json.loads(rd.summary_path.read_text())["best_body"] is not None and "/paper/" in str(d)
+            keeps_body = json.loads(rd.summary_path.read_text()).get("best_body") is not None \
+                and d.relative_to(root).parts[0] == "paper"
             assert {"config.json", "progress.csv", "summary.json"} <= names, d
             assert not keeps_body or {"best_body.json", "best_controller.pt"} <= names, d
             assert not rd.checkpoints(), f"{d} is finished but keeps its checkpoints"

@@ -78,6 +78,26 @@ def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
     assert json.loads(rd.summary_path.read_text())["env_steps"] == spent[-1]
 
 
+def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, capsys):
+    """--drop-checkpoints (the campaign's runs, committed to the repository): a finished run keeps its
+    config, progress rows, summary, best body and controller and no checkpoint; a paused one keeps
+    them (it resumes from them); without it a finished run keeps its last two (its final state)."""
+    kw = dict(task="walker", algo="random-search", scale="smoke", overrides={"pop_size": "2"}, checkpoint_interval=0)
+    kept = Job(seed=0, results=str(tmp_path / "kept"), **kw)
+    assert run_job(kept)["status"] == "finished" and len(RunDir(kept.path).checkpoints()) == 2
+    paused = Job(seed=0, results=str(tmp_path / "dropped"), stop_after=1, drop_checkpoints=True, **kw)
+    assert run_job(paused)["status"] == "paused at step 1" and RunDir(paused.path).checkpoints()
+    done = Job(seed=0, results=str(tmp_path / "dropped"), resume=True, drop_checkpoints=True, **kw)
+    assert run_job(done)["status"] == "finished"
+    rd = RunDir(done.path)
+    assert not rd.ckpt_dir.exists()
+    assert {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt"} <= \
+        {p.name for p in rd.path.iterdir()}
+    # a run stopped between its summary and the removal: asked for again, it is skipped and cleaned
+    again = Job(seed=0, results=str(tmp_path / "kept"), drop_checkpoints=True, **kw)
+    assert run_job(again)["status"] == "skipped (finished)" and not RunDir(kept.path).checkpoints()
+
+
 def test_damaged_checkpoint_falls_back_to_the_previous(tmp_path):
     rd = RunDir(tmp_path / "run")
     rd.save_checkpoint(1, {"step": 1})
