@@ -137,7 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "their line says order=file), then the others in file order; two entries of one run never run at once. The "
                                      "file is read again whenever a slot is free, so edits take effect without a "
                                      "restart. A run that fails is logged and skipped until the next start. "
-                                     "SIGTERM or Ctrl-C: nothing new starts; the runs save a checkpoint and stop.")
+                                     "SIGTERM or Ctrl-C: nothing new starts; the runs save a checkpoint and stop. The log "
+                                     "gives each run's core-hours at its end, and at the scheduler's end those of "
+                                     "it and all its runs against the wall time since it started.")
     qr.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
     qr.add_argument("--slots", type=int, default=2, help="runs at once (default 2: one per core)")
     qr.add_argument("--log", default="", metavar="FILE",
@@ -152,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "rows (a row spanning a pause does not count as its pace; marked + when "
                                      "measured in a stage smaller than one still ahead of the run or its "
                                      "stop-after, as larger stages run slower: a lower bound); then the total, "
-                                     "and the wall hours at --slots runs at once.")
+                                     "and the wall hours at --slots runs at once; and, while a scheduler runs, the CPU time "
+                                     "it and its runs have used since it started, against the wall time.")
     qs.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")
     qs.add_argument("--slots", type=int, default=2, help="runs at once, for the wall-time estimate (default 2)")
     qs.set_defaults(func=cmd_queue_status)

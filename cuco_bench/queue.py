@@ -14,7 +14,9 @@ may name the same run (a first part with ``stop-after``, then the rest).
 
 ``cuco-bench queue run QUEUE`` (:class:`Scheduler`) keeps ``--slots`` entries running at once, each as
 its own ``cuco-bench run ... --resume --jobs 1 --workers 1`` process; ``cuco-bench queue status QUEUE``
-(:func:`status_table`) shows where each entry stands and what is left, in core-hours.
+(:func:`status_table`) shows where each entry stands and what is left, in core-hours, and what the
+running scheduler's processes have used so far (:class:`CpuClock`): the campaign's log gets that figure
+when a run ends and when the scheduler stops.
 
 The rules (:func:`runnable`): an entry is *done* when its run is finished, or, with ``stop-after=N``,
 when its run has N progress rows; among the entries not done, those whose run has started (progress
@@ -47,6 +49,7 @@ LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=f
 DEFAULT_SCALE = "paper"
 RATE_ROWS = 20            # the progress rows a remaining-time estimate is measured over
 CHECKPOINT_INTERVAL = 600  # seconds between a queued run's checkpoints
+CPU_EVERY = 60.0          # seconds between the scheduler's writes of its processes' CPU time to its state
 STOP_GRACE = 2.0          # seconds before a stop is passed on to the children (see Scheduler)
 STOP_CODES = {130, 128 + signal.SIGTERM, -signal.SIGTERM, -signal.SIGINT}  # a child that was stopped
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -302,6 +305,79 @@ def scheduler_alive(state: dict) -> bool:
     return bool(state.get("pid")) and not _lock_is_stale(f"{state.get('host', '')} {state.get('pid')}")
 
 
+# ---- CPU time ----------------------------------------------------------------------------------------
+def _proc_times() -> dict[int, tuple[int, float]]:
+    """pid -> (parent pid, CPU seconds: its own user + system time and its reaped children's), from
+    Linux's /proc; empty where there is none."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out = {}
+    try:
+        pids = [int(d) for d in os.listdir("/proc") if d.isdigit()]
+    except OSError:
+        return out
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                stat = f.read()
+        except OSError:  # gone since the listing
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()  # after the command name, which may hold spaces
+        out[pid] = (int(fields[1]), sum(int(x) for x in fields[11:15]) / tick)
+    return out
+
+
+def tree_cpu_s(pids, times=None) -> float:
+    """The CPU seconds of the processes ``pids`` and all their descendants alive now (each with its
+    reaped children's), from /proc: 0 where there is none."""
+    times = _proc_times() if times is None else times
+    kids: dict[int, list[int]] = {}
+    for pid, (ppid, _) in times.items():
+        kids.setdefault(ppid, []).append(pid)
+    total, stack, seen = 0.0, list(pids), set()
+    while stack:
+        pid = stack.pop()
+        if pid in seen or pid not in times:
+            continue
+        seen.add(pid)
+        total += times[pid][1]
+        stack += kids.get(pid, [])
+    return total
+
+
+class CpuClock:
+    """The CPU time of a scheduler and every process it started, since it started: its own, its
+    reaped children's (``getrusage``) and its live children's trees (/proc), beside the wall time, so a
+    campaign's log says how many core-hours it got of what the machine's cores could have given."""
+
+    def __init__(self):
+        import resource
+        self._resource = resource
+        self.t0 = time.monotonic()
+        self.base = self._reaped()
+
+    def _reaped(self) -> float:
+        r = self._resource
+        own, kids = r.getrusage(r.RUSAGE_SELF), r.getrusage(r.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+    def children_reaped_s(self) -> float:
+        k = self._resource.getrusage(self._resource.RUSAGE_CHILDREN)
+        return k.ru_utime + k.ru_stime
+
+    def reading(self, live_pids=()) -> dict:
+        """``core_h`` (CPU hours since the start), ``wall_h`` and ``share``: core_h / (wall_h x cores)."""
+        cpu = self._reaped() - self.base + tree_cpu_s(live_pids)
+        wall = time.monotonic() - self.t0
+        cores = os.cpu_count() or 1
+        return {"core_h": cpu / 3600, "wall_h": wall / 3600, "cores": cores,
+                "share": cpu / (wall * cores) if wall > 0 else 0.0}
+
+
+def cpu_text(reading: dict) -> str:
+    return (f"{reading['core_h']:.2f} core-hours in {reading['wall_h']:.2f} h "
+            f"({100 * reading['share']:.0f} % of {reading['cores']} cores)")
+
+
 # ---- status ------------------------------------------------------------------------------------------
 def status_rows(entries: list[Entry], results, state: dict | None = None) -> list[dict]:
     """One dict per entry, in queue order: its state (done / running / started / waiting / failed),
@@ -433,8 +509,11 @@ def status_table(queue, slots: int = 2) -> str:
         if r["failure"]:
             lines.append(f"line {r['line']} failed: {r['failure']}")
     if scheduler_alive(state):
+        cpu = state.get("cpu")
+        used = f"; it and its runs used {cpu_text(cpu)} (as of its last state write)" \
+            if isinstance(cpu, dict) and {"core_h", "wall_h", "share", "cores"} <= set(cpu) else ""
         lines.append(f"scheduler: running (pid {state['pid']}, {state.get('slots', '?')} slots, since "
-                     f"{state.get('since', '?')})")
+                     f"{state.get('since', '?')}){used}")
     else:
         lines.append("scheduler: not running")
     return "\n".join(lines)
@@ -499,6 +578,8 @@ class Scheduler:
         self.forwarded = False
         self.since = time.strftime("%Y-%m-%dT%H:%M:%S")
         self.queue_error = None
+        self.clock = CpuClock()
+        self.cpu_written = time.monotonic()
 
     # ---- output
     def log(self, text: str) -> None:
@@ -517,11 +598,16 @@ class Scheduler:
         import socket
         state = {"pid": 0 if final else os.getpid(), "host": socket.gethostname(), "since": self.since,
                  "slots": self.slots, "failed": self.failed,
-                 "running": {c.entry.ident: c.proc.pid for c in self.children}}
+                 "running": {c.entry.ident: c.proc.pid for c in self.children}, "cpu": self.cpu()}
+        self.cpu_written = time.monotonic()
         try:
             atomic_write_json(state_path(self.queue), state)
         except OSError as exc:
             self.log(f"could not write {state_path(self.queue)}: {exc}")
+
+    def cpu(self) -> dict:
+        """What this scheduler and its processes have used so far (:class:`CpuClock`)."""
+        return self.clock.reading([c.proc.pid for c in self.children])
 
     # ---- signals
     def _on_signal(self, signum, frame):
@@ -566,19 +652,25 @@ class Scheduler:
 
     def reap(self) -> bool:
         """Handle the children that have exited; whether any did."""
-        ended = [c for c in self.children if c.proc.poll() is not None]
+        ended, used = [], {}
+        for c in list(self.children):
+            before = self.clock.children_reaped_s()
+            if c.proc.poll() is not None:  # reaped here: its CPU time (and its own reaped children's)
+                used[c] = self.clock.children_reaped_s() - before
+                ended.append(c)
         for c in ended:
             self.children.remove(c)
             e, rc, msg = c.entry, c.proc.returncode, c.message()
             hours = (time.monotonic() - c.began) / 3600
+            hours = f"{hours:.2f} h ({used[c] / 3600:.2f} core-h)"
             where = f"{e.key} (line {e.line})"
             if self.stop_signal is not None and (rc == 0 or rc in STOP_CODES or rc < 0):
-                self.log(f"{where} stopped (exit {rc}) after {hours:.2f} h: {msg}")
+                self.log(f"{where} stopped (exit {rc}) after {hours}: {msg}")
             elif rc == 0 and self._done(e):
-                self.log(f"{where} ended after {hours:.2f} h: {msg}")
+                self.log(f"{where} ended after {hours}: {msg}")
             elif rc in STOP_CODES:
                 self.stopped_outside.add(e.ident)
-                self.log(f"{where} was stopped from outside (exit {rc}) after {hours:.2f} h: not restarted "
+                self.log(f"{where} was stopped from outside (exit {rc}) after {hours}: not restarted "
                          f"until the scheduler restarts")
             else:
                 why = (f"exit {rc}: {msg}" if rc else f"exit 0 but its run is not done: {msg}")
@@ -622,7 +714,8 @@ class Scheduler:
             freed = self.reap()
             if self.stop_signal is not None:
                 if not self.children:
-                    self.log(f"stopped by signal {self.stop_signal}; nothing is running")
+                    self.log(f"stopped by signal {self.stop_signal}; nothing is running; since it started "
+                             f"{self.since}, the scheduler and its runs used {cpu_text(self.cpu())}")
                     break
                 self._forward()
                 time.sleep(0.2)
@@ -643,12 +736,16 @@ class Scheduler:
                 if not self.children:
                     left = self.left(entries)
                     if not left:
-                        self.log("nothing left to run" + (f" ({len(self.failed)} failed)" if self.failed else ""))
+                        self.log("nothing left to run" + (f" ({len(self.failed)} failed)" if self.failed else "")
+                                 + f"; since it started {self.since}, the scheduler and its runs used "
+                                 + cpu_text(self.cpu()))
                         break
                     note = ", ".join(e.key for e in left)
                     if note != waiting_note:
                         self.log(f"waiting: {note} (held by another runner, or waiting for an earlier entry)")
                     waiting_note = note
+            if time.monotonic() - self.cpu_written >= CPU_EVERY:
+                self.write_state()  # the status's live CPU figure
             time.sleep(min(0.5, self.poll))
         self.write_state(final=True)
         if self.stop_signal is not None:

@@ -371,6 +371,74 @@ def test_a_stopped_scheduler_stops_its_children_and_starts_nothing(tmp_path, fak
     assert signal.getsignal(signal.SIGTERM) is not sched._on_signal  # its handler is gone again
 
 
+# ---- CPU time ----------------------------------------------------------------------------------------
+BURN = r"""
+import os, subprocess, sys, time
+seconds, ready, spawn = float(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+if spawn:  # a grandchild burns, this one waits: its CPU time is the grandchild's
+    kid = subprocess.Popen([sys.executable, __file__, sys.argv[1], ready, "0", sys.argv[4]])
+    kid.wait()
+    sys.exit(0)
+while time.process_time() < seconds:
+    pass
+open(ready, "w").write("burnt")
+time.sleep(float(sys.argv[4]))
+"""
+
+linux_proc = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads Linux's /proc")
+
+
+@linux_proc
+def test_a_live_process_trees_cpu_time_counts_its_descendants(tmp_path):
+    script, ready = tmp_path / "burn.py", tmp_path / "ready"
+    script.write_text(BURN)
+    child = subprocess.Popen([sys.executable, str(script), "0.3", str(ready), "1", "30"])
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not ready.exists():
+            time.sleep(0.05)
+        assert ready.exists()
+        times = q._proc_times()
+        assert times[child.pid][1] < 0.3  # the child itself only waits
+        assert q.tree_cpu_s([child.pid], times) >= 0.29  # its live grandchild's 0.3 s (at the clock's ticks)
+        assert q.tree_cpu_s([child.pid + 10 ** 7]) == 0.0  # no such process
+    finally:
+        child.kill()
+        child.wait()
+
+
+@linux_proc
+def test_the_scheduler_counts_its_runs_cpu_time_in_its_log_and_status(tmp_path, monkeypatch):
+    """Two runs that burn 0.3 s of CPU each (one of them in a grandchild): the scheduler's final line and
+    its state give at least their 0.6 s, and each run's end line its own core-hours."""
+    script = tmp_path / "burn.py"
+    script.write_text(BURN)
+
+    def command(self, results, log=""):
+        run = Path(self.path(results))
+        run.mkdir(parents=True, exist_ok=True)
+        (run / "summary.json").write_text(json.dumps({"status": "finished"}))  # done once it exits
+        return [sys.executable, str(script), "0.3", str(run / "ready"), str(self.seed), "0"]
+
+    monkeypatch.setattr(Entry, "command", command)
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0\nwalker ga 1\n")
+    out, log = io.StringIO(), tmp_path / "log"
+    sched = q.Scheduler(queue, slots=2, log=str(log), poll=0.1, out=out)
+    assert sched.run() == 0
+    reading = sched.cpu()
+    assert reading["core_h"] * 3600 >= 0.58 and reading["wall_h"] > 0 and reading["cores"] == os.cpu_count()
+    text = log.read_text()
+    assert text.count(" core-h): ") == 2  # "... ended after 0.00 h (0.00 core-h): ..."
+    final = text.splitlines()[-1]
+    assert "nothing left to run; since it started" in final and " core-hours in " in final and " % of " in final
+    state = q.read_state(queue)
+    assert state["cpu"]["core_h"] * 3600 >= 0.58
+    state["pid"] = os.getpid()  # as while it runs: the status shows the figure
+    q.state_path(queue).write_text(json.dumps(state))
+    assert "its runs used" in q.status_table(queue).splitlines()[-1]
+
+
 # ---- the command line --------------------------------------------------------------------------------
 def test_a_bad_queue_is_refused_before_anything_runs(tmp_path):
     queue = tmp_path / "queue"
