@@ -153,7 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "and the core-hours left, at the median pace of the run's own last 20 progress "
                                      "rows (a row spanning a pause does not count as its pace; marked + when "
                                      "measured in a stage smaller than one still ahead of the run or its "
-                                     "stop-after, as larger stages run slower: a lower bound); then the total, "
+                                     "stop-after, as larger stages run slower: a lower bound; a run not started "
+                                     "at its other seeds' core-hours, marked ~, where one of the same task, "
+                                     "method, scale and settings has done what it asks); then the total, "
                                      "and the wall hours at --slots runs at once; and, while a scheduler runs, the CPU time "
                                      "it and its runs have used since it started, against the wall time.")
     qs.add_argument("queue", metavar="QUEUE", help="the queue file, e.g. reports/campaign/queue")

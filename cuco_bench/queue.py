@@ -277,6 +277,59 @@ def remaining_core_hours(rows: list[dict], budget: float, stop_after: int = 0) -
     return left * median(per_env) / 3600 if per_env else None
 
 
+def run_core_hours(rows: list[dict], steps: int = 0) -> float | None:
+    """A run's core-hours over its first ``steps`` progress rows (0: all), robust to pauses: each row's
+    env steps at the median wall time per env step of the rows of its CuCo stage (of all rows where
+    there are no stages), as :func:`remaining_core_hours` measures a pace. None without a measured pace."""
+    rows = rows[:steps] if steps else rows
+    wall = [0.0] + [float(r.get("wall_time") or 0.0) for r in rows]
+    env = [0.0] + [float(r.get("env_steps") or 0.0) for r in rows]
+    group = [str(r.get("stage") or "") for r in rows]
+    paces: dict[str, list[float]] = {}
+    for i, g in enumerate(group, 1):
+        dt, de = wall[i] - wall[i - 1], env[i] - env[i - 1]
+        if dt > 0 and de > 0:
+            paces.setdefault(g, []).append(dt / de)
+    if not paces:
+        return None
+    overall = median([x for v in paces.values() for x in v])
+    return sum((env[i] - env[i - 1]) * median(paces.get(g) or [overall]) for i, g in enumerate(group, 1)) / 3600
+
+
+def _settings_text(pairs) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(pairs))
+
+
+def sibling_core_hours(entry: Entry, results) -> float | None:
+    """For an entry whose run has not started: the median core-hours (:func:`run_core_hours`) of the
+    other seeds' runs of its task, algorithm, scale, results folder and settings that have done what it
+    asks (finished; with ``stop-after=N``, N rows or more), over what it asks. None where there is none."""
+    from .store import changed_settings
+    own, found = Path(entry.path(results)), []
+    want = _settings_text(entry.sets)
+    for sib in sorted(own.parent.glob("seed-*")):
+        if sib == own or not sib.is_dir():
+            continue
+        run = RunDir(sib)
+        try:
+            config = json.loads(run.config_path.read_text())
+            rows = run.read_progress()
+        except (OSError, ValueError):
+            continue
+        changed = changed_settings(config) if isinstance(config, dict) else None
+        if changed is None or _settings_text(changed.items()) != want:
+            continue
+        if entry.stop_after:
+            if len(rows) < entry.stop_after:
+                continue
+        elif not run.is_finished():
+            continue
+        hours = run_core_hours(rows, entry.stop_after)
+        if hours is not None:
+            found.append(hours)
+    return median(found) if found else None
+
+
 def run_budget(entry: Entry, results) -> int:
     """The run's budget of env steps: its config.json's, else the scale's."""
     from .scales import budget
@@ -381,7 +434,8 @@ def cpu_text(reading: dict) -> str:
 # ---- status ------------------------------------------------------------------------------------------
 def status_rows(entries: list[Entry], results, state: dict | None = None) -> list[dict]:
     """One dict per entry, in queue order: its state (done / running / started / waiting / failed),
-    progress and remaining core-hours (None: not estimated; 0 for a done entry)."""
+    progress and remaining core-hours (None: not estimated; 0 for a done entry): a started run's from
+    its own rows, a run not started from its other seeds' (``from_sibling``)."""
     state = state or {}
     failed = state.get("failed") or {}
     done = {e: is_done(e, results) for e in entries}
@@ -406,6 +460,11 @@ def status_rows(entries: list[Entry], results, state: dict | None = None) -> lis
             st = "failed"
         else:
             st = "started" if rows else "waiting"
+        left = 0.0 if done[e] else remaining_core_hours(rows, budget, e.stop_after)
+        sibling = left is None and not rows and not done[e]
+        if sibling:
+            left = sibling_core_hours(e, results)
+            sibling = left is not None
         stage = ""
         if last.get("stage"):
             stage = f"stage {last['stage']}" + (f" ({last['size']}x{last['size']})" if last.get("size") else "")
@@ -413,7 +472,7 @@ def status_rows(entries: list[Entry], results, state: dict | None = None) -> lis
                     "stop_after": e.stop_after, "state": st, "steps": len(rows), "env_steps": env,
                     "budget": budget, "stage": stage,
                     "wall_h": float(last.get("wall_time") or 0) / 3600 if rows else 0.0,
-                    "left_h": 0.0 if done[e] else remaining_core_hours(rows, budget, e.stop_after),
+                    "left_h": left, "from_sibling": sibling,
                     "lower_bound": st not in ("done", "failed") and larger_stage_ahead(e.task, rows, budget, e.stop_after),
                     "failure": failed.get(e.ident) if st == "failed" else None})
     return out
@@ -493,15 +552,21 @@ def status_table(queue, slots: int = 2) -> str:
         table.append([str(r["line"]), r["task"], algo_label(r["entry"]),
                       str(r["seed"]), str(r["stop_after"] or "-"), r["state"], str(r["steps"]), pct,
                       r["stage"] or "-", f"{r['wall_h']:.2f}" if r["steps"] else "-",
-                      "?" if r["left_h"] is None else f"{r['left_h']:.1f}" + ("+" if r["lower_bound"] else "")])
+                      "?" if r["left_h"] is None else ("~" if r["from_sibling"] else "") + f"{r['left_h']:.1f}"
+                      + ("+" if r["lower_bound"] else "")])
     width = [max(len(h), *(len(t[i]) for t in table)) if table else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, width)).rstrip()]
     lines += ["  ".join(c.ljust(w) for c, w in zip(t, width)).rstrip() for t in table]
     t = totals(rows, results, slots)
-    not_est = f" (+{t['unknown']} not started, not estimated)" if t["unknown"] else ""
+    sib = sum(r["from_sibling"] for r in rows if r["state"] not in ("done", "failed"))
+    not_est = "".join([f"; {sib} of them not started, estimated from another seed (~)" if sib else "",
+                       f"; +{t['unknown']} not started, not estimated (?)" if t["unknown"] else ""])
     low = any(r["lower_bound"] and r["left_h"] is not None for r in rows)
     lines.append(f"remaining: {'at least ' if low else ''}{t['core_h']:.1f} core-hours over {t['runs']} run(s)"
                  f"{not_est}; at {t['slots']} slot(s) about {t['wall_h']:.1f} h of wall time")
+    if sib:
+        lines.append("~: a run not started, at the median core-hours of its other seeds' runs of the same task, "
+                     "method, scale and settings that have done what it asks (each at its own pace, stage by stage)")
     if low:
         lines.append("+: measured in a stage smaller than one still ahead of the run (or of its stop-after); "
                      "larger stages run slower per step, so more")

@@ -256,6 +256,57 @@ def test_status_shows_each_entry_and_the_total(tmp_path):
     assert q.larger_stage_ahead("walker", mixed, budget)
 
 
+def _config(path, algo, settings=None, scale="paper"):
+    """A config.json as the runner writes it: the algorithm's preset at the scale, with ``settings``."""
+    from cuco_bench.registry import resolve_algorithm
+    cfg = resolve_algorithm(algo).Config.preset(scale).to_dict()
+    cfg.update(settings or {})
+    Path(path).mkdir(parents=True, exist_ok=True)
+    (Path(path) / "config.json").write_text(json.dumps({"task": "walker", "algo": algo, "seed": 0, "scale": scale,
+                                                        "algo_config": cfg}))
+
+
+def _progress(path, walls, stages=None, env_per_step=1000):
+    lines = ["step,env_steps,wall_time,stage"]
+    for i, w in enumerate(walls, 1):
+        lines.append(f"{i},{i * env_per_step},{w},{(stages or [''] * len(walls))[i - 1]}")
+    (Path(path) / "progress.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_a_run_not_started_is_estimated_from_its_other_seeds(tmp_path):
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 1\nwalker ga 2 pop_size=4\nwalker cuco 1 stop-after=3\nwalker cuco 2\n"
+                     "walker ga 3 results=apart\n")
+    entries = parse_queue(queue)
+    ga0 = entries[0].path(tmp_path).parent / "seed-0"
+    _config(ga0, "ga")
+    _progress(ga0, [10, 20, 5020, 5030, 5040])  # a pause of 5000 s in row 3: not the run's pace
+    finish(ga0)
+    cuco0 = entries[2].path(tmp_path).parent / "seed-0"
+    _config(cuco0, "cuco")
+    _progress(cuco0, [10, 20, 30, 60, 90, 120], stages=[1, 1, 1, 2, 2, 2])  # unfinished: 6 rows
+    assert q.run_core_hours(q.progress_rows(ga0)) == pytest.approx(5 * 1000 * 0.01 / 3600)
+    assert q.run_core_hours(q.progress_rows(cuco0)) == pytest.approx((3 * 10 + 3 * 30) / 3600)
+    assert q.run_core_hours(q.progress_rows(cuco0), steps=4) == pytest.approx((3 * 10 + 30) / 3600)
+    rows = q.status_rows(entries, tmp_path)
+    assert rows[0]["from_sibling"] and rows[0]["left_h"] == pytest.approx(50 / 3600)
+    assert rows[1]["left_h"] is None  # other settings than seed 0's
+    assert rows[2]["from_sibling"] and rows[2]["left_h"] == pytest.approx(30 / 3600)  # 3 of seed 0's rows
+    assert rows[3]["left_h"] is None  # the whole run: seed 0 has not finished it
+    assert rows[4]["left_h"] is None  # another results folder
+    text = q.status_table(queue)
+    lines = text.splitlines()
+    assert lines[1].endswith("~0.0") and lines[2].endswith("?")
+    assert "2 of them not started, estimated from another seed (~); +3 not started, not estimated (?)" in text
+    assert "~: a run not started, at the median core-hours of its other seeds' runs" in text
+    # once started, a run is measured on its own rows, not its siblings'
+    entries[0].path(tmp_path).mkdir(parents=True)
+    _progress(entries[0].path(tmp_path), [100, 200])
+    started = q.status_rows(entries, tmp_path)[0]
+    assert not started["from_sibling"] and started["left_h"] == pytest.approx(
+        (q.run_budget(entries[0], tmp_path) - 2000) * 0.1 / 3600)
+
+
 # ---- the scheduler, with stand-in children -----------------------------------------------------------
 FAKE = r'''
 import json, os, socket, sys, time
