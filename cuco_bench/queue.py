@@ -558,7 +558,7 @@ def status_table(queue, slots: int = 2) -> str:
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, width)).rstrip()]
     lines += ["  ".join(c.ljust(w) for c, w in zip(t, width)).rstrip() for t in table]
     t = totals(rows, results, slots)
-    sib = sum(r["from_sibling"] for r in rows if r["state"] not in ("done", "failed"))
+    sib = len({r["entry"].path(results) for r in rows if r["from_sibling"] and r["state"] not in ("done", "failed")})
     not_est = "".join([f"; {sib} of them not started, estimated from another seed (~)" if sib else "",
                        f"; +{t['unknown']} not started, not estimated (?)" if t["unknown"] else ""])
     low = any(r["lower_bound"] and r["left_h"] is not None for r in rows)
