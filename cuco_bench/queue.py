@@ -261,20 +261,23 @@ def remaining_core_hours(rows: list[dict], budget: float, stop_after: int = 0) -
     its hours of waiting as the run's pace. None for a run with no rows (or no time measured)."""
     if not rows:
         return None
-    wall = [0.0] + [float(r.get("wall_time") or 0.0) for r in rows]
-    env = [0.0] + [float(r.get("env_steps") or 0.0) for r in rows]
-    k = min(RATE_ROWS, len(rows))
-    dt = [wall[i] - wall[i - 1] for i in range(len(wall) - k, len(wall))]
-    de = [env[i] - env[i - 1] for i in range(len(env) - k, len(env))]
+    deltas = _row_deltas(rows)[-RATE_ROWS:]
     if stop_after:
         left = max(0, stop_after - len(rows))
-        per_step = [t for t in dt if t > 0]
+        per_step = [t for t, _ in deltas if t > 0]
         return 0.0 if left == 0 else (left * median(per_step) / 3600 if per_step else None)
-    left = max(0.0, float(budget) - env[-1])
+    left = max(0.0, float(budget) - float(rows[-1].get("env_steps") or 0.0))
     if left == 0:
         return 0.0
-    per_env = [t / e for t, e in zip(dt, de) if t > 0 and e > 0]
+    per_env = [t / e for t, e in deltas if t > 0 and e > 0]
     return left * median(per_env) / 3600 if per_env else None
+
+
+def _row_deltas(rows: list[dict]) -> list[tuple[float, float]]:
+    """Each progress row's (wall seconds, env steps) since the row before it (the first: since 0)."""
+    wall = [0.0] + [float(r.get("wall_time") or 0.0) for r in rows]
+    env = [0.0] + [float(r.get("env_steps") or 0.0) for r in rows]
+    return [(wall[i] - wall[i - 1], env[i] - env[i - 1]) for i in range(1, len(wall))]
 
 
 def run_core_hours(rows: list[dict], steps: int = 0) -> float | None:
@@ -282,31 +285,25 @@ def run_core_hours(rows: list[dict], steps: int = 0) -> float | None:
     env steps at the median wall time per env step of the rows of its CuCo stage (of all rows where
     there are no stages), as :func:`remaining_core_hours` measures a pace. None without a measured pace."""
     rows = rows[:steps] if steps else rows
-    wall = [0.0] + [float(r.get("wall_time") or 0.0) for r in rows]
-    env = [0.0] + [float(r.get("env_steps") or 0.0) for r in rows]
+    deltas = _row_deltas(rows)
     group = [str(r.get("stage") or "") for r in rows]
     paces: dict[str, list[float]] = {}
-    for i, g in enumerate(group, 1):
-        dt, de = wall[i] - wall[i - 1], env[i] - env[i - 1]
+    for g, (dt, de) in zip(group, deltas):
         if dt > 0 and de > 0:
             paces.setdefault(g, []).append(dt / de)
     if not paces:
         return None
     overall = median([x for v in paces.values() for x in v])
-    return sum((env[i] - env[i - 1]) * median(paces.get(g) or [overall]) for i, g in enumerate(group, 1)) / 3600
-
-
-def _settings_text(pairs) -> str:
-    return " ".join(f"{k}={v}" for k, v in sorted(pairs))
+    return sum(de * median(paces.get(g) or [overall]) for g, (_, de) in zip(group, deltas)) / 3600
 
 
 def sibling_core_hours(entry: Entry, results) -> float | None:
     """For an entry whose run has not started: the median core-hours (:func:`run_core_hours`) of the
     other seeds' runs of its task, algorithm, scale, results folder and settings that have done what it
     asks (finished; with ``stop-after=N``, N rows or more), over what it asks. None where there is none."""
-    from .store import changed_settings
+    from .store import changed_settings, settings_text
     own, found = Path(entry.path(results)), []
-    want = _settings_text(entry.sets)
+    want = settings_text(dict(entry.sets))
     for sib in sorted(own.parent.glob("seed-*")):
         if sib == own or not sib.is_dir():
             continue
@@ -317,7 +314,7 @@ def sibling_core_hours(entry: Entry, results) -> float | None:
         except (OSError, ValueError):
             continue
         changed = changed_settings(config) if isinstance(config, dict) else None
-        if changed is None or _settings_text(changed.items()) != want:
+        if changed is None or settings_text(changed) != want:
             continue
         if entry.stop_after:
             if len(rows) < entry.stop_after:
@@ -409,9 +406,8 @@ class CpuClock:
         self.base = self._reaped()
 
     def _reaped(self) -> float:
-        r = self._resource
-        own, kids = r.getrusage(r.RUSAGE_SELF), r.getrusage(r.RUSAGE_CHILDREN)
-        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+        own = self._resource.getrusage(self._resource.RUSAGE_SELF)
+        return own.ru_utime + own.ru_stime + self.children_reaped_s()
 
     def children_reaped_s(self) -> float:
         k = self._resource.getrusage(self._resource.RUSAGE_CHILDREN)
