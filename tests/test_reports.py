@@ -257,7 +257,8 @@ def test_the_campaign_report_gives_each_stages_end_best_and_training_score(tmp_p
     """Beside a stage's latest evaluation (which can dip on a body training never builds), the stage's
     best and its training score at the logged iterations (every 10th) of its last 50, for ours and the
     official runs alike."""
-    from cuco_bench.reports.campaign import main as campaign_main, read_run, stage_summary
+    from cuco_bench.reports.campaign import main as campaign_main
+    from cuco_bench.reports.campaign_runs import read_run, stage_summary
 
     cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "train_score", "eval_score", "best_score"]
     rows = [[i, 8192 * i, 20.0 * i, 1, 3, i, float(i), (9.0 if i == 30 else 1.0) if i % 10 == 0 else "", 1.0]
@@ -275,7 +276,8 @@ def test_the_campaign_report_gives_each_stages_end_best_and_training_score(tmp_p
 def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
     """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
-    from cuco_bench.reports.campaign import _numbers, bodies, main as campaign_main, read_run
+    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign_runs import _numbers, read_run
 
     root = tmp_path / "paper" / "pusher"
     s3, s3_late, s5 = [[3, 3, 4]] * 3, [[3, 4, 4]] * 3, [[0, 1, 1, 1, 0]] + [[3, 3, 4, 3, 3]] * 4
@@ -299,7 +301,8 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
 
 
 def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_ones(tmp_path):
-    from cuco_bench.reports.campaign import bodies, main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign_runs import read_runs
 
     root = tmp_path / "paper" / "pusher"
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
@@ -370,7 +373,8 @@ def test_table1_reads_the_folders_of_the_variant_it_is_asked_for(tmp_path):
 def test_the_campaign_report_gives_each_method_variant_and_seed_its_own_row(tmp_path):
     """A plain (official) seed and a corrected seed are never averaged together: a (method, variant)'s
     mean is over that variant's finished seeds only."""
-    from cuco_bench.reports.campaign import bodies, main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign_runs import read_runs
 
     cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for algo, seed, final in [("ga", 0, 10.0), ("ga+corrected", 0, 12.0), ("ga+corrected", 1, 14.0)]:
@@ -406,6 +410,7 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
     """Ours for Pusher seed 0 from the study's own folder (not the main run), for seed 1 from the main run
     limited to 300 iterations; all-official from the plain runs; the official logs' min–max and mean."""
     import cuco_bench.reports.campaign as campaign
+    from cuco_bench.reports import campaign_runs, departures as dep
 
     cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
 
@@ -420,8 +425,8 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
     logs.write_text("# test\nseed,stage_size,iteration,env_steps,episodes,eval_score,train_score\n"
                     "101,3,50,1,1,1.0,0\n103,3,50,1,1,3.0,0\n101,3,300,1,1,4.0,0\n103,3,300,1,1,6.0,0\n"
                     "101,3,310,1,1,50.0,0\n101,5,50,1,1,70.0,0\n")
-    monkeypatch.setitem(campaign.OFFICIAL_LOGS, "pusher", logs)
-    study = campaign.departures(tmp_path)
+    monkeypatch.setitem(campaign_runs.OFFICIAL_LOGS, "pusher", logs)
+    study = dep.departures(tmp_path)
     assert max(study["pusher"]["seeds"][1]["ours"]["evals"]) == 300                  # limited to 300 iterations
     assert study["pusher"]["official"][50] == (1.0, 3.0, 2.0, 2)
     assert campaign.main(["--results", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
@@ -447,7 +452,7 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     """The training score's mean over iterations 251-300 (ours, all-official, the official logs'), and
     all-official with one correction each (results=study-time-limit, study-tokens) in a table of their own,
     only where such a run exists."""
-    import cuco_bench.reports.campaign as campaign
+    from cuco_bench.reports import campaign_runs, departures as dep
 
     cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "train_score"]
 
@@ -465,9 +470,9 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     logs.write_text("seed,stage_size,iteration,env_steps,episodes,eval_score,train_score\n"
                     "101,3,250,1,1,1.0,9.0\n101,3,260,1,1,1.0,2.0\n101,3,300,1,1,1.0,4.0\n103,3,300,1,1,1.0,5.0\n"
                     "103,5,280,1,1,1.0,70.0\n")
-    monkeypatch.setitem(campaign.OFFICIAL_LOGS, "walker", logs)
-    study = campaign.departures(tmp_path)
-    table = campaign.departures_table(study, tmp_path)
+    monkeypatch.setitem(campaign_runs.OFFICIAL_LOGS, "walker", logs)
+    study = dep.departures(tmp_path)
+    table = dep.departures_table(study, tmp_path)
     assert "| Walker | 0 | training score, iterations 251–300 | 2.00 | 1.00 | 3.00 – 5.00 | 4.00 |" in table
     # the figure's training-score curves: ours at the iterations the official logs keep (every 10th)
     assert study["walker"]["seeds"][0]["ours"]["train_curve"] == {it: 2.0 for it in range(10, 301, 10)}
@@ -486,7 +491,7 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     # no single-setting run at all: no such table
     import shutil
     shutil.rmtree(tmp_path / "study-tokens"), shutil.rmtree(tmp_path / "study-time-limit")
-    assert "One setting at a time" not in campaign.departures_table(campaign.departures(tmp_path), tmp_path)
+    assert "One setting at a time" not in dep.departures_table(dep.departures(tmp_path), tmp_path)
 
 
 def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
@@ -544,7 +549,7 @@ def test_the_committed_campaign_runs_are_of_their_scales_defaults():
     runs, each in its own folder with its one correction; a retired variant's (corrected-v0) cannot be
     checked, and says so."""
     from pathlib import Path
-    from cuco_bench.reports.campaign import SINGLE_SETTINGS
+    from cuco_bench.reports.departures import SINGLE_SETTINGS
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
     runs = load_runs(root)
     allowed = {folder: " ".join(sorted(sets.split())) for folder, sets in SINGLE_SETTINGS.values()}
@@ -578,7 +583,8 @@ def test_the_committed_finished_campaign_runs_hold_what_reports_them():
 
 def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
     from cuco_bench.runner import Job, job_config
-    from cuco_bench.reports.campaign import main as campaign_main, read_runs
+    from cuco_bench.reports.campaign import main as campaign_main
+    from cuco_bench.reports.campaign_runs import read_runs
 
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for seed, final, sets in [(0, 12.0, {}), (1, 10.0, {"pop_size": 4})]:
@@ -636,7 +642,7 @@ def test_ga_pairs_set_each_first_robot_trained_both_ways_side_by_side(tmp_path):
     """departures.md's GA section: robot i of ga (a cut as a terminal) beside robot i of ga+corrected
     (bootstrapped), from the first progress row's scores, or, while the official generation still
     trains, from its mid-step checkpoint; the mean difference and how many are higher."""
-    from cuco_bench.reports.campaign import ga_pairs, ga_pairs_table
+    from cuco_bench.reports.departures import ga_pairs, ga_pairs_table
     from cuco_bench.store import RunDir
     cols = ["step", "env_steps", "scores", "generation"]
     campaign_run(tmp_path, "ga+corrected", 0, cols, [[1, 100, "[8.5, 3.5, 4.0]", 0]])
@@ -658,16 +664,16 @@ def test_the_departure_study_says_how_many_built_designs_had_an_empty_cell(tmp_p
     """The share of built designs with an empty cell (where the official token order and map differ from
     ours), per third of the 300 iterations, from the rows that record it (the column is newer than
     some runs: a run that lacks it says nothing)."""
-    import cuco_bench.reports.campaign as campaign
+    from cuco_bench.reports import campaign_runs, departures as dep
 
     cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "empty_cell_designs"]
     rows = [[i, 8192 * i, 1, 3, i, 1.0 if i % 10 == 0 else "", "" if i <= 50 else (0.5 if i <= 100 else 0.0)]
             for i in range(1, 251)]
     campaign_run(tmp_path, "cuco+corrected", 0, cols, rows, task="walker")
     campaign_run(tmp_path, "cuco", 0, cols[:-1], [r[:-1] for r in rows], task="walker")
-    run = campaign.read_run(tmp_path / "paper" / "walker" / "cuco+corrected" / "seed-0")
-    assert campaign.empty_cell_shares(run) == ([0.5, 0.0, 0.0], 200)
-    table = campaign.departures_table(campaign.departures(tmp_path, tasks=("walker",)), tmp_path)
+    run = campaign_runs.read_run(tmp_path / "paper" / "walker" / "cuco+corrected" / "seed-0")
+    assert dep.empty_cell_shares(run) == ([0.5, 0.0, 0.0], 200)
+    table = dep.departures_table(dep.departures(tmp_path, tasks=("walker",)), tmp_path)
     ours, plain = table.split("- Walker seed 0: ours ")[1].split("\n")[0].split("; all-official ")
     assert ("250 of its 3x3 stage's first 300 iterations, last evaluation at 250 (unfinished); built designs with "
             "an empty cell: 0.50 / 0.00 / 0.00 over iterations 1–100 / 101–200 / 201–300 (recorded at 200 iterations)") in ours
