@@ -47,7 +47,7 @@ def from_run(path, iterations: int):
     """The same records, read from the 3x3 stage of a paper-scale CuCo run directory on Pusher."""
     import json
 
-    from .campaign import read_run
+    from .campaign_runs import read_run
     run = read_run(Path(path))
     if run is None:
         raise UserError(f"{path} has no progress rows")
@@ -65,7 +65,7 @@ def from_run(path, iterations: int):
 
 def official_mean(iteration: int) -> float:
     """The four official seeds' mean deterministic evaluation at this iteration of the 3x3 stage."""
-    from .campaign import official_runs
+    from .campaign_runs import official_runs
     vals = [dict((it, e) for it, e, _ in st[3]).get(iteration) for st in official_runs().values()]
     vals = [v for v in vals if v is not None]
     return sum(vals) / len(vals) if vals else float("nan")
