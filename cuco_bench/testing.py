@@ -184,18 +184,19 @@ def check_smoke_run(cls_or_name, task: str = "walker", overrides=None, budget=No
 
 def check_controller(task, body, controller, returns=None) -> None:
     """A controller meets the contract: a known ``obs_view``, a ``save`` method, and deterministic test
-    episodes: the runner's 5 give one return (an open-loop controller needs ``reset()``, which each
-    episode calls), the same as ``returns`` (the run's test, of the controller before it was saved)."""
+    episodes: two in a row give one return (an open-loop controller needs ``reset()``, which each
+    episode calls; a second episode is where a missing one shows), the one of every episode of
+    ``returns`` (the run's test, of the controller before it was saved)."""
     from .envs import OBS_VIEWS
     from .runner import test_controller
     view = getattr(controller, "obs_view", "flat")
     assert view in OBS_VIEWS, f"obs_view {view!r} is not one of {OBS_VIEWS}"
     assert callable(getattr(controller, "save", None)), "the controller has no save(path)"
-    got = test_controller(task, body, controller)
-    assert len(set(got)) == 1, f"the 5 test episodes gave different returns {got}: not deterministic " \
+    got = test_controller(task, body, controller, episodes=2)
+    assert len(set(got)) == 1, f"two test episodes gave different returns {got}: not deterministic " \
         "(an open-loop controller needs reset(), which each episode calls)"
     if returns is not None:
-        assert got == list(returns), f"the loaded controller plays {got}, the run's test gave {returns}"
+        assert set(returns) == set(got), f"the loaded controller plays {got[0]}, the run's test gave {returns}"
 
 
 def check_resume(cls_or_name, task: str = "walker", overrides=None, budget=None, results=None,

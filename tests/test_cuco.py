@@ -342,11 +342,13 @@ def test_smoke_run_raises_design_success_and_the_evaluation_score():
 
 @pytest.mark.slow
 def test_smoke_run_learns_to_design_valid_bodies():
-    """The smoke preset on Walker's first stage for 100 iterations (~100 k steps, under two minutes):
-    the share of valid designs rises and the converged deterministic design is a valid body. (With
-    the linear value head this run collapses to invalid designs: 0.13 -> 0.02 over 80 iterations.)
-    (The deterministic evaluation of a walking gait is still flat at this budget: the test above.)"""
-    recs = _smoke_run("walker", 100)
+    """The smoke preset on Walker's first stage for 60 iterations (~60 k steps, about a minute): the
+    share of valid designs rises and the converged deterministic design is a valid body. Measured
+    (2026-12-23): 0.35 over the first 20 iterations, 0.64 over iterations 41-60 (0.83 over 81-100, the
+    test's length before), against the 0.1 the test asks. (With the linear value head this run
+    collapses to invalid designs: 0.13 -> 0.02 over 80 iterations.) (The deterministic evaluation of a
+    walking gait is still flat at this budget: the test above.)"""
+    recs = _smoke_run("walker", 60)
     success = np.array([r["design_success"] for r in recs], dtype=float)
     early, late = np.nanmean(success[:20]), np.nanmean(success[-20:])
     assert late > early + 0.1, (early, late)

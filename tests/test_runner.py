@@ -17,15 +17,27 @@ from cuco_bench.store import RunDir, load_progress, load_runs
 CLI = [sys.executable, "-m", "cuco_bench"]
 
 
-# CuCo's ablations differ from CuCo in what a stage hands on and in their networks (tests/test_cuco.py
-# tests each); their run contract is CuCo's, so they run it at a tenth of the smoke budget: 8 iterations
-# of 256 steps over Climber's two stages, evaluated every 2, a stage change included (about 6 s each
-# instead of 30-60 s; CuCo and CuCo-NCU, Table 1's, run the whole smoke budget)
-TINY = {"cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc", "cuco-cppn"}
+# CuCo's ablations and CuCo-NCU differ from CuCo in what a stage hands on and in their networks
+# (tests/test_cuco.py tests each, NCU's 1.5x budget included); their run contract is CuCo's, so they run
+# it at a tenth of the smoke budget: 8 iterations of 256 steps over Climber's two stages, evaluated
+# every 2, a stage change included (3-16 s each instead of 40-60 s; CuCo runs the whole smoke budget,
+# as a user's first run does)
+TINY = {"cuco-ncu", "cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc", "cuco-cppn"}
 TINY_BUDGET = 8 * 4 * 64
+# the runner's mechanics (kills, resumes, checkpoints, executors) on the cheapest smoke run there is:
+# random search, two robots at a time, on Climber (two stages' budget, 16 k env steps; 400-step episodes)
+QUICK = ["--algo", "random-search", "--task", "climber", "--scale", "smoke", "--set", "pop_size=2"]
 
 
-def test_the_tiny_smoke_runs_are_the_ablations_of_cuco():
+@pytest.fixture
+def tiny_budget(monkeypatch):
+    """Every in-process job's budget set to 4 robots of 2 PPO updates (4 x 2 x 512 env steps)."""
+    from cuco_bench import runner
+    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 4 * 2 * 512)
+    return {"controller_updates": "2"}
+
+
+def test_the_tiny_smoke_runs_are_cucos_variants():
     assert TINY <= set(algorithm_names())
     assert all(issubclass(resolve_algorithm(a), resolve_algorithm("cuco")) for a in TINY)
 
@@ -42,8 +54,7 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
         assert s["budget"] == TINY_BUDGET and s["steps"] == 8
         return
     s = check_smoke_run(algo, "climber", results=tmp_path)
-    # the scale's budget; CuCo-NCU's one stage as many iterations as three stages (the official 3000)
-    assert s["budget"] == budget("climber", "smoke") * (1.5 if algo == "cuco-ncu" else 1)
+    assert s["budget"] == budget("climber", "smoke")  # the scale's
 
 
 def test_the_example_plugin_is_installed_and_registered():
@@ -56,10 +67,10 @@ def test_the_example_plugin_is_installed_and_registered():
 
 
 def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
-    args = CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
-                  "--workers", "1", "--checkpoint-interval", "0", "--no-progress", "--set", "pop_size=2"]
+    args = CLI + ["run", *QUICK, "--results", str(tmp_path), "--workers", "1", "--checkpoint-interval", "0",
+                  "--no-progress"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    rd = RunDir(tmp_path / "smoke" / "walker" / "random-search" / "seed-0")
+    rd = RunDir(tmp_path / "smoke" / "climber" / "random-search" / "seed-0")
     deadline = time.time() + 120
     while time.time() < deadline and len(rd.checkpoints()) < 2:
         time.sleep(0.05)
@@ -78,11 +89,12 @@ def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
     assert json.loads(rd.summary_path.read_text())["env_steps"] == spent[-1]
 
 
-def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, capsys):
+def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, tiny_budget):
     """--drop-checkpoints (the campaign's runs, committed to the repository): a finished run keeps its
     config, progress rows, summary, best body and controller and no checkpoint; a paused one keeps
     them (it resumes from them); without it a finished run keeps its last two (its final state)."""
-    kw = dict(task="walker", algo="random-search", scale="smoke", overrides={"pop_size": "2"}, checkpoint_interval=0)
+    kw = dict(task="climber", algo="random-search", scale="smoke", overrides={"pop_size": "2", **tiny_budget},
+              checkpoint_interval=0)
     kept = Job(seed=0, results=str(tmp_path / "kept"), **kw)
     assert run_job(kept)["status"] == "finished" and len(RunDir(kept.path).checkpoints()) == 2
     paused = Job(seed=0, results=str(tmp_path / "dropped"), stop_after=1, drop_checkpoints=True, **kw)
@@ -172,9 +184,8 @@ def test_reader_and_show(tmp_path):
 
 def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     pytest.importorskip("ray")
-    r = subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--seeds", "0-1", "--scale", "smoke",
-                              "--executor", "ray", "--workers", "1", "--results", str(tmp_path), "--no-progress",
-                              "--set", "pop_size=2"],
+    r = subprocess.run(CLI + ["run", *QUICK, "--seeds", "0-1", "--executor", "ray", "--workers", "1",
+                              "--results", str(tmp_path), "--no-progress"],
                        capture_output=True, text=True, timeout=600, env={**os.environ, "RAY_ADDRESS": ""})
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("finished") == 2
@@ -330,8 +341,7 @@ def test_bench_load_killed_with_sigkill_leaves_no_competitor_running():
 
 
 def _run(tmp_path, *extra):
-    return subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke",
-                                 "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2", *extra],
+    return subprocess.run(CLI + ["run", *QUICK, "--results", str(tmp_path), "--no-progress", *extra],
                           capture_output=True, text=True)
 
 
@@ -361,7 +371,7 @@ def test_a_finished_run_asked_for_with_other_settings_is_refused(tmp_path):
 
 
 def test_a_run_directory_without_a_completed_step_may_be_replaced(tmp_path):
-    job = Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2})
+    job = Job("climber", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2})
     rd = RunDir(job.path)
     rd.path.mkdir(parents=True)
     rd.config_path.write_text(json.dumps({"algo_config": {"mutation_rate": 5}, "budget": 1}))  # a failed start
@@ -369,15 +379,16 @@ def test_a_run_directory_without_a_completed_step_may_be_replaced(tmp_path):
     assert json.loads(rd.config_path.read_text())["algo_config"]["pop_size"] == 2
 
 
-def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path):
-    job = Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2}, checkpoint_interval=0)
+def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path, tiny_budget):
+    sets = {"pop_size": 1, "controller_updates": 1}  # the tiny budget in 8 steps of one robot
+    job = Job("climber", "random-search", 0, "smoke", str(tmp_path), overrides=sets, checkpoint_interval=0)
     assert run_job(job)["status"] == "finished"
     rd = RunDir(job.path)
     rd.summary_path.unlink()              # as if killed after its last checkpoint
     rows = rd.read_progress()
     assert len(rows) >= 3
     rd.write_progress([rows[0]] + rows[3:])   # rows deleted behind the runner's back
-    out = run_job(Job("walker", "random-search", 0, "smoke", str(tmp_path), overrides={"pop_size": 2}, resume=True))
+    out = run_job(Job("climber", "random-search", 0, "smoke", str(tmp_path), overrides=sets, resume=True))
     assert out["status"] == "error" and "does not match the checkpoint" in out["message"], out
     assert f"the file has {len(rows) - 2} row(s) (steps 1, 4-{len(rows)})" in out["message"], out["message"]
 
