@@ -404,6 +404,9 @@ def test_cuco_ncu_runs_the_official_3000_iterations_on_every_task():
         assert ncu["budget"] == 3000 * 8192 and cuco["budget"] == stages * 1000 * 8192
         algo = CuCoNCU(task, CuCoNCU.Config.preset("paper"), 0, Context(task, ncu["budget"], "paper"))
         assert algo.stages == [resolve_task(task).design_space[0]] and algo.iters_per_stage == 3000
+    # at every scale: Climber's smoke budget (the contract run's, tests/test_runner.py) is 1.5 x CuCo's
+    assert job_config(Job("climber", "cuco-ncu", 0, "smoke"))["budget"] == \
+        1.5 * job_config(Job("climber", "cuco", 0, "smoke"))["budget"]
 
 
 @pytest.mark.parametrize("token_order,action_map", [("nonempty_first", "grid_index"), ("nonempty_first", "own_cell"),

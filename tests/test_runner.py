@@ -13,6 +13,7 @@ from cuco_bench.registry import algorithm_names, resolve_algorithm
 from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
 from cuco_bench.scales import budget
 from cuco_bench.store import RunDir, load_progress, load_runs
+from test_resume import small_job_kw
 
 CLI = [sys.executable, "-m", "cuco_bench"]
 
@@ -27,14 +28,6 @@ TINY_BUDGET = 8 * 4 * 64
 # the runner's mechanics (kills, resumes, checkpoints, executors) on the cheapest smoke run there is:
 # random search, two robots at a time, on Climber (two stages' budget, 16 k env steps; 400-step episodes)
 QUICK = ["--algo", "random-search", "--task", "climber", "--scale", "smoke", "--set", "pop_size=2"]
-
-
-@pytest.fixture
-def tiny_budget(monkeypatch):
-    """Every in-process job's budget set to 4 robots of 2 PPO updates (4 x 2 x 512 env steps)."""
-    from cuco_bench import runner
-    monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 4 * 2 * 512)
-    return {"controller_updates": "2"}
 
 
 def test_the_tiny_smoke_runs_are_cucos_variants():
@@ -89,24 +82,23 @@ def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
     assert json.loads(rd.summary_path.read_text())["env_steps"] == spent[-1]
 
 
-def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, tiny_budget):
+def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, monkeypatch):
     """--drop-checkpoints (the campaign's runs, committed to the repository): a finished run keeps its
     config, progress rows, summary, best body and controller and no checkpoint; a paused one keeps
     them (it resumes from them); without it a finished run keeps its last two (its final state)."""
-    kw = dict(task="climber", algo="random-search", scale="smoke", overrides={"pop_size": "2", **tiny_budget},
-              checkpoint_interval=0)
-    kept = Job(seed=0, results=str(tmp_path / "kept"), **kw)
+    kw = small_job_kw(monkeypatch)  # random search on Climber at a tiny budget: two steps
+    kept = Job(results=str(tmp_path / "kept"), **kw)
     assert run_job(kept)["status"] == "finished" and len(RunDir(kept.path).checkpoints()) == 2
-    paused = Job(seed=0, results=str(tmp_path / "dropped"), stop_after=1, drop_checkpoints=True, **kw)
+    paused = Job(results=str(tmp_path / "dropped"), stop_after=1, drop_checkpoints=True, **kw)
     assert run_job(paused)["status"] == "paused at step 1" and RunDir(paused.path).checkpoints()
-    done = Job(seed=0, results=str(tmp_path / "dropped"), resume=True, drop_checkpoints=True, **kw)
+    done = Job(results=str(tmp_path / "dropped"), resume=True, drop_checkpoints=True, **kw)
     assert run_job(done)["status"] == "finished"
     rd = RunDir(done.path)
     assert not rd.ckpt_dir.exists()
     assert {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt"} <= \
         {p.name for p in rd.path.iterdir()}
     # a run stopped between its summary and the removal: asked for again, it is skipped and cleaned
-    again = Job(seed=0, results=str(tmp_path / "kept"), drop_checkpoints=True, **kw)
+    again = Job(results=str(tmp_path / "kept"), drop_checkpoints=True, **kw)
     assert run_job(again)["status"] == "skipped (finished)" and not RunDir(kept.path).checkpoints()
 
 
@@ -379,16 +371,16 @@ def test_a_run_directory_without_a_completed_step_may_be_replaced(tmp_path):
     assert json.loads(rd.config_path.read_text())["algo_config"]["pop_size"] == 2
 
 
-def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path, tiny_budget):
-    sets = {"pop_size": 1, "controller_updates": 1}  # the tiny budget in 8 steps of one robot
-    job = Job("climber", "random-search", 0, "smoke", str(tmp_path), overrides=sets, checkpoint_interval=0)
+def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path, monkeypatch):
+    kw = {**small_job_kw(monkeypatch), "overrides": {"pop_size": 1, "controller_updates": 1}}  # 8 steps of one robot
+    job = Job(results=str(tmp_path), **kw)
     assert run_job(job)["status"] == "finished"
     rd = RunDir(job.path)
     rd.summary_path.unlink()              # as if killed after its last checkpoint
     rows = rd.read_progress()
     assert len(rows) >= 3
     rd.write_progress([rows[0]] + rows[3:])   # rows deleted behind the runner's back
-    out = run_job(Job("climber", "random-search", 0, "smoke", str(tmp_path), overrides=sets, resume=True))
+    out = run_job(Job(results=str(tmp_path), resume=True, **kw))
     assert out["status"] == "error" and "does not match the checkpoint" in out["message"], out
     assert f"the file has {len(rows) - 2} row(s) (steps 1, 4-{len(rows)})" in out["message"], out["message"]
 
