@@ -1,6 +1,7 @@
 """Table 1 from run directories: means, standard errors, bold, stars, gaps with footnotes."""
 
 import json
+import pytest
 
 from cuco_bench.reports.paper import UPPER_BOUND
 from cuco_bench.reports.figures import run_main
@@ -678,3 +679,48 @@ def test_the_departure_study_says_how_many_built_designs_had_an_empty_cell(tmp_p
     assert ("250 of its 3x3 stage's first 300 iterations, last evaluation at 250 (unfinished); built designs with "
             "an empty cell: 0.50 / 0.00 / 0.00 over iterations 1–100 / 101–200 / 201–300 (recorded at 200 iterations)") in ours
     assert "empty cell" not in plain
+
+
+def test_the_pre_registered_cuco_decision_applies_its_rule():
+    """The rule of docs/validation.md: a two-sided Mann-Whitney U per task, Stouffer's combination over
+    the tasks, a variant reproduces at p >= 0.05; cuco stays the default when it reproduces, the
+    corrected settings become it when only they do, and nothing is decided while a run is missing."""
+    from cuco_bench.reports.decision import decide
+    official = {"walker": {101: 3.1, 103: 3.2, 105: 2.4, 107: 2.5, 109: 3.9},
+                "pusher": {101: 3.0, 103: 1.9, 105: 2.7, 107: 1.6}}
+    inside = {"walker": {0: 2.6, 1: 3.0, 2: 3.3, 3: 3.5}, "pusher": {0: 1.8, 1: 2.2, 2: 2.5, 3: 2.8, 4: 2.0}}
+    below = {"walker": {s: 1.0 + s / 10 for s in range(4)}, "pusher": {s: 0.5 + s / 10 for s in range(5)}}
+    d = decide({t: {"cuco": below[t], "cuco+corrected": inside[t]} for t in official}, official)
+    # every one of 4 (5) below every one of 5 (4) official values: U = 0, exact p = 2 / C(9, 4) = 2/126
+    assert d["tests"]["cuco"]["walker"] == (0.0, pytest.approx(2 / 126))
+    assert d["tests"]["cuco"]["pusher"] == (0.0, pytest.approx(2 / 126))
+    assert d["combined"]["cuco"] < 0.002 and d["combined"]["cuco+corrected"] > 0.5
+    assert d["reproduces"] == {"cuco": False, "cuco+corrected": True} and "becomes" in d["default"]
+    d = decide({t: {"cuco": inside[t], "cuco+corrected": below[t]} for t in official}, official)
+    assert d["reproduces"]["cuco"] and "stays the default" in d["default"]
+    d = decide({t: {"cuco": below[t], "cuco+corrected": below[t]} for t in official}, official)
+    assert not any(d["reproduces"].values()) and "Neither" in d["default"]
+    gap = {t: {"cuco": dict(inside[t]), "cuco+corrected": dict(inside[t])} for t in official}
+    gap["pusher"]["cuco"][4] = None
+    d = decide(gap, official)
+    assert d["missing"] == [("pusher", "cuco", 4)] and d["default"] is None and not d["tests"]
+
+
+def test_the_pre_registered_cuco_decision_reads_the_committed_runs(capsys):
+    """``python -m cuco_bench.reports.decision`` on the committed campaign: the study's first pairs'
+    values as the runs' rows give them, every official seed's, and the decision or what it waits for."""
+    from pathlib import Path
+    from cuco_bench.reports.campaign_runs import read_run, train_window
+    from cuco_bench.reports.decision import SEEDS, WINDOW, main, run_values
+    root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
+    values = run_values(root)
+    assert values["walker"]["cuco"][0] == train_window(read_run(root / "paper/walker/cuco/seed-0"), WINDOW)
+    assert values["pusher"]["cuco+corrected"][0] == train_window(
+        read_run(root / "study/paper/pusher/cuco+corrected/seed-0"), WINDOW)
+    assert all(values[t][v][s] is not None for t in SEEDS for v in values[t] for s in (0, 1))
+    assert main(["--results", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "| walker | `cuco` | 0: " in out and "101: 3.10" in out and "107: 1.63" in out
+    assert "Decision: " in out or "No decision yet" in out
+    assert main(["--results", str(root / "nowhere")]) == 2
+    assert "--results" in capsys.readouterr().err
