@@ -29,7 +29,10 @@ import hashlib
 import io
 import json
 import os
+import shutil
 import socket
+import stat
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -64,15 +67,21 @@ def write_error(path, exc: OSError) -> WriteError:
 def atomic_write(path, write) -> Path:
     """The one way cuco-bench writes a file: ``write(tmp)`` writes a temporary file beside ``path``, which
     is flushed to disk and renamed onto ``path``, so a reader sees the old file or the new one, never a
-    part. On failure the temporary file is removed; an ``OSError`` (a full disk, no permission, a folder
+    part. A symbolic link stays a link: its target is replaced. A character device or a FIFO
+    (``--out /dev/null``, a pipe) stays what it is and gets the bytes as a stream (:func:`output_target`).
+    On failure the temporary file is removed; an ``OSError`` (a full disk, no permission, a folder
     of that name) becomes a one-line :class:`WriteError` naming ``path``, and so does the
     ``RuntimeError`` of torch's own file writer (``torch.save`` to a file name on a full disk).
     Returns ``path``."""
     path = Path(path)
-    tmp = _tmp_path(path)
+    target, stream = output_target(path)
+    if stream:
+        _write_stream(path, write)
+        return path
+    tmp = _tmp_path(target)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if path.is_dir():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if target.is_dir():
             raise IsADirectoryError(errno.EISDIR, "it is a directory")
         write(tmp)
         fd = os.open(tmp, os.O_RDONLY)
@@ -80,7 +89,7 @@ def atomic_write(path, write) -> Path:
             os.fsync(fd)
         finally:
             os.close(fd)
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except OSError as exc:
         _remove_quietly(tmp)
         raise write_error(path, exc) from None
@@ -95,6 +104,50 @@ def atomic_write(path, write) -> Path:
     return path
 
 
+# what an output name may not be: the kinds of file a write can neither replace nor stream into
+REFUSED_OUTPUTS = {stat.S_IFSOCK: "socket", stat.S_IFBLK: "block device"}
+
+
+def output_target(path: Path) -> tuple[Path, bool]:
+    """Where a write to ``path`` goes: ``(file, False)`` for a regular file or a new name, ``file`` being
+    the path itself or, for a symbolic link (dangling or not), the file it points to, so that the link
+    stays; ``(path, True)`` for a character device or a FIFO, which take the bytes as a stream and stay
+    what they are. A socket or a block device is refused with a one-line :class:`WriteError`."""
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        mode = None                               # a new name, or a link to one
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    if mode is not None:
+        if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+            return path, True
+        kind = REFUSED_OUTPUTS.get(stat.S_IFMT(mode))
+        if kind:
+            raise WriteError(errno.EINVAL, f"will not write {path}: it is a {kind}; give the name of a regular file")
+    return (Path(os.path.realpath(path)) if path.is_symlink() else path), False
+
+
+def _write_stream(path: Path, write) -> None:
+    """``write`` a temporary file in the system's temporary folder, then copy it into the character device
+    or FIFO ``path``: a writer that seeks (``torch.save``'s zip file) cannot write a stream itself."""
+    fd, tmp = tempfile.mkstemp(prefix="cuco-bench-", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        with open(tmp, "rb") as src, open(path, "wb") as dst:
+            shutil.copyfileobj(src, dst)
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    except RuntimeError as exc:
+        if not _is_torch_write_failure(exc):
+            raise
+        raise write_error(path, _torch_os_error(Path(tmp), exc)) from None
+    finally:
+        _remove_quietly(Path(tmp))
+
+
 def _tmp_path(path: Path) -> Path:
     """The temporary file :func:`atomic_write` writes ``path`` through."""
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -104,9 +157,13 @@ def check_writable(path, probe_bytes: int = 4096) -> Path:
     """``path`` if a file can be written there now: ``probe_bytes`` written (and flushed to disk) to the
     temporary file :func:`atomic_write` would write it through, then removed; a one-line
     :class:`WriteError` naming ``path`` if not (a full disk, no permission, a read-only file system).
+    A character device or a FIFO passes unprobed (a probe would send it bytes).
     For a command that would otherwise learn it only after its work (``cuco-bench train --out``)."""
     path = Path(path)
-    tmp = _tmp_path(path)
+    target, stream = output_target(path)
+    if stream:
+        return path
+    tmp = _tmp_path(target)
     try:
         with open(tmp, "wb") as f:
             f.write(b"\0" * probe_bytes)

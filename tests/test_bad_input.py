@@ -146,6 +146,69 @@ def test_other_write_errors_give_the_os_message(tmp_path, monkeypatch):
 
 
 
+def _device_copy(tmp_path, name, major, minor):
+    """A character device like the system's (``/dev/null``: 1, 3; ``/dev/full``: 1, 7) made in the test's
+    folder, so a wrong write replaces this one, never the real node; skipped where mknod is not allowed."""
+    import stat
+    node = tmp_path / name
+    try:
+        os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(major, minor))
+    except (PermissionError, OSError) as exc:
+        pytest.skip(f"cannot make a device node here: {exc}")
+    return node
+
+
+def test_train_out_to_a_device_writes_to_it_and_leaves_it_a_device(tmp_path, capsys):
+    """``--out /dev/null`` discards: the node stays a character device (atomic_write renamed its temporary
+    file over the node before); ``--out /dev/full`` fails with one line and leaves the node too."""
+    import stat
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    train = ("train", "--task", "walker", "--body", body, "--scale", "smoke", "--set", "num_updates=1", "--out")
+    null = _device_copy(tmp_path, "null", 1, 3)
+    rc, _, _ = in_process(capsys, *train, null)
+    assert rc == 0 and stat.S_ISCHR(os.stat(null).st_mode)
+    full = _device_copy(tmp_path, "full", 1, 7)
+    with pytest.raises(WriteError, match=f"no space left on {full}'s device"):
+        atomic_write_bytes(full, b"x" * 10)
+    assert stat.S_ISCHR(os.stat(full).st_mode) and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_an_output_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path):
+    import stat
+    import threading
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+    reader.start()
+    atomic_write_json(fifo, {"a": 1})
+    reader.join(timeout=60)
+    assert json.loads(got[0]) == {"a": 1} and stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_an_output_symlink_stays_a_link_and_its_target_gets_the_file(tmp_path):
+    target = tmp_path / "data" / "real.json"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    atomic_write_json(link, {"a": 2})
+    assert link.is_symlink() and json.loads(target.read_text()) == {"a": 2}
+    assert not list(tmp_path.rglob(".*.tmp"))
+
+
+def test_an_output_socket_is_refused_with_one_line(tmp_path):
+    sock_path = tmp_path / "s.sock"
+    server = socket.socket(socket.AF_UNIX)
+    try:
+        server.bind(str(sock_path))
+        with pytest.raises(WriteError, match=f"will not write {sock_path}: it is a socket; give the name of a regular file"):
+            atomic_write_bytes(sock_path, b"x")
+    finally:
+        server.close()
+
+
 # ---- 2. tracebacks where a line is due
 
 def test_a_body_path_that_is_a_directory(tmp_path, capsys):
