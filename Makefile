@@ -29,7 +29,7 @@ comma := ,
 with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
+.PHONY: help install test test-fast test-portable bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session, in the
@@ -55,6 +55,12 @@ test: install  ## run the test suite (sets everything up on a fresh clone), one 
 
 test-fast: install  ## the tests without the slow marker
 	$(PY) -m pytest -q -n $(TEST_WORKERS) -m "not slow"
+
+# the instruction sets test-portable forces: torch's plainest kernels, numba's generic x86-64 target and
+# the oldest x86-64 kernels of MKL (torch's BLAS) and OpenBLAS (numpy's), so that results round as on another CPU
+PORTABLE_ENV := ATEN_CPU_CAPABILITY=default MKL_ENABLE_INSTRUCTIONS=SSE4_2 NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott
+test-portable: install  ## the learning tests under other kernels than this CPU's (PORTABLE_ENV): each verdict must not hang on one CPU's rounding
+	$(PORTABLE_ENV) $(PY) -m pytest -q -n $(TEST_WORKERS) -m learning
 
 bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json

@@ -96,6 +96,7 @@ def test_ga_survivor_schedule():
     assert [n_survivors(12, r) for r in (1.0, 0.75, 0.5, 0.25, 0.1, 0.0)] == [8, 6, 4, 2, 2, 2]
 
 
+@pytest.mark.learning
 def test_ga_keeps_survivors_and_mutates_at_its_rate():
     algo, ctx, recs = run(GA, 0, 120)
     assert recs[-1]["best_score"] > recs[0]["best_score"]       # evolution improves the surrogate
@@ -272,6 +273,7 @@ def test_cppn_neat_replaces_invalid_and_duplicate_genomes_by_fresh_ones():
     assert len({body_hash(b) for b in ctx.bodies}) == len(ctx.bodies) == len(keys)
 
 
+@pytest.mark.learning
 def test_cppn_neat_improves_the_surrogate_and_resumes_exactly():
     algo, ctx, recs = run(CPPNNEAT, 1, 96)
     assert recs[-1]["best_score"] > recs[0]["eval_score"]
@@ -284,7 +286,13 @@ def test_cppn_neat_improves_the_surrogate_and_resumes_exactly():
     assert s1 == s2 and len(s1["species"]) >= 1 and s1["generation"] == 6
 
 
+@pytest.mark.learning
 def test_bo_beats_random_search_on_a_surrogate():
+    """GP-based BO's best after 48 evaluations of the surrogate beats random search's by more than 1.0
+    in the mean over seeds 0-2. Measured (AMD EPYC Zen 5; the same under OpenBLAS's Prescott kernels
+    and torch's and numba's generic ones), BO / random search: seeds 0-5 15/8, 10/7, 9/10, 14/9, 15/9,
+    19/10 (mean gap of seeds 0-2: 3.0, of seeds 3-5: 6.7). A BO whose proposals ignore its GP is the random
+    search it is measured against, and fails."""
     bo = [run(BO, s, 48)[2][-1]["best_score"] for s in range(3)]
     rs = [run(RandomSearch, s, 48)[2][-1]["best_score"] for s in range(3)]
     assert np.mean(bo) > np.mean(rs) + 1.0, (bo, rs)

@@ -11,6 +11,7 @@ from cuco_bench.algorithms.cuco.design_env import DesignControlEnv, centre, neig
 from cuco_bench.algorithms.cuco.policy import CuCoPolicy, TokenNet
 from cuco_bench.algorithm import Context
 from cuco_bench.registry import resolve_algorithm, resolve_task
+from cuco_bench.tasks.walker import Walker
 
 
 def test_nca_updates_only_where_the_neighbourhood_is_alive():
@@ -278,7 +279,6 @@ def test_a_failed_evaluation_scores_zero_and_the_next_stage_starts_from_the_plai
 
 def test_final_performance_is_the_final_evaluation_and_its_test_counts_the_design_steps():
     from cuco_bench.envs import play_episode
-    from cuco_bench.tasks.walker import Walker
     algo = _small_cuco(stage_sizes="3")
     _force_design(algo, 3)
     algo.iters_per_stage = 1
@@ -295,9 +295,10 @@ def test_final_performance_is_the_final_evaluation_and_its_test_counts_the_desig
     assert algo.summary()["best_eval_score"] == max(rec["eval_score"], 0.0)
 
 
-def _smoke_run(task, iterations, seed=0, **switches):
+def _smoke_run(task, iterations, seed=0, body=None, **switches):
     """``iterations`` smoke iterations of CuCo (with ``switches``) on the task's 3x3 stage, one thread
-    (as in a runner's worker), so the run is the same on every 2-core machine."""
+    (as in a runner's worker). ``body``: a material the NCA draws everywhere, whatever it sees
+    (:func:`_force_design`), so that the run learns control of one fixed body."""
     import numba
     threads = torch.get_num_threads(), numba.get_num_threads()
     torch.set_num_threads(1)
@@ -305,54 +306,66 @@ def _smoke_run(task, iterations, seed=0, **switches):
     try:
         cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3", **switches)
         algo = CuCo(task, cfg, seed, Context(task, 10 ** 9, "smoke"))
+        if body is not None:
+            _force_design(algo, body)
         return [algo.step() for _ in range(iterations)]
     finally:
         torch.set_num_threads(threads[0])
         numba.set_num_threads(threads[1])
 
 
-@pytest.mark.slow
-def test_smoke_run_raises_design_success_and_the_evaluation_score():
-    """Jumper's smoke run, 60 iterations (~60 k steps, a minute or two): the share of valid designs
-    rises, and the mean of the last five deterministic evaluations ends above both the mean of the
-    first five and what the final body scores with the actuators at rest, so the control policy, not
-    only the design, has learned. Jumper is the task where this shows at a smoke budget: a jump pays
-    from the first updates, while a gait (Walker, Pusher) needs ~100 paper iterations before the mean
-    action moves the body (docs/validation.md). Measured with the per-cell token statistics (first
-    five -> last five evaluations; at rest about -0.13, the body all vertical actuators): seed 1
-    -0.19 -> 0.05; seed 0 starts high and falls (0.14 -> -0.05), seed 2 falls too (-0.08 -> -0.15),
-    so the test uses seed 1. (With the pooled statistics before: seed 0 0.18 -> 0.27.) A smoke budget
-    is the flat start of CuCo's curve: this checks that learning moves it, not how far. Measured
-    with cuco-bench's corrections (``cuco+corrected``); with the official token order, action map and
-    time limits seed 1 ends at -0.10 from -0.11 (the departure study in docs/validation.md compares
-    the two at the paper's settings)."""
-    from cuco_bench.rollout import rollout
-    from cuco_bench.tasks.jumper import Jumper
-    recs = _smoke_run("jumper", 60, seed=1, **CuCo.variants["corrected"])
-    success = np.array([r["design_success"] for r in recs], dtype=float)
-    assert np.nanmean(success[-20:]) > np.nanmean(success[:20]) + 0.2, success
-    evals = [r["eval_score"] for r in recs if r.get("design") is not None]  # valid deterministic designs
-    assert len(evals) >= 10 and recs[-1]["design"] is not None, evals
-    body = np.array(recs[-1]["design"])
-    n_act = int(np.isin(body, (3, 4)).sum())
-    at_rest = rollout("jumper", body, np.zeros((Jumper.max_steps - CuCoConfig().design_steps, n_act)))
-    late = np.mean(evals[-5:])
-    assert late > max(np.mean(evals[:5]), at_rest["total_reward"]) + 0.05, (evals, at_rest["total_reward"])
+class AliveWalker(Walker):
+    """Walker with 0.01 a step for a built body: a valid design always pays more than a failed one
+    (0), so that how fast the design policy learns to build valid bodies does not hang on whether a
+    gait has been found yet."""
+
+    world = "AliveWalker-v0"
+
+    @classmethod
+    def world_map(cls):
+        return Walker.world_map()
+
+    @classmethod
+    def reward(cls, prev, cur, options):
+        r, done = Walker.reward(prev, cur, options)
+        return r + 0.01, done
 
 
 @pytest.mark.slow
+@pytest.mark.learning
+def test_smoke_run_learns_control_of_a_fixed_body():
+    """CuCo's control learning on one valid body (Walker's 3x3 stage, the NCA forced to draw horizontal
+    actuators everywhere; smoke preset, 40 iterations, ~45 s a seed): the training score (the mean
+    return of the last 20 training episodes) rises from its first ten iterations to its last ten, by
+    more than 0.02 in the mean over seeds 0-2. The training score averages ~400 episodes where one
+    deterministic evaluation is one chaotic 500-step episode, so its trend is what holds on every
+    CPU. Measured, one seed's rise (AMD EPYC Zen 5, numba znver5, torch AVX-512): seeds 0-7 0.083,
+    0.098, 0.050, 0.047, 0.039, 0.088, 0.030, 0.099 (every 3-seed mean >= 0.039); with lr = 0 (no
+    learning; seeds 0-4) -0.003, 0.002, -0.002, 0.004, 0.001, which fails."""
+    rises = []
+    for seed in range(3):
+        train = np.array([r["train_score"] for r in _smoke_run("walker", 40, seed=seed, body=3)])
+        assert np.isfinite(train[5:]).all(), train
+        rises.append(np.nanmean(train[-10:]) - np.nanmean(train[:10]))
+    assert np.mean(rises) > 0.02, rises
+
+
+@pytest.mark.slow
+@pytest.mark.learning
 def test_smoke_run_learns_to_design_valid_bodies():
-    """The smoke preset on Walker's first stage for 60 iterations (~60 k steps, about a minute): the
-    share of valid designs rises and the converged deterministic design is a valid body. Measured
-    (2026-12-23): 0.35 over the first 20 iterations, 0.64 over iterations 41-60 (0.83 over 81-100, the
-    test's length before), against the 0.1 the test asks. (With the linear value head this run
-    collapses to invalid designs: 0.13 -> 0.02 over 80 iterations.) (The deterministic evaluation of a
-    walking gait is still flat at this budget: the test above.)"""
-    recs = _smoke_run("walker", 60)
+    """CuCo's design learning where a valid body always pays (:class:`AliveWalker`, 3x3 stage, smoke
+    preset, 30 iterations, ~35 s): the share of valid designs over the last ten iterations exceeds
+    0.6 and its first ten iterations' share by 0.3. Measured (AMD EPYC Zen 5, numba znver5, torch
+    AVX-512), first ten -> last ten: seeds 0-4 0.41 -> 0.86, 0.23 -> 0.83, 0.29 -> 0.82, 0.38 -> 0.88,
+    0.37 -> 0.85; with lr = 0 (no learning) seed 0 0.20 -> 0.18, which fails. The deterministic design
+    (the NCA's argmax, evaluated every 4 iterations) was valid at iteration 28 in 4 of the 5 seeds, so
+    the test does not ask it: the sampled designs' share is the statistic. On Walker itself, where a
+    valid body's return is ~0 until a gait is found, the 60-iteration rise ranged from -0.01 to 0.47
+    over seeds 0-4 (valid final design in 3 of 5), too seed-dependent for a verdict."""
+    recs = _smoke_run(AliveWalker, 30, seed=0)
     success = np.array([r["design_success"] for r in recs], dtype=float)
-    early, late = np.nanmean(success[:20]), np.nanmean(success[-20:])
-    assert late > early + 0.1, (early, late)
-    assert recs[-1]["design"] is not None and recs[-1]["eval_score"] != 0.0
+    early, late = np.nanmean(success[:10]), np.nanmean(success[-10:])
+    assert late > 0.6 and late > early + 0.3, (early, late)
 
 
 def test_tokens_are_normalised_per_cell_and_feature_as_the_official_flat_vector():
@@ -392,6 +405,29 @@ def test_show_draws_cucos_attention_through_the_controllers_views_hook(tmp_path)
     [(path, what)] = views[True]
     assert path == tmp_path / "attention-step5.png" and path.read_bytes()[:4] == b"\x89PNG" and "attention" in what
     assert views[False] == []   # CuCo-NAT has no attention to show
+
+
+def test_show_refuses_an_attention_step_past_the_replays_end(tmp_path, capsys):
+    """``show --attention-step`` past the replay's last step: one line with the replay's length, exit 2."""
+    import json
+    from cuco_bench.algorithms.cuco.algorithm import CuCoController, CuCoObsNorm
+    from cuco_bench.cli import main
+    body = np.array([[3, 3, 3], [1, 2, 1], [4, 0, 4]])
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"task": "walker", "algo": "cuco", "seed": 0, "scale": "smoke",
+                                                 "budget": 100}))
+    (run / "summary.json").write_text(json.dumps({"final_score": 0.1, "test_returns": [0.1], "env_steps": 100,
+                                                  "overshoot": 0, "units": 1, "wall_time": 1.0,
+                                                  "best_body": body.tolist()}))
+    (run / "best_body.json").write_text(json.dumps(body.tolist()))
+    CuCoController(CuCoPolicy(3, 2), CuCoObsNorm(9, 2), 3, body, max_steps=30).save(run / "best_controller.pt")
+    assert main(["show", str(run), "--attention-step", "31"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "cuco-bench: error: --attention-step 31 is past the replay's end: it has 30 steps; give 0 to 30"
+    assert not list(run.glob("attention-step*.png"))
+    assert main(["show", str(run), "--attention-step", "30", "--out", str(tmp_path / "views")]) == 0
+    assert (tmp_path / "views" / "attention-step30.png").exists()
 
 
 def test_cuco_ncu_runs_the_official_3000_iterations_on_every_task():

@@ -209,13 +209,27 @@ def smoke_result():
     return train_controller("walker", W5, controller_config("smoke", num_updates=40), seed=0)
 
 
+@pytest.mark.learning
 def test_learning_at_smoke_scale(smoke_result):
-    res = smoke_result
-    first = res.curve[0]["eval_return"]
-    assert res.fitness > 0.2                       # the constant-action baseline makes 0.005
-    assert res.fitness > first + 0.1
-    assert res.env_steps == 40 * 4 * 128
-    assert all(rec["env_steps_per_s"] > 0 for rec in res.curve)
+    """PPO on Walker's W5 (smoke, 40 updates of 512 steps, ~12 s a seed): the training return (the mean
+    of the last 10 training episodes, at each of the 8 evaluations) rises from the first two
+    evaluations to the last two by more than 0.35 in the mean over seeds 0-2. The training return
+    averages the stochastic policy's episodes; the best deterministic evaluation (the fitness) is
+    one chaotic episode a time and differs most between CPUs. Measured (AMD EPYC Zen 5, numba
+    znver5, torch AVX-512), one seed's rise: seeds 0-9 0.68, 0.48, 0.93, 0.77, 1.19, 0.43, 1.20,
+    0.94, 0.52, 1.29 (every 3-seed mean >= 0.48); with lr = 0, no learning (the policy still changes
+    as the observation normaliser does), seeds 0-4 0.21, 0.18, -0.15, 0.10, 0.34 (every 3-seed mean
+    <= 0.25), which fails. (The fitness, for comparison: 0.34-3.00 over seeds 0-9, 0.42 with lr = 0.)"""
+    results = [smoke_result] + [train_controller("walker", W5, controller_config("smoke", num_updates=40), seed=s)
+                                for s in (1, 2)]
+    rises = []
+    for res in results:
+        train = [rec["train_return"] for rec in res.curve]
+        assert len(train) == 8 and np.isfinite(train).all(), train
+        rises.append(np.mean(train[-2:]) - np.mean(train[:2]))
+    assert np.mean(rises) > 0.35, rises
+    assert smoke_result.env_steps == 40 * 4 * 128
+    assert all(rec["env_steps_per_s"] > 0 for rec in smoke_result.curve)
 
 
 def test_same_seed_same_result(smoke_result):

@@ -82,8 +82,9 @@ class CuCoConfig(AlgoConfig, PPOConfig):
     inherit_control: bool = True     # False: a fresh actor and critic at every stage (CuCo-NIC)
     design_policy: str = "nca"       # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
     # The critic's per-voxel output. "relu" (the official code's) floors every value at a failed design's
-    # return, 0. With "linear" Walker 3x3 runs often collapse to designing invalid
-    # bodies (smoke preset, seed 0: design success 0.13 -> 0.02 over 80 iterations; "relu": 0.28 -> 0.64).
+    # return, 0. "linear" lets it fall below. On Walker 3x3 at the smoke preset neither collapses nor
+    # rises by rule: design success over the first 20 -> last 20 of 60 iterations, seeds 0 and 1, was
+    # 0.40 -> 0.78 and 0.10 -> 0.04 with "linear", 0.36 -> 0.82 and 0.08 -> 0.08 with "relu" (Zen 5).
     value_head: str = "relu"
     # PPO's settings that Table 2 sets otherwise than PPOConfig's defaults
     num_steps: int = 2048            # steps per env per rollout
