@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .store import atomic_write
+from .store import atomic_write, is_npy_file
 from .sim.body import as_body_array, is_valid_body, validate_body
 
 # EvoGym's sampling distribution per cell: empty 3/7, rigid, soft, H and V actuator 1/7 each
@@ -98,6 +98,8 @@ def load_body(path) -> np.ndarray:
         raise UserError(f"{name} is a directory; give a JSON nested list or a .npy file")
     try:
         if path.suffix == ".npy":
+            if not is_npy_file(path):
+                raise UserError(f"{name} is not a .npy array file (it does not begin as numpy.save writes one)")
             data = np.load(path, allow_pickle=False)
         else:
             try:

@@ -266,7 +266,7 @@ def cmd_rollout(args) -> int:
     from .bodies import check_task_body, load_body
     from .registry import resolve_task
     from .rl.controller import load_any_controller
-    from .rollout import controller_actions, controller_body, load_actions, rollout
+    from .rollout import check_controller_task, controller_actions, controller_body, load_actions, rollout
     from .sim.render import check_output_file
 
     task = resolve_task(args.task)  # an unknown task is the first error to report
@@ -279,6 +279,7 @@ def cmd_rollout(args) -> int:
         if getattr(controller, "obs_view", "flat") != "flat":
             raise UserError(f"controller file {str(args.controller)!r} is a CuCo policy; rollout --controller "
                             "replays the controllers 'cuco-bench train' saves (use 'cuco-bench show' on its run)")
+        check_controller_task(task, controller, args.controller)
         body = load_body(args.body) if args.body else controller_body(controller, args.controller)
         check_task_body(task, body)
         try:
@@ -497,11 +498,13 @@ def cmd_show(args) -> int:
     from .rl.controller import load_any_controller
     from .rollout import replay_gif
     from .sim.render import body_image, save_png
-    from .store import CONFIG_KEYS, RunDir, read_json
+    from .store import CONFIG_KEYS, SUMMARY_NUMBERS, RunDir, check_numbers, read_json
 
     if args.attention_step < 0:
         raise UserError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
     rd = RunDir(args.run_dir)
+    if rd.path.exists() and not rd.path.is_dir():
+        raise UserError(f"{args.run_dir} is a file, not a run directory (a folder holding config.json)")
     if not rd.path.is_dir():
         raise UserError(f"{args.run_dir} is not a run directory (no such folder)")
     if not rd.config_path.exists():
@@ -522,6 +525,7 @@ def cmd_show(args) -> int:
         return 0
     s = read_json(rd.summary_path, "run summary",
                   ("final_score", "test_returns", "env_steps", "overshoot", "units", "wall_time"))
+    check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
     try:
         print(f"final score {float(s['final_score']):.4f} (mean of {len(s['test_returns'])} deterministic test "
               f"episodes); {int(s['env_steps']):,} env steps (overshoot {int(s['overshoot']):,}), {s['units']} "
@@ -547,6 +551,9 @@ def cmd_show(args) -> int:
         total, steps = replay_gif(cfg["task"], body, controller, gif)
         print(f"wrote {gif} (replay: reward {total:.4f} over {steps} steps)")
         views = getattr(controller, "views", None)  # an algorithm's own views of its controller (CuCo: attention)
+        if views and args.attention_step > steps:
+            raise UserError(f"--attention-step {args.attention_step} is past the replay's end: it has {steps} steps; "
+                            f"give 0 to {steps}")
         for path, what in (views(cfg["task"], body, out_dir, step=args.attention_step) if views else []):
             print(f"wrote {path} ({what})")
     return 0

@@ -130,6 +130,19 @@ def parse_queue_text(text: str, name: str = "queue") -> list[Entry]:
     return entries
 
 
+def repeated_lines(entries: list[Entry]) -> list[str]:
+    """A note for each entry that repeats an earlier one (the same run, stop-after and settings): one run,
+    which goes once, at the first line's place. A run listed again with another stop-after is not a
+    repeat: the later line takes it further."""
+    first, notes = {}, []
+    for e in entries:
+        if e.ident in first:
+            notes.append(f"line {e.line} repeats line {first[e.ident]} ({e.text or e.ident}): one run, run once")
+        else:
+            first[e.ident] = e.line
+    return notes
+
+
 def parse_line(line: str, n: int = 0) -> Entry:
     """One queue line (without its comment) as an :class:`Entry`; ``UserError`` saying what is wrong."""
     from .registry import task_name
@@ -569,6 +582,7 @@ def status_table(queue, slots: int = 2) -> str:
     for r in rows:
         if r["failure"]:
             lines.append(f"line {r['line']} failed: {r['failure']}")
+    lines += repeated_lines(entries)
     if scheduler_alive(state):
         cpu = state.get("cpu")
         used = f"; it and its runs used {cpu_text(cpu)} (as of its last state write)" \
@@ -769,6 +783,8 @@ class Scheduler:
         done = sum(self._done(e) for e in entries)
         self.log(f"scheduler started (pid {os.getpid()}, {self.slots} slot(s)): {len(entries)} entries in "
                  f"{self.queue}, {done} done")
+        for note in repeated_lines(entries):
+            self.log(note)
         self.write_state()
         last_plan, waiting_note = None, None
         while True:

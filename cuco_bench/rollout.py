@@ -10,6 +10,7 @@ import numpy as np
 from .envs import TaskBatch
 from .errors import UserError
 from .registry import resolve_task
+from .store import is_npy_file
 
 
 def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
@@ -94,11 +95,16 @@ def load_actions(path) -> np.ndarray:
     if path.is_dir():
         raise UserError(f"{name} is a directory; give a .npy of shape (steps, actuators)")
     try:
-        actions = np.load(path, allow_pickle=False)
+        npy = is_npy_file(path)
+        if npy:
+            actions = np.load(path, allow_pickle=False)
     except OSError as exc:
         raise UserError(f"{name} could not be read: {exc.strerror or exc}") from None
     except (ValueError, EOFError) as exc:
         raise UserError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
+    if not npy:
+        raise UserError(f"{name} is not a .npy array file (it does not begin as numpy.save writes one); "
+                        "give a .npy of shape (steps, actuators)")
     if not isinstance(actions, np.ndarray) or not np.issubdtype(actions.dtype, np.number):
         raise UserError(f"{name} does not hold a numeric array")
     if np.issubdtype(actions.dtype, np.complexfloating):
@@ -116,6 +122,15 @@ def controller_body(controller, path) -> np.ndarray:
         return as_body_array(np.asarray(body))
     except (ValueError, TypeError) as exc:
         raise UserError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
+
+
+def check_controller_task(task, controller, path) -> None:
+    """A one-line ``UserError`` if the saved controller records another task than ``task`` (a task class)
+    as the one it was trained on: its observations and rewards would be another task's."""
+    recorded = getattr(controller, "data", {}).get("task")
+    if recorded and recorded != task.world:
+        raise UserError(f"controller file {str(path)!r} was trained on {recorded}, not {task.world}; give "
+                        f"--task {recorded} or a controller trained on {task.world}")
 
 
 def replay_gif(task, body, controller, path, every: int = 2):

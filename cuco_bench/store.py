@@ -385,9 +385,15 @@ class RunDir:
             raise UserError(f"progress log {str(self.progress_path)!r} could not be read "
                             f"({exc.__class__.__name__}): damaged?") from None
         for i, r in enumerate(rows):
-            if None in r or "env_steps" not in r or not _is_number(r["env_steps"]):
-                raise UserError(f"progress log {str(self.progress_path)!r} is damaged: row {i + 1} "
-                                f"{'has no env_steps' if not _is_number(r.get('env_steps')) else 'has extra fields'}")
+            if None in r:
+                why = "has extra fields"
+            elif not r.get("env_steps"):
+                why = "has no env_steps"
+            elif not _is_number(r["env_steps"]):
+                why = f"has env_steps {r['env_steps']!r}, not a number"
+            else:
+                continue
+            raise UserError(f"progress log {str(self.progress_path)!r} is damaged: row {i + 1} {why}")
         return rows
 
     def write_progress(self, rows: list[dict]) -> None:
@@ -544,13 +550,23 @@ def read_json(path, what: str = "file", keys=()):
     return data
 
 
+NPY_MAGIC = b"\x93NUMPY"  # how every file numpy.save writes begins
+
+
+def is_npy_file(path) -> bool:
+    """Whether ``path`` begins as a ``.npy`` file does (numpy.load would read any other file as a pickle,
+    and refuse it with advice about ``allow_pickle``); an ``OSError`` if it cannot be read."""
+    with open(path, "rb") as f:
+        return f.read(len(NPY_MAGIC)) == NPY_MAGIC
+
+
 CONFIG_KEYS = ("task", "algo", "seed", "scale", "budget")
 # what the reports compute with: a summary where one is not a number is damaged (None: not measured)
 SUMMARY_NUMBERS = ("final_score", "best_train_score", "env_steps", "budget", "overshoot", "units",
                    "largest_unit", "steps", "wall_time")
 
 
-def _check_numbers(data: dict, keys, name: str) -> None:
+def check_numbers(data: dict, keys, name: str) -> None:
     """A one-line ``ValueError`` naming ``name`` and the key if one of ``keys`` in ``data`` holds
     something other than a number (or None). A number written as a string (``best_train_score`` of
     runs resumed after their last step, before that was fixed) becomes the number, in ``data``."""
@@ -669,7 +685,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
             rd = RunDir(d)
             if rd.summary_path.exists():
                 s = read_json(rd.summary_path, "run summary")
-                _check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
+                check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
                 # finished without a body: the algorithm never produced a valid one (scored 0)
                 row["no_body"] = "best_body" in s and s["best_body"] is None

@@ -234,6 +234,27 @@ def test_a_damaged_body_file_names_itself(tmp_path, content, why):
         load_body(bad_npy)
 
 
+def test_a_body_of_json_booleans_is_refused_with_where(tmp_path, capsys):
+    """JSON ``true`` is no voxel type, even beside integers (numpy would read it as 1, a rigid voxel)."""
+    path = tmp_path / "b.json"
+    path.write_text("[[3, 3, 3], [1, true, 1]]")
+    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", path, "--scale", "smoke")
+    assert rc == 2 and one_error_line(err).endswith(f"body file {str(path)!r} does not hold a valid body: body has "
+                                                   "true at row 1, column 1, not a voxel type; valid types are 0..4 "
+                                                   "(integers)")
+
+
+def test_a_controller_trained_on_another_task_is_refused(tmp_path, capsys):
+    body = tmp_path / "b.json"
+    body.write_text(json.dumps(W3))
+    rc, _, _ = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke", "--set",
+                          "num_updates=1", "--out", tmp_path / "c.pt")
+    assert rc == 0
+    rc, _, err = in_process(capsys, "rollout", "--task", "climber", "--controller", tmp_path / "c.pt")
+    assert rc == 2 and one_error_line(err).endswith("was trained on Walker-v0, not Climber-v0; give --task Walker-v0 "
+                                                   "or a controller trained on Climber-v0")
+
+
 def test_a_damaged_actions_file_names_itself(tmp_path, capsys):
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
@@ -672,8 +693,31 @@ def _dir_with_a_run_without_progress(tmp_path):
     return tmp_path / "runs"
 
 
+def _file(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _run_with(tmp_path, name, text):
+    d = _fake_run(tmp_path)
+    (d / name).write_text(text)
+    return d
+
+
+SUMMARY = {"final_score": 0.1, "test_returns": [0.1], "env_steps": 100, "overshoot": 0, "units": 1, "wall_time": 1.0}
+
 # bad input to each command other than run (the cases tested elsewhere are not repeated here)
 BAD_INPUT = [
+    (lambda p: ["show", _file(p, "f.json", "{}")], "f.json is a file, not a run directory (a folder holding config.json)"),
+    (lambda p: ["show", _run_with(p, "summary.json", json.dumps({**SUMMARY, "best_train_score": "abc"})), "--no-gif"],
+     "summary.json' is damaged: its best_train_score is 'abc', not a number"),
+    (lambda p: ["export-tb", _run_with(p, "progress.csv", "step,env_steps\n1,abc\n")],
+     "progress.csv' is damaged: row 1 has env_steps 'abc', not a number"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _file(p, "a.npy", "0 0 0 0\n")],
+     "a.npy' is not a .npy array file (it does not begin as numpy.save writes one); give a .npy of shape"),
+    (lambda p: ["rollout", "--task", "walker", "--body", _file(p, "b.npy", "[[3, 3]]"), "--actions", _acts(p)],
+     "b.npy' is not a .npy array file (it does not begin as numpy.save writes one)"),
     (lambda p: ["train", "--task", "swimmer", "--body", _w3(p), "--out", p / "c.pt"], "unknown task 'swimmer'"),
     (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "huge", "--out", p / "c.pt"],
      "unknown scale 'huge'"),

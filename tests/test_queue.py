@@ -372,6 +372,20 @@ def test_a_failed_run_is_logged_and_not_retried(tmp_path, fake):
     assert "line 1 failed: exit 2" in q.status_table(queue)
 
 
+def test_a_repeated_line_is_reported_by_status_and_run_and_runs_once(tmp_path, fake):
+    behaviour, journal = fake
+    behaviour.update({(0, 2): (2, 0.1, 0), (0, 0): (-1, 0.1, 0)})
+    queue = tmp_path / "queue"
+    queue.write_text("walker ga 0 stop-after=2\nwalker ga 0\nwalker  ga 0   # again\n")
+    note = "line 3 repeats line 2 (walker  ga 0): one run, run once"
+    assert q.repeated_lines(parse_queue(queue)) == [note]   # another stop-after is a later part, no repeat
+    assert note in q.status_table(queue).splitlines()
+    log = tmp_path / "log"
+    assert q.Scheduler(queue, slots=2, log=str(log), poll=0.1, out=io.StringIO()).run() == 0
+    assert note in log.read_text()
+    assert [Path(run).name for what, run, _ in _journal(journal) if what == "start"] == ["seed-0", "seed-0"]
+
+
 def test_slots_are_kept_full_and_one_run_never_runs_twice_at_once(tmp_path, fake):
     behaviour, journal = fake
     behaviour.update({(0, 2): (2, 0.6, 0), (0, 0): (-1, 0.3, 0), (1, 0): (-1, 1.2, 0), (2, 0): (-1, 0.2, 0)})

@@ -22,6 +22,12 @@ def as_body_array(body, max_shape: tuple[int, int] | None = None, allow_fixed: b
 
     Checks the shape and the types only (not connectivity: see :func:`validate_body`).
     """
+    if isinstance(body, (list, tuple)):
+        for r, row in enumerate(body):
+            for c, cell in enumerate(row if isinstance(row, (list, tuple)) else ()):
+                if isinstance(cell, (bool, np.bool_)):
+                    raise ValueError(f"body has {str(cell).lower()} at row {r}, column {c}, not a voxel type; valid "
+                                     f"types are 0..{FIXED if allow_fixed else V_ACT} (integers)")
     try:
         arr = np.asarray(body)
     except Exception:  # ragged nested lists and the like
