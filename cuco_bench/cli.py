@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     ru.add_argument("--algo", action="append", required=True, help="algorithm(s): see 'cuco-bench algorithms'; "
                                                                      "repeat or give a comma list")
     ru.add_argument("--task", action="append", required=True, help="task(s): see 'cuco-bench tasks'")
-    ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0)")
+    ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0; at most 1,000 a command)")
     ru.add_argument("--scale", default=DEFAULT_SCALE, help=f"{scales} (default {DEFAULT_SCALE}); budgets: cuco-bench scales")
     ru.add_argument("--jobs", type=int, default=1, help="jobs run at once (default 1)")
     ru.add_argument("--workers", type=int, default=None,
@@ -498,7 +498,8 @@ def cmd_show(args) -> int:
     from .rl.controller import load_any_controller
     from .rollout import replay_gif
     from .sim.render import body_image, save_png
-    from .store import CONFIG_KEYS, SUMMARY_NUMBERS, RunDir, check_numbers, read_json
+    from .store import (CONFIG_FORMAT, CONFIG_KEYS, SUMMARY_FORMAT, SUMMARY_NUMBERS, RunDir, check_numbers,
+                        read_json)
 
     if args.attention_step < 0:
         raise UserError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")
@@ -512,7 +513,7 @@ def cmd_show(args) -> int:
     out_dir = Path(args.out or rd.path)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"--out {str(out_dir)!r} is a file; give a folder for the PNG and GIF")
-    cfg = read_json(rd.config_path, "run config", CONFIG_KEYS)
+    cfg = read_json(rd.config_path, "run config", CONFIG_KEYS, reads=CONFIG_FORMAT)
     try:
         print(f"run {rd.path}: {cfg['algo']} on {cfg['task']}, seed {cfg['seed']}, scale {cfg['scale']}, "
               f"budget {int(cfg['budget']):,} env steps")
@@ -524,7 +525,7 @@ def cmd_show(args) -> int:
                                                          f"best score {prog[-1].get('best_score')}" if prog else ""))
         return 0
     s = read_json(rd.summary_path, "run summary",
-                  ("final_score", "test_returns", "env_steps", "overshoot", "units", "wall_time"))
+                  ("final_score", "test_returns", "env_steps", "overshoot", "units", "wall_time"), reads=SUMMARY_FORMAT)
     check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
     try:
         print(f"final score {float(s['final_score']):.4f} (mean of {len(s['test_returns'])} deterministic test "

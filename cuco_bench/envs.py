@@ -296,7 +296,10 @@ class TaskBatch:
 
     def ratios(self, actions) -> np.ndarray:
         """Env actions (N, A) in [-1, 1] to the simulator's clipped ratios, flat over all actuators."""
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.asarray(actions)
+        if np.iscomplexobj(a):
+            raise ValueError(f"{self.task.__name__}: actions must be real numbers, got complex ones ({a.dtype})")
+        a = a.astype(np.float64, copy=False)
         expected = (len(self.bodies),) + self.single_action_space.shape
         if a.shape != expected:
             raise ValueError(f"{self.task.__name__}: expected actions of shape {expected}, got {a.shape}")

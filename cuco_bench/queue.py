@@ -43,7 +43,7 @@ from pathlib import Path
 from statistics import median
 
 from .errors import UserError
-from .store import RunDir, _lock_is_stale, atomic_write_json, run_dir
+from .store import QUEUE_FORMAT, RunDir, atomic_write_json, check_format, lock_is_stale, run_dir
 
 LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=file] [KEY=VALUE ...]"
 DEFAULT_SCALE = "paper"
@@ -118,7 +118,12 @@ def parse_queue(path) -> list[Entry]:
 
 
 def parse_queue_text(text: str, name: str = "queue") -> list[Entry]:
-    """The entries of a queue's text (see :func:`parse_queue`)."""
+    """The entries of a queue's text (see :func:`parse_queue`). Its first line may state its format as a
+    comment, ``# cuco-bench-queue/1``; a queue without one is of format 1."""
+    first = text.lstrip().split("\n", 1)[0]
+    tag = re.fullmatch(r"#\s*(cuco-bench-queue/\S+)\s*", first)
+    if tag:
+        check_format(tag.group(1), QUEUE_FORMAT, f"queue {name!r}")
     entries = []
     for n, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip()
@@ -240,7 +245,7 @@ def lock_holder(path) -> str | None:
         holder = (Path(path) / ".lock").read_text(errors="replace").strip()
     except OSError:
         return None
-    return None if _lock_is_stale(holder) else holder
+    return None if lock_is_stale(holder) else holder
 
 
 def goes_first(entry: Entry, started: bool) -> bool:
@@ -365,7 +370,7 @@ def read_state(queue) -> dict:
 
 
 def scheduler_alive(state: dict) -> bool:
-    return bool(state.get("pid")) and not _lock_is_stale(f"{state.get('host', '')} {state.get('pid')}")
+    return bool(state.get("pid")) and not lock_is_stale(f"{state.get('host', '')} {state.get('pid')}")
 
 
 # ---- CPU time ----------------------------------------------------------------------------------------

@@ -28,7 +28,8 @@ from .scales import check_scale
 from .settings import same_record, split_overrides
 from . import provenance
 from .executors import Stopped, holding_stops, make_executor
-from .store import LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json, run_dir, run_identity
+from .store import (CONFIG_FORMAT, SUMMARY_FORMAT, LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json,
+                    run_dir, run_identity)
 
 TEST_EPISODES = 5
 # with --no-progress, a job prints a line of progress after a unit of its work (a robot trained, an
@@ -66,9 +67,13 @@ class Job:
         return run_dir(Path(self.results), self.scale, self.task, self.algo, self.seed)
 
 
+MAX_SEEDS = 1000  # seeds one command plans at most (each one a run per task and algorithm)
+
+
 def parse_seeds(text: str) -> list[int]:
-    """``"0-6"``, ``"3"``, ``"0,2,5"`` or ``"0-2,7"`` -> a sorted list of distinct seeds."""
-    seeds = set()
+    """``"0-6"``, ``"3"``, ``"0,2,5"`` or ``"0-2,7"`` -> a sorted list of distinct seeds; more than
+    :data:`MAX_SEEDS` of them is a one-line ``UserError`` (a larger study splits its seeds over commands)."""
+    ranges = []
     for part in str(text).split(","):
         part = part.strip()
         m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
@@ -77,8 +82,15 @@ def parse_seeds(text: str) -> list[int]:
         a, b = int(m.group(1)), int(m.group(2) or m.group(1))
         if b < a:
             raise UserError(f"bad --seeds {text!r}: the range {part} runs backwards")
-        seeds.update(range(a, b + 1))
-    return sorted(seeds)
+        ranges.append((a, b))
+    total, end = 0, -1  # distinct seeds: the ranges merged
+    for a, b in sorted(ranges):
+        total += max(b - max(a, end + 1) + 1, 0)
+        end = max(end, b)
+    if total > MAX_SEEDS:
+        raise UserError(f"--seeds {text!r} asks for {total:,} seeds; one command runs at most {MAX_SEEDS:,} "
+                        f"(e.g. --seeds 0-{MAX_SEEDS - 1}, then --seeds {MAX_SEEDS}-{2 * MAX_SEEDS - 1})")
+    return sorted({s for a, b in ranges for s in range(a, b + 1)})
 
 
 def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
@@ -176,7 +188,8 @@ def job_config(job: Job) -> dict:
     recorded = _recorded_settings(job)
     if recorded is not None and recorded != settings and same_record(recorded, settings, _plain(preset.to_dict())):
         settings = recorded  # a run recorded before settings were added (at their presets): its record stands
-    return {"task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo, "seed": job.seed,
+    return {"format": CONFIG_FORMAT, "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo,
+            "seed": job.seed,
             "scale": job.scale, "budget": job_budget(cls, task, job.scale, cfg), "algo_config": settings,
             "test_episodes": TEST_EPISODES}
 
@@ -208,13 +221,13 @@ def check_run_dir(job: Job, config: dict) -> str:
                             f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})")
         return "new"
     try:
-        old = read_json(rd.config_path, "run config")
+        old = read_json(rd.config_path, "run config", reads=CONFIG_FORMAT)
     except ValueError as exc:
         raise UserError(f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start "
                         "it again") from None
     if rd.summary_path.exists():
         try:
-            read_json(rd.summary_path, "run summary")
+            read_json(rd.summary_path, "run summary", reads=SUMMARY_FORMAT)
         except ValueError as exc:
             raise UserError(f"{exc}; restore it (e.g. from git), or delete it to resume the run") from None
     started = bool(rd.read_progress()) or bool(rd.checkpoints()) or rd.summary_path.exists()
@@ -570,7 +583,7 @@ class JobRun:
             returns = test_controller(self.task, body, controller)
             save_body(body, rd.path / "best_body.json")
             controller.save(rd.path / "best_controller.pt")
-        summary = {"status": "finished", "task": job.task, "algo": job.algo, "seed": job.seed,
+        summary = {"format": SUMMARY_FORMAT, "status": "finished", "task": job.task, "algo": job.algo, "seed": job.seed,
                    "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
                    "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
                    "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),

@@ -40,8 +40,32 @@ import numpy as np
 from .errors import UserError
 
 KEEP_CHECKPOINTS = 2
+# Every file cuco-bench writes carries a format tag "<kind>/<version>" (a queue file may begin with a
+# "# cuco-bench-queue/1" line; one without is version 1). A reader meets a newer version with
+# check_format's one line.
 CHECKPOINT_FORMAT = "cuco-bench-checkpoint/1"
+CONFIG_FORMAT = "cuco-bench-config/1"
+SUMMARY_FORMAT = "cuco-bench-summary/1"
+QUEUE_FORMAT = "cuco-bench-queue/1"
 PLAIN_TYPES = (str, int, float, bool, type(None))
+
+
+def newer_format(tag, reads: str) -> str | None:
+    """Why a file tagged ``tag`` cannot be read by a reader of format ``reads`` (both "<kind>/<version>")
+    when the file is that kind at a later version: "written by a newer cuco-bench (format 2); this one
+    reads format 1". None otherwise (the same version, an older one, or another kind of file)."""
+    kind, _, version = str(tag).rpartition("/")
+    own_kind, _, own = reads.rpartition("/")
+    if kind == own_kind and version.isdigit() and own.isdigit() and int(version) > int(own):
+        return f"written by a newer cuco-bench (format {version}); this one reads format {own}"
+    return None
+
+
+def check_format(tag, reads: str, name: str) -> None:
+    """A one-line ``UserError`` "<name> was written by a newer cuco-bench ..." for :func:`newer_format`."""
+    why = newer_format(tag, reads)
+    if why:
+        raise UserError(f"{name} was {why}")
 
 
 def run_dir(results: Path, scale: str, task_short: str, algo: str, seed: int) -> Path:
@@ -329,7 +353,7 @@ class RunDir:
                     if locking and not _flock(fd):  # a live runner holds it
                         raise LockedError(self._locked_message(lock))
                     holder = _read_fd(fd)
-                    if not _lock_is_stale(holder):
+                    if not lock_is_stale(holder):
                         raise LockedError(self._locked_message(lock, holder))
                     if not _same_file(fd, lock):
                         continue  # another runner replaced it meanwhile: look again
@@ -354,7 +378,7 @@ class RunDir:
                     holder = lock.read_text(errors="replace").strip()
                 except OSError:
                     holder = ""
-                if not _lock_is_stale(holder):
+                if not lock_is_stale(holder):
                     break
                 time.sleep(0.001)
         return (f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
@@ -470,7 +494,10 @@ class RunDir:
                     problem = (f"is damaged: it cannot be read ({exc.__class__.__name__}): not a cuco-bench "
                                "checkpoint, or it holds more than tensors and plain data")
                 else:
-                    if isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
+                    newer = newer_format(payload.get("format"), CHECKPOINT_FORMAT) if isinstance(payload, dict) else None
+                    if newer:
+                        problem = f"was {newer}"
+                    elif isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
                                                       or ("format" not in payload and "algo" in payload)):
                         # (a checkpoint written before the format tag, if it is plain data, still resumes)
                         problem = _identity_problem(payload.get("identity"), path, run_id)
@@ -529,9 +556,10 @@ def _is_number(x) -> bool:
         return False
 
 
-def read_json(path, what: str = "file", keys=()):
+def read_json(path, what: str = "file", keys=(), reads: str = ""):
     """The JSON object in ``path``; a file that is missing, unreadable, not JSON, not an object or
-    lacking one of ``keys`` is a one-line ``ValueError`` naming it."""
+    lacking one of ``keys``, or (``reads``: the format this reader reads) of a newer format, is a
+    one-line ``ValueError`` naming it."""
     name = f"{what} {str(path)!r}"
     try:
         data = json.loads(Path(path).read_text())
@@ -544,6 +572,8 @@ def read_json(path, what: str = "file", keys=()):
         raise UserError(f"{name} is damaged: not valid JSON ({where})") from None
     if not isinstance(data, dict):
         raise UserError(f"{name} is damaged: not a JSON object")
+    if reads:
+        check_format(data.get("format"), reads, name)
     missing = [k for k in keys if k not in data]
     if missing:
         raise UserError(f"{name} is damaged: it has no {', '.join(missing)}")
@@ -586,7 +616,7 @@ def _csv_value(v):
     return v
 
 
-def _lock_is_stale(holder: str) -> bool:
+def lock_is_stale(holder: str) -> bool:
     """Whether a lock's content ``"<host> <pid>"`` names no live runner: empty or unparseable, or a
     process of this host that is not running. Another host's runner is taken as alive."""
     host, _, pid = holder.partition(" ")
@@ -679,12 +709,12 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
-            cfg = read_json(d / "config.json", "run config", CONFIG_KEYS)
+            cfg = read_json(d / "config.json", "run config", CONFIG_KEYS, reads=CONFIG_FORMAT)
             row = {"run_dir": str(d), "task": cfg["task"], "algo": cfg["algo"], "seed": cfg["seed"],
                    "scale": cfg["scale"], "budget": cfg["budget"]}
             rd = RunDir(d)
             if rd.summary_path.exists():
-                s = read_json(rd.summary_path, "run summary")
+                s = read_json(rd.summary_path, "run summary", reads=SUMMARY_FORMAT)
                 check_numbers(s, SUMMARY_NUMBERS, f"run summary {str(rd.summary_path)!r}")
                 row.update({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
                 # finished without a body: the algorithm never produced a valid one (scored 0)

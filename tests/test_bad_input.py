@@ -7,6 +7,7 @@ import builtins
 import errno
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -242,6 +243,16 @@ def test_a_body_of_json_booleans_is_refused_with_where(tmp_path, capsys):
     assert rc == 2 and one_error_line(err).endswith(f"body file {str(path)!r} does not hold a valid body: body has "
                                                    "true at row 1, column 1, not a voxel type; valid types are 0..4 "
                                                    "(integers)")
+
+
+def test_a_seed_list_above_the_limit_is_refused_before_planning(tmp_path, capsys):
+    from cuco_bench.runner import MAX_SEEDS, parse_seeds
+    assert parse_seeds(f"0-{MAX_SEEDS - 1}") == list(range(MAX_SEEDS)) == parse_seeds(f"5,0-{MAX_SEEDS - 1},3-9")
+    rc, _, err = in_process(capsys, "run", "--algo", "ga", "--task", "walker", "--seeds", "0-100000,7",
+                            "--scale", "smoke", "--results", tmp_path)
+    assert rc == 2 and one_error_line(err) == ("cuco-bench: error: --seeds '0-100000,7' asks for 100,001 seeds; one "
+                                               "command runs at most 1,000 (e.g. --seeds 0-999, then --seeds 1000-1999)")
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_controller_trained_on_another_task_is_refused(tmp_path, capsys):
@@ -484,6 +495,15 @@ def test_complex_valued_actions_are_refused(tmp_path, capsys):
     np.save(acts, np.zeros((3, 4), dtype=np.complex128) + 0.5j)
     rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", acts)
     assert rc == 2 and str(acts) in one_error_line(err) and "real" in err
+    # the env API too: an error, not numpy's ComplexWarning and the real part
+    import gymnasium
+    import warnings
+    env = gymnasium.make("cuco_bench/Walker-v0", body=np.array(W3))
+    env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"Walker: actions must be real numbers, got complex ones \(complex128\)"):
+            env.unwrapped.step(np.zeros(env.action_space.shape, dtype=np.complex128) + 0.5j)
 
 
 def test_a_controller_for_another_body_says_so(tmp_path, capsys):
@@ -782,3 +802,63 @@ def test_bad_input_to_a_report_is_one_line_and_exit_2(tmp_path, capsys, module, 
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"cuco_bench.reports.{module}: error: ") and says in lines[0], err
     assert not (tmp_path / "o").exists()
+
+
+# ---- files written by a newer cuco-bench
+
+NEWER = "was written by a newer cuco-bench (format 2); this one reads format 1"
+
+
+def test_a_checkpoint_of_a_newer_format_says_so(tmp_path):
+    import hashlib
+    import torch
+    from cuco_bench.store import RunDir
+    rd = RunDir(tmp_path / "run")
+    rd.ckpt_dir.mkdir(parents=True)
+    path = rd.ckpt_dir / "ckpt-3.pt"
+    torch.save({"format": "cuco-bench-checkpoint/2", "algo": {}}, path)
+    path.with_suffix(".sha256").write_text(hashlib.sha256(path.read_bytes()).hexdigest())
+    warned = []
+    with pytest.raises(ValueError, match=r"ckpt-3\.pt " + re.escape(NEWER)):
+        rd.load_latest_checkpoint(warn=warned.append, required=True)
+    assert warned == [f"checkpoint {path} {NEWER}; no older checkpoint is left"]
+
+
+@pytest.mark.parametrize("fmt", ["cuco-bench-controller/2", "cuco-bench-cuco/3"])
+def test_a_controller_of_a_newer_format_says_so(tmp_path, capsys, fmt):
+    import torch
+    path = tmp_path / "c.pt"
+    torch.save({"format": fmt}, path)
+    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--controller", path)
+    old = "2" if fmt.endswith("3") else "1"
+    new = fmt.rsplit("/", 1)[1]
+    assert rc == 2 and f"{str(path)!r}" in err and \
+        f"was written by a newer cuco-bench (format {new}); this one reads format {old}" in one_error_line(err)
+
+
+@pytest.mark.parametrize("name", ["config.json", "summary.json"])
+def test_a_run_file_of_a_newer_format_says_so(tmp_path, capsys, name):
+    d = _fake_run(tmp_path)
+    kind = "config" if name == "config.json" else "summary"
+    data = json.loads((d / "config.json").read_text()) if kind == "config" else dict(SUMMARY)
+    (d / name).write_text(json.dumps({**data, "format": f"cuco-bench-{kind}/2"}))
+    rc, _, err = in_process(capsys, "show", d, "--no-gif")
+    assert rc == 2 and one_error_line(err).endswith(f"run {kind} {str(d / name)!r} {NEWER}")
+    rc, _, err = in_process(capsys, "run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results",
+                            tmp_path, "--resume")
+    assert rc == 2 and NEWER in one_error_line(err)
+
+
+def test_a_queue_of_a_newer_format_says_so_and_format_1_reads(tmp_path, capsys):
+    queue = _queue(tmp_path, "# cuco-bench-queue/2\nwalker ga 0\n")
+    rc, _, err = in_process(capsys, "queue", "status", queue)
+    assert rc == 2 and one_error_line(err).endswith(f"queue {str(queue)!r} {NEWER}")
+    queue.write_text("# cuco-bench-queue/1\nwalker ga 0 scale=smoke\n")
+    rc, out, _ = in_process(capsys, "queue", "status", queue)
+    assert rc == 0 and "walker" in out
+
+
+def test_the_files_a_run_writes_state_their_format(tmp_path):
+    from cuco_bench.runner import Job, job_config
+    from cuco_bench.store import CONFIG_FORMAT
+    assert job_config(Job("walker", "ga", 0, "smoke", str(tmp_path)))["format"] == CONFIG_FORMAT == "cuco-bench-config/1"

@@ -172,6 +172,8 @@ def test_reader_and_show(tmp_path):
     r = subprocess.run(CLI + ["show", str(job.path)], capture_output=True, text=True)
     assert r.returncode == 0 and "final score" in r.stdout
     assert (job.path / "best_body.png").exists() and (job.path / "best.gif").exists()
+    assert json.loads((job.path / "summary.json").read_text())["format"] == "cuco-bench-summary/1"
+    assert json.loads((job.path / "config.json").read_text())["format"] == "cuco-bench-config/1"
 
 
 def test_ray_executor_runs_two_smoke_jobs(tmp_path):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import io
 import math
 from dataclasses import dataclass
 
@@ -23,11 +24,11 @@ import torch
 from cuco_bench.algorithm import AlgoConfig, Algorithm, WorkUnit
 from cuco_bench.errors import UserError
 from cuco_bench.registry import with_settings
+from cuco_bench.rl.gae import TIME_LIMITS
 from cuco_bench.rl.normalize import RunningMeanStd
 from cuco_bench.rl.ppo import PPO, PPOConfig, plain, unplain
 from cuco_bench.scales import ITERATION_STEPS, settings
-
-from cuco_bench.rl.gae import TIME_LIMITS
+from cuco_bench.store import atomic_write_bytes, check_format
 
 from .design_env import DESIGN_STEPS, TOKEN_ORDERS, DesignControlEnv, centre, order_tokens, seed_design
 from .policy import ACTION_MAPS, CuCoPolicy
@@ -226,8 +227,6 @@ class CuCoController:
         return act_deterministic(self.policy, self.norm(full, update=False))
 
     def save(self, path):
-        from cuco_bench.store import atomic_write_bytes
-        import io
         buf = io.BytesIO()
         torch.save({"format": CONTROLLER_FORMAT, "spec": dict(self.policy.spec_kw),
                     "state_dict": {k: v.cpu() for k, v in self.policy.state_dict().items()},
@@ -256,6 +255,8 @@ class CuCoController:
         except Exception as exc:
             raise UserError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
                             f"({exc.__class__.__name__})") from None
+        if isinstance(data, dict):
+            check_format(data.get("format"), CONTROLLER_FORMAT, f"controller file {str(path)!r}")
         if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
             raise UserError(f"{str(path)!r} is not a cuco-bench CuCo controller file")
         try:

@@ -18,7 +18,7 @@ from ..envs import VoxelVectorEnv, play_episode
 from ..errors import UserError
 from ..registry import resolve_task
 from ..scales import DEFAULT_SCALE, settings
-from ..store import atomic_write
+from ..store import atomic_write, check_format
 from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
@@ -205,6 +205,8 @@ def read_torch_file(path, what: str = "controller file"):
 
 def controller_from_data(data, path) -> "MLPController":
     """An :class:`MLPController` from the contents of a controller file (checked: its format tag first)."""
+    if isinstance(data, dict):
+        check_format(data.get("format"), CONTROLLER_FORMAT, f"controller file {str(path)!r}")
     if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
         raise UserError(f"{str(path)!r} is not a cuco-bench controller file")
     try:
@@ -234,8 +236,11 @@ def load_any_controller(path):
     if fmt == CONTROLLER_FORMAT:
         return controller_from_data(data, path)
     from ..registry import algorithm_names, resolve_algorithm
+    check_format(fmt, CONTROLLER_FORMAT, f"controller file {str(path)!r}")
     for name in algorithm_names():  # a plugin's saved controllers: its Controller class, by format tag
         loader = getattr(resolve_algorithm(name), "Controller", None)
+        if loader is not None and isinstance(getattr(loader, "FORMAT", None), str):
+            check_format(fmt, loader.FORMAT, f"controller file {str(path)!r} ({name}'s)")
         if loader is None or getattr(loader, "FORMAT", None) != fmt:
             continue
         try:
