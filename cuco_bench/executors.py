@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 
 from .errors import UserError
 
@@ -217,12 +218,20 @@ class _QueueSink:
             pass
 
 
+# multiprocessing's resource tracker (a process of its own, started with this interpreter's -W options)
+# warns of "leaked semaphore objects" when the runner is killed (SIGKILL) before it could release the
+# pool's semaphores; it removes them all the same, so the warning would be the user's only noise
+QUIET_RESOURCE_TRACKER = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
 class ProcessPool(Executor):
     """``workers`` spawned processes of one thread each."""
 
     def __init__(self, workers: int):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
+        if QUIET_RESOURCE_TRACKER not in sys.warnoptions:
+            sys.warnoptions.append(QUIET_RESOURCE_TRACKER)  # (read when the tracker starts, with the pool)
         self._mp = mp.get_context("spawn")
         self.pool = ProcessPoolExecutor(int(workers), mp_context=self._mp, initializer=pool_worker_init,
                                         initargs=(os.getpid(),))

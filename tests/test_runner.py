@@ -290,12 +290,13 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
     """``kill -9`` of the runner: its pool workers (a job's trainings with --workers 2, or the jobs
     themselves with --jobs 2) used to be re-parented to PID 1 and run on forever, an orphaned job
     holding its run's lock. Now every process of the runner's group is gone within seconds, and
-    ``--resume`` finishes the runs."""
+    ``--resume`` finishes the runs; nothing but the runner's own lines reaches the user."""
     parallel = ["--workers", "2"] if how == "workers" else ["--jobs", "2", "--workers", "1", "--seeds", "0-1"]
     args = CLI + ["run", "--algo", "ga", "--task", "climber", "--scale", "smoke", "--results", str(tmp_path),
                   "--checkpoint-interval", "0", "--no-progress", "--set", "pop_size=3", *parallel]
     runs = [RunDir(tmp_path / "smoke" / "climber" / "ga" / f"seed-{s}") for s in ((0,) if how == "workers" else (0, 1))]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    err = open(tmp_path / "stderr", "w+")
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     try:
         deadline = time.time() + 180
         while time.time() < deadline and not all(rd.checkpoints() for rd in runs):
@@ -305,7 +306,12 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
         proc.wait()
         left = _gone(proc.pid, 10)
         assert not left, f"{len(left)} process(es) of the killed runner's group still run"
+        # nothing from the dying processes reaches the user (multiprocessing's resource tracker, which
+        # outlives the runner to remove its semaphores, used to warn of "leaked semaphore objects")
+        err.seek(0)
+        assert err.read() == ""
     finally:
+        err.close()
         for pid in _group(proc.pid):  # (only when the test failed: the processes this test started)
             os.kill(pid, signal.SIGKILL)
     r = subprocess.run(args + ["--resume"], capture_output=True, text=True, timeout=600)
@@ -441,3 +447,20 @@ def test_a_ray_node_without_the_shared_results_directory_refuses_the_job(tmp_pat
         check_shared_results(elsewhere, token)
     with pytest.raises(ValueError, match="not shared"):  # an old marker of another run
         check_shared_results(job, "another token")
+
+
+@pytest.mark.slow
+def test_two_runners_on_one_results_folder_at_once_finish_as_each_alone(tmp_path):
+    """Two ``cuco-bench run`` processes, each its own run (seeds 0 and 1) in one ``--results``, at the
+    same time on both cores: each run's rows and summary are those of the run made alone."""
+    from cuco_bench.testing import assert_same_run
+    alone = _run(tmp_path / "alone", "--seeds", "0-1", "--jobs", "1")
+    assert alone.returncode == 0, alone.stdout + alone.stderr
+    both = [subprocess.Popen(CLI + ["run", *QUICK, "--results", str(tmp_path / "both"), "--no-progress", "--seeds",
+                                    str(seed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            for seed in (0, 1)]
+    outs = [p.communicate(timeout=600)[0] for p in both]
+    assert [p.returncode for p in both] == [0, 0], outs
+    for seed in (0, 1):
+        key = f"smoke/climber/random-search/seed-{seed}"
+        assert_same_run(tmp_path / "alone" / key, tmp_path / "both" / key)
