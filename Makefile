@@ -29,7 +29,7 @@ comma := ,
 with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast test-portable bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
+.PHONY: help install test test-fast test-portable lint bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under reports/campaign/ and resumed session after session, in the
@@ -61,6 +61,10 @@ test-fast: install  ## the tests without the slow marker
 PORTABLE_ENV := ATEN_CPU_CAPABILITY=default MKL_ENABLE_INSTRUCTIONS=SSE4_2 NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott
 test-portable: install  ## the learning tests under other kernels than this CPU's (PORTABLE_ENV): each verdict must not hang on one CPU's rounding
 	$(PORTABLE_ENV) $(PY) -m pytest -q -n $(TEST_WORKERS) -m learning
+
+lint: install  ## ruff's lint and format check (the rules: pyproject.toml's [tool.ruff])
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench sim --json

@@ -72,6 +72,7 @@ import numpy as np
 
 from .settings import Settings
 
+
 @dataclass(frozen=True)
 class WorkUnit:
     """The size of an algorithm's work, as it declares it (:meth:`Algorithm.work_unit`): each unit (one
@@ -123,7 +124,7 @@ class Algorithm:
     # takes long), which needs step() to be a function of state_dict() up to its map calls
     partial_steps: bool = False
 
-    def __init__(self, task, config: AlgoConfig, seed: int, ctx: "Context"):
+    def __init__(self, task, config: AlgoConfig, seed: int, ctx: Context):
         from .registry import resolve_task
         self.task = resolve_task(task)
         self.config = config

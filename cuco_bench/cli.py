@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "an algorithm's own tools may read, e.g. examples/map_elites' figure)")
     ru.add_argument("--no-progress", action="store_true",
                     help="no progress bars: a line per job when a unit of its work (a robot trained, an iteration) "
-                         "is done, at most every 30 s (cuco_bench.runner.PROGRESS_LINE_INTERVAL_S)")
+                         "is done, at most every 30 s (cuco_bench.runner.PROGRESS_LINE_INTERVAL_S); the default "
+                         "when the output is not a terminal (a log, a pipe)")
     ru.add_argument("--log", default="", metavar="FILE",
                     help="append one line per job step (env steps, scores, hours) to FILE, e.g. for background runs")
     ru.add_argument("--no-tensorboard", action="store_true",
@@ -327,11 +328,15 @@ def cmd_train(args) -> int:
     cfg = controller_config(args.scale, **parse_sets(args.set))
     device = resolve_device(args.device)
     bar = tqdm(total=cfg.num_updates * cfg.batch_size, unit="step", unit_scale=True,
-               desc=f"{task.world} seed {args.seed}")
+               desc=f"{task.world} seed {args.seed}", disable=not sys.stderr.isatty())
     best = []
 
     def progress(rec):
         best.append(rec["eval_return"])
+        if bar.disable:  # a log or a pipe: a plain line per evaluation
+            print(f"{task.world} seed {args.seed}: {rec['env_steps']:,}/{bar.total:,} env steps, evaluation "
+                  f"{rec['eval_return']:.3f}, best {max(best):.3f}", file=sys.stderr, flush=True)
+            return
         bar.n = rec["env_steps"]
         bar.set_postfix(eval=f"{rec['eval_return']:.3f}", best=f"{max(best):.3f}")
         bar.refresh()
@@ -369,7 +374,8 @@ def cmd_run(args) -> int:
     print(f"cuco-bench run: {len(jobs)} job(s) at scale {args.scale!r} (budget in env steps per run: {per_task}); "
           f"results under {Path(args.results) / args.scale}/", flush=True)
     bad = 0
-    for o in run_jobs(jobs, n_parallel=args.jobs, executor=args.executor, progress=not args.no_progress):
+    for o in run_jobs(jobs, n_parallel=args.jobs, executor=args.executor,
+                      progress=not args.no_progress and sys.stderr.isatty()):
         line = f"{o['job']}: {o['status']}"
         if "final_score" in o:
             line += f", final score {o['final_score']:.4f}"
@@ -484,7 +490,10 @@ def print_settings(config_cls, scale: str) -> None:
     head = {"name": "setting", "type": "type", "default": f"{scale}", "valid": "valid", "meaning": "meaning"}
     cells = [{k: str(r[k]) for k in head} for r in rows]
     width = {k: max(len(head[k]), *(len(c[k]) for c in cells)) for k in head if k != "meaning"}
-    line = lambda c: "  " + "  ".join(c[k].ljust(width[k]) for k in width) + "  " + c["meaning"]
+
+    def line(c):
+        return "  " + "  ".join(c[k].ljust(width[k]) for k in width) + "  " + c["meaning"]
+
     print(line(head).rstrip())
     for c in cells:
         print(line(c).rstrip())
@@ -498,8 +507,7 @@ def cmd_show(args) -> int:
     from .rl.controller import load_any_controller
     from .rollout import replay_gif
     from .sim.render import body_image, save_png
-    from .store import (CONFIG_FORMAT, CONFIG_KEYS, SUMMARY_FORMAT, SUMMARY_NUMBERS, RunDir, check_numbers,
-                        read_json)
+    from .store import CONFIG_FORMAT, CONFIG_KEYS, SUMMARY_FORMAT, SUMMARY_NUMBERS, RunDir, check_numbers, read_json
 
     if args.attention_step < 0:
         raise UserError(f"--attention-step must be a step of the replay, 0 or more, got {args.attention_step}")

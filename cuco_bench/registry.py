@@ -24,7 +24,7 @@ from __future__ import annotations
 import importlib
 import re
 import sys
-from functools import lru_cache
+from functools import cache
 from importlib.metadata import entry_points
 
 from .errors import UserError
@@ -95,13 +95,13 @@ def _specs(kind: str, in_repo: dict, group: str) -> dict:
     return specs
 
 
-@lru_cache(maxsize=None)
+@cache
 def task_specs() -> dict:
     """Name -> "module:Class" for every registered task (including ones whose import fails)."""
     return _specs("task", IN_REPO_TASKS, TASK_GROUP)
 
 
-@lru_cache(maxsize=None)
+@cache
 def algorithm_specs() -> dict:
     """Name -> "module:Class" for every registered algorithm (including ones whose import fails)."""
     return _specs("algorithm", IN_REPO_ALGORITHMS, ALGORITHM_GROUP)

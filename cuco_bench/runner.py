@@ -21,15 +21,24 @@ from pathlib import Path
 
 import numpy as np
 
+from . import provenance
 from .algorithm import Context, algorithm_id
 from .errors import UserError
+from .executors import Stopped, holding_stops, make_executor
 from .registry import algorithm_name, resolve_algorithm, resolve_task, task_name
 from .scales import check_scale
 from .settings import same_record, split_overrides
-from . import provenance
-from .executors import Stopped, holding_stops, make_executor
-from .store import (CONFIG_FORMAT, SUMMARY_FORMAT, LockedError, RunDir, atomic_write_bytes, atomic_write_json, read_json,
-                    run_dir, run_identity)
+from .store import (
+    CONFIG_FORMAT,
+    SUMMARY_FORMAT,
+    LockedError,
+    RunDir,
+    atomic_write_bytes,
+    atomic_write_json,
+    read_json,
+    run_dir,
+    run_identity,
+)
 
 TEST_EPISODES = 5
 # with --no-progress, a job prints a line of progress after a unit of its work (a robot trained, an

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .registry import resolve_task
 from .errors import UserError
+from .registry import resolve_task
 
 SCALES = ("smoke", "small", "medium", "paper")
 DEFAULT_SCALE = "small"   # of every command and report that takes a scale

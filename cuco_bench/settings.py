@@ -13,8 +13,8 @@ import dataclasses
 import math
 import typing
 
-from .scales import check_scale
 from .errors import UserError
+from .scales import check_scale
 
 
 class Settings:
@@ -206,7 +206,7 @@ def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
     ``NAME.KEY`` (``cuco.lr``, ``cuco+corrected.adam_eps``) applies to the algorithm NAME of the run only,
     a plain ``KEY`` to every algorithm of the run, so it must be a setting of each. Returns name ->
     {KEY: value}, each checked against its algorithm's config at ``scale`` (UserError: one line)."""
-    from .registry import lookup_key, algorithm_name
+    from .registry import algorithm_name, lookup_key
 
     by_key = {lookup_key(n): n for n in algos}
     own: dict = {n: {} for n in algos}

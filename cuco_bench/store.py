@@ -695,7 +695,7 @@ def settings_text(changed: dict | None) -> str:
     return " ".join(f"{k}={v}" for k, v in sorted((changed or {}).items()))
 
 
-def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
+def load_runs(paths) -> pandas.DataFrame:  # noqa: F821
     """Summaries of run directories (or directories holding them, searched recursively) as a DataFrame,
     one row per run; unfinished runs appear with ``status`` 'running' or 'partial'. ``settings``: the
     settings in which the run differs from its scale's defaults (:func:`changed_settings`, as
@@ -731,7 +731,7 @@ def load_runs(paths) -> "pandas.DataFrame":  # noqa: F821
     return pd.DataFrame(rows, columns=None if rows else cols)
 
 
-def load_progress(paths) -> "pandas.DataFrame":  # noqa: F821
+def load_progress(paths) -> pandas.DataFrame:  # noqa: F821
     """Every progress row of the given runs, with their task, algorithm, seed and scale (and their
     ``settings``: :func:`load_runs`). ``best_score_run``, derived here, is the best score over the whole
     run so far: the running maximum of ``best_score``, which for CuCo is the best evaluation of the

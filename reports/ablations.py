@@ -16,7 +16,7 @@ from pathlib import Path
 from cuco_bench.store import load_progress
 
 from .curves import draw_panel
-from .figures import note_figure, save_figure, out_dir, read_results, report_parser
+from .figures import note_figure, out_dir, read_results, report_parser, save_figure
 from .paper import ALGORITHM_NAMES, variant_caption
 
 ABLATION_TASKS = ["walker", "pusher"]

@@ -22,13 +22,12 @@ computed on a fixed score matrix.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from cuco_bench.errors import UserError
 from cuco_bench.store import atomic_write_bytes, load_runs
 
-from .figures import save_figure, out_dir, read_results, report_parser, settings_note
+from .figures import out_dir, read_results, report_parser, save_figure, settings_note
 from .normalisation import reference_table, references
 from .paper import METHOD_NAMES, METHODS, TASKS, variant_caption, variant_label
 
@@ -167,7 +166,7 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax, pax) = plt.subplots(1, 2, figsize=(11, 0.5 * max(len(rows), 4) + 1.6))
-    for i, (m, v, lo, hi, n, t) in enumerate(rows):
+    for i, (_m, v, lo, hi, _n, _t) in enumerate(rows):
         ax.barh(i, hi - lo, left=lo, height=0.6, alpha=0.4, color=f"C{i}")
         ax.plot([v, v], [i - 0.3, i + 0.3], color="k")
     ax.set_yticks(range(len(rows)), [name(r[0]) for r in rows])

@@ -42,14 +42,39 @@ import math
 import statistics
 from pathlib import Path
 
-from .campaign_runs import (DATA, OFFICIAL, SOURCE, STAGE_TAIL, STUDY, _colour, _evaluations, _f, _label,
-                            _matrix, _num, _numbers, _running, _seeds, _state, _variants, best_so_far,
-                            cuco_stages, each_run, ga_generations, hours_per, of_method, official_runs,
-                            official_train_window, progress_text, read_runs, running_text, stage_summary,
-                            stop_afters)
+from .campaign_runs import (
+    DATA,
+    OFFICIAL,
+    SOURCE,
+    STAGE_TAIL,
+    STUDY,
+    _colour,
+    _evaluations,
+    _f,
+    _label,
+    _matrix,
+    _num,
+    _numbers,
+    _running,
+    _seeds,
+    _state,
+    _variants,
+    best_so_far,
+    cuco_stages,
+    each_run,
+    ga_generations,
+    hours_per,
+    of_method,
+    official_runs,
+    official_train_window,
+    progress_text,
+    read_runs,
+    running_text,
+    stage_summary,
+    stop_afters,
+)
 from .departures import departures, departures_table, draw_departures, ga_pairs, ga_pairs_table
-from .paper import (METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, method_order, split_method, variant_label,
-                    variant_note)
+from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, method_order, split_method, variant_label, variant_note
 
 # our first run, before the control tokens were normalised per cell as the official's are (superseded)
 POOLED = DATA / "cuco_pusher_seed0_pooled_tokens.csv"

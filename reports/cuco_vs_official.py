@@ -29,8 +29,8 @@ OFFICIAL_PUSHER_3X3 = {
 
 def run(iterations: int = 120, seed: int = 0):
     import torch
-
     from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
+
     from cuco_bench.algorithm import Context
 
     torch.set_num_threads(1)

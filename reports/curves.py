@@ -12,7 +12,7 @@ import numpy as np
 
 from cuco_bench.store import load_progress
 
-from .figures import note_figure, save_figure, out_dir, read_results, report_parser
+from .figures import note_figure, out_dir, read_results, report_parser, save_figure
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS, variant_caption
 
 

@@ -13,9 +13,25 @@ import math
 import statistics
 from pathlib import Path
 
-from .campaign_runs import (OFFICIAL_LOG_EVERY, OFFICIAL_LOGS, SOURCES, STUDY, _colour, _evaluations, _f, _num,
-                            _numbers, _stage_rows, _state, official_runs, official_train_range,
-                            official_train_window, read_run, train_curve, train_window)
+from .campaign_runs import (
+    OFFICIAL_LOG_EVERY,
+    OFFICIAL_LOGS,
+    SOURCES,
+    STUDY,
+    _colour,
+    _evaluations,
+    _f,
+    _num,
+    _numbers,
+    _stage_rows,
+    _state,
+    official_runs,
+    official_train_range,
+    official_train_window,
+    read_run,
+    train_curve,
+    train_window,
+)
 from .paper import TASK_NAMES, variant_caption, variant_note
 
 DEPARTURE_TASKS = ("walker", "pusher")

@@ -10,7 +10,6 @@ within the same stage, or the value itself where the counter restarted.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from cuco_bench.store import load_progress

@@ -12,9 +12,17 @@ from cuco_bench.scales import budget
 from cuco_bench.store import atomic_write_bytes, load_runs
 
 from .figures import out_dir, read_results, report_parser, settings_note
-
-from .paper import (METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND, normal_variant,
-                    variant_caption, variant_label)
+from .paper import (
+    METHOD_NAMES,
+    METHODS,
+    TABLE1,
+    TASK_NAMES,
+    TASKS,
+    UPPER_BOUND,
+    normal_variant,
+    variant_caption,
+    variant_label,
+)
 
 
 def two_stage_tasks(tasks=TASKS) -> list[str]:

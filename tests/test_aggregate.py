@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 from cuco_bench.reports import aggregate as agg
 from cuco_bench.reports import normalisation as norm
 from cuco_bench.reports.paper import TABLE1, UPPER_BOUND

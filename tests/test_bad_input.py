@@ -408,8 +408,8 @@ def test_a_report_without_runs_writes_nothing(tmp_path, module, empty):
 def test_the_body_picture_has_a_legend_and_the_box_its_own_colour():
     from cuco_bench.envs import TaskBatch
     from cuco_bench.registry import resolve_task
-    from cuco_bench.sim.render import BOX, COLORS, body_image, render_frame
     from cuco_bench.sim.body import RIGID
+    from cuco_bench.sim.render import BOX, COLORS, body_image, render_frame
     plain = body_image(W3)
     with_key = body_image(W3, legend=True, box=True)
     assert with_key.shape[0] > plain.shape[0] + 5 * 12          # five legend rows under the body
@@ -433,6 +433,7 @@ def test_ga_bo_and_random_search_draw_their_own_first_bodies():
     from cuco_bench.algorithms.bo import BO
     from cuco_bench.algorithms.ga import GA
     from cuco_bench.algorithms.random_search import RandomSearch
+
     from cuco_bench.algorithm import Context
     from cuco_bench.bodies import sample_body
     firsts = set()
@@ -460,9 +461,10 @@ def test_run_on_a_run_directory_with_a_damaged_json_file_names_it(tmp_path, name
 # ---- 7. names and values that did the wrong thing silently (issue 28)
 
 def test_task_names_are_case_insensitive_and_another_version_is_refused():
-    from cuco_bench.registry import resolve_task
     from cuco_bench.tasks.platform_jumper import PlatformJumper
     from cuco_bench.tasks.walker import Walker
+
+    from cuco_bench.registry import resolve_task
     for name in ("walker", "WALKER", "Walker", "walker-v0", "Walker-v0", "WALKER-V0", "cuco_bench/Walker-v0"):
         assert resolve_task(name) is Walker, name
     for name in ("platform_jumper", "PlatformJumper", "PLATFORM_JUMPER", "platform-jumper", "PlatformJumper-v0"):
@@ -496,8 +498,9 @@ def test_complex_valued_actions_are_refused(tmp_path, capsys):
     rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", acts)
     assert rc == 2 and str(acts) in one_error_line(err) and "real" in err
     # the env API too: an error, not numpy's ComplexWarning and the real part
-    import gymnasium
     import warnings
+
+    import gymnasium
     env = gymnasium.make("cuco_bench/Walker-v0", body=np.array(W3))
     env.reset(seed=0)
     with warnings.catch_warnings():
@@ -685,9 +688,10 @@ def test_a_bug_in_queue_status_prints_its_traceback_and_bad_input_one_line(tmp_p
 
 
 def test_a_bug_in_a_report_keeps_its_traceback_and_bad_input_is_one_line(tmp_path, capsys, monkeypatch):
-    from cuco_bench.errors import UserError
     from cuco_bench.reports import table1
     from cuco_bench.reports.figures import run_main
+
+    from cuco_bench.errors import UserError
     argv = ["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]
     monkeypatch.setattr(table1, "read_results", _boom)
     with pytest.raises(ValueError, match="^boom$"):
@@ -811,7 +815,9 @@ NEWER = "was written by a newer cuco-bench (format 2); this one reads format 1"
 
 def test_a_checkpoint_of_a_newer_format_says_so(tmp_path):
     import hashlib
+
     import torch
+
     from cuco_bench.store import RunDir
     rd = RunDir(tmp_path / "run")
     rd.ckpt_dir.mkdir(parents=True)

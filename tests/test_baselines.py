@@ -7,11 +7,11 @@ import neat
 import numpy as np
 import pytest
 import torch
-
 from cuco_bench.algorithms.bo import BO, expected_improvement, one_hot
 from cuco_bench.algorithms.cppn_neat import CONFIG_FILE, CPPNNEAT, cppn_inputs, genome_body, neat_config
 from cuco_bench.algorithms.ga import GA, n_survivors
 from cuco_bench.algorithms.random_search import RandomSearch
+
 from cuco_bench.bodies import CELL_PROBS, body_hash, mutate_body, try_mutate
 from cuco_bench.rl.controller import ControllerResult
 from cuco_bench.sim import is_valid_body

@@ -1,14 +1,14 @@
 """BO is EvoGym's (examples/bo with its GPyOpt fork): uniform first batch, GPyOpt's GP, Thompson-sampled
 anchors improved on EI, invalid rounded bodies scored -10 without a training."""
 
+import cuco_bench.algorithms.bo as bo
 import numpy as np
 import pytest
-
-import cuco_bench.algorithms.bo as bo
 from cuco_bench.algorithms.bo import BO, one_hot
+from test_baselines import TARGET, SurrogateContext, match, resumes_exactly
+
 from cuco_bench.bodies import body_hash
 from cuco_bench.sim import is_valid_body
-from test_baselines import TARGET, SurrogateContext, match, resumes_exactly
 
 
 def surrogate_data(n, seed):

@@ -42,7 +42,10 @@ def test_rollout_short_sequence_box_and_errors(tmp_path):
     np.save(tmp_path / "a.npy", np.zeros((7, 4)))
     np.save(tmp_path / "bad.npy", np.zeros((7, 3)))
     np.save(tmp_path / "b.npy", np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]]))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "cuco_bench", "rollout", *a], capture_output=True, text=True)
+
+    def run(*a):
+        return subprocess.run([sys.executable, "-m", "cuco_bench", "rollout", *a], capture_output=True, text=True)
+
     r = run("--task", "pusher", "--body", str(tmp_path / "b.npy"), "--actions", str(tmp_path / "a.npy"), "--json")
     res = json.loads(r.stdout)
     assert res["steps"] == 7 and len(res["object_com"]) == 7 and not res["truncated"]

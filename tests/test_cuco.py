@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-
 from cuco_bench.algorithms.cuco import VARIANTS, CuCo, CuCoConfig, CuCoNCU
-from cuco_bench.algorithms.cuco.design_env import DesignControlEnv, centre, neighbourhoods, nca_update, seed_design
+from cuco_bench.algorithms.cuco.design_env import DesignControlEnv, centre, nca_update, neighbourhoods, seed_design
 from cuco_bench.algorithms.cuco.policy import CuCoPolicy, TokenNet
+from cuco_bench.tasks.walker import Walker
+
 from cuco_bench.algorithm import Context
 from cuco_bench.registry import resolve_algorithm, resolve_task
-from cuco_bench.tasks.walker import Walker
 
 
 def test_nca_updates_only_where_the_neighbourhood_is_alive():
@@ -372,6 +372,7 @@ def test_tokens_are_normalised_per_cell_and_feature_as_the_official_flat_vector(
     """The official VecNormalize keeps one mean and variance per element of the flat modular vector
     (slot x feature), its zero padding included; for a full body its slots are our cells."""
     from cuco_bench.algorithms.cuco.algorithm import CuCoObsNorm
+
     from cuco_bench.rl.normalize import RunningMeanStd
     rng = np.random.default_rng(0)
     G, n = 9, 64
@@ -410,7 +411,9 @@ def test_show_draws_cucos_attention_through_the_controllers_views_hook(tmp_path)
 def test_show_refuses_an_attention_step_past_the_replays_end(tmp_path, capsys):
     """``show --attention-step`` past the replay's last step: one line with the replay's length, exit 2."""
     import json
+
     from cuco_bench.algorithms.cuco.algorithm import CuCoController, CuCoObsNorm
+
     from cuco_bench.cli import main
     body = np.array([[3, 3, 3], [1, 2, 1], [4, 0, 4]])
     run = tmp_path / "run"
@@ -452,6 +455,7 @@ def test_the_runners_test_episode_sees_and_acts_as_training_does(token_order, ac
     maps the outputs as the training env and policy did, on a body whose first cells are empty (so
     the official order is not the grid's): the same actions for the same state."""
     from cuco_bench.algorithms.cuco.algorithm import CuCoController, CuCoObsNorm, act_deterministic
+
     from cuco_bench.envs import TaskBatch
     body = np.array([[0, 0, 3], [1, 4, 3], [0, 2, 4]])
     torch.manual_seed(0)

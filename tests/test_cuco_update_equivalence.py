@@ -30,13 +30,13 @@ import math
 
 import pytest
 import torch
-from torch import nn
-from torch.distributions import Categorical
-
 from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
 from cuco_bench.algorithms.cuco import algorithm as cuco_algorithm
 from cuco_bench.algorithms.cuco.design_env import order_tokens
 from cuco_bench.algorithms.cuco.policy import LOG_SQRT_2PI, NCA, OUTPUTS, CPPNDesign, CuCoPolicy
+from torch import nn
+from torch.distributions import Categorical
+
 from cuco_bench.algorithm import Context
 
 

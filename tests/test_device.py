@@ -6,10 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from test_bad_input import W3, in_process, one_error_line
 
 from cuco_bench.rl.device import resolve_device
-
-from test_bad_input import W3, in_process, one_error_line
 
 GPU = torch.cuda.is_available()
 
@@ -43,6 +42,7 @@ def _cuco_iteration(device):
     import dataclasses
 
     from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
+
     from cuco_bench.algorithm import Context
 
     cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
@@ -54,6 +54,7 @@ def _cuco_iteration(device):
 @pytest.mark.skipif(not GPU, reason="needs a CUDA GPU")
 def test_cuco_and_the_baselines_learn_on_a_gpu_and_their_files_load_on_the_cpu(tmp_path):
     from cuco_bench.algorithms.cuco.algorithm import CuCoController
+
     from cuco_bench.rl.controller import MLPController, controller_config, save_controller, train_controller
 
     algo = _cuco_iteration("cuda")

@@ -2,8 +2,6 @@
 inner loop, counted in the budget, checkpointed between its jobs and replayed after a mid-step resume."""
 
 import json
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest

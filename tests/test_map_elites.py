@@ -4,9 +4,9 @@ bodies with CMA-ES-tuned open-loop sine controllers; and the episode-start hook 
 import numpy as np
 import pytest
 
+from cuco_bench import runner
 from cuco_bench.algorithm import Context
 from cuco_bench.registry import algorithm_names, resolve_algorithm
-from cuco_bench import runner
 
 W3 = np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]])
 
@@ -64,8 +64,9 @@ def test_a_tuning_counts_its_steps_and_its_best_controller_replays_its_score():
 
 
 def test_its_controller_file_loads_without_pickle(tmp_path):
-    from cuco_bench.rl.controller import load_any_controller
     from map_elites import SineController
+
+    from cuco_bench.rl.controller import load_any_controller
     ctrl = SineController([0.5, 1.0], [0.0, 1.5], 20.0, body=W3[:2], task="Walker-v0")
     ctrl.save(tmp_path / "c.pt")
     back = load_any_controller(tmp_path / "c.pt")

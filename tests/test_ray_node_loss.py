@@ -8,10 +8,10 @@ import threading
 import time
 
 import pytest
+from test_resume import assert_same_run
 
 from cuco_bench.runner import Job, run_job, run_jobs
 from cuco_bench.store import RunDir
-from test_resume import assert_same_run
 
 ray = pytest.importorskip("ray")
 

@@ -1,11 +1,12 @@
 """Table 1 from run directories: means, standard errors, bold, stars, gaps with footnotes."""
 
 import json
-import pytest
 
-from cuco_bench.reports.paper import UPPER_BOUND
+import pytest
 from cuco_bench.reports.figures import run_main
+from cuco_bench.reports.paper import UPPER_BOUND
 from cuco_bench.reports.table1 import aggregate, main, render
+
 from cuco_bench.store import load_runs
 
 
@@ -65,8 +66,9 @@ def test_table1_from_run_directories(tmp_path):
 
 def test_curves_from_progress_logs(tmp_path):
     import numpy as np
+    from cuco_bench.reports.curves import curve
+    from cuco_bench.reports.curves import main as curves_main
 
-    from cuco_bench.reports.curves import curve, main as curves_main
     from cuco_bench.store import load_progress
     for seed, rows in enumerate([[(100, 1.0), (200, 2.0)], [(100, 3.0), (300, 4.0)]]):
         d = tmp_path / "smoke" / "walker" / "ga" / f"seed-{seed}"
@@ -83,7 +85,8 @@ def test_curves_from_progress_logs(tmp_path):
 
 
 def test_gallery_from_run_directories(tmp_path):
-    from cuco_bench.reports.gallery import best_runs, finished_counts, main as gallery_main
+    from cuco_bench.reports.gallery import best_runs, finished_counts
+    from cuco_bench.reports.gallery import main as gallery_main
     for seed, score in enumerate([1.0, 2.0]):
         fake_run(tmp_path, "climber", "ga", seed, score)
         (tmp_path / "smoke" / "climber" / "ga" / f"seed-{seed}" / "best_body.json").write_text(json.dumps([[3, seed + 1]]))
@@ -104,9 +107,9 @@ def test_gallery_from_run_directories(tmp_path):
 
 def test_iqm_and_aggregate(tmp_path, monkeypatch):
     import numpy as np
-
     from cuco_bench.reports import normalisation
-    from cuco_bench.reports.aggregate import iqm, iqm_ci, main as agg_main, normalised_scores
+    from cuco_bench.reports.aggregate import iqm, iqm_ci, normalised_scores
+    from cuco_bench.reports.aggregate import main as agg_main
     assert iqm([0, 1, 2, 3, 100, -100, 1.5, 2.5]) == np.mean([1, 1.5, 2, 2.5])
     record = tmp_path / "random_search.json"  # smoke's references: random search scored 1.0 on Walker
     record.write_text(json.dumps({"scales": {"smoke": {"walker": {"mean": 1.0, "runs": {"0": 1.0}}}}}))
@@ -132,7 +135,9 @@ def test_iqm_and_aggregate(tmp_path, monkeypatch):
 
 
 def test_ablation_figures_from_the_variants_runs(tmp_path):
-    from cuco_bench.reports.ablations import FIGURES, from_stage, main as ablations_main
+    from cuco_bench.reports.ablations import FIGURES, from_stage
+    from cuco_bench.reports.ablations import main as ablations_main
+
     from cuco_bench.store import load_progress
     for algo, rows in {"cuco": [(1, 100, 1.0), (2, 200, 0.5), (2, 300, 2.0)],
                        "cuco-nid": [(1, 100, 1.0), (2, 300, 1.5)], "cuco-ncu": [(1, 300, 0.2)]}.items():
@@ -153,7 +158,9 @@ def test_ablation_figures_from_the_variants_runs(tmp_path):
 
 
 def test_stage_times_split_each_iteration(tmp_path):
-    from cuco_bench.reports.stage_times import main as times_main, per_iteration
+    from cuco_bench.reports.stage_times import main as times_main
+    from cuco_bench.reports.stage_times import per_iteration
+
     from cuco_bench.store import load_progress
     d = tmp_path / "smoke" / "walker" / "cuco" / "seed-0"
     d.mkdir(parents=True)
@@ -171,6 +178,7 @@ def test_stage_times_split_each_iteration(tmp_path):
 
 def test_ranking_against_the_paper():
     import math
+
     from cuco_bench.reports.table1 import kendall_tau
     a = {"x": 3.0, "y": 2.0, "z": 1.0}
     assert kendall_tau(a, {"x": 30, "y": 20, "z": 10}) == 1.0
@@ -277,7 +285,8 @@ def test_the_campaign_report_gives_each_stages_end_best_and_training_score(tmp_p
 def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp_path):
     """pusher_bodies.png: CuCo's design at the last evaluation of each stage reached (the finished
     stage's, not a later unevaluated row's), GA's best body from its summary once finished."""
-    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign import bodies
+    from cuco_bench.reports.campaign import main as campaign_main
     from cuco_bench.reports.campaign_runs import _numbers, read_run
 
     root = tmp_path / "paper" / "pusher"
@@ -302,7 +311,8 @@ def test_the_campaign_report_draws_each_stages_last_design_and_the_best_body(tmp
 
 
 def test_the_campaign_report_gives_each_seed_a_row_and_the_mean_of_the_finished_ones(tmp_path):
-    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign import bodies
+    from cuco_bench.reports.campaign import main as campaign_main
     from cuco_bench.reports.campaign_runs import read_runs
 
     root = tmp_path / "paper" / "pusher"
@@ -374,7 +384,8 @@ def test_table1_reads_the_folders_of_the_variant_it_is_asked_for(tmp_path):
 def test_the_campaign_report_gives_each_method_variant_and_seed_its_own_row(tmp_path):
     """A plain (official) seed and a corrected seed are never averaged together: a (method, variant)'s
     mean is over that variant's finished seeds only."""
-    from cuco_bench.reports.campaign import bodies, main as campaign_main
+    from cuco_bench.reports.campaign import bodies
+    from cuco_bench.reports.campaign import main as campaign_main
     from cuco_bench.reports.campaign_runs import read_runs
 
     cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
@@ -411,7 +422,8 @@ def test_the_departure_table_puts_ours_and_all_official_beside_the_official_rang
     """Ours for Pusher seed 0 from the study's own folder (not the main run), for seed 1 from the main run
     limited to 300 iterations; all-official from the plain runs; the official logs' min–max and mean."""
     import cuco_bench.reports.campaign as campaign
-    from cuco_bench.reports import campaign_runs, departures as dep
+    from cuco_bench.reports import campaign_runs
+    from cuco_bench.reports import departures as dep
 
     cols = ["step", "env_steps", "wall_time", "stage", "size", "iteration", "eval_score", "best_score"]
 
@@ -453,7 +465,8 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
     """The training score's mean over iterations 251-300 (ours, all-official, the official logs'), and
     all-official with one correction each (results=study-time-limit, study-tokens) in a table of their own,
     only where such a run exists."""
-    from cuco_bench.reports import campaign_runs, departures as dep
+    from cuco_bench.reports import campaign_runs
+    from cuco_bench.reports import departures as dep
 
     cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "train_score"]
 
@@ -514,7 +527,7 @@ def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, mon
     record = tmp_path / "random_search.json"  # smoke's references for the aggregate: random search's scores
     record.write_text(json.dumps({"scales": {"smoke": {t: {"mean": 0.0, "runs": {"0": 0.0}} for t in ("walker", "pusher")}}}))
     monkeypatch.setattr(normalisation, "RECORD", record)
-    from cuco_bench.reports.figures import report_parser, read_results, settings_note
+    from cuco_bench.reports.figures import read_results, report_parser, settings_note
     settings_run(tmp_path, "walker", "ga", 0, 1.0)
     settings_run(tmp_path, "walker", "ga", 1, 2.0, {"pop_size": 4})               # marked
     settings_run(tmp_path, "walker", "bo", 0, 1.2, drop=("pop_size",))             # an older config: not marked
@@ -550,6 +563,7 @@ def test_the_committed_campaign_runs_are_of_their_scales_defaults():
     runs, each in its own folder with its one correction; a retired variant's (corrected-v0) cannot be
     checked, and says so."""
     from pathlib import Path
+
     from cuco_bench.reports.departures import SINGLE_SETTINGS
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
     runs = load_runs(root)
@@ -567,6 +581,7 @@ def test_the_committed_finished_campaign_runs_hold_what_reports_them():
     controller (at paper scale: most small runs were committed before the queue without their
     controllers) and no checkpoint."""
     from pathlib import Path
+
     from cuco_bench.store import RunDir
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"
     dirs = sorted(p.parent for p in root.rglob("config.json") if (p.parent / "progress.csv").exists())
@@ -583,9 +598,10 @@ def test_the_committed_finished_campaign_runs_hold_what_reports_them():
 
 
 def test_the_campaign_report_marks_a_run_of_other_settings(tmp_path):
-    from cuco_bench.runner import Job, job_config
     from cuco_bench.reports.campaign import main as campaign_main
     from cuco_bench.reports.campaign_runs import read_runs
+
+    from cuco_bench.runner import Job, job_config
 
     ga_cols = ["step", "env_steps", "wall_time", "generation", "best_score", "best_body", "scores"]
     for seed, final, sets in [(0, 12.0, {}), (1, 10.0, {"pop_size": 4})]:
@@ -644,6 +660,7 @@ def test_ga_pairs_set_each_first_robot_trained_both_ways_side_by_side(tmp_path):
     (bootstrapped), from the first progress row's scores, or, while the official generation still
     trains, from its mid-step checkpoint; the mean difference and how many are higher."""
     from cuco_bench.reports.departures import ga_pairs, ga_pairs_table
+
     from cuco_bench.store import RunDir
     cols = ["step", "env_steps", "scores", "generation"]
     campaign_run(tmp_path, "ga+corrected", 0, cols, [[1, 100, "[8.5, 3.5, 4.0]", 0]])
@@ -665,7 +682,8 @@ def test_the_departure_study_says_how_many_built_designs_had_an_empty_cell(tmp_p
     """The share of built designs with an empty cell (where the official token order and map differ from
     ours), per third of the 300 iterations, from the rows that record it (the column is newer than
     some runs: a run that lacks it says nothing)."""
-    from cuco_bench.reports import campaign_runs, departures as dep
+    from cuco_bench.reports import campaign_runs
+    from cuco_bench.reports import departures as dep
 
     cols = ["step", "env_steps", "stage", "size", "iteration", "eval_score", "empty_cell_designs"]
     rows = [[i, 8192 * i, 1, 3, i, 1.0 if i % 10 == 0 else "", "" if i <= 50 else (0.5 if i <= 100 else 0.0)]
@@ -710,6 +728,7 @@ def test_the_pre_registered_cuco_decision_reads_the_committed_runs(capsys):
     """``python -m cuco_bench.reports.decision`` on the committed campaign: the study's first pairs'
     values as the runs' rows give them, every official seed's, and the decision or what it waits for."""
     from pathlib import Path
+
     from cuco_bench.reports.campaign_runs import read_run, train_window
     from cuco_bench.reports.decision import SEEDS, WINDOW, main, run_values
     root = Path(__file__).resolve().parent.parent / "reports" / "campaign"

@@ -8,12 +8,12 @@ import sys
 import time
 
 import pytest
+from test_resume import small_job_kw
 
 from cuco_bench.registry import algorithm_names, resolve_algorithm
 from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
 from cuco_bench.scales import budget
 from cuco_bench.store import RunDir, load_progress, load_runs
-from test_resume import small_job_kw
 
 CLI = [sys.executable, "-m", "cuco_bench"]
 
@@ -190,6 +190,7 @@ def test_the_ray_executor_starts_its_own_ray_unless_ray_address_names_one(monkey
     """ray.init() with no address attaches to the cluster started last on the machine (another run's,
     another user's): with RAY_ADDRESS unset the executor asks for a local Ray of its own."""
     import types
+
     from cuco_bench import executors
     calls = []
     fake = types.SimpleNamespace(is_initialized=lambda: False, init=lambda **kw: calls.append(kw),
@@ -398,7 +399,7 @@ class IdleAlgorithm:
 
 
 def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
-    from cuco_bench.algorithm import Algorithm, AlgoConfig
+    from cuco_bench.algorithm import AlgoConfig, Algorithm
     from cuco_bench.registry import algorithm_specs
 
     class Idle(Algorithm):
@@ -464,3 +465,13 @@ def test_two_runners_on_one_results_folder_at_once_finish_as_each_alone(tmp_path
     for seed in (0, 1):
         key = f"smoke/climber/random-search/seed-{seed}"
         assert_same_run(tmp_path / "alone" / key, tmp_path / "both" / key)
+
+
+def test_run_into_a_pipe_writes_plain_lines(tmp_path):
+    """Output that is not a terminal (a log, a pipe) gets the plain progress lines of --no-progress:
+    no carriage returns, no cursor codes."""
+    r = subprocess.run(CLI + ["run", *QUICK, "--results", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = r.stdout + r.stderr
+    assert "\r" not in out and "\x1b" not in out and "climber/random-search/seed-0: finished" in out
+    assert "climber/random-search/seed-0 started: 0/" in out

@@ -68,8 +68,7 @@ def test_the_crafted_file_would_run_code(evil, tmp_path):
 
 @pytest.mark.parametrize("fmt", ["cuco-bench-controller/1", "cuco-bench-cuco/2", None])
 def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
-    from cuco_bench.rl.controller import load_any_controller
-    from cuco_bench.rl.controller import MLPController, load_controller
+    from cuco_bench.rl.controller import MLPController, load_any_controller, load_controller
     path = evil(tmp_path / "evil.pt", **({"format": fmt} if fmt else {}))
     for load in (MLPController.load, load_controller, load_any_controller):
         err = outcome(load, path)
@@ -79,8 +78,7 @@ def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
 
 
 def test_controller_loaders_still_read_real_files(tmp_path):
-    from cuco_bench.rl.controller import load_any_controller
-    from cuco_bench.rl.controller import ControllerResult, MLPController, save_controller
+    from cuco_bench.rl.controller import ControllerResult, MLPController, load_any_controller, save_controller
     from cuco_bench.rl.policy import MLPActorCritic
     p = MLPActorCritic(74, 16)
     res = ControllerResult(task="Walker-v0", body=W5, fitness=1.0, best_update=1, policy_spec=p.spec(),

@@ -26,8 +26,9 @@ def test_the_population_and_cuco_bench_train_train_a_robot_alike(scale):
 
 
 def test_one_default_scale_for_commands_and_reports():
-    from cuco_bench.cli import build_parser
     from cuco_bench.reports.figures import report_parser
+
+    from cuco_bench.cli import build_parser
 
     parser = build_parser()
     assert parser.parse_args(["run", "--algo", "ga", "--task", "walker"]).scale == DEFAULT_SCALE

@@ -159,7 +159,7 @@ def test_vector_env_autoreset_same_step():
     obs, _ = venv.reset()
     first = obs["tokens"].copy()
     rng = np.random.default_rng(0)
-    for k in range(300):
+    for _k in range(300):
         obs, r, term, trunc, info = venv.step(rng.uniform(-1, 1, (3, 9)))
     assert trunc.all() and not term.any()
     assert info["_final_obs"].all()

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_resume import plan
 
 import cuco_bench.runner as runner
 from cuco_bench import tensorboard as tb
@@ -15,7 +16,6 @@ from cuco_bench.cli import main
 from cuco_bench.runner import Job, run_job
 from cuco_bench.store import RunDir
 from cuco_bench.testing import KillAfter, Killed
-from test_resume import plan
 
 REPO = Path(__file__).resolve().parents[1]
 CAMPAIGN_GA = REPO / "reports" / "campaign" / "paper" / "pusher" / "ga+corrected" / "seed-0"

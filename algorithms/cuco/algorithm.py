@@ -33,7 +33,6 @@ from cuco_bench.store import atomic_write_bytes, check_format
 from .design_env import DESIGN_STEPS, TOKEN_ORDERS, DesignControlEnv, centre, order_tokens, seed_design
 from .policy import ACTION_MAPS, CuCoPolicy
 
-
 # CuCo-NCU's single stage runs as many iterations as three curriculum stages, on every task
 NCU_STAGES = 3
 
@@ -50,7 +49,7 @@ class TaskSettings:
     inherit_morphology: bool = True  # False: every stage starts from the plain seed
 
     @classmethod
-    def of(cls, task) -> "TaskSettings":
+    def of(cls, task) -> TaskSettings:
         """The settings the task class's ``cuco_hints`` (a dict of the fields above) asks for;
         ``ValueError`` naming the task and the valid hints for anything else."""
         hints = getattr(task, "cuco_hints", None) or {}

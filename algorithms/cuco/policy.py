@@ -48,8 +48,8 @@ import math
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 from torch.distributions import Categorical
+from torch.nn import functional as F
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 # which action entry output k becomes: the official code's first (grid cell k), then the correction

@@ -23,6 +23,7 @@ from .normalize import ObsNormalizer
 from .policy import MLPActorCritic
 from .ppo import PPO, PPOConfig
 
+
 @dataclass
 class ControllerConfig(PPOConfig):
     """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`,
@@ -37,7 +38,7 @@ class ControllerConfig(PPOConfig):
                                      "eval_episodes": (1, None)}
 
     @classmethod
-    def preset(cls, scale: str) -> "ControllerConfig":
+    def preset(cls, scale: str) -> ControllerConfig:
         """EvoGym's inner loop (updates 0..1000 of 4 x 128 steps, evaluated every 50 by EvoGym's rule) with
         the updates and evaluations of ``scale`` (:data:`cuco_bench.scales.TABLE`)."""
         s = settings(scale)
@@ -90,7 +91,7 @@ class ControllerResult:
         return {f.name: plain_data(getattr(self, f.name)) for f in fields(self)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ControllerResult":
+    def from_dict(cls, d: dict) -> ControllerResult:
         """The inverse of :meth:`to_dict` (keys that are not fields, like a file's "format", are ignored)."""
         names = {f.name for f in fields(cls)}
         missing = {f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING} - set(d)
@@ -203,7 +204,7 @@ def read_torch_file(path, what: str = "controller file"):
                         "cuco-bench file, or it is damaged, or it holds more than tensors and plain data") from None
 
 
-def controller_from_data(data, path) -> "MLPController":
+def controller_from_data(data, path) -> MLPController:
     """An :class:`MLPController` from the contents of a controller file (checked: its format tag first)."""
     if isinstance(data, dict):
         check_format(data.get("format"), CONTROLLER_FORMAT, f"controller file {str(path)!r}")
@@ -262,7 +263,7 @@ class MLPController:
         self.policy, self.obs_norm, self.data = policy, obs_norm, data or {}
 
     @classmethod
-    def from_result(cls, result: ControllerResult) -> "MLPController":
+    def from_result(cls, result: ControllerResult) -> MLPController:
         policy = MLPActorCritic(**result.policy_spec)
         policy.load_state_dict(result.state_dict)
         policy.eval()
@@ -273,7 +274,7 @@ class MLPController:
         return cls(policy, norm, result.to_dict())
 
     @classmethod
-    def load(cls, path) -> "MLPController":
+    def load(cls, path) -> MLPController:
         """A controller file written by :meth:`save` (read safely: see :func:`read_torch_file`)."""
         return controller_from_data(read_torch_file(path), path)
 

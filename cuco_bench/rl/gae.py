@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
 TIME_LIMITS = ("bootstrap", "zero", "terminal")
 
 

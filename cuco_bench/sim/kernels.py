@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from . import constants as C
@@ -391,13 +390,13 @@ def _step_world(w, n_steps, actions, unstable,
             if act_count[s] > 0:
                 goal[s] = goal[s] * L0[s] / act_count[s]
                 act_count[s] = 0
-    for step in range(n_steps):
+    for _step in range(n_steps):
         for i in range(p0, p1):
             for d in range(2):
                 snap_pos[i, d] = pos[i, d]
                 snap_vel[i, d] = vel[i, d]
         ok = True
-        for sub in range(C.SUBSTEPS):
+        for _sub in range(C.SUBSTEPS):
             for i in range(p0, w_pts[w + 1]):
                 cf[i, 0] = 0.0
                 cf[i, 1] = 0.0

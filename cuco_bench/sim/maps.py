@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import importlib
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -26,7 +26,7 @@ def world_path(name: str, module: str = "cuco_bench.tasks", file: str = ""):
     return root.joinpath(*(file or f"worlds/{name}.json").split("/"))
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_map(name: str, module: str = "cuco_bench.tasks", file: str = "") -> dict:
     """The JSON map of a world, e.g. ``load_map("Walker-v0")`` (a built-in one); a task's own is found
     beside its module (:func:`world_path`)."""

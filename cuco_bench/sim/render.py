@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, as_body_array
 from ..errors import UserError
+from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, as_body_array
 
 COLORS = {  # EvoGym's palette, roughly
     RIGID: (38, 38, 38),

@@ -59,7 +59,7 @@ class SineController:
         self.t = 0
 
     @classmethod
-    def from_x(cls, x, period_range, body=None, task: str = "") -> "SineController":
+    def from_x(cls, x, period_range, body=None, task: str = "") -> SineController:
         n = (len(x) - 1) // 2
         return cls(*decode(x, n, period_range), body=body, task=task)
 
@@ -74,13 +74,14 @@ class SineController:
 
     def save(self, path) -> Path:
         import torch
+
         from cuco_bench.store import atomic_write
         data = {"format": FORMAT, "amplitude": self.amplitude.tolist(), "phase": self.phase.tolist(),
                 "period": self.period, **self.data}
         return atomic_write(path, lambda tmp: torch.save(data, tmp))
 
     @classmethod
-    def load(cls, path) -> "SineController":
+    def load(cls, path) -> SineController:
         """A file written by :meth:`save`, read with ``torch.load(weights_only=True)`` (no code runs)."""
         from cuco_bench.rl.controller import read_torch_file
         data = read_torch_file(path)
@@ -114,6 +115,7 @@ def tune_body(task: str, body, seed: int, popsize: int, generations: int, sigma:
     candidate's ``x`` and ``fitness``, its ``cells`` (the body's actuator cells in action order), and the
     ``env_steps`` taken (at most ``popsize * generations * max_steps``)."""
     import cma
+
     from cuco_bench.envs import VoxelVectorEnv
     env = VoxelVectorEnv(task, [np.asarray(body)] * int(popsize))
     cells = [tuple(int(v) for v in c) for c in env.batch.sim.worlds[0].act_cells]
