@@ -62,8 +62,8 @@ from threadpoolctl import threadpool_limits
 from cuco_bench.bodies import MAX_TRIES, body_hash
 from cuco_bench.population import PopulationAlgorithm, PopulationConfig
 
-N_TYPES = 5                 # empty, rigid, soft, H actuator, V actuator
-INVALID_FITNESS = -10.0     # EvoGym's eval_genome_cost returns cost 10 for an invalid body
+N_TYPES = 5  # empty, rigid, soft, H actuator, V actuator
+INVALID_FITNESS = -10.0  # EvoGym's eval_genome_cost returns cost 10 for an invalid body
 NOISE_BOUNDS = (1e-9, 1e6)  # GPyOpt's GPModel: Gaussian_noise.constrain_bounded(1e-9, 1e6)
 KERNEL_BOUNDS = (1e-5, 1e5)  # scikit-learn needs bounds where GPy has none (see the docstring)
 SQRT5 = math.sqrt(5.0)
@@ -71,16 +71,21 @@ SQRT5 = math.sqrt(5.0)
 
 @dataclass
 class BOConfig(PopulationConfig):
-    n_candidates: int = 25_000   # random bodies per Thompson ranking (ThompsonSamplingAnchorPointsGenerator)
-    anchors_per_robot: int = 5   # anchors = 5 x the batch (SamplingBasedBatchEvaluator.num_anchor)
-    jitter: float = 0.01         # AcquisitionEI's jitter, in normalised cost units
-    gp_restarts: int = 5         # GPModel's optimize_restarts
+    n_candidates: int = 25_000  # random bodies per Thompson ranking (ThompsonSamplingAnchorPointsGenerator)
+    anchors_per_robot: int = 5  # anchors = 5 x the batch (SamplingBasedBatchEvaluator.num_anchor)
+    jitter: float = 0.01  # AcquisitionEI's jitter, in normalised cost units
+    gp_restarts: int = 5  # GPModel's optimize_restarts
 
-    LIMITS = {"n_candidates": (1, None), "anchors_per_robot": (1, None), "jitter": (0.0, None),
-              "gp_restarts": (1, None)}
+    LIMITS = {
+        "n_candidates": (1, None),
+        "anchors_per_robot": (1, None),
+        "jitter": (0.0, None),
+        "gp_restarts": (1, None),
+    }
 
 
 # ---- the encoding and the constraint
+
 
 def one_hot(bodies) -> np.ndarray:
     """Bodies (n, h, w) as GPyOpt's model inputs: 5 numbers per cell, row-major."""
@@ -147,6 +152,7 @@ def random_valid_bodies(shape, n: int, rng: np.random.Generator) -> np.ndarray:
 
 # ---- the GP (scikit-learn's fit, GPy's restarts, the posterior with its gradients)
 
+
 def _softplus(z):
     return np.logaddexp(0.0, z)
 
@@ -163,23 +169,29 @@ def fit_gp(X, y, theta0, rng: np.random.Generator, restarts: int = 5) -> "Poster
     """The GP of GPyOpt's ``GPModel`` on inputs ``X`` and normalised costs ``y``: maximum marginal
     likelihood over (variance, length scale, noise), the first L-BFGS run from ``theta0`` and the
     others from GPy's random restarts; the best run is kept."""
-    theta0 = np.clip(np.asarray(theta0, dtype=float), [KERNEL_BOUNDS[0]] * 2 + [NOISE_BOUNDS[0]],
-                     [KERNEL_BOUNDS[1]] * 2 + [NOISE_BOUNDS[1]])
+    theta0 = np.clip(
+        np.asarray(theta0, dtype=float),
+        [KERNEL_BOUNDS[0]] * 2 + [NOISE_BOUNDS[0]],
+        [KERNEL_BOUNDS[1]] * 2 + [NOISE_BOUNDS[1]],
+    )
 
     def optimizer(obj_func, initial_theta, bounds):
-        starts = [initial_theta] + [np.clip(np.log(gpy_restart_start(rng)), bounds[:, 0], bounds[:, 1])
-                                    for _ in range(restarts - 1)]
+        starts = [initial_theta] + [
+            np.clip(np.log(gpy_restart_start(rng)), bounds[:, 0], bounds[:, 1]) for _ in range(restarts - 1)
+        ]
         best = None
         for s in starts:
             # GPy's optimizer 'bfgs' is scipy's L-BFGS-B with max_iters=1000 (maxiter and maxfun)
-            res = minimize(obj_func, s, jac=True, method="L-BFGS-B", bounds=bounds,
-                           options={"maxiter": 1000, "maxfun": 1000})
+            res = minimize(
+                obj_func, s, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": 1000, "maxfun": 1000}
+            )
             if np.isfinite(res.fun) and (best is None or res.fun < best.fun):
                 best = res
         return (best.x, best.fun) if best is not None else (initial_theta, obj_func(initial_theta)[0])
 
-    kernel = (ConstantKernel(theta0[0], KERNEL_BOUNDS) * Matern(theta0[1], KERNEL_BOUNDS, nu=2.5)
-              + WhiteKernel(theta0[2], NOISE_BOUNDS))
+    kernel = ConstantKernel(theta0[0], KERNEL_BOUNDS) * Matern(theta0[1], KERNEL_BOUNDS, nu=2.5) + WhiteKernel(
+        theta0[2], NOISE_BOUNDS
+    )
     gp = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=optimizer, normalize_y=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -197,7 +209,7 @@ class Posterior:
         self.lengthscale = float(k.k1.k2.length_scale)
         self.noise = float(k.k2.noise_level)
         self.X, self.L, self.alpha = gp.X_train_, gp.L_, gp.alpha_.ravel()
-        self.sq = (self.X ** 2).sum(axis=1)
+        self.sq = (self.X**2).sum(axis=1)
         self.lml = float(gp.log_marginal_likelihood_value_)
 
     @property
@@ -205,19 +217,19 @@ class Posterior:
         return [self.variance, self.lengthscale, self.noise]
 
     def _cross(self, Xs):
-        d2 = (Xs ** 2).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * Xs @ self.X.T
+        d2 = (Xs**2).sum(axis=1)[:, None] + self.sq[None, :] - 2.0 * Xs @ self.X.T
         r = np.sqrt(np.maximum(d2, 0.0)) / self.lengthscale
         e = np.exp(-SQRT5 * r)
-        return self.variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r ** 2) * e, r, e
+        return self.variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r**2) * e, r, e
 
     def predict(self, Xs, chunk: int = 4096):
         Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
         m, v = np.empty(len(Xs)), np.empty(len(Xs))
         for i in range(0, len(Xs), chunk):
-            K, _, _ = self._cross(Xs[i:i + chunk])
-            m[i:i + chunk] = K @ self.alpha
+            K, _, _ = self._cross(Xs[i : i + chunk])
+            m[i : i + chunk] = K @ self.alpha
             w = solve_triangular(self.L, K.T, lower=True, check_finite=False)
-            v[i:i + chunk] = self.variance + self.noise - (w ** 2).sum(axis=0)
+            v[i : i + chunk] = self.variance + self.noise - (w**2).sum(axis=0)
         return m, np.sqrt(np.clip(v, 1e-10, np.inf))
 
     def predict_with_gradients(self, x):
@@ -225,7 +237,7 @@ class Posterior:
         x = np.asarray(x, dtype=float)
         K, r, e = self._cross(x[None, :])
         k, r, e = K[0], r[0], e[0]
-        coef = -self.variance * 5.0 / (3.0 * self.lengthscale ** 2) * (1.0 + SQRT5 * r) * e  # dk/dx = coef * (x - X_i)
+        coef = -self.variance * 5.0 / (3.0 * self.lengthscale**2) * (1.0 + SQRT5 * r) * e  # dk/dx = coef * (x - X_i)
         dk = coef[:, None] * (x[None, :] - self.X)
         m = float(k @ self.alpha)
         w = cho_solve((self.L, True), k, check_finite=False)
@@ -242,7 +254,7 @@ def expected_improvement(m, s, fmin, jitter):
     """GPyOpt's EI of a cost to minimise: s (u Phi(u) + phi(u)), u = (fmin - m - jitter) / s, s >= 1e-10."""
     s = np.maximum(np.asarray(s, dtype=float), 1e-10)
     u = (fmin - np.asarray(m, dtype=float) - jitter) / s
-    phi, Phi = np.exp(-0.5 * u ** 2) / math.sqrt(2 * math.pi), 0.5 * erfc(-u / math.sqrt(2))
+    phi, Phi = np.exp(-0.5 * u**2) / math.sqrt(2 * math.pi), 0.5 * erfc(-u / math.sqrt(2))
     return s * (u * Phi + phi)
 
 
@@ -315,9 +327,9 @@ class BO(PopulationAlgorithm):
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        self.bodies, self.scores = [], []   # the GP's data: every body scored (invalid ones at -10)
-        self.theta = None                   # the last fit's (variance, length scale, noise)
-        self._batch = []                    # this step's batch, invalid bodies included (not state)
+        self.bodies, self.scores = [], []  # the GP's data: every body scored (invalid ones at -10)
+        self.theta = None  # the last fit's (variance, length scale, noise)
+        self._batch = []  # this step's batch, invalid bodies included (not state)
 
     def first_batch(self) -> list:
         out = []
@@ -346,8 +358,9 @@ class BO(PopulationAlgorithm):
             # one BLAS thread: the matrices are small (hundreds of rows), and several threads on cores
             # that the trainings or other runs share made a fit ~15x slower here
             with threadpool_limits(1, user_api="blas"):
-                self._batch = thompson_batch(self.fit(), tuple(self.task.design_space), self.config.pop_size,
-                                             self.rng, self.seen, self.config)
+                self._batch = thompson_batch(
+                    self.fit(), tuple(self.task.design_space), self.config.pop_size, self.rng, self.seen, self.config
+                )
             self.seen.update(body_hash(b) for b in self._batch)
         return [b for b in self._batch if valid_mask(b[None])[0]]
 
@@ -357,7 +370,7 @@ class BO(PopulationAlgorithm):
         for b in self._batch:
             if valid_mask(b[None])[0]:
                 r = next(trained)
-                if r is None:        # the budget ran out before this body's training
+                if r is None:  # the budget ran out before this body's training
                     continue
                 score = float(r.fitness)
             else:
@@ -367,8 +380,11 @@ class BO(PopulationAlgorithm):
         return {"data": len(self.scores), "invalid": invalid, "batch": len(self._batch)}
 
     def algo_state(self):
-        return {"bodies": [np.asarray(b).tolist() for b in self.bodies], "scores": [float(x) for x in self.scores],
-                "theta": None if self.theta is None else [float(t) for t in self.theta]}
+        return {
+            "bodies": [np.asarray(b).tolist() for b in self.bodies],
+            "scores": [float(x) for x in self.scores],
+            "theta": None if self.theta is None else [float(t) for t in self.theta],
+        }
 
     def load_algo_state(self, s):
         self.bodies = [np.asarray(b, dtype=np.int64) for b in s["bodies"]]
@@ -376,5 +392,15 @@ class BO(PopulationAlgorithm):
         self.theta = None if s.get("theta") is None else [float(t) for t in s["theta"]]
 
 
-__all__ = ["BO", "BOConfig", "expected_improvement", "one_hot", "thompson_anchors", "improve_anchor",
-           "thompson_batch", "fit_gp", "valid_mask", "random_valid_bodies"]
+__all__ = [
+    "BO",
+    "BOConfig",
+    "expected_improvement",
+    "one_hot",
+    "thompson_anchors",
+    "improve_anchor",
+    "thompson_batch",
+    "fit_gp",
+    "valid_mask",
+    "random_valid_bodies",
+]

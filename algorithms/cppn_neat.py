@@ -50,13 +50,19 @@ from cuco_bench.population import PopulationAlgorithm, PopulationConfig
 from cuco_bench.sim import is_valid_body
 
 CONFIG_FILE = Path(__file__).with_name("cppn_neat.cfg")
-UNTRAINED_FITNESS = -1e9         # a genome whose body the budget did not cover
-MAX_REFILL_ROUNDS = 100_000      # fresh-genome batches before giving up on filling a population
+UNTRAINED_FITNESS = -1e9  # a genome whose body the budget did not cover
+MAX_REFILL_ROUNDS = 100_000  # fresh-genome batches before giving up on filling a population
 
 # PyTorch-NEAT's activation and aggregation functions (pytorch_neat/activations.py, aggregations.py)
-ACTIVATIONS = {"sigmoid": lambda z: torch.sigmoid(5 * z), "tanh": lambda z: torch.tanh(2.5 * z),
-               "abs": torch.abs, "gauss": lambda z: torch.exp(-5.0 * z ** 2), "identity": lambda z: z,
-               "sin": torch.sin, "relu": torch.relu}
+ACTIVATIONS = {
+    "sigmoid": lambda z: torch.sigmoid(5 * z),
+    "tanh": lambda z: torch.tanh(2.5 * z),
+    "abs": torch.abs,
+    "gauss": lambda z: torch.exp(-5.0 * z**2),
+    "identity": lambda z: z,
+    "sin": torch.sin,
+    "relu": torch.relu,
+}
 AGGREGATIONS = {"sum": sum, "prod": lambda xs: functools.reduce(operator.mul, xs, 1)}
 
 
@@ -66,8 +72,9 @@ class CPPNNEATConfig(PopulationConfig):
 
 
 def neat_config(pop_size: int = 12) -> neat.Config:
-    cfg = neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
-                      neat.DefaultStagnation, str(CONFIG_FILE))
+    cfg = neat.Config(
+        neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet, neat.DefaultStagnation, str(CONFIG_FILE)
+    )
     cfg.pop_size = int(pop_size)  # the file's 50 is replaced, as EvoGym's run.py does
     return cfg
 
@@ -110,7 +117,7 @@ def cppn_outputs(genome, config: neat.Config, shape) -> np.ndarray:
         if k not in values:
             node = genome.nodes[k]
             if not links[k]:
-                values[k] = torch.full((n_cells,), node.bias)   # no inputs: the raw bias
+                values[k] = torch.full((n_cells,), node.bias)  # no inputs: the raw bias
             else:
                 s = AGGREGATIONS[node.aggregation]([w * value(i) for i, w in links[k]])
                 values[k] = ACTIVATIONS[node.activation](node.response * s + node.bias)
@@ -131,10 +138,14 @@ def _gene_state(gene) -> dict:
 
 def genome_state(g) -> dict:
     """A genome as plain data: key, fitness, node genes and connection genes (in their order)."""
-    return {"key": int(g.key), "fitness": None if g.fitness is None else float(g.fitness),
-            "nodes": [{"key": int(k), **_gene_state(n)} for k, n in g.nodes.items()],
-            "connections": [{"key": list(k), "innovation": int(c.innovation), **_gene_state(c)}
-                            for k, c in g.connections.items()]}
+    return {
+        "key": int(g.key),
+        "fitness": None if g.fitness is None else float(g.fitness),
+        "nodes": [{"key": int(k), **_gene_state(n)} for k, n in g.nodes.items()],
+        "connections": [
+            {"key": list(k), "innovation": int(c.innovation), **_gene_state(c)} for k, c in g.connections.items()
+        ],
+    }
 
 
 def genome_from_state(d: dict, config: neat.Config):
@@ -172,18 +183,27 @@ def population_state(pop: neat.Population) -> dict:
         "generation": int(pop.generation),
         "population": [genome_state(g) for g in pop.population.values()],
         "best_genome": None if pop.best_genome is None else genome_state(pop.best_genome),
-        "species": [{"key": int(s.key), "created": int(s.created), "last_improved": int(s.last_improved),
-                     "representative": None if s.representative is None else genome_state(s.representative),
-                     "members": [int(k) for k in s.members], "fitness": s.fitness,
-                     "adjusted_fitness": s.adjusted_fitness, "fitness_history": list(s.fitness_history)}
-                    for s in ss.species.values()],
+        "species": [
+            {
+                "key": int(s.key),
+                "created": int(s.created),
+                "last_improved": int(s.last_improved),
+                "representative": None if s.representative is None else genome_state(s.representative),
+                "members": [int(k) for k in s.members],
+                "fitness": s.fitness,
+                "adjusted_fitness": s.adjusted_fitness,
+                "fitness_history": list(s.fitness_history),
+            }
+            for s in ss.species.values()
+        ],
         "genome_to_species": [[int(g), int(s)] for g, s in ss.genome_to_species.items()],
         "species_indexer": _peek(ss, "indexer"),
         "genome_indexer": _peek(rp, "genome_indexer"),
         "ancestors": [[int(k), [int(p) for p in v]] for k, v in rp.ancestors.items()],
         "innovation_counter": int(tracker.global_counter),
-        "generation_innovations": [[int(i), int(o), str(kind), int(n)]
-                                   for (i, o, kind), n in tracker.generation_innovations.items()],
+        "generation_innovations": [
+            [int(i), int(o), str(kind), int(n)] for (i, o, kind), n in tracker.generation_innovations.items()
+        ],
         "node_indexer": _peek(gc, "node_indexer"),
     }
 
@@ -219,7 +239,9 @@ def population_from_state(state: dict, pop_size: int) -> neat.Population:
     rp.genome_indexer = count(state["genome_indexer"])
     rp.ancestors = {int(k): tuple(v) for k, v in state["ancestors"]}
     rp.innovation_tracker.global_counter = int(state["innovation_counter"])
-    rp.innovation_tracker.generation_innovations = {(i, o, kind): n for i, o, kind, n in state["generation_innovations"]}
+    rp.innovation_tracker.generation_innovations = {
+        (i, o, kind): n for i, o, kind, n in state["generation_innovations"]
+    }
     cfg.genome_config.innovation_tracker = rp.innovation_tracker
     cfg.genome_config.node_indexer = None if state["node_indexer"] is None else count(state["node_indexer"])
     return pop
@@ -234,10 +256,10 @@ class CPPNNEAT(PopulationAlgorithm):
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        random.seed(int(self.rng.integers(2 ** 31)))
+        random.seed(int(self.rng.integers(2**31)))
         self.pop = neat.Population(neat_config(config.pop_size))
         self._py_random = random.getstate()
-        self._bodies: dict = {}   # genome key -> its body, for the generation being evaluated
+        self._bodies: dict = {}  # genome key -> its body, for the generation being evaluated
         self.generation = 0
 
     @property
@@ -272,8 +294,9 @@ class CPPNNEAT(PopulationAlgorithm):
             new = pop.reproduction.create_new(cfg.genome_type, cfg.genome_config, cfg.pop_size - len(valid))
             valid += [(k, g) for k, g in new.items() if self._admit(g)]
         else:
-            raise RuntimeError(f"CPPN-NEAT: no {cfg.pop_size} new valid bodies in {MAX_REFILL_ROUNDS} batches "
-                               "of fresh genomes")
+            raise RuntimeError(
+                f"CPPN-NEAT: no {cfg.pop_size} new valid bodies in {MAX_REFILL_ROUNDS} batches of fresh genomes"
+            )
         pop.population = dict(valid)
         pop.species.speciate(cfg, pop.population, pop.generation)
 
@@ -286,9 +309,11 @@ class CPPNNEAT(PopulationAlgorithm):
 
     def tell(self, bodies, results):
         """The results as the genomes' fitness, then one generation of NEAT (``Population.run``)."""
+
         def assign(genomes, config):
             for (_, g), r in zip(genomes, results):
                 g.fitness = float(r.fitness) if r is not None else UNTRAINED_FITNESS
+
         self.pop.run(assign, 1)
         self._py_random = random.getstate()
         self._bodies = {}
@@ -297,8 +322,11 @@ class CPPNNEAT(PopulationAlgorithm):
 
     def algo_state(self):
         version, internal, gauss_next = self._py_random
-        return {"py_random": {"version": version, "internal": list(internal), "gauss_next": gauss_next},
-                "neat": population_state(self.pop), "generation": self.generation}
+        return {
+            "py_random": {"version": version, "internal": list(internal), "gauss_next": gauss_next},
+            "neat": population_state(self.pop),
+            "generation": self.generation,
+        }
 
     def load_algo_state(self, s):
         self.pop = population_from_state(s["neat"], self.config.pop_size)

@@ -23,8 +23,8 @@ from cuco_bench.population import PopulationAlgorithm, PopulationConfig, result_
 
 @dataclass
 class GAConfig(PopulationConfig):
-    mutation_rate: float = 0.1       # per-cell redraw probability of a child
-    max_survival: float = 0.6        # survivor fraction at the start of the budget
+    mutation_rate: float = 0.1  # per-cell redraw probability of a child
+    max_survival: float = 0.6  # survivor fraction at the start of the budget
 
     # at least 2 survivors are kept, so a generation needs 3 robots to make a child
     LIMITS = {"pop_size": (3, None), "mutation_rate": (1e-9, 1.0), "max_survival": (0.0, 1.0)}
@@ -40,7 +40,7 @@ class GA(PopulationAlgorithm):
 
     def __init__(self, task, config, seed, ctx):
         super().__init__(task, config, seed, ctx)
-        self.population: list = []   # (body, result) of the current generation, result None = untrained
+        self.population: list = []  # (body, result) of the current generation, result None = untrained
         self.generation = 0
 
     def ask(self):
@@ -55,14 +55,15 @@ class GA(PopulationAlgorithm):
             self.population[i] = (self.population[i][0], r)
         trained = [(b, r) for b, r in self.population if r is not None]
         trained.sort(key=lambda br: -br[1].fitness)
-        keep = n_survivors(self.config.pop_size, self.ctx.remaining / max(self.ctx.budget, 1),
-                           self.config.max_survival)
+        keep = n_survivors(self.config.pop_size, self.ctx.remaining / max(self.ctx.budget, 1), self.config.max_survival)
         survivors = trained[:keep]
-        extra = {"generation": self.generation, "survivors": len(survivors),
-                 "population_fitness": [round(float(r.fitness), 4) for _, r in trained]}
+        extra = {
+            "generation": self.generation,
+            "survivors": len(survivors),
+            "population_fitness": [round(float(r.fitness), 4) for _, r in trained],
+        }
         # the next generation: survivors, then mutated children of uniformly chosen survivors
-        children = [(c, None) for c in self.children([b for b, _ in survivors],
-                                                     self.config.pop_size - len(survivors))]
+        children = [(c, None) for c in self.children([b for b, _ in survivors], self.config.pop_size - len(survivors))]
         self.population = survivors + children
         self.generation += 1
         return extra
@@ -82,13 +83,16 @@ class GA(PopulationAlgorithm):
         raise RuntimeError(f"GA: no new valid child of the {len(parents)} survivors in {MAX_TRIES} tries")
 
     def algo_state(self):
-        return {"population": [{"body": np.asarray(b).tolist(), "result": result_state(r)}
-                               for b, r in self.population], "generation": self.generation}
+        return {
+            "population": [{"body": np.asarray(b).tolist(), "result": result_state(r)} for b, r in self.population],
+            "generation": self.generation,
+        }
 
     def load_algo_state(self, s):
         self.generation = int(s["generation"])
-        self.population = [(np.asarray(p["body"], dtype=np.int64), result_from_state(p["result"]))
-                           for p in s["population"]]
+        self.population = [
+            (np.asarray(p["body"], dtype=np.int64), result_from_state(p["result"])) for p in s["population"]
+        ]
 
 
 __all__ = ["GA", "GAConfig", "n_survivors"]

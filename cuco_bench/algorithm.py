@@ -105,6 +105,7 @@ def algorithm_id(cls) -> str:
     if getattr(cls, "name", ""):
         return cls.name
     from .registry import algorithm_specs
+
     spec = f"{cls.__module__}:{cls.__qualname__}"
     for name, s in algorithm_specs().items():
         mod, _, attr = s.partition(":")
@@ -126,6 +127,7 @@ class Algorithm:
 
     def __init__(self, task, config: AlgoConfig, seed: int, ctx: Context):
         from .registry import resolve_task
+
         self.task = resolve_task(task)
         self.config = config
         self.seed = int(seed)
@@ -142,6 +144,7 @@ class Algorithm:
         """Env steps a run of ``task`` at ``scale`` with ``config`` gets: the scale's, the same for every
         algorithm (:func:`cuco_bench.scales.budget`)."""
         from .scales import budget
+
         return budget(task, scale)
 
     @classmethod
@@ -176,7 +179,7 @@ class Algorithm:
 
     def child_seeds(self, n: int) -> list[int]:
         """``n`` fresh seeds from the algorithm's generator (deterministic given its state)."""
-        return [int(s) for s in self.rng.integers(0, 2 ** 31 - 1, size=n)]
+        return [int(s) for s in self.rng.integers(0, 2**31 - 1, size=n)]
 
 
 # ---------------------------------------------------------------------------------------- the context
@@ -185,6 +188,7 @@ def job_key(fn, jobs) -> str:
     values as lists and numbers, a settings object by its ``to_dict()``). A step resumed from a mid-step
     checkpoint must make the same call to get its finished jobs back."""
     import json
+
     name = f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
     return hashlib.sha256(json.dumps([name, list(jobs)], sort_keys=True, default=_key_value).encode()).hexdigest()
 
@@ -196,14 +200,17 @@ def _key_value(x):
         return x.item()
     if callable(getattr(x, "to_dict", None)):
         return x.to_dict()
-    raise TypeError(f"a map job's argument {x!r} ({type(x).__qualname__}) has no plain form: give jobs "
-                    "numbers, strings, lists, dicts, numpy arrays or settings objects")
+    raise TypeError(
+        f"a map job's argument {x!r} ({type(x).__qualname__}) has no plain form: give jobs "
+        "numbers, strings, lists, dicts, numpy arrays or settings objects"
+    )
 
 
 def _training_key(jobs) -> str:
     """The fingerprint the trainings of a map call had before the map was generic (task, body, seed and
     config of each): what the mid-step checkpoints written until then hold."""
     import json
+
     text = json.dumps([[kw["task"], kw["body"], kw["seed"], kw["config"].to_dict()] for kw in jobs], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -214,11 +221,11 @@ class Ledger:
 
     def __init__(self, budget: int, spent: int = 0):
         self.budget = int(budget)
-        self._closed = int(spent)   # steps of finished work (map jobs, retired envs)
-        self._envs = []             # live envs being counted: (env, its steps when adopted)
+        self._closed = int(spent)  # steps of finished work (map jobs, retired envs)
+        self._envs = []  # live envs being counted: (env, its steps when adopted)
         self.units = 0
         self.largest_unit = 0
-        self.on_unit = None         # called after each unit is recorded (the runner: progress)
+        self.on_unit = None  # called after each unit is recorded (the runner: progress)
 
     @property
     def spent(self) -> int:
@@ -275,14 +282,14 @@ class WorkerMap:
     chunk and ``on_chunk()`` (the runner's mid-step checkpoint) between two."""
 
     def __init__(self, mapper=None, chunk: int = 1):
-        self.mapper = mapper   # callable(fn, list of kwargs) -> list of results, in order
+        self.mapper = mapper  # callable(fn, list of kwargs) -> list of results, in order
         self.chunk = int(chunk)
         self.on_chunk = None
 
     def run(self, fn, jobs, after_chunk) -> None:
         done = 0
         while done < len(jobs):
-            part = jobs[done:done + self.chunk]
+            part = jobs[done : done + self.chunk]
             new = [fn(**kw) for kw in part] if self.mapper is None else self.mapper(fn, part)
             done += len(part)
             after_chunk(new)
@@ -296,16 +303,18 @@ class ReplayLog:
     back to the replayed step's calls in order (:meth:`take`)."""
 
     def __init__(self):
-        self._maps = []     # this step's map calls: [key, finished results]
-        self._replay = []   # a checkpoint's, for the step that resumes
+        self._maps = []  # this step's map calls: [key, finished results]
+        self._replay = []  # a checkpoint's, for the step that resumes
 
     def begin_step(self) -> None:
         self._maps = []
 
     def end_step(self) -> None:
         if self._replay:
-            raise RuntimeError("the checkpoint's unfinished step made map calls its replay did not ask for "
-                               "(the algorithm's step is not a function of its state_dict)")
+            raise RuntimeError(
+                "the checkpoint's unfinished step made map calls its replay did not ask for "
+                "(the algorithm's step is not a function of its state_dict)"
+            )
 
     def take(self, key: str, aliases=()) -> list:
         """The finished results the checkpoint holds for this map call (none if it holds no call), and
@@ -314,8 +323,10 @@ class ReplayLog:
         if self._replay:
             stored_key, stored = self._replay.pop(0)
             if stored_key != key and stored_key not in aliases:
-                raise RuntimeError("the checkpoint's unfinished step does not replay to the same map jobs "
-                                   "(the algorithm's step is not a function of its state_dict)")
+                raise RuntimeError(
+                    "the checkpoint's unfinished step does not replay to the same map jobs "
+                    "(the algorithm's step is not a function of its state_dict)"
+                )
             done = list(stored)
         self._maps.append([key, list(done)])
         return done
@@ -342,11 +353,17 @@ def _job_result(fn, result) -> dict:
     """A map job's return value as the map hands it back (and a checkpoint keeps it): plain data, numpy
     arrays as lists; a dict with an int ``env_steps``, else the job is a bug."""
     from .rl.controller import plain_data
-    if not isinstance(result, dict) or not isinstance(result.get("env_steps"), (int, np.integer)) \
-            or isinstance(result.get("env_steps"), bool):
-        raise TypeError(f"map job {getattr(fn, '__qualname__', fn)!r} returned {type(result).__qualname__}"
-                        f"{'' if not isinstance(result, dict) else ' without an int env_steps'}: a map job returns "
-                        "a dict of plain data with an int 'env_steps' (the env steps it took)")
+
+    if (
+        not isinstance(result, dict)
+        or not isinstance(result.get("env_steps"), (int, np.integer))
+        or isinstance(result.get("env_steps"), bool)
+    ):
+        raise TypeError(
+            f"map job {getattr(fn, '__qualname__', fn)!r} returned {type(result).__qualname__}"
+            f"{'' if not isinstance(result, dict) else ' without an int env_steps'}: a map job returns "
+            "a dict of plain data with an int 'env_steps' (the env steps it took)"
+        )
     return plain_data(result)
 
 
@@ -361,6 +378,7 @@ class Context:
     def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0, device="cpu"):
         from .registry import resolve_task
         from .rl.device import resolve_device
+
         self.task = resolve_task(task)
         self.device = resolve_device(device)  # where the run's networks learn (simulation: the CPU)
         self.scale = scale
@@ -389,6 +407,7 @@ class Context:
     def vector_env(self, bodies, **kwargs):
         """A :class:`~cuco_bench.envs.VoxelVectorEnv` of the run's task whose steps count."""
         from .envs import VoxelVectorEnv
+
         return self.track(VoxelVectorEnv(self.task, bodies, **kwargs))
 
     def track(self, env):
@@ -417,10 +436,12 @@ class Context:
 
     def _map(self, fn, jobs, cost, aliases=()) -> list:
         if not callable(fn):
-            raise TypeError("ctx.map(fn, jobs, cost) takes a top-level function first; to train one "
-                            "controller per body with PPO, use ctx.train(bodies, seeds, controller_config)")
+            raise TypeError(
+                "ctx.map(fn, jobs, cost) takes a top-level function first; to train one "
+                "controller per body with PPO, use ctx.train(bodies, seeds, controller_config)"
+            )
         jobs = list(jobs)
-        todo = jobs[:self.ledger.fit(len(jobs), int(cost))]
+        todo = jobs[: self.ledger.fit(len(jobs), int(cost))]
         done = [_job_result(fn, r) for r in self.replay.take(job_key(fn, todo), aliases)]
         for r in done:  # finished before the checkpoint: counted again, as the ledger is the step's start
             self.ledger.charge(int(r["env_steps"]))
@@ -433,7 +454,7 @@ class Context:
             for r in new:
                 self.ledger.charge(int(r["env_steps"]))
 
-        self.workers.run(fn, todo[len(done):], finished)
+        self.workers.run(fn, todo[len(done) :], finished)
         return results + [None] * (len(jobs) - len(todo))
 
     def train(self, bodies, seeds, controller_config) -> list:
@@ -442,8 +463,17 @@ class Context:
         :class:`~cuco_bench.rl.controller.ControllerResult`, or ``None`` for the bodies the remaining
         budget does not cover (at most one training past the budget)."""
         from .rl.controller import ControllerResult, train_job
-        jobs = [dict(task=self.task.world, body=np.asarray(b).tolist(), config=controller_config, seed=int(s),
-                     device=str(self.device)) for b, s in zip(bodies, seeds)]
+
+        jobs = [
+            dict(
+                task=self.task.world,
+                body=np.asarray(b).tolist(),
+                config=controller_config,
+                seed=int(s),
+                device=str(self.device),
+            )
+            for b, s in zip(bodies, seeds)
+        ]
         cost = controller_config.num_updates * controller_config.batch_size
         fit = self.ledger.fit(len(jobs), cost)
         results = self._map(train_job, jobs, cost, aliases=(_training_key(jobs[:fit]),))

@@ -18,8 +18,15 @@ from .sim import BatchSim, task_world
 BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
     "W3": [[1, 1, 1], [3, 2, 3], [4, 0, 4]],
     "W5": [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]],
-    "W7": [[1, 1, 1, 1, 1, 1, 1], [3, 3, 3, 2, 3, 3, 3], [3, 3, 3, 2, 3, 3, 3], [3, 3, 3, 2, 3, 3, 3],
-           [4, 4, 4, 0, 4, 4, 4], [4, 4, 4, 0, 4, 4, 4], [4, 4, 4, 0, 4, 4, 4]],
+    "W7": [
+        [1, 1, 1, 1, 1, 1, 1],
+        [3, 3, 3, 2, 3, 3, 3],
+        [3, 3, 3, 2, 3, 3, 3],
+        [3, 3, 3, 2, 3, 3, 3],
+        [4, 4, 4, 0, 4, 4, 4],
+        [4, 4, 4, 0, 4, 4, 4],
+        [4, 4, 4, 0, 4, 4, 4],
+    ],
 }
 
 SIM_CASES = [  # (case, world, body, number of worlds, threads: 1 or all)
@@ -61,9 +68,15 @@ def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
             break
-    return {"env_steps_per_s": n * n_worlds / elapsed, "calls_per_s": n / elapsed,
-            "us_per_call": elapsed / n * 1e6, "steps": n * n_worlds, "unstable_steps": n_unstable,
-            "points_per_world": int(sim.w_nmov[0]), "springs_per_world": int(sim.w_spr[1])}
+    return {
+        "env_steps_per_s": n * n_worlds / elapsed,
+        "calls_per_s": n / elapsed,
+        "us_per_call": elapsed / n * 1e6,
+        "steps": n * n_worlds,
+        "unstable_steps": n_unstable,
+        "points_per_world": int(sim.w_nmov[0]),
+        "springs_per_world": int(sim.w_spr[1]),
+    }
 
 
 def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
@@ -82,8 +95,17 @@ def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
             rec = _run_case(world, body, n_worlds, seconds)
         finally:
             numba.set_num_threads(all_threads)
-        out.append({"bench": "sim", "case": case, "world": world, "body": body, "worlds": n_worlds,
-                    "threads": all_threads if threads == 0 else threads, **rec})
+        out.append(
+            {
+                "bench": "sim",
+                "case": case,
+                "world": world,
+                "body": body,
+                "worlds": n_worlds,
+                "threads": all_threads if threads == 0 else threads,
+                **rec,
+            }
+        )
     return out
 
 
@@ -100,9 +122,28 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
         sim.step(np.clip(1.1 + 0.5 * np.sin(2 * np.pi * k / 20 + ph), 0.6, 1.6))
     s, sx = sim, sim._scratch
     p0, p1, s0, s1 = 0, int(sim.w_nmov[0]), 0, int(sim.w_spr[1])
-    cargs = (s.w_vox, s.w_obj, s.vox_pts, s.vox_surf, s.vox_ab, s.vox_rc, s.vox_surface, s.obj_vox,
-             s.obj_robot, s.obj_nsurf, s.tvox_pts, s.tvox_surf, s.tvox_ab, s.w_grid, s.w_gw, s.w_gh,
-             s.cell_tvox, s.w_vert, s.vert_start, s.vert_items)
+    cargs = (
+        s.w_vox,
+        s.w_obj,
+        s.vox_pts,
+        s.vox_surf,
+        s.vox_ab,
+        s.vox_rc,
+        s.vox_surface,
+        s.obj_vox,
+        s.obj_robot,
+        s.obj_nsurf,
+        s.tvox_pts,
+        s.tvox_surf,
+        s.tvox_ab,
+        s.w_grid,
+        s.w_gw,
+        s.w_gh,
+        s.cell_tvox,
+        s.w_vert,
+        s.vert_start,
+        s.vert_items,
+    )
 
     @njit
     def contacts(n, pos, vtrue, cf, bb, *a):
@@ -130,10 +171,10 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
     phases = {
         "contacts": lambda n: contacts(n, s.pos, s.vtrue, cf, s._bb, *cargs),
         "relaxation": lambda n: relax(n, s.pos, s.sa, s.sb, s.goal, s._leq, s0, s1),
-        "rk4": lambda n: rk4(n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1,
-                             s.sa, s.sb, s._leq, s.ks),
-        "strain_limits": lambda n: limits(n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0,
-                                          0, len(s.rigid), s.rigid),
+        "rk4": lambda n: rk4(
+            n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1, s.sa, s.sb, s._leq, s.ks
+        ),
+        "strain_limits": lambda n: limits(n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0, 0, len(s.rigid), s.rigid),
     }
     out = {"bench": "sim_profile", "case": f"{world}/{body}", "unit": "us_per_substep"}
     for name, f in phases.items():
@@ -175,14 +216,27 @@ def bench_ppo(updates: int = 20, seed: int = 0, parallel=None, device="cpu") -> 
         ppo.iteration()
     t = ppo.timings.as_dict()
     total = t["seconds"]
-    shares = {f"{k[:-2]}_share": t[k] / total for k in
-              ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")}
-    return {"bench": "ppo", "case": "walker_W5_paper_inner_loop", "updates": updates, "device": str(ppo.device),
-            "num_envs": cfg.num_envs, "num_steps": cfg.num_steps, **t, **shares}
+    shares = {
+        f"{k[:-2]}_share": t[k] / total
+        for k in ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")
+    }
+    return {
+        "bench": "ppo",
+        "case": "walker_W5_paper_inner_loop",
+        "updates": updates,
+        "device": str(ppo.device),
+        "num_envs": cfg.num_envs,
+        "num_steps": cfg.num_steps,
+        **t,
+        **shares,
+    }
 
 
 LOAD_MODES = (  # (label, numba threads: 0 = all, the simulator's choice of threads)
-    ("default", 0, None), ("one_thread", 1, None), ("forced_parallel", 0, True))
+    ("default", 0, None),
+    ("one_thread", 1, None),
+    ("forced_parallel", 0, True),
+)
 
 
 # bench load's competing CPU-bound process: a busy loop that ends when its parent does (a benchmark
@@ -296,7 +350,7 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", devic
     out = []
     for size in sizes:
         cfg = dataclasses.replace(cuco.Config.preset("paper"), stage_sizes=str(size))
-        algo = cuco(task, cfg, 0, Context(task, 10 ** 12, "paper", device=device))
+        algo = cuco(task, cfg, 0, Context(task, 10**12, "paper", device=device))
         seen = {}
         real_update = algo.ppo.update
 
@@ -314,21 +368,33 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", devic
         total = t["seconds"]
         flops = update_flops(algo.ppo, seen["rollout"])
         minibatches = cfg.epochs * cfg.minibatches
-        out.append({"bench": "cuco", "case": f"{task}_{size}x{size}", "size": size, "iterations": iterations,
-                    "device": str(algo.ppo.device),
-                    **t, "seconds_per_iteration": total / iterations,
-                    **{f"{k[:-2]}_share": t[k] / total for k in
-                       ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")},
-                    "threads": torch.get_num_threads(), "update_minibatches": minibatches,
-                    "update_ms_per_minibatch": 1000 * last_update_s / minibatches,
-                    "update_gflop_per_minibatch": flops / minibatches / 1e9,
-                    "update_gflops_per_s": flops / last_update_s / 1e9,
-                    "matmul_gflops_per_s": matmul_rate(device=algo.ppo.device)})
+        out.append(
+            {
+                "bench": "cuco",
+                "case": f"{task}_{size}x{size}",
+                "size": size,
+                "iterations": iterations,
+                "device": str(algo.ppo.device),
+                **t,
+                "seconds_per_iteration": total / iterations,
+                **{
+                    f"{k[:-2]}_share": t[k] / total
+                    for k in ("simulation_s", "env_overhead_s", "policy_inference_s", "update_s", "other_s")
+                },
+                "threads": torch.get_num_threads(),
+                "update_minibatches": minibatches,
+                "update_ms_per_minibatch": 1000 * last_update_s / minibatches,
+                "update_gflop_per_minibatch": flops / minibatches / 1e9,
+                "update_gflops_per_s": flops / last_update_s / 1e9,
+                "matmul_gflops_per_s": matmul_rate(device=algo.ppo.device),
+            }
+        )
     return out
 
 
-def run_bench(what: str, seconds: float = 2.0, cases=None, profile: bool = False, updates=None,
-              device="cpu") -> list[dict]:
+def run_bench(
+    what: str, seconds: float = 2.0, cases=None, profile: bool = False, updates=None, device="cpu"
+) -> list[dict]:
     """The records of ``cuco-bench bench WHAT`` (sim, ppo, cuco or load)."""
     if what == "ppo":
         return [bench_ppo(updates=updates or 20, device=device)]
@@ -346,31 +412,45 @@ def run_bench(what: str, seconds: float = 2.0, cases=None, profile: bool = False
 
 def format_record(r: dict) -> str:
     """A benchmark record as the lines ``cuco-bench bench`` prints."""
+
     def shares():
-        return [f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %"
-                for k in ("simulation", "env_overhead", "policy_inference", "update", "other")]
+        return [
+            f"  {k:<17} {r[k + '_s']:7.2f} s  {100 * r[k + '_share']:5.1f} %"
+            for k in ("simulation", "env_overhead", "policy_inference", "update", "other")
+        ]
 
     if r["bench"] == "cuco":
-        return "\n".join([
-            f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches, "
-            f"networks on {r['device']}): {r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s",
-            *shares(),
-            f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
-            f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
-            f"products, forward and backward), {r['update_gflops_per_s']:.1f} GFLOP/s on "
-            f"{r['device'] if r['device'] != 'cpu' else str(r['threads']) + ' thread(s)'}; fp32 torch.mm "
-            f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
-            f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it"])
+        return "\n".join(
+            [
+                f"CuCo iteration at {r['size']}x{r['size']} (Walker, 2048 x 4 steps, 8 x 8 minibatches, "
+                f"networks on {r['device']}): {r['seconds_per_iteration']:.1f} s, {r['env_steps_per_s']:.0f} env steps/s",
+                *shares(),
+                f"  update: {r['update_ms_per_minibatch']:.0f} ms and {r['update_gflop_per_minibatch']:.2f} GFLOP "
+                f"per minibatch (the update's time / {r['update_minibatches']}; torch's FLOP counter: matrix "
+                f"products, forward and backward), {r['update_gflops_per_s']:.1f} GFLOP/s on "
+                f"{r['device'] if r['device'] != 'cpu' else str(r['threads']) + ' thread(s)'}; fp32 torch.mm "
+                f"(50176 x 64)(64 x 128) {r['matmul_gflops_per_s']:.1f} GFLOP/s: "
+                f"{100 * r['update_gflops_per_s'] / r['matmul_gflops_per_s']:.0f} % of it",
+            ]
+        )
     if r["bench"] == "ppo":
-        return "\n".join([f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, "
-                          f"{r['updates']} updates, update on {r['device']}: {r['env_steps_per_s']:.0f} env steps/s",
-                          *shares()])
+        return "\n".join(
+            [
+                f"PPO inner loop, Walker W5, {r['num_envs']} envs x {r['num_steps']} steps, "
+                f"{r['updates']} updates, update on {r['device']}: {r['env_steps_per_s']:.0f} env steps/s",
+                *shares(),
+            ]
+        )
     if r["bench"] == "load":
-        return (f"{r['what']} {r['case']} beside one competing process: {r['default']:.0f} env steps/s with "
-                f"numba's {r['threads']} threads (the simulator choosing), {r['one_thread']:.0f} with one "
-                f"thread: {100 * r['default_vs_one_thread']:.0f} %; parallel kernel forced "
-                f"{r['forced_parallel']:.0f} ({100 * r['forced_parallel_vs_one_thread']:.0f} %)")
+        return (
+            f"{r['what']} {r['case']} beside one competing process: {r['default']:.0f} env steps/s with "
+            f"numba's {r['threads']} threads (the simulator choosing), {r['one_thread']:.0f} with one "
+            f"thread: {100 * r['default_vs_one_thread']:.0f} %; parallel kernel forced "
+            f"{r['forced_parallel']:.0f} ({100 * r['forced_parallel_vs_one_thread']:.0f} %)"
+        )
     if r["bench"] == "sim":
-        return (f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
-                f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)")
+        return (
+            f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
+            f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)"
+        )
     return "  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items())

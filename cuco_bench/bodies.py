@@ -30,8 +30,9 @@ def sample_body(shape: tuple[int, int], rng: np.random.Generator, probs=CELL_PRO
     raise RuntimeError(f"no valid body of shape {shape} in {MAX_TRIES} draws")
 
 
-def try_mutate(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
-               num_attempts: int = MUTATION_ATTEMPTS) -> np.ndarray | None:
+def try_mutate(
+    body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS, num_attempts: int = MUTATION_ATTEMPTS
+) -> np.ndarray | None:
     """EvoGym's ``mutate`` (``utils/algo_utils.py``): up to ``num_attempts`` attempts, each redrawing every
     cell with probability ``rate`` from ``probs``; the attempts accumulate (each one mutates the previous
     attempt's child again, not the parent) and the first valid child is returned, which may equal the
@@ -47,8 +48,14 @@ def try_mutate(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PRO
     return None
 
 
-def mutate_body(body, rng: np.random.Generator, rate: float = 0.1, probs=CELL_PROBS,
-                exclude=None, num_attempts: int = MUTATION_ATTEMPTS) -> np.ndarray:
+def mutate_body(
+    body,
+    rng: np.random.Generator,
+    rate: float = 0.1,
+    probs=CELL_PROBS,
+    exclude=None,
+    num_attempts: int = MUTATION_ATTEMPTS,
+) -> np.ndarray:
     """A child of ``body`` that is valid, different from the parent and (if given) not in ``exclude`` (a set
     of :func:`body_hash` values): :func:`try_mutate` from the parent again until it gives one."""
     parent = validate_body(body)

@@ -41,13 +41,13 @@ OBS_BOUND = 1000.0  # |observation| bound of the spaces (EvoGym used 100; point 
 class State:
     """What rewards and observations read, for every env of a batch (arrays over envs)."""
 
-    com: np.ndarray      # (N, 2) robot centre of mass
-    vel: np.ndarray      # (N, 2) robot mean velocity
-    theta: np.ndarray    # (N,) robot orientation in [0, 2 pi)
+    com: np.ndarray  # (N, 2) robot centre of mass
+    vel: np.ndarray  # (N, 2) robot mean velocity
+    theta: np.ndarray  # (N,) robot orientation in [0, 2 pi)
     box_com: np.ndarray  # (N, 2) box COM (zeros where the task has no box)
     box_vel: np.ndarray
     box_theta: np.ndarray
-    floor: np.ndarray    # (N, 2d + 1) floor view h(d); (N, 0) where the task has none
+    floor: np.ndarray  # (N, 2d + 1) floor view h(d); (N, 0) where the task has none
 
 
 class VoxelTaskEnv(gymnasium.Env):
@@ -58,13 +58,13 @@ class VoxelTaskEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / (C.DT * C.SUBSTEPS) / 10}
 
-    world: str = ""                        # the world's name (gymnasium id cuco_bench/<world>)
-    world_file: str = ""                   # its map, relative to the task's package (default worlds/<world>.json)
+    world: str = ""  # the world's name (gymnasium id cuco_bench/<world>)
+    world_file: str = ""  # its map, relative to the task's package (default worlds/<world>.json)
     design_space: tuple[int, int] = (7, 7)
     curriculum: tuple[tuple[int, int], ...] = ((3, 3), (5, 5), (7, 7))
     max_steps: int = 500
     has_box: bool = False
-    floor_sight: int = 0                   # d of the floor view h(d); 0 = not observed
+    floor_sight: int = 0  # d of the floor view h(d); 0 = not observed
 
     @classmethod
     def world_map(cls) -> dict:
@@ -88,8 +88,14 @@ class VoxelTaskEnv(gymnasium.Env):
         return {}
 
     # --- the env ----------------------------------------------------------------------------------
-    def __init__(self, body, obs_view: str = "flat", render_mode: str | None = None,
-                 design_shape: tuple[int, int] | None = None, **options):
+    def __init__(
+        self,
+        body,
+        obs_view: str = "flat",
+        render_mode: str | None = None,
+        design_shape: tuple[int, int] | None = None,
+        **options,
+    ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r} is not supported; valid: None, 'rgb_array'")
         self.render_mode = render_mode
@@ -111,6 +117,7 @@ class VoxelTaskEnv(gymnasium.Env):
         if self.render_mode != "rgb_array":
             return None
         from .sim.render import render_frame
+
         return render_frame(self.batch.sim, 0)
 
     @property
@@ -130,8 +137,13 @@ def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
     tests and replays all run through here; none of it counts in a budget.
     """
     from .registry import resolve_task
-    batch = TaskBatch(resolve_task(task), [body], obs_view=getattr(controller, "obs_view", "flat"),
-                      design_shape=getattr(controller, "design_shape", None))
+
+    batch = TaskBatch(
+        resolve_task(task),
+        [body],
+        obs_view=getattr(controller, "obs_view", "flat"),
+        design_shape=getattr(controller, "design_shape", None),
+    )
     limit = getattr(controller, "max_steps", None)
     if callable(getattr(controller, "reset", None)):
         controller.reset()
@@ -154,14 +166,22 @@ def info_at(info: dict, i: int) -> dict:
 class TaskBatch:
     """N bodies in one task: the shared engine of the single and the vector env (no autoreset)."""
 
-    def __init__(self, task: type[VoxelTaskEnv], bodies, obs_view: str = "flat",
-                 design_shape: tuple[int, int] | None = None, **options):
+    def __init__(
+        self,
+        task: type[VoxelTaskEnv],
+        bodies,
+        obs_view: str = "flat",
+        design_shape: tuple[int, int] | None = None,
+        **options,
+    ):
         if obs_view not in OBS_VIEWS:
             raise ValueError(f"obs_view {obs_view!r} is not valid; valid views: {', '.join(OBS_VIEWS)}")
         unknown = set(options) - set(task.options())
         if unknown:
-            raise ValueError(f"{task.__name__} has no option {sorted(unknown)[0]!r}; its options: "
-                             f"{', '.join(task.options()) or 'none'}")
+            raise ValueError(
+                f"{task.__name__} has no option {sorted(unknown)[0]!r}; its options: "
+                f"{', '.join(task.options()) or 'none'}"
+            )
         self.task = task
         self.obs_view = obs_view
         self.opts = {**task.options(), **options}
@@ -195,11 +215,14 @@ class TaskBatch:
     def _index(self):
         sim, n = self.sim, len(self.bodies)
         base = sim.w_pts[:-1]
-        self.rob = np.stack([base + [w.obj_points[0][0] for w in sim.worlds],
-                             base + [w.obj_points[0][1] for w in sim.worlds]], axis=1).astype(np.int64)
+        self.rob = np.stack(
+            [base + [w.obj_points[0][0] for w in sim.worlds], base + [w.obj_points[0][1] for w in sim.worlds]], axis=1
+        ).astype(np.int64)
         if self.task.has_box:
-            self.box = np.stack([base + [w.obj_points[1][0] for w in sim.worlds],
-                                 base + [w.obj_points[1][1] for w in sim.worlds]], axis=1).astype(np.int64)
+            self.box = np.stack(
+                [base + [w.obj_points[1][0] for w in sim.worlds], base + [w.obj_points[1][1] for w in sim.worlds]],
+                axis=1,
+            ).astype(np.int64)
         else:
             self.box = np.full((n, 2), -1, dtype=np.int64)
         self.ter = np.stack([base + sim.w_nmov, sim.w_pts[1:]], axis=1).astype(np.int64)
@@ -208,9 +231,11 @@ class TaskBatch:
         # flat view: the same number of robot points and actuators in every env
         if self.obs_view == "flat":
             if len(set(self.n_pts)) > 1 or len(set(self.n_act)) > 1:
-                raise ValueError("the flat view needs bodies with equal numbers of points and actuators; "
-                                 "use obs_view='modular' for different bodies")
-            self.p_idx = self.rob[:, :1] + np.arange(self.n_pts[0])[None]          # (N, n)
+                raise ValueError(
+                    "the flat view needs bodies with equal numbers of points and actuators; "
+                    "use obs_view='modular' for different bodies"
+                )
+            self.p_idx = self.rob[:, :1] + np.arange(self.n_pts[0])[None]  # (N, n)
         # modular view: robot voxels scattered into the design grid
         G = self.design_shape[0] * self.design_shape[1]
         vw, vc, vm, vp, aw, ac = [], [], [], [], [], []
@@ -221,7 +246,7 @@ class TaskBatch:
             vw.append(np.full(len(cells), i))
             vc.append(cells)
             vm.append(w.vox_type[lo:hi])
-            vp.append(w.vox_pts[lo:hi][:, [0, 1, 3, 2]] + sim.w_pts[i])           # TL, TR, BL, BR
+            vp.append(w.vox_pts[lo:hi][:, [0, 1, 3, 2]] + sim.w_pts[i])  # TL, TR, BL, BR
             aw.append(np.full(len(w.act_cells), i))
             ac.append(w.act_cells[:, 0] * self.design_shape[1] + w.act_cells[:, 1])
         self.v_world, self.v_cell = np.concatenate(vw), np.concatenate(vc)
@@ -229,7 +254,7 @@ class TaskBatch:
         # the modular view's action k drives the actuator in cell k. Departure from CuCo's code, on
         # purpose: there outputs come in non-empty-first token order but are mapped by grid cell, so they
         # drive the wrong voxels; here token order is grid order, and each output drives its own voxel
-        self.a_flat = np.concatenate(aw) * G + np.concatenate(ac)                   # into actions.ravel()
+        self.a_flat = np.concatenate(aw) * G + np.concatenate(ac)  # into actions.ravel()
         self.mask = np.ones((n, G), dtype=np.int8)
         self.mask[self.v_world, self.v_cell] = 0
 
@@ -243,21 +268,43 @@ class TaskBatch:
             self.single_action_space = spaces.Box(-1.0, 1.0, (int(self.n_act[0]),), np.float32)
         else:
             G = self.design_shape[0] * self.design_shape[1]
-            self.single_observation_space = spaces.Dict({
-                "tokens": spaces.Box(-inf, inf, (G, 9), np.float32),
-                "mask": spaces.MultiBinary(G),
-                "task": spaces.Box(-inf, inf, (k,), np.float32),
-            })
+            self.single_observation_space = spaces.Dict(
+                {
+                    "tokens": spaces.Box(-inf, inf, (G, 9), np.float32),
+                    "mask": spaces.MultiBinary(G),
+                    "task": spaces.Box(-inf, inf, (k,), np.float32),
+                }
+            )
             self.single_action_space = spaces.Box(-1.0, 1.0, (G,), np.float32)
 
     # ------------------------------------------------------------------ state and observations
     def _observe(self) -> State:
         n, d = len(self.bodies), self.task.floor_sight
-        s = State(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2)),
-                  np.zeros(n), np.zeros((n, 2 * d + 1 if d else 0)))
-        observe_batch(self.sim.pos, self.sim.vel, self.sim.pos0, self.rob, self.box, self.ter, d,
-                      s.com, s.vel, s.theta, s.box_com, s.box_vel, s.box_theta,
-                      s.floor if d else np.zeros((n, 1)))
+        s = State(
+            np.zeros((n, 2)),
+            np.zeros((n, 2)),
+            np.zeros(n),
+            np.zeros((n, 2)),
+            np.zeros((n, 2)),
+            np.zeros(n),
+            np.zeros((n, 2 * d + 1 if d else 0)),
+        )
+        observe_batch(
+            self.sim.pos,
+            self.sim.vel,
+            self.sim.pos0,
+            self.rob,
+            self.box,
+            self.ter,
+            d,
+            s.com,
+            s.vel,
+            s.theta,
+            s.box_com,
+            s.box_vel,
+            s.box_theta,
+            s.floor if d else np.zeros((n, 1)),
+        )
         return s
 
     def observations(self):
@@ -265,12 +312,12 @@ class TaskBatch:
         before, after = self.task.task_obs(self.state)
         pos = self.sim.pos
         if self.obs_view == "flat":
-            rel = pos[self.p_idx] - self.state.com[:, None, :]                     # (N, n, 2)
+            rel = pos[self.p_idx] - self.state.com[:, None, :]  # (N, n, 2)
             P = rel.transpose(0, 2, 1).reshape(len(rel), -1)
             return np.concatenate(before + [P] + after, axis=1).astype(np.float32)
         n, G = len(self.bodies), self.mask.shape[1]
         tokens = np.zeros((n, G, 9), dtype=np.float32)
-        corners = pos[self.v_pts] - self.state.com[self.v_world][:, None, :]        # (V, 4, 2)
+        corners = pos[self.v_pts] - self.state.com[self.v_world][:, None, :]  # (V, 4, 2)
         tokens[self.v_world, self.v_cell, 0:4] = corners[:, :, 0]
         tokens[self.v_world, self.v_cell, 4:8] = corners[:, :, 1]
         tokens[self.v_world, self.v_cell, 8] = self.v_mat
@@ -361,6 +408,7 @@ class VoxelVectorEnv(VectorEnv):
 
     def __init__(self, task, bodies, obs_view: str = "flat", design_shape=None, render_mode=None, **options):
         from .registry import resolve_task
+
         task = resolve_task(task) if isinstance(task, str) else task
         self.batch = TaskBatch(task, list(bodies), obs_view=obs_view, design_shape=design_shape, **options)
         self.num_envs = len(self.batch.bodies)
@@ -395,6 +443,7 @@ class VoxelVectorEnv(VectorEnv):
 
     def render(self):
         from .sim.render import render_frame
+
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
 
 
@@ -403,6 +452,7 @@ def task_rows(errors=None) -> list[dict]:
     and observation sizes (the flat view's for the body W5). A task that cannot be built (its map not
     found, ...) has no row; with ``errors`` (a list) its message is appended there, else it raises."""
     from .registry import resolve_task, task_names
+
     w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
     rows = []
     for name in task_names():
@@ -416,8 +466,16 @@ def task_rows(errors=None) -> list[dict]:
             continue
         n = 2 * int(batch.n_pts[0])
         k = batch.single_observation_space.shape[0] - n
-        rows.append({"task": name, "id": f"cuco_bench/{cls.world}",
-                     "design_space": "x".join(map(str, cls.design_space)),
-                     "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
-                     "steps": cls.max_steps, "flat_obs": f"2N+{k}", "flat_obs_W5": n + k, "modular_task_obs": k})
+        rows.append(
+            {
+                "task": name,
+                "id": f"cuco_bench/{cls.world}",
+                "design_space": "x".join(map(str, cls.design_space)),
+                "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
+                "steps": cls.max_steps,
+                "flat_obs": f"2N+{k}",
+                "flat_obs_W5": n + k,
+                "modular_task_obs": k,
+            }
+        )
     return rows

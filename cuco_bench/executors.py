@@ -30,8 +30,8 @@ class Stopped(BaseException):
 
 
 _IN_WORKER = False  # this process is a pool worker
-_IN_WORK = False    # a worker process is inside a task (its cleanup must run)
-_HOLDING = False    # a stop's own cleanup is saving work: a later SIGTERM must not cut it short
+_IN_WORK = False  # a worker process is inside a task (its cleanup must run)
+_HOLDING = False  # a stop's own cleanup is saving work: a later SIGTERM must not cut it short
 
 
 def stop_on_signal(signum, frame):
@@ -95,6 +95,7 @@ def worker_init():
 
     import numba
     import torch
+
     numba.set_num_threads(1)
     torch.set_num_threads(1)
     global _IN_WORKER
@@ -104,8 +105,8 @@ def worker_init():
     catch_stops_in_callbacks()
 
 
-PR_SET_PDEATHSIG = 1     # linux/prctl.h
-PARENT_POLL_S = 0.5      # how often a worker looks whether its parent still runs
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_POLL_S = 0.5  # how often a worker looks whether its parent still runs
 PARENT_GONE_GRACE_S = 60  # then how long its stop may take (saving a job's checkpoint) before it just exits
 
 
@@ -127,6 +128,7 @@ def die_with_parent(parent: int) -> None:
     if sys.platform.startswith("linux"):
         try:
             import ctypes
+
             armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
         except (OSError, AttributeError):
             armed = False
@@ -230,16 +232,19 @@ class ProcessPool(Executor):
     def __init__(self, workers: int):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
+
         if QUIET_RESOURCE_TRACKER not in sys.warnoptions:
             sys.warnoptions.append(QUIET_RESOURCE_TRACKER)  # (read when the tracker starts, with the pool)
         self._mp = mp.get_context("spawn")
-        self.pool = ProcessPoolExecutor(int(workers), mp_context=self._mp, initializer=pool_worker_init,
-                                        initargs=(os.getpid(),))
+        self.pool = ProcessPoolExecutor(
+            int(workers), mp_context=self._mp, initializer=pool_worker_init, initargs=(os.getpid(),)
+        )
         self._manager = self._queue = self._handler = None
 
     def sink(self, handler):
         if self._manager is None:
             from multiprocessing.managers import SyncManager
+
             self._manager = SyncManager(ctx=self._mp)
             self._manager.start(die_with_parent, (os.getpid(),))  # (its server too ends with this process)
             self._queue = self._manager.Queue()
@@ -256,6 +261,7 @@ class ProcessPool(Executor):
 
     def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
         from concurrent.futures import wait
+
         futures = [self.pool.submit(_in_worker, fn, kw) for kw in kwargs_list]
         pending = set(futures)
         while pending:
@@ -303,8 +309,12 @@ def ray_lost_errors() -> tuple:
     (a preempted or removed node, a crashed raylet) or its worker process was killed (the OOM killer).
     Only these are retried: a task that raised is not run again."""
     from ray import exceptions as e
-    return tuple(getattr(e, name) for name in ("NodeDiedError", "WorkerCrashedError", "LocalRayletDiedError",
-                                               "ObjectLostError") if hasattr(e, name))
+
+    return tuple(
+        getattr(e, name)
+        for name in ("NodeDiedError", "WorkerCrashedError", "LocalRayletDiedError", "ObjectLostError")
+        if hasattr(e, name)
+    )
 
 
 def lost_reason(exc) -> str:
@@ -336,9 +346,9 @@ class Ray(Executor):
 
     def __init__(self, retries: int = RAY_RETRIES):
         import ray
+
         if not ray.is_initialized():
-            ray.init(address=ray_address(), include_dashboard=False,
-                     log_to_driver=False, ignore_reinit_error=True)
+            ray.init(address=ray_address(), include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
         self._ray = ray
         self.retries = int(retries)
         self._remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(_ray_task)
@@ -347,11 +357,13 @@ class Ray(Executor):
     def sink(self, handler):
         from ray.util.queue import Queue
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
         if self._queue is None:
             # on this process's node, needing no CPU (a soft affinity let Ray place it elsewhere)
             here = self._ray.get_runtime_context().get_node_id()
-            self._queue = Queue(actor_options={"num_cpus": 0, "scheduling_strategy":
-                                               NodeAffinitySchedulingStrategy(here, soft=False)})
+            self._queue = Queue(
+                actor_options={"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(here, soft=False)}
+            )
         self._handler = handler
         return _QueueSink(self._queue)
 

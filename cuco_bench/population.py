@@ -28,9 +28,9 @@ def result_from_state(d) -> ControllerResult | None:
 
 @dataclass
 class PopulationConfig(AlgoConfig):
-    pop_size: int = 12               # robots per generation (paper §5.1)
+    pop_size: int = 12  # robots per generation (paper §5.1)
     controller_scale: str = "paper"  # the scale whose inner PPO trains each robot (cuco_bench.scales.TABLE)
-    controller_updates: int = 1001   # PPO updates per robot (the scale's, unless set; paper: EvoGym's 0..1000)
+    controller_updates: int = 1001  # PPO updates per robot (the scale's, unless set; paper: EvoGym's 0..1000)
     # a time-limit cut in each robot's PPO (cuco_bench.rl.gae): "terminal" as EvoGym 1.0's PPO, which
     # trained the paper's baselines; "bootstrap" is our correction (the "+corrected" variant)
     time_limit: str = "terminal"
@@ -43,8 +43,7 @@ class PopulationConfig(AlgoConfig):
         return cls(controller_scale=scale, controller_updates=settings(scale).controller_updates)
 
     def ppo(self):
-        return controller_config(self.controller_scale, num_updates=self.controller_updates,
-                                 time_limit=self.time_limit)
+        return controller_config(self.controller_scale, num_updates=self.controller_updates, time_limit=self.time_limit)
 
 
 class PopulationAlgorithm(Algorithm):
@@ -62,14 +61,15 @@ class PopulationAlgorithm(Algorithm):
         super().__init__(task, config, seed, ctx)
         self.best_result = None
         self.evaluated = 0
-        self.seen: set = set()   # body_hash of every body this run drew or proposed
+        self.seen: set = set()  # body_hash of every body this run drew or proposed
 
     @classmethod
     def work_unit(cls, task, scale, config):
         """One robot's PPO training (its updates x batch), ``pop_size`` robots a generation."""
         ppo = config.ppo() if callable(getattr(config, "ppo", None)) else controller_config(scale)
-        return WorkUnit(ppo.num_updates * ppo.batch_size, int(getattr(config, "pop_size", 1)),
-                        "robot's training", "generation")
+        return WorkUnit(
+            ppo.num_updates * ppo.batch_size, int(getattr(config, "pop_size", 1)), "robot's training", "generation"
+        )
 
     # ---- what a population method writes
     def ask(self) -> list:
@@ -95,8 +95,13 @@ class PopulationAlgorithm(Algorithm):
         return self.record(results, **self.tell(bodies, results))
 
     def state_dict(self) -> dict:
-        return {"rng": self.rng_state(), "seen": sorted(self.seen), **self.algo_state(),
-                "best": result_state(self.best_result), "evaluated": int(self.evaluated)}
+        return {
+            "rng": self.rng_state(),
+            "seen": sorted(self.seen),
+            **self.algo_state(),
+            "best": result_state(self.best_result),
+            "evaluated": int(self.evaluated),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.set_rng_state(state["rng"])
@@ -127,8 +132,9 @@ class PopulationAlgorithm(Algorithm):
 
     def evaluate(self, bodies) -> list:
         """Train a controller for each body (in parallel); ``None`` where the budget ran out."""
-        results = self.ctx.train([np.asarray(b) for b in bodies], self.child_seeds(len(bodies)),
-                                 self.controller_config())
+        results = self.ctx.train(
+            [np.asarray(b) for b in bodies], self.child_seeds(len(bodies)), self.controller_config()
+        )
         for r in results:
             if r is not None:
                 self.evaluated += 1
@@ -139,10 +145,14 @@ class PopulationAlgorithm(Algorithm):
     def record(self, results, **extra) -> dict:
         scores = [r.fitness for r in results if r is not None]
         best = self.best_result
-        return {"best_score": best.fitness if best else float("nan"),
-                "eval_score": max(scores) if scores else float("nan"),
-                "best_body": best.body if best else None, "robots_evaluated": self.evaluated,
-                "scores": [round(float(s), 4) for s in scores], **extra}
+        return {
+            "best_score": best.fitness if best else float("nan"),
+            "eval_score": max(scores) if scores else float("nan"),
+            "best_body": best.body if best else None,
+            "robots_evaluated": self.evaluated,
+            "scores": [round(float(s), 4) for s in scores],
+            **extra,
+        }
 
     def best(self):
         if self.best_result is None:

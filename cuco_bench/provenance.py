@@ -43,9 +43,13 @@ def environment() -> dict:
     import torch
     from llvmlite import binding
 
-    env = {"cpu": _cpu_model(), "torch_cpu_kernels": torch.backends.cpu.get_cpu_capability(),
-           "llvm_host_cpu": binding.get_host_cpu_name(), "cores": os.cpu_count(),
-           "python": platform.python_version()}
+    env = {
+        "cpu": _cpu_model(),
+        "torch_cpu_kernels": torch.backends.cpu.get_cpu_capability(),
+        "llvm_host_cpu": binding.get_host_cpu_name(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+    }
     for lib in LIBRARIES:
         try:
             env[lib] = metadata.version(lib)
@@ -78,5 +82,7 @@ def record(run_path, step: int, event: str) -> str | None:
     changed = ", ".join(f"{k} {before[k]!r} -> {env[k]!r}" for k in COMPARED if before and before[k] != env[k])
     if not changed:
         return None
-    return (f"resumed on another machine or libraries than its last part ({changed}): it goes on exactly "
-            f"from its checkpoint, but its numbers from step {step} on are not those it would have had there")
+    return (
+        f"resumed on another machine or libraries than its last part ({changed}): it goes on exactly "
+        f"from its checkpoint, but its numbers from step {step} on are not those it would have had there"
+    )

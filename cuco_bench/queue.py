@@ -47,10 +47,10 @@ from .store import QUEUE_FORMAT, RunDir, atomic_write_json, check_format, lock_i
 
 LINE_FORMAT = "TASK ALGO SEED [stop-after=N] [scale=S] [results=SUBDIR] [order=file] [KEY=VALUE ...]"
 DEFAULT_SCALE = "paper"
-RATE_ROWS = 20            # the progress rows a remaining-time estimate is measured over
+RATE_ROWS = 20  # the progress rows a remaining-time estimate is measured over
 CHECKPOINT_INTERVAL = 600  # seconds between a queued run's checkpoints
-CPU_EVERY = 60.0          # seconds between the scheduler's writes of its processes' CPU time to its state
-STOP_GRACE = 2.0          # seconds before a stop is passed on to the children (see Scheduler)
+CPU_EVERY = 60.0  # seconds between the scheduler's writes of its processes' CPU time to its state
+STOP_GRACE = 2.0  # seconds before a stop is passed on to the children (see Scheduler)
 STOP_CODES = {130, 128 + signal.SIGTERM, -signal.SIGTERM, -signal.SIGINT}  # a child that was stopped
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
@@ -58,15 +58,16 @@ THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENB
 @dataclass(frozen=True)
 class Entry:
     """One line of a queue: a run (task, algorithm, seed, scale), how far to take it, its settings."""
-    line: int                 # its line number in the file (1-based)
-    task: str                 # the task's short name (walker)
-    algo: str                 # the registered algorithm name, or an unregistered ``base+variant`` as written
+
+    line: int  # its line number in the file (1-based)
+    task: str  # the task's short name (walker)
+    algo: str  # the registered algorithm name, or an unregistered ``base+variant`` as written
     seed: int
     scale: str = DEFAULT_SCALE
-    stop_after: int = 0       # 0: to the end of the budget
-    sets: tuple = ()          # ((key, value), ...): --set KEY=VALUE, in the line's order
+    stop_after: int = 0  # 0: to the end of the budget
+    sets: tuple = ()  # ((key, value), ...): --set KEY=VALUE, in the line's order
     text: str = field(default="", compare=False)  # the line as written, without its comment
-    subdir: str = ""          # results=SUBDIR: its results folder under the queue's (a run kept apart)
+    subdir: str = ""  # results=SUBDIR: its results folder under the queue's (a run kept apart)
     file_order: bool = False  # order=file: started or not, the run waits for the entries above it
 
     @property
@@ -78,8 +79,11 @@ class Entry:
     def ident(self) -> str:
         """The entry, independent of its line number (how the scheduler remembers a failed one)."""
         extra = "".join(f" {k}={v}" for k, v in self.sets)
-        return (f"{self.subdir + '/' if self.subdir else ''}{self.scale}/{self.key}"
-                + (f" stop-after={self.stop_after}" if self.stop_after else "") + extra)
+        return (
+            f"{self.subdir + '/' if self.subdir else ''}{self.scale}/{self.key}"
+            + (f" stop-after={self.stop_after}" if self.stop_after else "")
+            + extra
+        )
 
     def root(self, results) -> Path:
         """The results folder of its run: the queue's, or ``results=SUBDIR`` under it."""
@@ -90,10 +94,31 @@ class Entry:
 
     def command(self, results, log: str = "") -> list[str]:
         """The ``cuco-bench run`` command line that runs this entry."""
-        cmd = [sys.executable, "-m", "cuco_bench", "run", "--algo", self.algo, "--task", self.task,
-               "--seeds", str(self.seed), "--scale", self.scale, "--results", str(self.root(results)), "--resume",
-               "--jobs", "1", "--workers", "1", "--no-progress", "--checkpoint-interval", str(CHECKPOINT_INTERVAL),
-               "--drop-checkpoints"]  # (a finished run is committed without them)
+        cmd = [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "run",
+            "--algo",
+            self.algo,
+            "--task",
+            self.task,
+            "--seeds",
+            str(self.seed),
+            "--scale",
+            self.scale,
+            "--results",
+            str(self.root(results)),
+            "--resume",
+            "--jobs",
+            "1",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--checkpoint-interval",
+            str(CHECKPOINT_INTERVAL),
+            "--drop-checkpoints",
+        ]  # (a finished run is committed without them)
         if log:
             cmd += ["--log", str(log)]
         for k, v in self.sets:
@@ -164,8 +189,10 @@ def parse_line(line: str, n: int = 0) -> Entry:
     for item in fields[3:]:
         key, eq, value = item.partition("=")
         if not eq or not key or not value:
-            raise UserError(f"{item!r} is not KEY=VALUE: after TASK ALGO SEED come stop-after=N, scale=S "
-                            "or algorithm settings KEY=VALUE")
+            raise UserError(
+                f"{item!r} is not KEY=VALUE: after TASK ALGO SEED come stop-after=N, scale=S "
+                "or algorithm settings KEY=VALUE"
+            )
         if key == "stop-after":
             if not re.fullmatch(r"\d+", value) or int(value) < 1:
                 raise UserError(f"bad stop-after={value}: a number of steps >= 1")
@@ -179,8 +206,10 @@ def parse_line(line: str, n: int = 0) -> Entry:
             subdir = str(Path(value))
         elif key == "order":
             if value not in ("file", "started-first"):
-                raise UserError(f"bad order={value}: order=file (a started run keeps its place in the file) "
-                                "or order=started-first (the default)")
+                raise UserError(
+                    f"bad order={value}: order=file (a started run keeps its place in the file) "
+                    "or order=started-first (the default)"
+                )
             file_order = value == "file"
         elif key in ("task", "algo", "seed", "seeds", "stop_after"):
             raise UserError(f"{key}= is not a setting: a line is {LINE_FORMAT}")
@@ -200,6 +229,7 @@ def _algorithm(name: str):
     with the base's class: the entry's run then fails in its own process, with the runner's message,
     and the rest of the queue goes on."""
     from . import registry
+
     try:
         cls = registry.resolve_algorithm(name)
         return registry.algorithm_name(name), cls
@@ -320,6 +350,7 @@ def sibling_core_hours(entry: Entry, results) -> float | None:
     other seeds' runs of its task, algorithm, scale, results folder and settings that have done what it
     asks (finished; with ``stop-after=N``, N rows or more), over what it asks. None where there is none."""
     from .store import changed_settings, settings_text
+
     own, found = Path(entry.path(results)), []
     want = settings_text(dict(entry.sets))
     for sib in sorted(own.parent.glob("seed-*")):
@@ -348,6 +379,7 @@ def sibling_core_hours(entry: Entry, results) -> float | None:
 def run_budget(entry: Entry, results) -> int:
     """The run's budget of env steps: its config.json's, else the scale's."""
     from .scales import budget
+
     cfg = RunDir(entry.path(results)).config_path
     try:
         return int(json.loads(cfg.read_text())["budget"])
@@ -389,7 +421,7 @@ def _proc_times() -> dict[int, tuple[int, float]]:
                 stat = f.read()
         except OSError:  # gone since the listing
             continue
-        fields = stat[stat.rindex(")") + 2:].split()  # after the command name, which may hold spaces
+        fields = stat[stat.rindex(")") + 2 :].split()  # after the command name, which may hold spaces
         out[pid] = (int(fields[1]), sum(int(x) for x in fields[11:15]) / tick)
     return out
 
@@ -419,6 +451,7 @@ class CpuClock:
 
     def __init__(self):
         import resource
+
         self._resource = resource
         self.t0 = time.monotonic()
         self.base = self._reaped()
@@ -436,13 +469,19 @@ class CpuClock:
         cpu = self._reaped() - self.base + tree_cpu_s(live_pids)
         wall = time.monotonic() - self.t0
         cores = os.cpu_count() or 1
-        return {"core_h": cpu / 3600, "wall_h": wall / 3600, "cores": cores,
-                "share": cpu / (wall * cores) if wall > 0 else 0.0}
+        return {
+            "core_h": cpu / 3600,
+            "wall_h": wall / 3600,
+            "cores": cores,
+            "share": cpu / (wall * cores) if wall > 0 else 0.0,
+        }
 
 
 def cpu_text(reading: dict) -> str:
-    return (f"{reading['core_h']:.2f} core-hours in {reading['wall_h']:.2f} h "
-            f"({100 * reading['share']:.0f} % of {reading['cores']} cores)")
+    return (
+        f"{reading['core_h']:.2f} core-hours in {reading['wall_h']:.2f} h "
+        f"({100 * reading['share']:.0f} % of {reading['cores']} cores)"
+    )
 
 
 # ---- status ------------------------------------------------------------------------------------------
@@ -482,13 +521,27 @@ def status_rows(entries: list[Entry], results, state: dict | None = None) -> lis
         stage = ""
         if last.get("stage"):
             stage = f"stage {last['stage']}" + (f" ({last['size']}x{last['size']})" if last.get("size") else "")
-        out.append({"entry": e, "line": e.line, "task": e.task, "algo": e.algo, "seed": e.seed, "scale": e.scale,
-                    "stop_after": e.stop_after, "state": st, "steps": len(rows), "env_steps": env,
-                    "budget": budget, "stage": stage,
-                    "wall_h": float(last.get("wall_time") or 0) / 3600 if rows else 0.0,
-                    "left_h": left, "from_sibling": sibling,
-                    "lower_bound": st not in ("done", "failed") and larger_stage_ahead(e.task, rows, budget, e.stop_after),
-                    "failure": failed.get(e.ident) if st == "failed" else None})
+        out.append(
+            {
+                "entry": e,
+                "line": e.line,
+                "task": e.task,
+                "algo": e.algo,
+                "seed": e.seed,
+                "scale": e.scale,
+                "stop_after": e.stop_after,
+                "state": st,
+                "steps": len(rows),
+                "env_steps": env,
+                "budget": budget,
+                "stage": stage,
+                "wall_h": float(last.get("wall_time") or 0) / 3600 if rows else 0.0,
+                "left_h": left,
+                "from_sibling": sibling,
+                "lower_bound": st not in ("done", "failed") and larger_stage_ahead(e.task, rows, budget, e.stop_after),
+                "failure": failed.get(e.ident) if st == "failed" else None,
+            }
+        )
     return out
 
 
@@ -505,6 +558,7 @@ def larger_stage_ahead(task: str, rows: list[dict], budget: float, stop_after: i
     if not sizes:
         return False
     from .registry import resolve_task
+
     try:
         curriculum = [s[0] for s in resolve_task(task).curriculum]
     except Exception:  # (a task that cannot be loaded here: its run's own error says why)
@@ -514,7 +568,7 @@ def larger_stage_ahead(task: str, rows: list[dict], budget: float, stop_after: i
         end = min(end, stop_after * float(rows[-1].get("env_steps") or 0) / len(rows))
     share = float(budget) / len(curriculum)
     last_stage = min(len(curriculum) - 1, max(0, int((end - 1) // share))) if share > 0 else len(curriculum) - 1
-    return max(curriculum[:last_stage + 1]) > min(sizes)
+    return max(curriculum[: last_stage + 1]) > min(sizes)
 
 
 def totals(rows: list[dict], results, slots: int = 2) -> dict:
@@ -532,22 +586,38 @@ def totals(rows: list[dict], results, slots: int = 2) -> dict:
             per_run[p] = max(per_run.get(p, 0.0), r["left_h"])
     unknown -= set(per_run)
     order = sorted(per_run, key=lambda p: next(i for i, r in enumerate(rows) if r["entry"].path(results) == p))
-    order.sort(key=lambda p: not any(goes_first(r["entry"], r["steps"] > 0)  # as runnable orders them
-                                     for r in rows if r["entry"].path(results) == p))
+    order.sort(
+        key=lambda p: (
+            not any(
+                goes_first(r["entry"], r["steps"] > 0)  # as runnable orders them
+                for r in rows
+                if r["entry"].path(results) == p
+            )
+        )
+    )
     free = [0.0] * max(1, int(slots))
     for p in order:
         i = free.index(min(free))
         free[i] += per_run[p]
-    return {"core_h": sum(per_run.values()), "runs": len(per_run), "unknown": len(unknown),
-            "wall_h": max(free) if per_run else 0.0, "slots": max(1, int(slots))}
+    return {
+        "core_h": sum(per_run.values()),
+        "runs": len(per_run),
+        "unknown": len(unknown),
+        "wall_h": max(free) if per_run else 0.0,
+        "slots": max(1, int(slots)),
+    }
 
 
 def algo_label(e: Entry) -> str:
     """The status table's algo column: the algorithm, and what sets the entry's run apart from the plain
     one: another scale, a results subfolder, settings (``cuco (small)``, ``cuco [study-tokens]
     token_order=grid``)."""
-    return (e.algo + ("" if e.scale == DEFAULT_SCALE else f" ({e.scale})") + (f" [{e.subdir}]" if e.subdir else "")
-            + "".join(f" {k}={v}" for k, v in e.sets))
+    return (
+        e.algo
+        + ("" if e.scale == DEFAULT_SCALE else f" ({e.scale})")
+        + (f" [{e.subdir}]" if e.subdir else "")
+        + "".join(f" {k}={v}" for k, v in e.sets)
+    )
 
 
 def status_table(queue, slots: int = 2) -> str:
@@ -557,43 +627,84 @@ def status_table(queue, slots: int = 2) -> str:
     results = queue.parent
     state = read_state(queue)
     rows = status_rows(entries, results, state)
-    head = ["line", "task", "algo", "seed", "stop-after", "state", "steps", "env steps", "stage", "wall h",
-            "left core-h"]
+    head = [
+        "line",
+        "task",
+        "algo",
+        "seed",
+        "stop-after",
+        "state",
+        "steps",
+        "env steps",
+        "stage",
+        "wall h",
+        "left core-h",
+    ]
     table = []
     for r in rows:
-        pct = f"{r['env_steps']:,}/{r['budget']:,} ({100 * r['env_steps'] / r['budget']:.1f}%)" \
-            if r["budget"] and r["steps"] else "-"
-        table.append([str(r["line"]), r["task"], algo_label(r["entry"]),
-                      str(r["seed"]), str(r["stop_after"] or "-"), r["state"], str(r["steps"]), pct,
-                      r["stage"] or "-", f"{r['wall_h']:.2f}" if r["steps"] else "-",
-                      "?" if r["left_h"] is None else ("~" if r["from_sibling"] else "") + f"{r['left_h']:.1f}"
-                      + ("+" if r["lower_bound"] else "")])
+        pct = (
+            f"{r['env_steps']:,}/{r['budget']:,} ({100 * r['env_steps'] / r['budget']:.1f}%)"
+            if r["budget"] and r["steps"]
+            else "-"
+        )
+        table.append(
+            [
+                str(r["line"]),
+                r["task"],
+                algo_label(r["entry"]),
+                str(r["seed"]),
+                str(r["stop_after"] or "-"),
+                r["state"],
+                str(r["steps"]),
+                pct,
+                r["stage"] or "-",
+                f"{r['wall_h']:.2f}" if r["steps"] else "-",
+                "?"
+                if r["left_h"] is None
+                else ("~" if r["from_sibling"] else "") + f"{r['left_h']:.1f}" + ("+" if r["lower_bound"] else ""),
+            ]
+        )
     width = [max(len(h), *(len(t[i]) for t in table)) if table else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, width)).rstrip()]
     lines += ["  ".join(c.ljust(w) for c, w in zip(t, width)).rstrip() for t in table]
     t = totals(rows, results, slots)
     sib = len({r["entry"].path(results) for r in rows if r["from_sibling"] and r["state"] not in ("done", "failed")})
-    not_est = "".join([f"; {sib} of them not started, estimated from another seed (~)" if sib else "",
-                       f"; +{t['unknown']} not started, not estimated (?)" if t["unknown"] else ""])
+    not_est = "".join(
+        [
+            f"; {sib} of them not started, estimated from another seed (~)" if sib else "",
+            f"; +{t['unknown']} not started, not estimated (?)" if t["unknown"] else "",
+        ]
+    )
     low = any(r["lower_bound"] and r["left_h"] is not None for r in rows)
-    lines.append(f"remaining: {'at least ' if low else ''}{t['core_h']:.1f} core-hours over {t['runs']} run(s)"
-                 f"{not_est}; at {t['slots']} slot(s) about {t['wall_h']:.1f} h of wall time")
+    lines.append(
+        f"remaining: {'at least ' if low else ''}{t['core_h']:.1f} core-hours over {t['runs']} run(s)"
+        f"{not_est}; at {t['slots']} slot(s) about {t['wall_h']:.1f} h of wall time"
+    )
     if sib:
-        lines.append("~: a run not started, at the median core-hours of its other seeds' runs of the same task, "
-                     "method, scale and settings that have done what it asks (each at its own pace, stage by stage)")
+        lines.append(
+            "~: a run not started, at the median core-hours of its other seeds' runs of the same task, "
+            "method, scale and settings that have done what it asks (each at its own pace, stage by stage)"
+        )
     if low:
-        lines.append("+: measured in a stage smaller than one still ahead of the run (or of its stop-after); "
-                     "larger stages run slower per step, so more")
+        lines.append(
+            "+: measured in a stage smaller than one still ahead of the run (or of its stop-after); "
+            "larger stages run slower per step, so more"
+        )
     for r in rows:
         if r["failure"]:
             lines.append(f"line {r['line']} failed: {r['failure']}")
     lines += repeated_lines(entries)
     if scheduler_alive(state):
         cpu = state.get("cpu")
-        used = f"; it and its runs used {cpu_text(cpu)} (as of its last state write)" \
-            if isinstance(cpu, dict) and {"core_h", "wall_h", "share", "cores"} <= set(cpu) else ""
-        lines.append(f"scheduler: running (pid {state['pid']}, {state.get('slots', '?')} slots, since "
-                     f"{state.get('since', '?')}){used}")
+        used = (
+            f"; it and its runs used {cpu_text(cpu)} (as of its last state write)"
+            if isinstance(cpu, dict) and {"core_h", "wall_h", "share", "cores"} <= set(cpu)
+            else ""
+        )
+        lines.append(
+            f"scheduler: running (pid {state['pid']}, {state.get('slots', '?')} slots, since "
+            f"{state.get('since', '?')}){used}"
+        )
     else:
         lines.append("scheduler: not running")
     return "\n".join(lines)
@@ -627,7 +738,7 @@ class _Child:
                 return t
         for t in reversed(lines):
             if t.startswith(self.entry.key + ":"):
-                return t[len(self.entry.key) + 1:].strip()
+                return t[len(self.entry.key) + 1 :].strip()
         return lines[-1] if lines else "no output"
 
 
@@ -651,7 +762,7 @@ class Scheduler:
         self.slots, self.log_path, self.poll = int(slots), str(log or ""), float(poll)
         self.out = out or sys.stdout
         self.children: list[_Child] = []
-        self.failed: dict[str, str] = {}   # ident -> why: skipped for the rest of this scheduler's life
+        self.failed: dict[str, str] = {}  # ident -> why: skipped for the rest of this scheduler's life
         self.stopped_outside: set[str] = set()
         self.stop_signal = None
         self.stop_at = 0.0
@@ -676,9 +787,16 @@ class Scheduler:
 
     def write_state(self, final: bool = False) -> None:
         import socket
-        state = {"pid": 0 if final else os.getpid(), "host": socket.gethostname(), "since": self.since,
-                 "slots": self.slots, "failed": self.failed,
-                 "running": {c.entry.ident: c.proc.pid for c in self.children}, "cpu": self.cpu()}
+
+        state = {
+            "pid": 0 if final else os.getpid(),
+            "host": socket.gethostname(),
+            "since": self.since,
+            "slots": self.slots,
+            "failed": self.failed,
+            "running": {c.entry.ident: c.proc.pid for c in self.children},
+            "cpu": self.cpu(),
+        }
         self.cpu_written = time.monotonic()
         try:
             atomic_write_json(state_path(self.queue), state)
@@ -725,8 +843,15 @@ class Scheduler:
         for k in THREAD_VARS:
             env.setdefault(k, "1")
         cmd = e.command(self.results, self.log_path)
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, bufsize=1, env=env)
+        proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            env=env,
+        )
         self.children.append(_Child(e, proc, self.out))
         self.log(f"start {e.key} (line {e.line}: {e.text or e.ident}), pid {proc.pid}")
 
@@ -750,10 +875,12 @@ class Scheduler:
                 self.log(f"{where} ended after {hours}: {msg}")
             elif rc in STOP_CODES:
                 self.stopped_outside.add(e.ident)
-                self.log(f"{where} was stopped from outside (exit {rc}) after {hours}: not restarted "
-                         f"until the scheduler restarts")
+                self.log(
+                    f"{where} was stopped from outside (exit {rc}) after {hours}: not restarted "
+                    f"until the scheduler restarts"
+                )
             else:
-                why = (f"exit {rc}: {msg}" if rc else f"exit 0 but its run is not done: {msg}")
+                why = f"exit {rc}: {msg}" if rc else f"exit 0 but its run is not done: {msg}"
                 self.failed[e.ident] = why
                 self.log(f"FAILED {where} ({e.text or e.ident}), {why}; skipped until the scheduler restarts")
         if ended:
@@ -786,8 +913,10 @@ class Scheduler:
 
     def _loop(self, entries) -> int:
         done = sum(self._done(e) for e in entries)
-        self.log(f"scheduler started (pid {os.getpid()}, {self.slots} slot(s)): {len(entries)} entries in "
-                 f"{self.queue}, {done} done")
+        self.log(
+            f"scheduler started (pid {os.getpid()}, {self.slots} slot(s)): {len(entries)} entries in "
+            f"{self.queue}, {done} done"
+        )
         for note in repeated_lines(entries):
             self.log(note)
         self.write_state()
@@ -796,8 +925,10 @@ class Scheduler:
             freed = self.reap()
             if self.stop_signal is not None:
                 if not self.children:
-                    self.log(f"stopped by signal {self.stop_signal}; nothing is running; since it started "
-                             f"{self.since}, the scheduler and its runs used {cpu_text(self.cpu())}")
+                    self.log(
+                        f"stopped by signal {self.stop_signal}; nothing is running; since it started "
+                        f"{self.since}, the scheduler and its runs used {cpu_text(self.cpu())}"
+                    )
                     break
                 self._forward()
                 time.sleep(0.2)
@@ -818,9 +949,12 @@ class Scheduler:
                 if not self.children:
                     left = self.left(entries)
                     if not left:
-                        self.log("nothing left to run" + (f" ({len(self.failed)} failed)" if self.failed else "")
-                                 + f"; since it started {self.since}, the scheduler and its runs used "
-                                 + cpu_text(self.cpu()))
+                        self.log(
+                            "nothing left to run"
+                            + (f" ({len(self.failed)} failed)" if self.failed else "")
+                            + f"; since it started {self.since}, the scheduler and its runs used "
+                            + cpu_text(self.cpu())
+                        )
                         break
                     note = ", ".join(e.key for e in left)
                     if note != waiting_note:

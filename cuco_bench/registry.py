@@ -87,8 +87,10 @@ def _specs(kind: str, in_repo: dict, group: str) -> dict:
             warn(f"{where} skipped: a name is letters, digits, '-' and '_'")
         elif lookup_key(name) in keys:
             if specs[keys[lookup_key(name)]] != ep.value:  # the same package seen twice on the path: no news
-                warn(f"{where} skipped: the name is taken by {keys[lookup_key(name)]!r} "
-                     f"= {specs[keys[lookup_key(name)]]!r}")
+                warn(
+                    f"{where} skipped: the name is taken by {keys[lookup_key(name)]!r} "
+                    f"= {specs[keys[lookup_key(name)]]!r}"
+                )
         else:
             specs[name] = ep.value
             keys[lookup_key(name)] = name
@@ -128,8 +130,10 @@ def _load(spec: str, name: str = "", kind: str = "", in_repo: bool = True):
         return _import(spec)
     except Exception as exc:  # any failure of someone else's import: it must not take the others down
         cause = f"{exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
-        raise Unloadable(f"{kind} {name!r} ({spec}) cannot be imported: {cause} "
-                         f"(python -c 'import {spec.partition(':')[0]}' shows the traceback)") from None
+        raise Unloadable(
+            f"{kind} {name!r} ({spec}) cannot be imported: {cause} "
+            f"(python -c 'import {spec.partition(':')[0]}' shows the traceback)"
+        ) from None
 
 
 class Registry:
@@ -192,10 +196,10 @@ def task_names() -> list[str]:
 def _split_task(name) -> tuple[str, int | None]:
     key = str(name).strip()
     if key.lower().startswith(NAMESPACE + "/"):
-        key = key[len(NAMESPACE) + 1:]
+        key = key[len(NAMESPACE) + 1 :]
     m = re.search(r"-[vV](\d+)$", key)
     if m:
-        return key[:m.start()], int(m.group(1))
+        return key[: m.start()], int(m.group(1))
     return key, None
 
 
@@ -213,8 +217,9 @@ def task_name(name) -> str:
                     return k
             except Unloadable:
                 continue
-        raise UserError(f"task class {name.__module__}.{name.__qualname__} is not registered "
-                         f"(docs/plugins.md, 'Adding a task')")
+        raise UserError(
+            f"task class {name.__module__}.{name.__qualname__} is not registered (docs/plugins.md, 'Adding a task')"
+        )
     key, version = _split_task(name)
     short = TASKS.canonical(key, aliases=lambda k, cls: (_world_stem(cls), cls.__name__))
     if short is None:
@@ -223,8 +228,10 @@ def task_name(name) -> str:
         cls = TASKS.load(short)
         own = re.search(r"-v(\d+)$", str(getattr(cls, "world", "")))
         if own is None or int(own.group(1)) != version:
-            raise UserError(f"unknown version of task {short} in {name!r}: its version is "
-                             f"{getattr(cls, 'world', short)!r} (or give {short!r})")
+            raise UserError(
+                f"unknown version of task {short} in {name!r}: its version is "
+                f"{getattr(cls, 'world', short)!r} (or give {short!r})"
+            )
     return short
 
 
@@ -282,6 +289,7 @@ def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
     ``+corrected`` variants)."""
     import dataclasses
     from dataclasses import dataclass
+
     cfg_base = base.Config
     unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
     if unknown:
@@ -296,9 +304,16 @@ def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
     own = name.partition("+")[2] if "+" in name else name.partition("-")[2]
     cls_name = base.__name__ + "".join(w.capitalize() for w in re.split(r"[-_+]", own) if w)
     Config.__name__ = Config.__qualname__ = cls_name + "Config"
-    cls = type(cls_name, (base,),
-               {"Config": Config, "name": name, "__module__": base.__module__,
-                "__doc__": doc or f"{name}: {base.__name__} with {switches}."})
+    cls = type(
+        cls_name,
+        (base,),
+        {
+            "Config": Config,
+            "name": name,
+            "__module__": base.__module__,
+            "__doc__": doc or f"{name}: {base.__name__} with {switches}.",
+        },
+    )
     return cls
 
 
@@ -319,7 +334,8 @@ def resolve_algorithm(name):
     if (cls, full) not in _VARIANT_CLASSES:
         switches = cls.variants[variant]
         _VARIANT_CLASSES[cls, full] = with_settings(
-            cls, full, switches, f"{full}: {base} with {', '.join(f'{a}={b}' for a, b in switches.items())}.")
+            cls, full, switches, f"{full}: {base} with {', '.join(f'{a}={b}' for a, b in switches.items())}."
+        )
     return _VARIANT_CLASSES[cls, full]
 
 
@@ -329,5 +345,5 @@ def describe_algorithm(cls, name: str = "") -> str:
     doc = (cls.__dict__.get("__doc__") or importlib.import_module(cls.__module__).__doc__ or "").strip()
     line = " ".join(doc.split("\n\n")[0].split())  # the first paragraph, on one line
     if name and line.lower().startswith(f"{name.lower()}:"):
-        line = line[len(name) + 1:]
+        line = line[len(name) + 1 :]
     return line.strip()

@@ -25,16 +25,19 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     if actions.ndim == 1 and n_act == 1:
         actions = actions[:, None]
     if actions.ndim != 2 or actions.shape[1] != n_act:
-        raise UserError(f"actions must have shape (steps, {n_act}) for this body ({n_act} actuators), "
-                        f"got {actions.shape}")
+        raise UserError(
+            f"actions must have shape (steps, {n_act}) for this body ({n_act} actuators), got {actions.shape}"
+        )
     if not np.isfinite(actions).all():  # the env refuses them too, but as a bug of the code that stepped it
         k = int(np.flatnonzero(~np.isfinite(actions).all(axis=1))[0])
-        raise UserError(f"{cls.__name__}: actions must be finite, got {actions[k][~np.isfinite(actions[k])][0]} "
-                        f"at step {k}")
+        raise UserError(
+            f"{cls.__name__}: actions must be finite, got {actions[k][~np.isfinite(actions[k])][0]} at step {k}"
+        )
     frames, coms, box = [], [], []
     total, term, trunc, steps = 0.0, False, False, 0
     if gif:
         from .sim.render import render_frame
+
         frames.append(render_frame(batch.sim, 0))
     for k, a in enumerate(actions):
         _, r, te, tr, _ = batch.step(a[None])
@@ -48,12 +51,19 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
         term, trunc = bool(te[0]), bool(tr[0])
         if term or trunc:
             break
-    out = {"task": cls.world, "total_reward": total, "steps": steps, "terminated": term, "truncated": trunc,
-           "robot_com": coms}
+    out = {
+        "task": cls.world,
+        "total_reward": total,
+        "steps": steps,
+        "terminated": term,
+        "truncated": trunc,
+        "robot_com": coms,
+    }
     if cls.has_box:
         out["object_com"] = box
     if gif:
         from .sim.render import save_gif
+
         save_gif(frames, gif, fps=30)
         out["gif"] = str(gif)
     return out
@@ -63,6 +73,7 @@ def controller_actions(task, body, controller, path=None) -> np.ndarray:
     """The actions a (flat-view) controller takes in one deterministic episode; a one-line ``UserError``
     if its network does not fit ``body`` in ``task`` (trained for another body), naming ``path``."""
     from .envs import play_episode
+
     check_controller_fits(task, body, controller, path)
     acts = []
     play_episode(task, body, controller, on_step=lambda batch, a, done: acts.append(np.asarray(a)[0]))
@@ -80,10 +91,12 @@ def check_controller_fits(task, body, controller, path=None) -> None:
     n_obs, n_act = int(batch.observations().shape[-1]), int(batch.single_action_space.shape[0])
     if (n_obs, n_act) != (int(want_obs), int(want_act)):
         name = f"controller file {str(path)!r}" if path is not None else "the controller"
-        raise UserError(f"{name} was trained for another body: its network drives {want_act} actuators from "
-                        f"{want_obs} observations, this body in {batch.task.world} "
-                        f"has {n_act} actuators and {n_obs} observations; give the body it was trained for "
-                        "(leave --body out to use it)")
+        raise UserError(
+            f"{name} was trained for another body: its network drives {want_act} actuators from "
+            f"{want_obs} observations, this body in {batch.task.world} "
+            f"has {n_act} actuators and {n_obs} observations; give the body it was trained for "
+            "(leave --body out to use it)"
+        )
 
 
 def load_actions(path) -> np.ndarray:
@@ -101,10 +114,14 @@ def load_actions(path) -> np.ndarray:
     except OSError as exc:
         raise UserError(f"{name} could not be read: {exc.strerror or exc}") from None
     except (ValueError, EOFError) as exc:
-        raise UserError(f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})") from None
+        raise UserError(
+            f"{name} is not a .npy array file ({str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__})"
+        ) from None
     if not npy:
-        raise UserError(f"{name} is not a .npy array file (it does not begin as numpy.save writes one); "
-                        "give a .npy of shape (steps, actuators)")
+        raise UserError(
+            f"{name} is not a .npy array file (it does not begin as numpy.save writes one); "
+            "give a .npy of shape (steps, actuators)"
+        )
     if not isinstance(actions, np.ndarray) or not np.issubdtype(actions.dtype, np.number):
         raise UserError(f"{name} does not hold a numeric array")
     if np.issubdtype(actions.dtype, np.complexfloating):
@@ -119,6 +136,7 @@ def controller_body(controller, path) -> np.ndarray:
         raise UserError(f"controller file {str(path)!r} holds no body; give one with --body")
     try:
         from .sim.body import as_body_array
+
         return as_body_array(np.asarray(body))
     except (ValueError, TypeError) as exc:
         raise UserError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
@@ -129,14 +147,17 @@ def check_controller_task(task, controller, path) -> None:
     as the one it was trained on: its observations and rewards would be another task's."""
     recorded = getattr(controller, "data", {}).get("task")
     if recorded and recorded != task.world:
-        raise UserError(f"controller file {str(path)!r} was trained on {recorded}, not {task.world}; give "
-                        f"--task {recorded} or a controller trained on {task.world}")
+        raise UserError(
+            f"controller file {str(path)!r} was trained on {recorded}, not {task.world}; give "
+            f"--task {recorded} or a controller trained on {task.world}"
+        )
 
 
 def replay_gif(task, body, controller, path, every: int = 2):
     """One deterministic episode of ``controller`` on ``body``, written as a GIF; (return, steps)."""
     from .envs import play_episode
     from .sim.render import render_frame, save_gif
+
     frames = []
 
     def record(batch, action, done):

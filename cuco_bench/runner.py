@@ -57,15 +57,15 @@ class Job:
     results: str = "results"
     overrides: dict = field(default_factory=dict)
     resume: bool = False
-    workers: int = 1                 # processes for the population's controller trainings
+    workers: int = 1  # processes for the population's controller trainings
     checkpoint_interval: float = 30.0  # seconds between checkpoints (0: after every step)
     executor: str = "local"
-    log: str = ""                    # a file to append one line of progress per step to ("": none)
-    device: str = "cpu"              # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
-    stop_after: int = 0              # pause the run (checkpointed, unfinished) once it has done this many steps
-    restart: bool = False            # start an unfinished run over from step 0, deleting its progress and checkpoints
-    tensorboard: bool = True         # keep a TensorBoard event file in the run directory (if tensorboard is installed)
-    drop_checkpoints: bool = False   # delete the checkpoints once the run has finished (a run committed to a repository)
+    log: str = ""  # a file to append one line of progress per step to ("": none)
+    device: str = "cpu"  # where the networks learn: auto, cpu, cuda (see cuco_bench.rl.device)
+    stop_after: int = 0  # pause the run (checkpointed, unfinished) once it has done this many steps
+    restart: bool = False  # start an unfinished run over from step 0, deleting its progress and checkpoints
+    tensorboard: bool = True  # keep a TensorBoard event file in the run directory (if tensorboard is installed)
+    drop_checkpoints: bool = False  # delete the checkpoints once the run has finished (a run committed to a repository)
 
     @property
     def key(self) -> str:
@@ -97,14 +97,31 @@ def parse_seeds(text: str) -> list[int]:
         total += max(b - max(a, end + 1) + 1, 0)
         end = max(end, b)
     if total > MAX_SEEDS:
-        raise UserError(f"--seeds {text!r} asks for {total:,} seeds; one command runs at most {MAX_SEEDS:,} "
-                        f"(e.g. --seeds 0-{MAX_SEEDS - 1}, then --seeds {MAX_SEEDS}-{2 * MAX_SEEDS - 1})")
+        raise UserError(
+            f"--seeds {text!r} asks for {total:,} seeds; one command runs at most {MAX_SEEDS:,} "
+            f"(e.g. --seeds 0-{MAX_SEEDS - 1}, then --seeds {MAX_SEEDS}-{2 * MAX_SEEDS - 1})"
+        )
     return sorted({s for a, b in ranges for s in range(a, b + 1)})
 
 
-def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False, workers=1,
-              checkpoint_interval=30.0, executor="local", log="", device="cpu", stop_after=0,
-              restart=False, tensorboard=True, drop_checkpoints=False) -> list[Job]:
+def plan_jobs(
+    algos,
+    tasks,
+    seeds,
+    scale,
+    results,
+    overrides=None,
+    resume=False,
+    workers=1,
+    checkpoint_interval=30.0,
+    executor="local",
+    log="",
+    device="cpu",
+    stop_after=0,
+    restart=False,
+    tensorboard=True,
+    drop_checkpoints=False,
+) -> list[Job]:
     """Jobs for every (task, algorithm, seed), validating every name and setting before anything runs.
 
     Seed-major order: every (task, algorithm) cell gets its first seed before any gets its second, so
@@ -120,6 +137,7 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
     if int(workers) < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
     from .rl.device import resolve_device
+
     device = str(resolve_device(device))  # "auto" decided here, once for every job; a bad name refused
     ci = float(checkpoint_interval)
     if not (ci >= 0 and ci != float("inf")):  # also rejects NaN
@@ -130,10 +148,11 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         raise UserError(f"--stop-after must be a number of steps >= 0 (0: run to the end), got {stop_after}")
     if log:  # a log that cannot be a file is refused now, not when the first job has started
         from .sim.render import check_output_file
+
         check_output_file(log, "--log")
     # every name once, as the registry spells it: the job's, its config.json's and its run directory's
-    algo_names = list(dict.fromkeys(algorithm_name(a) for a in algos))      # GA,ga: once
-    names = list(dict.fromkeys(task_name(t) for t in tasks))                 # walker,Walker-v0: once
+    algo_names = list(dict.fromkeys(algorithm_name(a) for a in algos))  # GA,ga: once
+    names = list(dict.fromkeys(task_name(t) for t in tasks))  # walker,Walker-v0: once
     for t in names:  # a task whose map is not installed: refused now, naming the task
         try:
             resolve_task(t).world_map()
@@ -146,16 +165,36 @@ def plan_jobs(algos, tasks, seeds, scale, results, overrides=None, resume=False,
         cfg = cls.Config.preset(scale).with_overrides(per_algo[a])
         for name in names:
             check_work_fits(cls, resolve_task(name), scale, cfg, per_algo[a])
-    jobs = [Job(t, a, int(seed), scale, str(results), per_algo[a], resume, workers,
-                ci, executor, str(log or ""), device, int(stop_after), bool(restart), bool(tensorboard),
-                bool(drop_checkpoints))
-            for seed in seeds for t in names for a in algo_names]
+    jobs = [
+        Job(
+            t,
+            a,
+            int(seed),
+            scale,
+            str(results),
+            per_algo[a],
+            resume,
+            workers,
+            ci,
+            executor,
+            str(log or ""),
+            device,
+            int(stop_after),
+            bool(restart),
+            bool(tensorboard),
+            bool(drop_checkpoints),
+        )
+        for seed in seeds
+        for t in names
+        for a in algo_names
+    ]
     for job in jobs:  # a run directory holding other settings is refused before anything runs
         try:
             check_run_dir(job, job_config(job))
         except OSError as exc:  # a name too long, no permission, ...: the run directory cannot be used
-            raise UserError(f"--results {str(results)!r} cannot hold run {job.key}: {exc.strerror or exc} "
-                            f"({str(job.path)!r})") from None
+            raise UserError(
+                f"--results {str(results)!r} cannot hold run {job.key}: {exc.strerror or exc} ({str(job.path)!r})"
+            ) from None
     return jobs
 
 
@@ -171,14 +210,18 @@ def check_work_fits(cls, task, scale: str, config, overrides: dict) -> None:
     where = f"{algorithm_id(cls)} on {task_name(task)} at scale {scale!r}"
     sets = f" (--set {_fmt_sets(overrides)})" if overrides else ""
     if unit.steps > budget:
-        raise UserError(f"{where}: one {unit.unit} takes up to {unit.steps:,} env steps, {unit.steps / budget:,.0f}x "
-                        f"the run's whole budget of {budget:,}{sets}; give settings with a smaller {unit.unit}, "
-                        "or a larger --scale")
+        raise UserError(
+            f"{where}: one {unit.unit} takes up to {unit.steps:,} env steps, {unit.steps / budget:,.0f}x "
+            f"the run's whole budget of {budget:,}{sets}; give settings with a smaller {unit.unit}, "
+            "or a larger --scale"
+        )
     fit = math.ceil(budget / unit.steps)
     if fit < MIN_STEP_SHARE * unit.per_step:
-        raise UserError(f"{where}: one {unit.step} is {unit.per_step:,} x one {unit.unit} of up to {unit.steps:,} "
-                        f"env steps, and the run's whole budget of {budget:,} covers {fit:,} of them, less than half "
-                        f"a {unit.step}{sets}; give settings with a smaller {unit.step}, or a larger --scale")
+        raise UserError(
+            f"{where}: one {unit.step} is {unit.per_step:,} x one {unit.unit} of up to {unit.steps:,} "
+            f"env steps, and the run's whole budget of {budget:,} covers {fit:,} of them, less than half "
+            f"a {unit.step}{sets}; give settings with a smaller {unit.step}, or a larger --scale"
+        )
 
 
 def job_budget(cls, task, scale: str, config) -> int:
@@ -197,16 +240,24 @@ def job_config(job: Job) -> dict:
     recorded = _recorded_settings(job)
     if recorded is not None and recorded != settings and same_record(recorded, settings, _plain(preset.to_dict())):
         settings = recorded  # a run recorded before settings were added (at their presets): its record stands
-    return {"format": CONFIG_FORMAT, "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo,
-            "seed": job.seed,
-            "scale": job.scale, "budget": job_budget(cls, task, job.scale, cfg), "algo_config": settings,
-            "test_episodes": TEST_EPISODES}
+    return {
+        "format": CONFIG_FORMAT,
+        "task": job.task,
+        "task_id": f"cuco_bench/{task.world}",
+        "algo": job.algo,
+        "seed": job.seed,
+        "scale": job.scale,
+        "budget": job_budget(cls, task, job.scale, cfg),
+        "algo_config": settings,
+        "test_episodes": TEST_EPISODES,
+    }
 
 
 def _recorded_settings(job: Job):
     """The ``algo_config`` of the job's config.json, if it has a readable one (check_run_dir reports a
     damaged one)."""
     import json
+
     try:
         recorded = json.loads((job.path / "config.json").read_text()).get("algo_config")
     except (OSError, ValueError, AttributeError):
@@ -221,19 +272,28 @@ def check_run_dir(job: Job, config: dict) -> str:
     damaged files, or progress and checkpoints without the config.json that says whose they are."""
     rd = RunDir(job.path)
     if not rd.config_path.exists():
-        left = [name for name, there in (("progress.csv", rd.progress_path.exists()),
-                                         ("summary.json", rd.summary_path.exists()),
-                                         ("checkpoints", bool(rd.checkpoints()))) if there]
+        left = [
+            name
+            for name, there in (
+                ("progress.csv", rd.progress_path.exists()),
+                ("summary.json", rd.summary_path.exists()),
+                ("checkpoints", bool(rd.checkpoints())),
+            )
+            if there
+        ]
         if left and not job.restart:
-            raise UserError(f"run {rd.path} holds {' and '.join(left)} but no config.json, so which run they "
-                            "belong to is unknown: restore its config.json (e.g. from git) to resume it, or "
-                            f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})")
+            raise UserError(
+                f"run {rd.path} holds {' and '.join(left)} but no config.json, so which run they "
+                "belong to is unknown: restore its config.json (e.g. from git) to resume it, or "
+                f"start it over with --restart (which deletes {'them' if len(left) > 1 else 'it'})"
+            )
         return "new"
     try:
         old = read_json(rd.config_path, "run config", reads=CONFIG_FORMAT)
     except ValueError as exc:
-        raise UserError(f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start "
-                        "it again") from None
+        raise UserError(
+            f"{exc}; restore it (e.g. from git), or delete the run directory {rd.path} to start it again"
+        ) from None
     if rd.summary_path.exists():
         try:
             read_json(rd.summary_path, "run summary", reads=SUMMARY_FORMAT)
@@ -249,24 +309,40 @@ def check_run_dir(job: Job, config: dict) -> str:
         a, b = old.get("algo_config"), config["algo_config"]
         a = a if isinstance(a, dict) else {}
         preset = _plain(resolve_algorithm(job.algo).Config.preset(job.scale).to_dict())
-        keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)  # (a setting added since, at its
-                and not (a and k not in a and b.get(k) == preset.get(k))] \
-            if "algo_config" in differs else []                               # preset, is no difference)
-        what = ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys) or \
-            f"budget {old.get('budget')} there, {config['budget']} now"
-        raise UserError(f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
-                        f"({what}); use the same --scale and --set, another --results, or delete that directory")
+        keys = (
+            [
+                k
+                for k in sorted(set(a) | set(b))
+                if a.get(k) != b.get(k)  # (a setting added since, at its
+                and not (a and k not in a and b.get(k) == preset.get(k))
+            ]
+            if "algo_config" in differs
+            else []
+        )  # preset, is no difference)
+        what = (
+            ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys)
+            or f"budget {old.get('budget')} there, {config['budget']} now"
+        )
+        raise UserError(
+            f"run {rd.path} was {'finished' if rd.is_finished() else 'started'} with other settings "
+            f"({what}); use the same --scale and --set, another --results, or delete that directory"
+        )
     if rd.is_finished():
         return "finished"
     if not job.resume:
-        raise UserError(f"run {rd.path} exists but is unfinished: resume it with --resume, start it over with "
-                        "--restart, or delete it")
+        raise UserError(
+            f"run {rd.path} exists but is unfinished: resume it with --resume, start it over with "
+            "--restart, or delete it"
+        )
     return "resume"
 
 
 def _progress_text(row: dict, budget: int) -> str:
-    parts = [f"step {row['step']}", f"env_steps {row['env_steps']}/{budget} ({100 * row['env_steps'] / budget:.1f}%)",
-             f"wall {row['wall_time'] / 3600:.2f}h"]
+    parts = [
+        f"step {row['step']}",
+        f"env_steps {row['env_steps']}/{budget} ({100 * row['env_steps'] / budget:.1f}%)",
+        f"wall {row['wall_time'] / 3600:.2f}h",
+    ]
     for k in ("stage", "generation", "eval_score", "best_score", "design_success"):
         v = row.get(k)
         if v is not None and v == v:  # skip NaN
@@ -390,6 +466,7 @@ class Checkpoints(Reporter):
                 self._save(run, at_start["step"], mid_step())
             else:
                 self.unsaved = (at_start["step"], mid_step)
+
         run.between_chunks(between_trainings)
 
     def step(self, run, row):
@@ -415,8 +492,13 @@ class Progress(Reporter):
 
     def start(self, run, info):
         self.key, self.budget = info["job"], info["budget"]
-        self.sink("progress", self.key, info["spent"], self.budget,
-                  {"units": info["units"], "step": info["resumed_at"] or 0, "start": True})
+        self.sink(
+            "progress",
+            self.key,
+            info["spent"],
+            self.budget,
+            {"units": info["units"], "step": info["resumed_at"] or 0, "start": True},
+        )
 
     def unit(self, run, info):
         self.sink("progress", self.key, info["spent"], info["budget"], {"units": info["units"], "step": info["step"]})
@@ -437,6 +519,7 @@ class PrintWarnings(Reporter):
 def test_controller(task, body, controller, episodes: int = TEST_EPISODES) -> list[float]:
     """Returns of deterministic test episodes of ``controller`` on ``body`` (not counted in any budget)."""
     from .envs import play_episode
+
     return [play_episode(task, body, controller)[0] for _ in range(episodes)]
 
 
@@ -450,7 +533,7 @@ class JobRun:
         self.reporters = list(reporters)
         self.executor, self.locked = None, False
         self.rows, self.step, self.resumed_at = [], 0, None
-        self.running = 0     # the step under way (or the last one, between two)
+        self.running = 0  # the step under way (or the last one, between two)
         self.started = None  # perf_counter at the run's start (after open)
         self.threads = None  # torch's threads before the job, restored by close
 
@@ -472,16 +555,25 @@ class JobRun:
 
     def checkpoint(self) -> dict:
         """What a checkpoint after the current step holds."""
-        return {"algo": self.algo.state_dict(), **self.ctx.ledger.state_dict(), "step": self.step,
-                "wall_time": self.wall_time(), "n_rows": len(self.rows)}
+        return {
+            "algo": self.algo.state_dict(),
+            **self.ctx.ledger.state_dict(),
+            "step": self.step,
+            "wall_time": self.wall_time(),
+            "n_rows": len(self.rows),
+        }
 
     def step_start(self) -> dict | None:
         """What a checkpoint inside the step about to run holds besides the step's finished map jobs: the
         state it starts from (None: the algorithm is checkpointed between steps only)."""
         if not self.algo.partial_steps:
             return None
-        return {"algo": copy.deepcopy(self.algo.state_dict()), **self.ctx.ledger.state_dict(), "step": self.step,
-                "n_rows": len(self.rows)}
+        return {
+            "algo": copy.deepcopy(self.algo.state_dict()),
+            **self.ctx.ledger.state_dict(),
+            "step": self.step,
+            "n_rows": len(self.rows),
+        }
 
     def mid_step(self, at_start: dict) -> dict:
         """A checkpoint inside the running step: :meth:`step_start`'s, with the map jobs finished so far."""
@@ -496,6 +588,7 @@ class JobRun:
         """Lock the run directory, build the algorithm, and restore the latest checkpoint (``state``
         "resume") or start afresh ("new")."""
         import torch
+
         job, rd = self.job, self.rd
         rd.lock()
         self.locked = True
@@ -520,8 +613,9 @@ class JobRun:
             atomic_write_json(rd.config_path, config)
         wall0 = 0.0
         if state == "resume":
-            payload = rd.load_latest_checkpoint(warn=lambda m: self.emit("warning", m), run_id=self.run_id,
-                                                required=True)
+            payload = rd.load_latest_checkpoint(
+                warn=lambda m: self.emit("warning", m), run_id=self.run_id, required=True
+            )
             if payload is not None:
                 self.algo.load_state_dict(payload["algo"])
                 self.ctx.ledger.load_state_dict(payload)
@@ -531,9 +625,18 @@ class JobRun:
                 self.resumed_at = self.step
         self.started = time.perf_counter() - wall0
         self.ctx.ledger.on_unit = lambda: self.emit("unit", self.unit_info())
-        self.emit("start", {"job": job.key, "scale": job.scale, "budget": self.budget, "spent": self.ctx.spent,
-                            "units": self.ctx.ledger.units, "resumed_at": self.resumed_at,
-                            "kept": self.ctx.replay.kept})
+        self.emit(
+            "start",
+            {
+                "job": job.key,
+                "scale": job.scale,
+                "budget": self.budget,
+                "spent": self.ctx.spent,
+                "units": self.ctx.ledger.units,
+                "resumed_at": self.resumed_at,
+                "kept": self.ctx.replay.kept,
+            },
+        )
         moved = provenance.record(rd.path, self.step, "start" if self.resumed_at is None else "resume")
         if moved:
             self.emit("warning", moved)
@@ -543,14 +646,15 @@ class JobRun:
         return {"step": self.running, "units": self.ctx.ledger.units, "spent": self.ctx.spent, "budget": self.budget}
 
     def _rows_of(self, payload) -> list:
-        rows = self.rd.read_progress()[:payload["n_rows"]]
+        rows = self.rd.read_progress()[: payload["n_rows"]]
         found = [int(float(r.get("step") or 0)) for r in rows]
         if found != list(range(1, payload["n_rows"] + 1)):
             raise UserError(
                 f"{self.rd.progress_path} does not match the checkpoint of step {payload['step']}: the checkpoint "
                 f"needs rows for steps 1-{payload['n_rows']}, the file has {len(found)} row(s)"
                 f"{' (steps ' + _ranges(found) + ')' if found else ''}; restore the file (e.g. from git) "
-                f"or delete {self.rd.path} to start the run again")
+                f"or delete {self.rd.path} to start the run again"
+            )
         return rows
 
     # ---- loop
@@ -572,18 +676,26 @@ class JobRun:
             # the step's rate over its whole wall time: a step resumed from a checkpoint inside it
             # began before the resumption (the checkpoint's wall time holds its earlier part)
             step_wall = wall - (float(self.rows[-1]["wall_time"]) if self.rows else 0.0)
-            row = {"step": self.step, "env_steps": ctx.spent, "wall_time": round(wall, 3),
-                   "steps_per_s": (ctx.spent - s0) / max(step_wall, 1e-9), "units": ledger.units}
+            row = {
+                "step": self.step,
+                "env_steps": ctx.spent,
+                "wall_time": round(wall, 3),
+                "steps_per_s": (ctx.spent - s0) / max(step_wall, 1e-9),
+                "units": ledger.units,
+            }
             row.update({k: v for k, v in rec.items() if k not in row})
             self.rows.append(row)
             self.emit("step", row)
             if idle >= MAX_IDLE_STEPS:
-                raise UserError(f"{idle} steps in a row spent no env step, so the budget can never "
-                                f"be spent; check the settings (--set {_fmt_sets(self.job.overrides) or '...'})")
+                raise UserError(
+                    f"{idle} steps in a row spent no env step, so the budget can never "
+                    f"be spent; check the settings (--set {_fmt_sets(self.job.overrides) or '...'})"
+                )
 
     # ---- finish
     def finish(self) -> dict:
         from .bodies import save_body
+
         job, rd, ctx = self.job, self.rd, self.ctx
         body, controller = self.algo.best()
         if body is None:  # no valid body found: every test episode ends at once with reward 0
@@ -592,13 +704,25 @@ class JobRun:
             returns = test_controller(self.task, body, controller)
             save_body(body, rd.path / "best_body.json")
             controller.save(rd.path / "best_controller.pt")
-        summary = {"format": SUMMARY_FORMAT, "status": "finished", "task": job.task, "algo": job.algo, "seed": job.seed,
-                   "scale": job.scale, "final_score": float(np.mean(returns)), "test_returns": returns,
-                   "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
-                   "env_steps": ctx.spent, "budget": self.budget, "overshoot": max(ctx.spent - self.budget, 0),
-                   "units": ctx.ledger.units, "largest_unit": ctx.ledger.largest_unit, "steps": self.step,
-                   "wall_time": self.wall_time(),
-                   "best_body": None if body is None else np.asarray(body).tolist()}
+        summary = {
+            "format": SUMMARY_FORMAT,
+            "status": "finished",
+            "task": job.task,
+            "algo": job.algo,
+            "seed": job.seed,
+            "scale": job.scale,
+            "final_score": float(np.mean(returns)),
+            "test_returns": returns,
+            "best_train_score": _number(self.rows[-1].get("best_score")) if self.rows else None,
+            "env_steps": ctx.spent,
+            "budget": self.budget,
+            "overshoot": max(ctx.spent - self.budget, 0),
+            "units": ctx.ledger.units,
+            "largest_unit": ctx.ledger.largest_unit,
+            "steps": self.step,
+            "wall_time": self.wall_time(),
+            "best_body": None if body is None else np.asarray(body).tolist(),
+        }
         summary.update(self.algo.summary())  # what an algorithm keeps beside its final score
         atomic_write_json(rd.summary_path, summary)
         if job.drop_checkpoints:  # after the summary: a run killed before it resumes from them
@@ -616,6 +740,7 @@ class JobRun:
             self.locked = False
         if self.threads is not None:
             import torch
+
             torch.set_num_threads(self.threads)
             self.threads = None
 
@@ -645,9 +770,18 @@ def run_job(job: Job, reporters=None) -> dict:
         return {"job": job.key, "status": "skipped (finished)", "run_dir": str(rd.path)}
     extra = [PrintWarnings()] if reporters is None else list(reporters)
     from . import tensorboard as tb
+
     events = [tb.TensorBoardEvents()] if job.tensorboard and tb.available() else []
-    run = JobRun(job, [ProgressRows(), *events, *([LogFile(job.log)] if job.log else []), *extra,
-                       Checkpoints(job.checkpoint_interval)])
+    run = JobRun(
+        job,
+        [
+            ProgressRows(),
+            *events,
+            *([LogFile(job.log)] if job.log else []),
+            *extra,
+            Checkpoints(job.checkpoint_interval),
+        ],
+    )
     try:
         run.open(state, config)
         run.loop()
@@ -667,8 +801,13 @@ def run_job(job: Job, reporters=None) -> dict:
             atomic_write_bytes(rd.path / "error.txt", tb.encode())
         except OSError as write_exc:  # (a full disk: the job's own error comes first)
             where = f"its traceback could not be written: {write_exc}"
-        return {"job": job.key, "status": "failed", "message": f"{exc.__class__.__name__}: {exc} ({where})",
-                "run_dir": str(rd.path), "traceback": tb}
+        return {
+            "job": job.key,
+            "status": "failed",
+            "message": f"{exc.__class__.__name__}: {exc} ({where})",
+            "run_dir": str(rd.path),
+            "traceback": tb,
+        }
     except (Stopped, KeyboardInterrupt):  # Ctrl-C, SIGTERM: save what is unsaved, stop the workers at once
         try:
             if run.started is not None:
@@ -715,6 +854,7 @@ def _ranges(steps: list[int]) -> str:
 
 def _plain(d):
     import json
+
     return json.loads(json.dumps(d))
 
 
@@ -729,13 +869,15 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     from tqdm import tqdm
 
     todo = [j for j in jobs if not RunDir(j.path).is_finished()]  # (plan_jobs checked their settings)
-    outcomes = {j.key: {"job": j.key, "status": "skipped (finished)", "run_dir": str(j.path)}
-                for j in jobs if j not in todo}
+    outcomes = {
+        j.key: {"job": j.key, "status": "skipped (finished)", "run_dir": str(j.path)} for j in jobs if j not in todo
+    }
     if not todo:
         return [outcomes[j.key] for j in jobs]
     budgets = {j.key: job_config(j)["budget"] for j in todo}
-    overall = tqdm(total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs",
-                   disable=not progress, position=0)
+    overall = tqdm(
+        total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs", disable=not progress, position=0
+    )
     bars, spent, lines = {}, {k: 0 for k in budgets}, {}
 
     def handle(kind, key, *data):
@@ -750,8 +892,15 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
                 print(_progress_line(key, value, total, detail), flush=True)
             return
         if key not in bars:
-            bars[key] = tqdm(total=total, unit="step", unit_scale=True, desc=key, leave=False,
-                             disable=not progress, position=len(bars) + 1)
+            bars[key] = tqdm(
+                total=total,
+                unit="step",
+                unit_scale=True,
+                desc=key,
+                leave=False,
+                disable=not progress,
+                position=len(bars) + 1,
+            )
         bars[key].n = min(value, bars[key].total)
         bars[key].refresh()
         overall.update(min(value, budgets[key]) - spent[key])
@@ -761,11 +910,17 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     try:
         sink = ex.sink(handle)
         shared = mark_shared_results(todo) if executor == "ray" else None
-        results = ex.map(_run_job_task, [{"job": j, "sink": sink, "shared": shared} for j in todo],
-                         on_error=lambda i, exc: {"job": todo[i].key, "status": "failed",
-                                                  "message": f"{exc.__class__.__name__}: {exc}",
-                                                  "run_dir": str(todo[i].path)},
-                         retry=lambda i, kw, exc, attempt: _resumed(kw, exc, attempt, handle))
+        results = ex.map(
+            _run_job_task,
+            [{"job": j, "sink": sink, "shared": shared} for j in todo],
+            on_error=lambda i, exc: {
+                "job": todo[i].key,
+                "status": "failed",
+                "message": f"{exc.__class__.__name__}: {exc}",
+                "run_dir": str(todo[i].path),
+            },
+            retry=lambda i, kw, exc, attempt: _resumed(kw, exc, attempt, handle),
+        )
         ex.close()
     except BaseException:  # Ctrl-C or SIGTERM in the parent: no worker outlives it
         ex.stop()
@@ -783,8 +938,10 @@ def _progress_line(key, spent, budget, detail: dict) -> str:
     """The line ``--no-progress`` prints for a job (at most every :data:`PROGRESS_LINE_INTERVAL_S`). It
     does not start as the job's outcome line does (``key: status``), which ``cuco-bench queue`` reads."""
     what = "started" if detail.get("start") else f"step {detail.get('step', '?')}"
-    return (f"{key} {what}: {spent:,}/{budget:,} env steps ({100 * spent / max(budget, 1):.1f}%), "
-            f"{detail.get('units', 0)} units of work done")
+    return (
+        f"{key} {what}: {spent:,}/{budget:,} env steps ({100 * spent / max(budget, 1):.1f}%), "
+        f"{detail.get('units', 0)} units of work done"
+    )
 
 
 def _resumed(kw: dict, exc, attempt: int, handle) -> dict:
@@ -793,9 +950,14 @@ def _resumed(kw: dict, exc, attempt: int, handle) -> dict:
     from dataclasses import replace
 
     from .executors import RAY_RETRIES, lost_reason
+
     job = kw["job"]
-    handle("warning", job.key, f"{lost_reason(exc)}; running it again from its last checkpoint on another "
-                               f"node (retry {attempt} of {RAY_RETRIES})")
+    handle(
+        "warning",
+        job.key,
+        f"{lost_reason(exc)}; running it again from its last checkpoint on another "
+        f"node (retry {attempt} of {RAY_RETRIES})",
+    )
     return {**kw, "job": replace(job, resume=True, restart=False)}
 
 
@@ -815,6 +977,7 @@ def mark_shared_results(jobs) -> str:
     """Write a marker with a fresh token into each results directory of ``jobs`` (on the head); returns
     the token, which :func:`check_shared_results` looks for where the job runs."""
     import uuid
+
     token = uuid.uuid4().hex
     for results in {Path(j.results) for j in jobs}:
         atomic_write_json(results / SHARED_MARKER, {"token": token, "host": os.uname().nodename})
@@ -825,15 +988,18 @@ def check_shared_results(job: Job, token: str) -> None:
     """``UserError`` unless this node sees the head's marker in the job's results directory: a Ray
     node that does not share the file system would write the run where the user never sees it."""
     import json
+
     marker = Path(job.results) / SHARED_MARKER
     try:
         ok = json.loads(marker.read_text()).get("token") == token
     except (OSError, ValueError, AttributeError):
         ok = False
     if not ok:
-        raise UserError(f"the results directory {job.results!r} is not shared with the Ray node "
-                        f"{os.uname().nodename!r} that runs {job.key}: with --executor ray, --results must be "
-                        "a shared file system mounted at the same path on every node (e.g. NFS)")
+        raise UserError(
+            f"the results directory {job.results!r} is not shared with the Ray node "
+            f"{os.uname().nodename!r} that runs {job.key}: with --executor ray, --results must be "
+            "a shared file system mounted at the same path on every node (e.g. NFS)"
+        )
 
 
 def default_workers(jobs: int) -> int:

@@ -17,7 +17,7 @@ from .errors import UserError
 from .registry import resolve_task
 
 SCALES = ("smoke", "small", "medium", "paper")
-DEFAULT_SCALE = "small"   # of every command and report that takes a scale
+DEFAULT_SCALE = "small"  # of every command and report that takes a scale
 # the budget's unit: one CuCo iteration at Table 2's settings (4 envs x 2048 steps); CuCo's own config
 # holds the same numbers (tests/test_scales.py checks that they agree)
 ITERATION_STEPS = 4 * 2048
@@ -25,11 +25,11 @@ ITERATION_STEPS = 4 * 2048
 
 @dataclass(frozen=True)
 class Scale:
-    iterations_per_stage: int      # CuCo iterations per curriculum stage: the budget, for every algorithm
-    cuco_eval_interval: int        # CuCo: a deterministic evaluation every this many iterations
-    controller_updates: int        # population baselines: PPO updates (4 envs x 128 steps) per robot
+    iterations_per_stage: int  # CuCo iterations per curriculum stage: the budget, for every algorithm
+    cuco_eval_interval: int  # CuCo: a deterministic evaluation every this many iterations
+    controller_updates: int  # population baselines: PPO updates (4 envs x 128 steps) per robot
     controller_eval_interval: int  # ... evaluated by EvoGym's rule every this many updates
-    controller_final_eval: bool    # ... and also after the last update
+    controller_final_eval: bool  # ... and also after the last update
 
 
 # calibrated on a 2-core machine (README, "Scales"): Table 1 (8 tasks x 5 methods x 3 seeds) takes some
@@ -38,14 +38,34 @@ class Scale:
 # termination test, j >= 1000, comes after the update and the evaluation of j): 1001 updates per robot,
 # the last one evaluated
 TABLE = {
-    "smoke": Scale(iterations_per_stage=1, cuco_eval_interval=4, controller_updates=4,
-                   controller_eval_interval=5, controller_final_eval=True),
-    "small": Scale(iterations_per_stage=5, cuco_eval_interval=2, controller_updates=10,
-                   controller_eval_interval=6, controller_final_eval=True),
-    "medium": Scale(iterations_per_stage=40, cuco_eval_interval=5, controller_updates=40,
-                    controller_eval_interval=10, controller_final_eval=True),
-    "paper": Scale(iterations_per_stage=1000, cuco_eval_interval=10, controller_updates=1001,
-                   controller_eval_interval=50, controller_final_eval=False),
+    "smoke": Scale(
+        iterations_per_stage=1,
+        cuco_eval_interval=4,
+        controller_updates=4,
+        controller_eval_interval=5,
+        controller_final_eval=True,
+    ),
+    "small": Scale(
+        iterations_per_stage=5,
+        cuco_eval_interval=2,
+        controller_updates=10,
+        controller_eval_interval=6,
+        controller_final_eval=True,
+    ),
+    "medium": Scale(
+        iterations_per_stage=40,
+        cuco_eval_interval=5,
+        controller_updates=40,
+        controller_eval_interval=10,
+        controller_final_eval=True,
+    ),
+    "paper": Scale(
+        iterations_per_stage=1000,
+        cuco_eval_interval=10,
+        controller_updates=1001,
+        controller_eval_interval=50,
+        controller_final_eval=False,
+    ),
 }
 
 

@@ -44,8 +44,9 @@ class Settings:
         out = {}
         for key, raw in dict(pairs).items():
             if key not in names:
-                raise UserError(f"{type(self).__name__} has no setting {key!r}; valid settings: "
-                                f"{', '.join(sorted(names))}")
+                raise UserError(
+                    f"{type(self).__name__} has no setting {key!r}; valid settings: {', '.join(sorted(names))}"
+                )
             out[key] = coerce(key, raw, hints.get(key, type(getattr(self, key))))
         return dataclasses.replace(self, **out).validate()
 
@@ -64,8 +65,13 @@ def check_settings(obj, limits: dict, choices: dict) -> None:
     for name, (low, high) in limits.items():
         v = getattr(obj, name)
         if (low is not None and v < low) or (high is not None and v > high) or v != v:
-            rng = (f"between {low} and {high}" if low is not None and high is not None
-                   else f">= {low}" if low is not None else f"<= {high}")
+            rng = (
+                f"between {low} and {high}"
+                if low is not None and high is not None
+                else f">= {low}"
+                if low is not None
+                else f"<= {high}"
+            )
             raise UserError(f"setting {name!r} must be {rng}, got {v!r}")
     for name, allowed in choices.items():
         v = getattr(obj, name)
@@ -109,8 +115,11 @@ def coerce(key, raw, typ):
             return str(raw)
         if typing.get_origin(typ) is tuple or typ is tuple:
             if isinstance(raw, str):
-                raw = [int(x) if x.strip().lstrip("-").isdigit() else float(x)
-                       for x in raw.strip("()[] ").split(",") if x.strip()]
+                raw = [
+                    int(x) if x.strip().lstrip("-").isdigit() else float(x)
+                    for x in raw.strip("()[] ").split(",")
+                    if x.strip()
+                ]
             return tuple(raw)
     except (TypeError, ValueError) as exc:
         if str(exc).startswith("setting "):
@@ -142,10 +151,13 @@ def field_comments(cls) -> dict:
             continue
         lines = source.splitlines()
         # line number -> (is the comment after code on its line, its text)
-        comments = {tok.start[0]: (bool(tok.line[:tok.start[1]].strip()), tok.string.lstrip("#").strip())
-                    for tok in tokenize.generate_tokens(io.StringIO(source).readline) if tok.type == tokenize.COMMENT}
+        comments = {
+            tok.start[0]: (bool(tok.line[: tok.start[1]].strip()), tok.string.lstrip("#").strip())
+            for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+            if tok.type == tokenize.COMMENT
+        }
         head = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith("class "))  # after decorators
-        body = next(len(ln) - len(ln.lstrip()) for ln in lines[head + 1:] if ln.strip())  # the body's indent
+        body = next(len(ln) - len(ln.lstrip()) for ln in lines[head + 1 :] if ln.strip())  # the body's indent
         for row, line in enumerate(lines, start=1):
             m = re.match(r"(\s*)(\w+)\s*:", line)
             if not m or len(m.group(1)) != body or m.group(2) not in own or m.group(2) in out:
@@ -186,8 +198,15 @@ def describe_settings(cls, scale: str) -> list[dict]:
             low, high = limits[f.name]
             valid = f"[{'' if low is None else low}, {'' if high is None else high}]".replace("[, ", "(-inf, ")
             valid = valid.replace(", ]", ", inf)")
-        rows.append({"name": f.name, "type": tname, "default": getattr(preset, f.name), "valid": valid,
-                     "meaning": meaning.get(f.name, "")})
+        rows.append(
+            {
+                "name": f.name,
+                "type": tname,
+                "default": getattr(preset, f.name),
+                "valid": valid,
+                "meaning": meaning.get(f.name, ""),
+            }
+        )
     return rows
 
 
@@ -221,8 +240,7 @@ def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
                 except ValueError:
                     known = None
                 if known is not None:
-                    raise UserError(f"--set {key}: {known} is not an algorithm of this run "
-                                     f"({', '.join(algos)})")
+                    raise UserError(f"--set {key}: {known} is not an algorithm of this run ({', '.join(algos)})")
             else:
                 if not rest:
                     raise UserError(f"--set {key}: give a setting after '{scope}.'")
@@ -233,9 +251,11 @@ def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
         lacking = [n for n, cls in algos.items() if key not in {f.name for f in dataclasses.fields(cls.Config)}]
         if lacking and len(lacking) < len(algos):
             having = [n for n in algos if n not in lacking]
-            raise UserError(f"--set {key}: {', '.join(lacking)} {'has' if len(lacking) == 1 else 'have'} no "
-                             f"setting {key!r} ({', '.join(having)} {'has' if len(having) == 1 else 'have'}); "
-                             f"give it to one algorithm as --set {having[0]}.{key}=...")
+            raise UserError(
+                f"--set {key}: {', '.join(lacking)} {'has' if len(lacking) == 1 else 'have'} no "
+                f"setting {key!r} ({', '.join(having)} {'has' if len(having) == 1 else 'have'}); "
+                f"give it to one algorithm as --set {having[0]}.{key}=..."
+            )
     out = {}
     for n, cls in algos.items():
         mine = {**plain, **own[n]}

@@ -141,7 +141,7 @@ def output_target(path: Path) -> tuple[Path, bool]:
     try:
         mode = os.stat(path).st_mode
     except (FileNotFoundError, NotADirectoryError):
-        mode = None                               # a new name, or a link to one
+        mode = None  # a new name, or a link to one
     except OSError as exc:
         raise write_error(path, exc) from None
     if mode is not None:
@@ -224,9 +224,11 @@ def _torch_os_error(path: Path, exc: RuntimeError) -> OSError:
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (:func:`atomic_write`)."""
+
     def write(tmp):
         with open(tmp, "wb") as f:
             f.write(data)
+
     atomic_write(path, write)
 
 
@@ -265,6 +267,7 @@ def check_plain(x, where: str = "payload") -> None:
     """Raise ``TypeError`` naming the first value in ``x`` that is not a tensor, a plain container (dict,
     list, tuple, set) or a plain value (str, int, float, bool, None): what ``weights_only=True`` reads."""
     import torch
+
     if isinstance(x, torch.Tensor) or (type(x) in PLAIN_TYPES):
         return
     if type(x) is dict:
@@ -276,8 +279,10 @@ def check_plain(x, where: str = "payload") -> None:
         for i, v in enumerate(x):
             check_plain(v, f"{where}[{i}]")
         return
-    raise TypeError(f"{where} is a {type(x).__module__}.{type(x).__qualname__}: a checkpoint holds only "
-                    "tensors and plain containers (dict, list, tuple, str, int, float, bool, None)")
+    raise TypeError(
+        f"{where} is a {type(x).__module__}.{type(x).__qualname__}: a checkpoint holds only "
+        "tensors and plain containers (dict, list, tuple, str, int, float, bool, None)"
+    )
 
 
 class RunDir:
@@ -373,6 +378,7 @@ class RunDir:
     def _locked_message(self, lock, holder=None) -> str:
         if holder is None:  # held: its runner may be writing its name (reclaiming a stale lock) right now
             import time
+
             for _ in range(200):
                 try:
                     holder = lock.read_text(errors="replace").strip()
@@ -381,8 +387,10 @@ class RunDir:
                 if not lock_is_stale(holder):
                     break
                 time.sleep(0.001)
-        return (f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
-                f"wait for it, or delete {lock} if that runner is gone")
+        return (
+            f"run {self.path} is in use by another runner ({holder or 'unknown'}); "
+            f"wait for it, or delete {lock} if that runner is gone"
+        )
 
     def unlock(self) -> None:
         """Release the lock this RunDir took (the file goes while its ``flock`` is still held)."""
@@ -406,8 +414,9 @@ class RunDir:
             with open(self.progress_path, newline="") as f:
                 rows = list(csv.DictReader(f))
         except (OSError, csv.Error, UnicodeDecodeError) as exc:
-            raise UserError(f"progress log {str(self.progress_path)!r} could not be read "
-                            f"({exc.__class__.__name__}): damaged?") from None
+            raise UserError(
+                f"progress log {str(self.progress_path)!r} could not be read ({exc.__class__.__name__}): damaged?"
+            ) from None
         for i, r in enumerate(rows):
             if None in r:
                 why = "has extra fields"
@@ -438,6 +447,7 @@ class RunDir:
         ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`. ``run_id``: the run's
         :func:`run_identity`, kept in the checkpoint with its step (the runner always gives it)."""
         import torch
+
         check_plain(payload, "checkpoint")
         identity = {} if run_id is None else {"identity": {"run": str(run_id), "step": int(step)}}
         buf = io.BytesIO()
@@ -478,6 +488,7 @@ class RunDir:
         no checkpoint; when there are some but none can be used, None, or with ``required`` a one-line
         ``ValueError`` naming them (a resumed run must not start over without a word)."""
         import torch
+
         found, problems = self.checkpoints(), []
         for i, path in enumerate(reversed(found)):
             data = path.read_bytes()
@@ -491,14 +502,19 @@ class RunDir:
                 try:
                     payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
                 except Exception as exc:
-                    problem = (f"is damaged: it cannot be read ({exc.__class__.__name__}): not a cuco-bench "
-                               "checkpoint, or it holds more than tensors and plain data")
+                    problem = (
+                        f"is damaged: it cannot be read ({exc.__class__.__name__}): not a cuco-bench "
+                        "checkpoint, or it holds more than tensors and plain data"
+                    )
                 else:
-                    newer = newer_format(payload.get("format"), CHECKPOINT_FORMAT) if isinstance(payload, dict) else None
+                    newer = (
+                        newer_format(payload.get("format"), CHECKPOINT_FORMAT) if isinstance(payload, dict) else None
+                    )
                     if newer:
                         problem = f"was {newer}"
-                    elif isinstance(payload, dict) and (payload.get("format") == CHECKPOINT_FORMAT
-                                                      or ("format" not in payload and "algo" in payload)):
+                    elif isinstance(payload, dict) and (
+                        payload.get("format") == CHECKPOINT_FORMAT or ("format" not in payload and "algo" in payload)
+                    ):
                         # (a checkpoint written before the format tag, if it is plain data, still resumes)
                         problem = _identity_problem(payload.get("identity"), path, run_id)
                         if problem is None:
@@ -510,9 +526,11 @@ class RunDir:
             warn(f"checkpoint {path} {problem}; {older}")
         if required and problems:
             why = "; ".join(f"{p.name} {what}" for p, what in reversed(problems))
-            raise UserError(f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
-                            f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
-                            "with --restart")
+            raise UserError(
+                f"none of its checkpoints can be read, so run {self.path} cannot resume (in "
+                f"{self.ckpt_dir}: {why}); restore them (e.g. from git), or start the run over "
+                "with --restart"
+            )
         return None
 
 
@@ -530,11 +548,15 @@ def _identity_problem(identity, path: Path, run_id):
     if not isinstance(identity, dict) or not isinstance(identity.get("run"), str):
         return "is damaged: its identity is not a cuco-bench checkpoint's"
     if identity.get("step") != _step_of(path):
-        return (f"is misplaced: it holds step {identity.get('step')!r} of its run, not the step its name says "
-                "(renamed or copied?)")
+        return (
+            f"is misplaced: it holds step {identity.get('step')!r} of its run, not the step its name says "
+            "(renamed or copied?)"
+        )
     if run_id is not None and identity["run"] != run_id:
-        return ("is another run's: its run's task, algorithm, seed, scale, budget or settings are not this "
-                "run's config.json's")
+        return (
+            "is another run's: its run's task, algorithm, seed, scale, budget or settings are not this "
+            "run's config.json's"
+        )
     return None
 
 
@@ -592,8 +614,17 @@ def is_npy_file(path) -> bool:
 
 CONFIG_KEYS = ("task", "algo", "seed", "scale", "budget")
 # what the reports compute with: a summary where one is not a number is damaged (None: not measured)
-SUMMARY_NUMBERS = ("final_score", "best_train_score", "env_steps", "budget", "overshoot", "units",
-                   "largest_unit", "steps", "wall_time")
+SUMMARY_NUMBERS = (
+    "final_score",
+    "best_train_score",
+    "env_steps",
+    "budget",
+    "overshoot",
+    "units",
+    "largest_unit",
+    "steps",
+    "wall_time",
+)
 
 
 def check_numbers(data: dict, keys, name: str) -> None:
@@ -679,6 +710,7 @@ def changed_settings(config: dict) -> dict | None:
     import json as _json
 
     from .registry import resolve_algorithm
+
     try:
         preset = resolve_algorithm(config["algo"]).Config.preset(config["scale"]).to_dict()
     except (KeyError, ValueError):
@@ -704,14 +736,30 @@ def load_runs(paths) -> pandas.DataFrame:  # noqa: F821
     import pandas as pd
 
     rows = []
-    cols = ["run_dir", "task", "algo", "seed", "scale", "budget", "status", "final_score", "settings",
-            "settings_checked"]
+    cols = [
+        "run_dir",
+        "task",
+        "algo",
+        "seed",
+        "scale",
+        "budget",
+        "status",
+        "final_score",
+        "settings",
+        "settings_checked",
+    ]
     for root in [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]:
         cands = [root] if (root / "config.json").exists() else sorted(p.parent for p in root.rglob("config.json"))
         for d in cands:
             cfg = read_json(d / "config.json", "run config", CONFIG_KEYS, reads=CONFIG_FORMAT)
-            row = {"run_dir": str(d), "task": cfg["task"], "algo": cfg["algo"], "seed": cfg["seed"],
-                   "scale": cfg["scale"], "budget": cfg["budget"]}
+            row = {
+                "run_dir": str(d),
+                "task": cfg["task"],
+                "algo": cfg["algo"],
+                "seed": cfg["seed"],
+                "scale": cfg["scale"],
+                "budget": cfg["budget"],
+            }
             rd = RunDir(d)
             if rd.summary_path.exists():
                 s = read_json(rd.summary_path, "run summary", reads=SUMMARY_FORMAT)

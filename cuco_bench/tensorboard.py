@@ -111,11 +111,18 @@ def row_values(row: dict) -> tuple[int, dict, dict]:
 def _histogram(values):
     import numpy as np
     from tensorboard.compat.proto.summary_pb2 import HistogramProto
+
     a = np.asarray(values, dtype=float)
     counts, edges = np.histogram(a, bins=min(HISTOGRAM_BUCKETS, max(1, len(a))))
-    return HistogramProto(min=float(a.min()), max=float(a.max()), num=float(len(a)), sum=float(a.sum()),
-                          sum_squares=float((a * a).sum()), bucket_limit=[float(e) for e in edges[1:]],
-                          bucket=[float(c) for c in counts])
+    return HistogramProto(
+        min=float(a.min()),
+        max=float(a.max()),
+        num=float(len(a)),
+        sum=float(a.sum()),
+        sum_squares=float((a * a).sum()),
+        bucket_limit=[float(e) for e in edges[1:]],
+        bucket=[float(c) for c in counts],
+    )
 
 
 def _record(data: bytes) -> bytes:
@@ -123,6 +130,7 @@ def _record(data: bytes) -> bytes:
     import io
 
     from tensorboard.summary.writer.record_writer import RecordWriter
+
     buf = io.BytesIO()
     RecordWriter(buf).write(data)
     return buf.getvalue()
@@ -130,6 +138,7 @@ def _record(data: bytes) -> bytes:
 
 def header_record(wall: float) -> bytes:
     from tensorboard.compat.proto.event_pb2 import Event
+
     return _record(Event(wall_time=wall, file_version="brain.Event:2").SerializeToString())
 
 
@@ -137,6 +146,7 @@ def row_record(row: dict, anchor: float) -> bytes:
     """The event of one progress row (its scalars and histograms at x = env steps)."""
     from tensorboard.compat.proto.event_pb2 import Event
     from tensorboard.compat.proto.summary_pb2 import Summary
+
     x, scalars, lists = row_values(row)
     wall = _number(row.get("wall_time"))
     values = [Summary.Value(tag=t, simple_value=v) for t, v in scalars.items()]
@@ -218,6 +228,7 @@ def export_run(run_dir, out=None) -> Path:
     directory itself); returns its path. The wall times start where progress.csv's first row says,
     counted back from the file's last change."""
     from .store import RunDir
+
     rd = RunDir(Path(run_dir))
     rows = rd.read_progress()
     if not rows:
@@ -243,11 +254,14 @@ def read_events(path) -> dict:
     """{"scalars": {tag: [(step, value)]}, "histograms": {tag: [(step, HistogramValue)]}} of an event
     file (or a run directory holding :data:`EVENT_FILE`), read with the tensorboard package's reader."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
     path = Path(path)
     if path.is_dir():
         path = path / EVENT_FILE
     acc = EventAccumulator(str(path), size_guidance={"scalars": 0, "histograms": 0})
     acc.Reload()
     tags = acc.Tags()
-    return {"scalars": {t: [(e.step, e.value) for e in acc.Scalars(t)] for t in tags["scalars"]},
-            "histograms": {t: [(e.step, e.histogram_value) for e in acc.Histograms(t)] for t in tags["histograms"]}}
+    return {
+        "scalars": {t: [(e.step, e.value) for e in acc.Scalars(t)] for t in tags["scalars"]},
+        "histograms": {t: [(e.step, e.histogram_value) for e in acc.Histograms(t)] for t in tags["histograms"]},
+    }

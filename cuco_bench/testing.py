@@ -53,14 +53,17 @@ class Killed(BaseException):
 # ---------------------------------------------------------------------------------------- helpers
 def _name(cls_or_name) -> str:
     from .registry import algorithm_names, resolve_algorithm
+
     cls = resolve_algorithm(cls_or_name)
     if isinstance(cls_or_name, str):
         return cls_or_name
     for name in algorithm_names():
         if resolve_algorithm(name) is cls:
             return name
-    raise AssertionError(f"{cls.__qualname__} is not registered: declare it under the entry point group "
-                         "cuco_bench.algorithms (docs/plugins.md) and install its package")
+    raise AssertionError(
+        f"{cls.__qualname__} is not registered: declare it under the entry point group "
+        "cuco_bench.algorithms (docs/plugins.md) and install its package"
+    )
 
 
 @contextlib.contextmanager
@@ -76,6 +79,7 @@ def _folder(results):
 def _budget(budget):
     """The runner's budget of every job set to ``budget`` env steps (None: the algorithm's own)."""
     from . import runner
+
     if budget is None:
         yield
         return
@@ -89,6 +93,7 @@ def _budget(budget):
 
 def _job(algo, task, results, overrides, **kw):
     from .runner import Job
+
     return Job(task, _name(algo), 0, "smoke", str(results), dict(overrides or {}), checkpoint_interval=0, **kw)
 
 
@@ -99,6 +104,7 @@ def rows_without_timing(rd) -> list[dict]:
 def assert_same_run(ref_path, other_path) -> None:
     """The two finished runs' progress rows and summaries are equal but for their timings."""
     from .store import RunDir
+
     a, b = RunDir(ref_path), RunDir(other_path)
     ra, rb = rows_without_timing(a), rows_without_timing(b)
     assert rb == ra, f"progress rows differ from the uninterrupted run's:\n{ra}\n{rb}"
@@ -141,6 +147,7 @@ class _CountJobs:
                     raise Killed
                 out.append(fn(**kw))
             return out
+
         workers = getattr(run.ctx, "workers", None)  # the runner's map hands its jobs to this mapper
         if workers is not None:
             workers.mapper = mapper
@@ -150,6 +157,7 @@ class _CountJobs:
 
 def _run(job, reporters=()):
     from .runner import PrintWarnings, run_job
+
     return run_job(job, reporters=[PrintWarnings(), *reporters])
 
 
@@ -158,6 +166,7 @@ def check_smoke_run(cls_or_name, task: str = "walker", overrides=None, budget=No
     """A smoke-scale run of the algorithm on ``task`` (see the module's docstring); returns its summary."""
     from .rl.controller import load_any_controller
     from .store import RunDir
+
     with _folder(results) as folder, _budget(budget):
         job = _job(cls_or_name, task, folder, overrides)
         out = _run(job)
@@ -168,16 +177,20 @@ def check_smoke_run(cls_or_name, task: str = "walker", overrides=None, budget=No
         missing = files - {p.name for p in rd.path.iterdir()}
         assert not missing, f"the run directory {rd.path} lacks {sorted(missing)}"
         assert s["env_steps"] >= s["budget"], f"the run stopped at {s['env_steps']} env steps of its {s['budget']}"
-        assert s["env_steps"] <= s["budget"] + s["largest_unit"], \
+        assert s["env_steps"] <= s["budget"] + s["largest_unit"], (
             f"the run overshot its budget {s['budget']} by more than one unit of work ({s['largest_unit']}): {s['env_steps']}"
-        assert 0 < s["largest_unit"] <= s["budget"], f"a unit of work of {s['largest_unit']} env steps, budget {s['budget']}"
+        )
+        assert 0 < s["largest_unit"] <= s["budget"], (
+            f"a unit of work of {s['largest_unit']} env steps, budget {s['budget']}"
+        )
         assert len(s["test_returns"]) == 5 and np.isfinite(s["final_score"]), s["test_returns"]
         rows = rd.read_progress()
         assert [int(r["step"]) for r in rows] == list(range(1, len(rows) + 1)), "progress rows are not steps 1..n"
         assert int(rows[-1]["env_steps"]) == s["env_steps"], "the last progress row's env_steps is not the summary's"
         if s["best_body"] is not None:
-            check_controller(task, np.asarray(s["best_body"]), load_any_controller(rd.path / "best_controller.pt"),
-                             s["test_returns"])
+            check_controller(
+                task, np.asarray(s["best_body"]), load_any_controller(rd.path / "best_controller.pt"), s["test_returns"]
+            )
         assert _run(job)["status"] == "skipped (finished)", "a finished run was not skipped"
         return s
 
@@ -189,22 +202,27 @@ def check_controller(task, body, controller, returns=None) -> None:
     ``returns`` (the run's test, of the controller before it was saved)."""
     from .envs import OBS_VIEWS
     from .runner import test_controller
+
     view = getattr(controller, "obs_view", "flat")
     assert view in OBS_VIEWS, f"obs_view {view!r} is not one of {OBS_VIEWS}"
     assert callable(getattr(controller, "save", None)), "the controller has no save(path)"
     got = test_controller(task, body, controller, episodes=2)
-    assert len(set(got)) == 1, f"two test episodes gave different returns {got}: not deterministic " \
+    assert len(set(got)) == 1, (
+        f"two test episodes gave different returns {got}: not deterministic "
         "(an open-loop controller needs reset(), which each episode calls)"
+    )
     if returns is not None:
         assert set(returns) == set(got), f"the loaded controller plays {got[0]}, the run's test gave {returns}"
 
 
-def check_resume(cls_or_name, task: str = "walker", overrides=None, budget=None, results=None,
-                 kill_after: int = 2, move=None) -> None:
+def check_resume(
+    cls_or_name, task: str = "walker", overrides=None, budget=None, results=None, kill_after: int = 2, move=None
+) -> None:
     """A run killed after step ``kill_after`` (or its last step, if it has fewer), moved with
     ``move(src, dst)`` (default: a copy, then the original deleted) and resumed, ends as the
     uninterrupted one."""
     from .store import RunDir
+
     with _folder(results) as folder, _budget(budget):
         ref = _job(cls_or_name, task, folder / "ref", overrides)
         assert _run(ref)["status"] == "finished"
@@ -230,14 +248,16 @@ def _copy_and_delete(src, dst):
     shutil.rmtree(src)
 
 
-def check_mid_step_resume(cls_or_name, task: str = "walker", overrides=None, budget=None, results=None,
-                          log: str = "") -> Path:
+def check_mid_step_resume(
+    cls_or_name, task: str = "walker", overrides=None, budget=None, results=None, log: str = ""
+) -> Path:
     """For an algorithm with ``partial_steps``: killed as its map's second job starts (the first job's
     result checkpointed), the run resumes, runs every job but that one again, and ends as the
     uninterrupted run. Its map must have at least two jobs in its first step. Returns the resumed
     run's directory (``log``: the log file its two parts append to, as ``--log``)."""
     from .registry import resolve_algorithm
     from .store import RunDir
+
     assert resolve_algorithm(cls_or_name).partial_steps, "the algorithm has no partial_steps"
     with _folder(results) as folder, _budget(budget):
         ref = _job(cls_or_name, task, folder / "ref", overrides)
@@ -256,8 +276,9 @@ def check_mid_step_resume(cls_or_name, task: str = "walker", overrides=None, bud
         again = _CountJobs()
         out = _run(_job(cls_or_name, task, folder / "here", overrides, resume=True, log=str(log or "")), [again])
         assert out["status"] == "finished", out
-        assert again.jobs == counted.jobs - 1, \
+        assert again.jobs == counted.jobs - 1, (
             f"the resumed run ran {again.jobs} jobs, the uninterrupted one {counted.jobs}: the finished job ran again"
+        )
         assert_same_run(ref.path, here.path)
         return here.path
 
@@ -265,6 +286,7 @@ def check_mid_step_resume(cls_or_name, task: str = "walker", overrides=None, bud
 def bad_settings(cls_or_name) -> list[tuple[str, str, str]]:
     """(setting, bad value, what the error must say) for each setting of the algorithm's config."""
     from .registry import resolve_algorithm
+
     cfg_cls = resolve_algorithm(cls_or_name).Config
     limits, choices = {}, {}
     for c in reversed(cfg_cls.__mro__):
@@ -293,6 +315,7 @@ def check_bad_settings(cls_or_name, task: str = "walker") -> None:
     :class:`~cuco_bench.errors.UserError` naming the setting, and nothing is written."""
     from .errors import UserError
     from .runner import plan_jobs
+
     name = _name(cls_or_name)
     with tempfile.TemporaryDirectory(prefix="cuco-bench-check-") as tmp:
         for key, value, message in bad_settings(name):
@@ -310,6 +333,7 @@ def check_algorithm(cls_or_name, task: str = "walker", overrides=None, budget=No
     """Every check of an algorithm: bad settings, a smoke run, kill-and-resume, and (with
     ``partial_steps``) a mid-step resume."""
     from .registry import resolve_algorithm
+
     check_bad_settings(cls_or_name, task)
     check_smoke_run(cls_or_name, task, overrides, budget)
     check_resume(cls_or_name, task, overrides, budget)
@@ -326,13 +350,15 @@ def check_task(cls_or_name, seed: int = 0) -> None:
     from .bodies import sample_body
     from .envs import VoxelTaskEnv, VoxelVectorEnv
     from .registry import gym_id, register_envs, resolve_task
+
     cls = resolve_task(cls_or_name)
     assert issubclass(cls, VoxelTaskEnv), f"{cls.__qualname__} is not a cuco_bench.envs.VoxelTaskEnv"
     assert cls.world, f"{cls.__qualname__} names no world"
     world = cls.world_map()
     assert isinstance(world, dict) and world.get("objects"), f"the map of {cls.world} holds no objects"
-    assert cls.curriculum and tuple(cls.curriculum[-1]) == tuple(cls.design_space), \
+    assert cls.curriculum and tuple(cls.curriculum[-1]) == tuple(cls.design_space), (
         f"the curriculum {cls.curriculum} does not end at the design space {cls.design_space}"
+    )
     assert int(cls.max_steps) > 0
     rng = np.random.default_rng(seed)
     for shape in cls.curriculum:
@@ -370,5 +396,17 @@ def check_task(cls_or_name, seed: int = 0) -> None:
     assert venv.env_steps == 2 * (t + 1), "the vector env does not count one step per env per step"
 
 
-__all__ = ["KillAfter", "Killed", "assert_same_run", "bad_settings", "check_algorithm", "check_bad_settings", "check_controller",
-           "check_mid_step_resume", "check_resume", "check_smoke_run", "check_task", "rows_without_timing"]
+__all__ = [
+    "KillAfter",
+    "Killed",
+    "assert_same_run",
+    "bad_settings",
+    "check_algorithm",
+    "check_bad_settings",
+    "check_controller",
+    "check_mid_step_resume",
+    "check_resume",
+    "check_smoke_run",
+    "check_task",
+    "rows_without_timing",
+]

@@ -20,13 +20,18 @@ from .figures import note_figure, out_dir, read_results, report_parser, save_fig
 from .paper import ALGORITHM_NAMES, variant_caption
 
 ABLATION_TASKS = ["walker", "pusher"]
-NAMES = {m: ALGORITHM_NAMES[m] for m in ("cuco", "cuco-ncu", "cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic",
-                                         "cuco-nidc", "cuco-cppn")}
+NAMES = {
+    m: ALGORITHM_NAMES[m]
+    for m in ("cuco", "cuco-ncu", "cuco-nat", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc", "cuco-cppn")
+}
 # figure name -> (title, methods, first stage drawn)
 FIGURES = {
     "ablation_curriculum_attention": ("Curriculum and attention (paper Fig. 5)", ["cuco", "cuco-ncu", "cuco-nat"], 1),
-    "ablation_inheritance": ("Inheritance, from the second stage (paper Fig. 6)",
-                             ["cuco", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc"], 2),
+    "ablation_inheritance": (
+        "Inheritance, from the second stage (paper Fig. 6)",
+        ["cuco", "cuco-nim", "cuco-nid", "cuco-nic", "cuco-nidc"],
+        2,
+    ),
     "ablation_nca_cppn": ("NCA vs CPPN design policy (paper Fig. 18)", ["cuco", "cuco-cppn"], 1),
 }
 ABLATION_METHODS = sorted({m for _, methods, _ in FIGURES.values() for m in methods} - {"cuco", "cuco-ncu"})
@@ -43,6 +48,7 @@ def from_stage(progress, stage: int):
 
 def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS, variant="") -> list[Path]:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -69,4 +75,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

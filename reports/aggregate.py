@@ -31,8 +31,8 @@ from .figures import out_dir, read_results, report_parser, save_figure, settings
 from .normalisation import reference_table, references
 from .paper import METHOD_NAMES, METHODS, TASKS, variant_caption, variant_label
 
-REPS = 50000          # bootstrap replications of the IQM's interval (rliable's get_interval_estimates)
-PROFILE_REPS = 2000   # ... of the profiles' and the probabilities' (rliable's create_performance_profile)
+REPS = 50000  # bootstrap replications of the IQM's interval (rliable's get_interval_estimates)
+PROFILE_REPS = 2000  # ... of the profiles' and the probabilities' (rliable's create_performance_profile)
 TAUS = np.linspace(-0.25, 1.25, 61)  # the thresholds of the performance profiles (normalised score)
 
 
@@ -44,6 +44,7 @@ def iqm(x) -> float:
     """Mean of the middle 50 % of the values: ``scipy.stats.trim_mean(x, 0.25)`` over all of them, as
     rliable's ``aggregate_iqm`` (25 % trimmed from each end, rounded down)."""
     from scipy.stats import trim_mean
+
     return float(trim_mean(np.asarray(x, dtype=float).ravel(), 0.25))
 
 
@@ -81,7 +82,7 @@ def iqm_ci(per_task: dict, rng: np.random.Generator, reps: int = REPS) -> tuple[
     point = iqm(np.concatenate([np.asarray(v, dtype=float) for v in per_task.values()]))
     samples = np.sort(stratified_samples(per_task, rng, reps), axis=1)
     cut = int(0.25 * samples.shape[1])  # trim_mean's cut, row by row
-    boots = samples[:, cut:samples.shape[1] - cut].mean(axis=1)
+    boots = samples[:, cut : samples.shape[1] - cut].mean(axis=1)
     lo, hi = percentile_interval(boots)
     return point, float(lo), float(hi)
 
@@ -108,8 +109,9 @@ def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return gt + 0.5 * eq
 
 
-def probability_of_improvement(x: dict, y: dict, rng: np.random.Generator | None = None,
-                               reps: int = PROFILE_REPS) -> tuple[float, float, float]:
+def probability_of_improvement(
+    x: dict, y: dict, rng: np.random.Generator | None = None, reps: int = PROFILE_REPS
+) -> tuple[float, float, float]:
     """P(X > Y) averaged over the tasks both have (rliable's ``probability_of_improvement``), and its
     95 % stratified bootstrap interval (each method's runs resampled within each task); without ``rng``
     the interval is (nan, nan)."""
@@ -129,8 +131,10 @@ def probability_of_improvement(x: dict, y: dict, rng: np.random.Generator | None
 
 
 def main(argv=None) -> int:
-    p = report_parser("IQM of normalised scores over tasks, with bootstrap CIs, performance profiles and "
-                      "probabilities of improvement.")
+    p = report_parser(
+        "IQM of normalised scores over tasks, with bootstrap CIs, performance profiles and "
+        "probabilities of improvement."
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     p.add_argument("--reps", type=int, default=REPS, help=f"bootstrap replications of the IQM (default {REPS})")
     a = p.parse_args(argv)
@@ -141,30 +145,49 @@ def main(argv=None) -> int:
     scores = normalised_scores(runs, refs) if len(runs) else {}
     rng = np.random.default_rng(a.seed)
     methods = [m for m in METHODS if m in scores]
-    rows = [(m, *iqm_ci(scores[m], rng, a.reps), sum(len(v) for v in scores[m].values()), len(scores[m]))
-            for m in methods]
+    rows = [
+        (m, *iqm_ci(scores[m], rng, a.reps), sum(len(v) for v in scores[m].values()), len(scores[m])) for m in methods
+    ]
     profiles = {m: performance_profile(scores[m], rng) for m in methods}
     pairs = [(m, o, *probability_of_improvement(scores[m], scores[o], rng)) for m in methods for o in methods if o != m]
     name = lambda m: METHOD_NAMES.get(m, m)  # noqa: E731
-    md = [f"Aggregate at scale `{a.scale}`, {variant_caption(a.variant)}: IQM of normalised final scores over "
-          f"runs of all tasks, 95 % stratified bootstrap CI over runs ({a.reps} replications; rliable's "
-          "formulas). Normalised per task: 0 = random search at this scale, 1 = the paper's best Table 1 mean "
-          "(or the task's upper bound where that reaches it), fixed, so adding a run moves no other.", "",
-          "| Method | IQM | 95 % CI | runs | tasks |", "|---|---|---|---|---|"]
+    md = [
+        f"Aggregate at scale `{a.scale}`, {variant_caption(a.variant)}: IQM of normalised final scores over "
+        f"runs of all tasks, 95 % stratified bootstrap CI over runs ({a.reps} replications; rliable's "
+        "formulas). Normalised per task: 0 = random search at this scale, 1 = the paper's best Table 1 mean "
+        "(or the task's upper bound where that reaches it), fixed, so adding a run moves no other.",
+        "",
+        "| Method | IQM | 95 % CI | runs | tasks |",
+        "|---|---|---|---|---|",
+    ]
     md += [f"| {name(m)} | {v:.3f} | [{lo:.3f}, {hi:.3f}] | {n} | {t} |" for m, v, lo, hi, n, t in rows]
-    md += ["", f"Probability of improvement P(row > column), averaged over tasks, 95 % CI ({PROFILE_REPS} "
-           "replications):", "", "| P(X > Y) | " + " | ".join(name(m) for m in methods) + " |",
-           "|---|" + "---|" * len(methods)]
+    md += [
+        "",
+        f"Probability of improvement P(row > column), averaged over tasks, 95 % CI ({PROFILE_REPS} replications):",
+        "",
+        "| P(X > Y) | " + " | ".join(name(m) for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
     cell = {(m, o): (v, lo, hi) for m, o, v, lo, hi in pairs}
-    md += [f"| {name(m)} | " + " | ".join("–" if o == m else "{:.2f} [{:.2f}, {:.2f}]".format(*cell[m, o])
-                                         for o in methods) + " |" for m in methods]
-    md += ["", "The normalisation's references (reports/normalisation.py, reports/data/random_search.json):", "",
-           *reference_table(refs)]
+    md += [
+        f"| {name(m)} | "
+        + " | ".join("–" if o == m else "{:.2f} [{:.2f}, {:.2f}]".format(*cell[m, o]) for o in methods)
+        + " |"
+        for m in methods
+    ]
+    md += [
+        "",
+        "The normalisation's references (reports/normalisation.py, reports/data/random_search.json):",
+        "",
+        *reference_table(refs),
+    ]
     md += ["", settings_note(runs)] if settings_note(runs) else []  # runs of settings other than the defaults
     atomic_write_bytes(out / "aggregate.md", ("\n".join(md) + "\n").encode())
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig, (ax, pax) = plt.subplots(1, 2, figsize=(11, 0.5 * max(len(rows), 4) + 1.6))
     for i, (_m, v, lo, hi, _n, _t) in enumerate(rows):
         ax.barh(i, hi - lo, left=lo, height=0.6, alpha=0.4, color=f"C{i}")
@@ -190,4 +213,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

@@ -42,23 +42,38 @@ def compare(before, after, methods, tasks=TASKS) -> list[dict]:
             if nb + ub + na + ua == 0:
                 continue
             change = ma - mb if nb and na else math.nan
-            rows.append({"task": t, "method": m, "before": (mb, sb, nb, ub), "after": (ma, sa, na, ua),
-                         "change": change, "paper": TABLE1.get(t, {}).get(m)})
+            rows.append(
+                {
+                    "task": t,
+                    "method": m,
+                    "before": (mb, sb, nb, ub),
+                    "after": (ma, sa, na, ua),
+                    "change": change,
+                    "paper": TABLE1.get(t, {}).get(m),
+                }
+            )
     return rows
 
 
 def render(rows, scale, before, after) -> str:
     bl, al = variant_label(before), variant_label(after)
-    md = [f"# Before and after at scale `{scale}`: {bl} → {al}", "",
-          f"Final score (best body and controller, deterministic test episodes): mean ± standard error over the "
-          f"finished seeds. Before: {variant_note(before)}. After: {variant_note(after)}. Paper: ICLR 2023 "
-          "Table 1 at paper scale (CuCo-NAT is not in it).", "",
-          f"| task | method | before ({bl}) | after ({al}) | change | paper |", "|---|---|---|---|---|---|"]
+    md = [
+        f"# Before and after at scale `{scale}`: {bl} → {al}",
+        "",
+        f"Final score (best body and controller, deterministic test episodes): mean ± standard error over the "
+        f"finished seeds. Before: {variant_note(before)}. After: {variant_note(after)}. Paper: ICLR 2023 "
+        "Table 1 at paper scale (CuCo-NAT is not in it).",
+        "",
+        f"| task | method | before ({bl}) | after ({al}) | change | paper |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
         paper = f"{r['paper'][0]:.2f} ± {r['paper'][1]:.2f}" if r["paper"] else "—"
         change = "—" if math.isnan(r["change"]) else f"{r['change']:+.2f}"
-        md.append(f"| {TASK_NAMES.get(r['task'], r['task'])} | {ALGORITHM_NAMES.get(r['method'], r['method'])} | "
-                  f"{_cell(*r['before'])} | {_cell(*r['after'])} | {change} | {paper} |")
+        md.append(
+            f"| {TASK_NAMES.get(r['task'], r['task'])} | {ALGORITHM_NAMES.get(r['method'], r['method'])} | "
+            f"{_cell(*r['before'])} | {_cell(*r['after'])} | {change} | {paper} |"
+        )
     if not rows:
         md.append("| — | — | no runs of these methods | | | |")
     return "\n".join(md) + "\n"
@@ -68,14 +83,17 @@ def main(argv=None) -> int:
     p = report_parser("Each changed method's final scores, one variant's runs (before) beside another's (after).")
     p.add_argument("--before", default="corrected-v0", metavar="VARIANT", help="default: corrected-v0")
     p.add_argument("--after", default="corrected", metavar="VARIANT", help="default: corrected")
-    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
-                   help=f"comma-separated (default {','.join(DEFAULT_METHODS)})")
+    p.add_argument(
+        "--methods", default=",".join(DEFAULT_METHODS), help=f"comma-separated (default {','.join(DEFAULT_METHODS)})"
+    )
     a = p.parse_args(argv)
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]
     unknown = [m for m in methods if m not in ALGORITHM_NAMES]
     if unknown or not methods:
-        raise UserError(f"--methods {a.methods!r}: unknown {', '.join(unknown) or '(none given)'}; valid: "
-                        f"{', '.join(ALGORITHM_NAMES)}")
+        raise UserError(
+            f"--methods {a.methods!r}: unknown {', '.join(unknown) or '(none given)'}; valid: "
+            f"{', '.join(ALGORITHM_NAMES)}"
+        )
     root = results_root(a)
     runs = load_runs(root)
     before, after = (select_variant(runs.copy(), v, str(root)) for v in (a.before, a.after))
@@ -86,4 +104,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

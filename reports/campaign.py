@@ -102,15 +102,25 @@ def bodies(runs: dict) -> list:
             current = int(_num(rows[-1]["size"]))
             for size, (it, score, design) in sorted(last.items()):
                 going = size == current and not run["summary"]
-                out.append((f"{name}, {size}x{size} stage" + (f" ({_state(run)})" if going else ""), design,
-                            f"{score:.2f} at iteration {it}"))
+                out.append(
+                    (
+                        f"{name}, {size}x{size} stage" + (f" ({_state(run)})" if going else ""),
+                        design,
+                        f"{score:.2f} at iteration {it}",
+                    )
+                )
         else:
             done = run["summary"]
             body = _matrix(done.get("best_body")) if done else _matrix(rows[-1].get("best_body"))
             score = done["final_score"] if done else _num(rows[-1].get("best_score"))
             if body is not None:
-                out.append((f"{name}, best body" + ("" if done else " so far"), body,
-                            f"{score:.2f}" + (" (final test)" if done else "")))
+                out.append(
+                    (
+                        f"{name}, best body" + ("" if done else " so far"),
+                        body,
+                        f"{score:.2f}" + (" (final test)" if done else ""),
+                    )
+                )
     return out
 
 
@@ -133,6 +143,7 @@ def draw_bodies(runs, out, per_row: int = 6):
     from cuco_bench.sim.render import body_image
 
     from .figures import save_figure
+
     panels = bodies(runs)
     if not panels:
         return []
@@ -140,13 +151,13 @@ def draw_bodies(runs, out, per_row: int = 6):
     cols = min(per_row, len(panels))
     nrows = -(-len(panels) // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(2.8 * cols, 3.1 * nrows + 0.4), squeeze=False)
-    for ax in axes.ravel()[len(panels):]:
+    for ax in axes.ravel()[len(panels) :]:
         ax.axis("off")
     for ax, (title, body, caption) in zip(axes.ravel(), panels):
         h, w = len(body), len(body[0])
         grid = np.zeros((n, n), dtype=int)  # empty voxels around a smaller body
         top, left = (n - h) // 2, (n - w) // 2
-        grid[top:top + h, left:left + w] = body
+        grid[top : top + h, left : left + w] = body
         ax.imshow(body_image(grid.tolist(), cell=16))
         ax.set_xticks([])
         ax.set_yticks([])
@@ -164,6 +175,7 @@ def draw_cuco(runs, official, out):
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
+
     sizes = [3, 5, 7]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
     ours = [(name, seed, cuco_stages(run)) for name, seed, run in each_run(runs)]
@@ -174,20 +186,37 @@ def draw_cuco(runs, official, out):
     for ax, size in zip(axes, sizes):
         for seed, stages in sorted(official.items()):
             pts = stages.get(size, [])
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], color="0.6", lw=0.9,
-                    label=f"the official runs' logs ({len(official)} seeds)" if seed == min(official) else None)
+            ax.plot(
+                [p[0] for p in pts],
+                [p[1] for p in pts],
+                color="0.6",
+                lw=0.9,
+                label=f"the official runs' logs ({len(official)} seeds)" if seed == min(official) else None,
+            )
         old = cuco_stages({"rows": pooled}).get(size, []) if pooled else []
         if old:
-            ax.plot([p[0] for p in old], [p[1] for p in old], color="C1", lw=1.0, ls="-.",
-                    label="ours before the per-cell token statistics (seed 0, superseded)")
+            ax.plot(
+                [p[0] for p in old],
+                [p[1] for p in old],
+                color="C1",
+                lw=1.0,
+                ls="-.",
+                label="ours before the per-cell token statistics (seed 0, superseded)",
+            )
         reached = False
         for i, (name, seed, stages) in enumerate(ours):
             pts = stages.get(size, [])
             if pts:
                 reached = True
                 v = split_method(name)[1]
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], color=_colour(i), lw=1.6,
-                        ls=VARIANT_STYLES.get(v, "-."), label=f"ours, variant {variant_label(v)} (seed {seed})")
+                ax.plot(
+                    [p[0] for p in pts],
+                    [p[1] for p in pts],
+                    color=_colour(i),
+                    lw=1.6,
+                    ls=VARIANT_STYLES.get(v, "-."),
+                    label=f"ours, variant {variant_label(v)} (seed {seed})",
+                )
         ax.set_title(f"{size}x{size} stage" + ("" if reached else " (not reached yet)"))
         ax.set_xlabel("iteration in the stage")
         ax.set_xlim(0, 1000)
@@ -195,8 +224,9 @@ def draw_cuco(runs, official, out):
     axes[0].set_ylabel("deterministic evaluation")
     axes[0].legend(loc="upper left", fontsize=7)
     going = _running(runs)
-    fig.suptitle("CuCo on Pusher, paper scale: ours beside the official runs" +
-                 "".join(f"\n{g}" for g in going), fontsize=9)
+    fig.suptitle(
+        "CuCo on Pusher, paper scale: ours beside the official runs" + "".join(f"\n{g}" for g in going), fontsize=9
+    )
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     _variant_footer(fig, runs)
     return save_figure(fig, out, "cuco_pusher_stages")
@@ -208,20 +238,32 @@ def draw_ga(runs, out):
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
+
     fig, ax = plt.subplots(figsize=(7, 4.4))
     mean, se = TABLE1["pusher"]["ga"]
     ax.axhspan(mean - se, mean + se, color="C1", alpha=0.15, label=f"paper: GA {mean:.2f} ± {se:.2f}")
     ax.axhline(mean, color="C1", lw=1)
-    robots = [(_num(r["env_steps"]) / 1e6, v) for _, _, run in each_run(runs) for r in run["rows"]
-              for v in _numbers(r.get("scores"))]
+    robots = [
+        (_num(r["env_steps"]) / 1e6, v)
+        for _, _, run in each_run(runs)
+        for r in run["rows"]
+        for v in _numbers(r.get("scores"))
+    ]
     if robots:
         ax.plot(*zip(*robots), ".", color="0.55", ms=4, label="ours: each robot trained in the generation")
     for i, (name, seed, run) in enumerate(each_run(runs)):
         g = ga_generations(run)
         if g:
             v = split_method(name)[1]
-            ax.plot([x[0] / 1e6 for x in g], [x[1] for x in g], "o", ls=VARIANT_STYLES.get(v, "-."),
-                    color=_colour(i), ms=3, label=f"ours, variant {variant_label(v)} (seed {seed}): best so far")
+            ax.plot(
+                [x[0] / 1e6 for x in g],
+                [x[1] for x in g],
+                "o",
+                ls=VARIANT_STYLES.get(v, "-."),
+                color=_colour(i),
+                ms=3,
+                label=f"ours, variant {variant_label(v)} (seed {seed}): best so far",
+            )
     ax.set_xlabel("env steps (M)")
     ax.set_ylabel("fitness")
     ax.set_xlim(0, 24.6)
@@ -242,6 +284,7 @@ def draw_best_so_far(runs, out, budget: float = BUDGET):
     import matplotlib.pyplot as plt
 
     from .figures import save_figure
+
     fig, ax = plt.subplots(figsize=(11, 5.2))
     for name, seed, run in each_run(runs):
         base, v = split_method(name)
@@ -250,27 +293,48 @@ def draw_best_so_far(runs, out, budget: float = BUDGET):
             continue
         colour = METHOD_COLOURS.get(base, "0.3")
         marker = SEED_MARKERS[seed % len(SEED_MARKERS)]
-        ax.plot([p[0] / 1e6 for p in pts], [p[1] for p in pts], color=colour, ls=VARIANT_STYLES.get(v, "-."),
-                lw=1.4, marker=marker, ms=4, markevery=max(1, len(pts) // 8),
-                label=_label(name, seed) + ("" if run["summary"] else f" ({_state(run)})"))
+        ax.plot(
+            [p[0] / 1e6 for p in pts],
+            [p[1] for p in pts],
+            color=colour,
+            ls=VARIANT_STYLES.get(v, "-."),
+            lw=1.4,
+            marker=marker,
+            ms=4,
+            markevery=max(1, len(pts) // 8),
+            label=_label(name, seed) + ("" if run["summary"] else f" ({_state(run)})"),
+        )
         if run["summary"]:
             ax.plot([pts[-1][0] / 1e6], [run["summary"]["final_score"]], "*", color=colour, ms=11, mec="k", mew=0.5)
     x0 = budget / 1e6
     for i, m in enumerate(METHODS):
         mean, se = TABLE1["pusher"][m]
         x = x0 + 0.3 * i  # side by side at the budget's edge
-        ax.errorbar([x], [mean], yerr=[se], fmt="_", color=METHOD_COLOURS[m], ms=12, mew=2, elinewidth=3,
-                    capsize=3, label=f"paper: {METHOD_NAMES[m]} {mean:.2f} ± {se:.2f}")
+        ax.errorbar(
+            [x],
+            [mean],
+            yerr=[se],
+            fmt="_",
+            color=METHOD_COLOURS[m],
+            ms=12,
+            mew=2,
+            elinewidth=3,
+            capsize=3,
+            label=f"paper: {METHOD_NAMES[m]} {mean:.2f} ± {se:.2f}",
+        )
     ax.axvline(x0, color="0.7", lw=0.8, ls=":")
     ax.set_xlim(0, x0 + 0.3 * len(METHODS) + 0.3)
     ax.set_xlabel("env steps (M)")
     ax.set_ylabel("best score so far")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title("Pusher at paper scale: each run's best score so far against env steps; at the budget, the "
-                 "paper's final mean ± s.e. (Table 1, 7 runs)\nCuCo: its best deterministic evaluation so far, of "
-                 "the stage it is in (each stage starts anew); GA, CPPN-NEAT, BO: the best fitness per "
-                 "generation\n★: a finished run's final test score", fontsize=8)
+    ax.set_title(
+        "Pusher at paper scale: each run's best score so far against env steps; at the budget, the "
+        "paper's final mean ± s.e. (Table 1, 7 runs)\nCuCo: its best deterministic evaluation so far, of "
+        "the stage it is in (each stage starts anew); GA, CPPN-NEAT, BO: the best fitness per "
+        "generation\n★: a finished run's final test score",
+        fontsize=8,
+    )
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     _variant_footer(fig, runs)
     return save_figure(fig, out, "pusher_best_so_far")
@@ -289,13 +353,23 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None, official
     """``runs``: :func:`read_runs`' algorithm name -> seed -> run; ``official``: :func:`official_runs` of
     ``official_log``, whose training scores the stage table reads; ``study``: task -> the same as
     ``runs``, of the departure study's own results folder."""
-    lines = ["# Pusher at paper scale: our campaign beside the paper", "",
-             "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each (method, variant, seed) "
-             f"run so far ({_seeds(runs) if runs else 'none'}); the paper: mean ± standard error over 7 runs "
-             "(Table 1), which ran the official code.", "",
-             "Variants (reports/paper.py): " + "; ".join(variant_note(v) for v in ["official", "corrected"] +
-                                                          [v for v in _variants(runs) if v not in ("official", "corrected")]) + ".", "",
-             "| method | variant | seed | ours | how far | paper (Table 1) |", "|---|---|---|---|---|---|"]
+    lines = [
+        "# Pusher at paper scale: our campaign beside the paper",
+        "",
+        "Scale: `paper` (Table 2's settings; 24.6 M env steps per run). Ours: each (method, variant, seed) "
+        f"run so far ({_seeds(runs) if runs else 'none'}); the paper: mean ± standard error over 7 runs "
+        "(Table 1), which ran the official code.",
+        "",
+        "Variants (reports/paper.py): "
+        + "; ".join(
+            variant_note(v)
+            for v in ["official", "corrected"] + [v for v in _variants(runs) if v not in ("official", "corrected")]
+        )
+        + ".",
+        "",
+        "| method | variant | seed | ours | how far | paper (Table 1) |",
+        "|---|---|---|---|---|---|",
+    ]
     for m in METHODS:
         mean, se = TABLE1["pusher"][m]
         paper = f"{mean:.2f} ± {se:.2f}"
@@ -313,59 +387,100 @@ def pusher_table(runs: dict, official: dict, study: dict | None = None, official
             done = [run["summary"]["final_score"] for run in by_seed.values() if run["summary"]]
             if len(done) > 1:
                 s = statistics.stdev(done) / math.sqrt(len(done))  # as Table 1's cells
-                lines.append(f"| {METHOD_NAMES[m]} | {v} | mean of {len(done)} finished | "
-                             f"{statistics.mean(done):.2f} ± {s:.2f} | | {paper} |")
+                lines.append(
+                    f"| {METHOD_NAMES[m]} | {v} | mean of {len(done)} finished | "
+                    f"{statistics.mean(done):.2f} ± {s:.2f} | | {paper} |"
+                )
     changed = [f"{_label(name, seed)}: {run['settings']}" for name, seed, run in each_run(runs) if run.get("settings")]
     if changed:
-        lines += ["", "⁵ a run made with settings other than the scale's defaults (--set), in its mean too: " +
-                  "; ".join(changed) + ". --defaults-only leaves them out."]
-    lines += ["", "A (method, variant)'s mean is over that variant's finished seeds only. \"paused at stop-after=N\": "
-              "the campaign's queue (reports/campaign/queue) stopped the run, checkpointed, after N steps; "
-              "\"unfinished\": no process is running it now.", "",
-              "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
-              f"source: {SOURCE}), the best one of the stage, the mean training score at the logged iterations "
-              f"{1000 - STAGE_TAIL}–1000, and their training episodes per stage (their logs hold no times):", "",
-              "| seed | 3x3 | 5x5 | 7x7 | best in stage | training score, "
-              f"iterations {1000 - STAGE_TAIL}–1000 | training episodes per stage |", "|---|---|---|---|---|---|---|"]
-    windows = {s: official_train_window(official_log, (1000 - STAGE_TAIL, 1000), size=s) for s in (3, 5, 7)} \
-        if official else {}
+        lines += [
+            "",
+            "⁵ a run made with settings other than the scale's defaults (--set), in its mean too: "
+            + "; ".join(changed)
+            + ". --defaults-only leaves them out.",
+        ]
+    lines += [
+        "",
+        "A (method, variant)'s mean is over that variant's finished seeds only. \"paused at stop-after=N\": "
+        "the campaign's queue (reports/campaign/queue) stopped the run, checkpointed, after N steps; "
+        "\"unfinished\": no process is running it now.",
+        "",
+        "The official CuCo runs' deterministic evaluation at the end of each stage (iteration 1000; "
+        f"source: {SOURCE}), the best one of the stage, the mean training score at the logged iterations "
+        f"{1000 - STAGE_TAIL}–1000, and their training episodes per stage (their logs hold no times):",
+        "",
+        "| seed | 3x3 | 5x5 | 7x7 | best in stage | training score, "
+        f"iterations {1000 - STAGE_TAIL}–1000 | training episodes per stage |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    windows = (
+        {s: official_train_window(official_log, (1000 - STAGE_TAIL, 1000), size=s) for s in (3, 5, 7)}
+        if official
+        else {}
+    )
     for seed, stages in sorted(official.items()):
         ends = [stages[s][-1] for s in (3, 5, 7)]
-        lines.append(f"| {seed} | " + " | ".join(f"{e[1]:.2f}" for e in ends) + " | " +
-                     " / ".join(f"{max(r[1] for r in stages[s]):.2f}" for s in (3, 5, 7)) + " | " +
-                     " / ".join(_f(windows[s].get(seed)) for s in (3, 5, 7)) + " | " +
-                     " / ".join(f"{e[2]:,}" for e in ends) + " |")
+        lines.append(
+            f"| {seed} | "
+            + " | ".join(f"{e[1]:.2f}" for e in ends)
+            + " | "
+            + " / ".join(f"{max(r[1] for r in stages[s]):.2f}" for s in (3, 5, 7))
+            + " | "
+            + " / ".join(_f(windows[s].get(seed)) for s in (3, 5, 7))
+            + " | "
+            + " / ".join(f"{e[2]:,}" for e in ends)
+            + " |"
+        )
     keys = {"cuco": ("size", "stage"), "ga": ("generation", "generation"), "cppn_neat": ("generation", "generation")}
-    timed = [(name, seed, run) for name, seed, run in each_run(runs)
-             if split_method(name)[0] in keys and run["rows"] and keys[split_method(name)[0]][0] in run["rows"][0]]
+    timed = [
+        (name, seed, run)
+        for name, seed, run in each_run(runs)
+        if split_method(name)[0] in keys and run["rows"] and keys[split_method(name)[0]][0] in run["rows"][0]
+    ]
     if timed:
-        lines += ["", "Wall time per stage and per generation, from our progress rows (the time the run was "
-                  "running, on 2-core machines it shared with other work; unfinished ones so far):", ""]
+        lines += [
+            "",
+            "Wall time per stage and per generation, from our progress rows (the time the run was "
+            "running, on 2-core machines it shared with other work; unfinished ones so far):",
+            "",
+        ]
         for name, seed, run in timed:
             key, unit = keys[split_method(name)[0]]
             for value, steps, hours in hours_per(run, key):
                 what = f"{value}x{value} stage" if unit == "stage" else f"generation {value}"
-                lines.append(f"- {_label(name, seed)}, {what}: {steps} step{'s' if steps != 1 else ''}, "
-                             f"{hours:.2f} h")
+                lines.append(f"- {_label(name, seed)}, {what}: {steps} step{'s' if steps != 1 else ''}, {hours:.2f} h")
     for name, by_seed in sorted(of_method(runs, "cuco").items(), key=lambda kv: method_order(kv[0])):
         for seed, run in sorted(by_seed.items()):
             stages = stage_summary(run)
-            lines += ["", f"Ours, {_label(name, seed)}: the latest evaluation of each stage reached, the best "
-                      f"of the stage, and the mean training score at the logged iterations of its last {STAGE_TAIL}:", ""]
+            lines += [
+                "",
+                f"Ours, {_label(name, seed)}: the latest evaluation of each stage reached, the best "
+                f"of the stage, and the mean training score at the logged iterations of its last {STAGE_TAIL}:",
+                "",
+            ]
             for size in sorted(stages):
                 it, score, best, train = stages[size]
-                lines.append(f"- {size}x{size}: {score:.2f} at iteration {it} (best {best:.2f}; training score "
-                             f"{_f(train)}, iterations {max(0, it - STAGE_TAIL)}–{it})")
+                lines.append(
+                    f"- {size}x{size}: {score:.2f} at iteration {it} (best {best:.2f}; training score "
+                    f"{_f(train)}, iterations {max(0, it - STAGE_TAIL)}–{it})"
+                )
             if not stages:
                 lines.append("- no evaluation yet")
     if study:
-        lines += ["", f"The departure study's own runs (`<results>/{STUDY}/paper/`; departures.md compares them):", "",
-                  "| task | method | variant | seed | state | how far |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"The departure study's own runs (`<results>/{STUDY}/paper/`; departures.md compares them):",
+            "",
+            "| task | method | variant | seed | state | how far |",
+            "|---|---|---|---|---|---|",
+        ]
         for task, task_runs in sorted(study.items()):
             for name, seed, run in each_run(task_runs):
                 state = "finished" if run["summary"] else _state(run)
-                lines.append(f"| {TASK_NAMES.get(task, task)} | {METHOD_NAMES[split_method(name)[0]]} | "
-                             f"{variant_label(split_method(name)[1])} | {seed} | {state} | {progress_text(run)} |")
+                lines.append(
+                    f"| {TASK_NAMES.get(task, task)} | {METHOD_NAMES[split_method(name)[0]]} | "
+                    f"{variant_label(split_method(name)[1])} | {seed} | {state} | {progress_text(run)} |"
+                )
     return "\n".join(lines) + "\n"
 
 
@@ -373,36 +488,64 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="Report the paper-scale campaign's runs (finished or not).")
     p.add_argument("--results", default="reports/campaign", help="the campaign's results directory")
     p.add_argument("--out", default="reports/out/paper", help="where to write the figures and the table")
-    p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
-                   help="only these seeds (default: every seed-N directory that has started)")
-    p.add_argument("--variant", default=None, metavar="NAME",
-                   help="only this variant's runs (the <method>+NAME folders; official: the plain names); "
-                        "default: every variant, each its own rows and lines")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="SEED",
+        help="only these seeds (default: every seed-N directory that has started)",
+    )
+    p.add_argument(
+        "--variant",
+        default=None,
+        metavar="NAME",
+        help="only this variant's runs (the <method>+NAME folders; official: the plain names); "
+        "default: every variant, each its own rows and lines",
+    )
     from .figures import DEFAULTS_ONLY_HELP
+
     p.add_argument("--defaults-only", action="store_true", help=DEFAULTS_ONLY_HELP)
     a = p.parse_args(argv)
     results = Path(a.results)
     if not results.is_dir():  # a typo: one line, not empty tables over the committed ones
         from cuco_bench.errors import UserError
+
         raise UserError(f"no results folder {str(results)!r}")
     stops = stop_afters(results)
     runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops, a.defaults_only)
     study_root = results / STUDY / "paper"
-    study_runs = {t.name: r for t in sorted(study_root.iterdir()) if t.is_dir()
-                  and (r := read_runs(t, a.seeds, a.variant, stops, a.defaults_only))} if study_root.is_dir() else {}
+    study_runs = (
+        {
+            t.name: r
+            for t in sorted(study_root.iterdir())
+            if t.is_dir() and (r := read_runs(t, a.seeds, a.variant, stops, a.defaults_only))
+        }
+        if study_root.is_dir()
+        else {}
+    )
     official = official_runs()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from cuco_bench.store import atomic_write_bytes
+
     atomic_write_bytes(out / "pusher.md", pusher_table(runs, official, study_runs).encode())
     draw_best_so_far(runs, out)
     draw_cuco(of_method(runs, "cuco"), official, out)
     draw_ga(of_method(runs, "ga"), out)
     study = departures(results)
-    atomic_write_bytes(out / "departures.md", (departures_table(study, results) + ga_pairs_table(ga_pairs(results))).encode())
+    atomic_write_bytes(
+        out / "departures.md", (departures_table(study, results) + ga_pairs_table(ga_pairs(results))).encode()
+    )
     draw_departures(study, out)
-    wrote = [out / "pusher.md", out / "pusher_best_so_far.png", out / "cuco_pusher_stages.png",
-             out / "ga_pusher_generations.png", out / "departures.md", out / "departures.png"]
+    wrote = [
+        out / "pusher.md",
+        out / "pusher_best_so_far.png",
+        out / "cuco_pusher_stages.png",
+        out / "ga_pusher_generations.png",
+        out / "departures.md",
+        out / "departures.png",
+    ]
     if draw_bodies(runs, out):
         wrote.append(out / "pusher_bodies.png")
     print("wrote " + ", ".join(map(str, wrote)))
@@ -411,4 +554,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

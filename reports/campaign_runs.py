@@ -26,8 +26,9 @@ DATA = Path(__file__).with_name("data")
 OFFICIAL_LOGS = {"pusher": DATA / "official_cuco_pusher.csv", "walker": DATA / "official_cuco_walker.csv"}
 OFFICIAL = OFFICIAL_LOGS["pusher"]
 WORLDS = {"pusher": "Pusher-v0", "walker": "Walker-v0"}
-SOURCES = {t: f"ModularEvoGym, examples/saved_data/{w}/CuCo_{w}_seed_*/stage_*/fitness_log*.csv"
-           for t, w in WORLDS.items()}
+SOURCES = {
+    t: f"ModularEvoGym, examples/saved_data/{w}/CuCo_{w}_seed_*/stage_*/fitness_log*.csv" for t, w in WORLDS.items()
+}
 SOURCE = SOURCES["pusher"]
 OFFICIAL_LOG_EVERY = 10  # the official fitness logs keep every 10th iteration (evaluation and training score)
 # the departure study's own results folder under the campaign's (the queue's results=study)
@@ -42,7 +43,8 @@ def official_runs(path=OFFICIAL) -> dict:
     with open(path) as f:
         for row in csv.DictReader(line for line in f if not line.startswith("#")):
             out.setdefault(int(row["seed"]), {}).setdefault(int(row["stage_size"]), []).append(
-                (int(row["iteration"]), float(row["eval_score"]), int(row["episodes"])))
+                (int(row["iteration"]), float(row["eval_score"]), int(row["episodes"]))
+            )
     return out
 
 
@@ -73,14 +75,16 @@ def official_train_range(path, limit: int, size: int = 3) -> dict:
     return {it: (min(v), max(v), statistics.mean(v)) for it, v in sorted(at.items())}
 
 
-def train_curve(run: dict | None, limit: int, every: int = OFFICIAL_LOG_EVERY,
-                size: int = 3) -> dict:
+def train_curve(run: dict | None, limit: int, every: int = OFFICIAL_LOG_EVERY, size: int = 3) -> dict:
     """iteration -> a CuCo run's training score at every ``every``-th iteration of stage ``size`` up to
     ``limit``: the iterations the official logs keep."""
     if run is None:
         return {}
-    return {it: v for s, it, r in _stage_rows(run) if s == size and it <= limit and it % every == 0
-            and not math.isnan(v := _num(r.get("train_score")))}
+    return {
+        it: v
+        for s, it, r in _stage_rows(run)
+        if s == size and it <= limit and it % every == 0 and not math.isnan(v := _num(r.get("train_score")))
+    }
 
 
 def train_window(run: dict | None, window: tuple, size: int = 3) -> float | None:
@@ -88,8 +92,11 @@ def train_window(run: dict | None, window: tuple, size: int = 3) -> float | None
     reached the window's end)."""
     if run is None:
         return None
-    scores = [_num(r.get("train_score")) for s, it, r in _stage_rows(run)
-              if s == size and window[0] <= it <= window[1] and not math.isnan(_num(r.get("train_score")))]
+    scores = [
+        _num(r.get("train_score"))
+        for s, it, r in _stage_rows(run)
+        if s == size and window[0] <= it <= window[1] and not math.isnan(_num(r.get("train_score")))
+    ]
     return statistics.mean(scores) if len(scores) == window[1] - window[0] + 1 else None
 
 
@@ -105,6 +112,7 @@ def read_run(path: Path, stop_after: int = 0) -> dict | None:
     """A run directory's config, progress rows and summary (None if it has not started); ``live``: a
     live process holds its lock; ``stop_after``: the queue pauses it after that many steps (0: none)."""
     from cuco_bench.queue import lock_holder
+
     path = Path(path)
     if not (path / "progress.csv").exists():
         return None
@@ -113,14 +121,22 @@ def read_run(path: Path, stop_after: int = 0) -> dict | None:
     summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
     config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
     from cuco_bench.store import changed_settings, settings_text
-    return {"rows": rows, "summary": summary, "config": config, "path": path,
-            "live": lock_holder(path) is not None, "stop_after": stop_after,
-            "settings": settings_text(changed_settings(config))}
+
+    return {
+        "rows": rows,
+        "summary": summary,
+        "config": config,
+        "path": path,
+        "live": lock_holder(path) is not None,
+        "stop_after": stop_after,
+        "settings": settings_text(changed_settings(config)),
+    }
 
 
 def stop_afters(results) -> dict:
     """run directory -> N of each queue entry with ``stop-after=N`` in ``<results>/queue`` (none if no queue)."""
     from cuco_bench.queue import parse_queue
+
     queue = Path(results) / "queue"
     if not queue.exists():
         return {}
@@ -149,7 +165,7 @@ def read_runs(root: Path, seeds=None, variant=None, stops=None, defaults_only=Fa
         if base not in METHODS or (variant is not None and v != normal_variant(variant)):
             continue
         for d in sorted(folder.glob("seed-*")):
-            seed = d.name[len("seed-"):]
+            seed = d.name[len("seed-") :]
             if not seed.isdigit() or (seeds is not None and int(seed) not in seeds):
                 continue
             rows = _rows_done(d)
@@ -207,9 +223,12 @@ def _state(run: dict) -> str:
 
 
 def _running(runs: dict) -> list:
-    """"label: state, how far" of each unfinished run, for a figure's title."""
-    return [f"{_label(name, seed)}: {_state(run)}, {progress_text(run)}" for name, seed, run in each_run(runs)
-            if not run["summary"]]
+    """ "label: state, how far" of each unfinished run, for a figure's title."""
+    return [
+        f"{_label(name, seed)}: {_state(run)}, {progress_text(run)}"
+        for name, seed, run in each_run(runs)
+        if not run["summary"]
+    ]
 
 
 def progress_text(run: dict) -> str:
@@ -238,8 +257,7 @@ def running_text(run: dict) -> str:
     text = f"best so far {best:.2f}" if not math.isnan(best) else ""
     if "size" in last:
         size = int(_num(last["size"]))
-        ended = [f"{s}x{s} stage ended at {pts[-1][1]:.2f}" for s, pts in cuco_stages(run).items()
-                 if s != size and pts]
+        ended = [f"{s}x{s} stage ended at {pts[-1][1]:.2f}" for s, pts in cuco_stages(run).items() if s != size and pts]
         text = "; ".join([f"{size}x{size} stage" + (f", {text}" if text else "")] + ended)
     return f"{_state(run)} ({text})" if text else _state(run)
 

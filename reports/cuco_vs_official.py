@@ -21,9 +21,21 @@ from cuco_bench.errors import UserError
 
 # official log, 3x3 stage of Pusher, seed 101: iteration -> (deterministic evaluation, training score)
 OFFICIAL_PUSHER_3X3 = {
-    10: (0.058, -0.027), 20: (0.052, -0.009), 30: (0.106, 0.214), 40: (0.091, 0.042), 50: (0.014, -0.036),
-    60: (0.079, 0.161), 70: (0.150, 0.250), 80: (0.161, 0.428), 90: (0.161, 0.516), 100: (0.969, 0.507),
-    110: (0.251, 0.548), 120: (1.375, 0.758), 130: (1.276, 1.098), 140: (1.989, 0.884), 150: (1.883, 1.649),
+    10: (0.058, -0.027),
+    20: (0.052, -0.009),
+    30: (0.106, 0.214),
+    40: (0.091, 0.042),
+    50: (0.014, -0.036),
+    60: (0.079, 0.161),
+    70: (0.150, 0.250),
+    80: (0.161, 0.428),
+    90: (0.161, 0.516),
+    100: (0.969, 0.507),
+    110: (0.251, 0.548),
+    120: (1.375, 0.758),
+    130: (1.276, 1.098),
+    140: (1.989, 0.884),
+    150: (1.883, 1.649),
 }
 
 
@@ -35,7 +47,7 @@ def run(iterations: int = 120, seed: int = 0):
 
     torch.set_num_threads(1)
     cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes="3", eval_interval=10)
-    algo = CuCo("pusher", cfg, seed, Context("pusher", 10 ** 12, "paper"))
+    algo = CuCo("pusher", cfg, seed, Context("pusher", 10**12, "paper"))
     t0 = time.time()
     for i in range(1, iterations + 1):
         rec = algo.step()
@@ -48,11 +60,13 @@ def from_run(path, iterations: int):
     import json
 
     from .campaign_runs import read_run
+
     run = read_run(Path(path))
     if run is None:
         raise UserError(f"{path} has no progress rows")
     cfg = run["config"]
     from .paper import split_method
+
     if cfg.get("task") != "pusher" or split_method(cfg.get("algo", ""))[0] != "cuco" or cfg.get("scale") != "paper":
         raise UserError(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
     rows = [r for r in run["rows"] if int(float(r["size"])) == 3]
@@ -66,6 +80,7 @@ def from_run(path, iterations: int):
 def official_mean(iteration: int) -> float:
     """The four official seeds' mean deterministic evaluation at this iteration of the 3x3 stage."""
     from .campaign_runs import official_runs
+
     vals = [dict((it, e) for it, e, _ in st[3]).get(iteration) for st in official_runs().values()]
     vals = [v for v in vals if v is not None]
     return sum(vals) / len(vals) if vals else float("nan")
@@ -75,27 +90,39 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="CuCo on Pusher 3x3 at Table 2's settings vs the official run's log.")
     p.add_argument("--iterations", type=int, default=120)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--run", default=None, help="read the first stage of this paper-scale CuCo Pusher run "
-                                               "directory instead of running it")
+    p.add_argument(
+        "--run",
+        default=None,
+        help="read the first stage of this paper-scale CuCo Pusher run directory instead of running it",
+    )
     p.add_argument("--out", default="reports/out/validation")
     a = p.parse_args(argv)
-    lines = ["| iteration | env steps | design success | eval (ours) | eval (official 101) | eval (official, mean of 4) "
-             "| train (ours) | train (official 101) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| iteration | env steps | design success | eval (ours) | eval (official 101) | eval (official, mean of 4) "
+        "| train (ours) | train (official 101) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     print("\n".join(lines), flush=True)
     records = from_run(a.run, a.iterations) if a.run else run(a.iterations, a.seed)
     for i, rec, dt in records:
         off = OFFICIAL_PUSHER_3X3.get(i, (float("nan"), float("nan")))
-        line = (f"| {i} | {i * 8192:,} | {rec['design_success']:.2f} | {rec['eval_score']:.3f} | {off[0]:.3f} | "
-                f"{official_mean(i):.3f} | {rec['train_score']:.3f} | {off[1]:.3f} |")
+        line = (
+            f"| {i} | {i * 8192:,} | {rec['design_success']:.2f} | {rec['eval_score']:.3f} | {off[0]:.3f} | "
+            f"{official_mean(i):.3f} | {rec['train_score']:.3f} | {off[1]:.3f} |"
+        )
         lines.append(line)
         print(line, f"({dt:.0f} s)", flush=True)
     from cuco_bench.store import atomic_write_bytes
+
     out = Path(a.out) / "cuco_pusher_3x3.md"
-    atomic_write_bytes(out, ("# CuCo vs the official run, Pusher 3x3, Table 2's settings\n\n" + "\n".join(lines) + "\n").encode())
+    atomic_write_bytes(
+        out, ("# CuCo vs the official run, Pusher 3x3, Table 2's settings\n\n" + "\n".join(lines) + "\n").encode()
+    )
     print(f"wrote {out}")
     return 0
 
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

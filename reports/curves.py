@@ -51,14 +51,15 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
             runs = sel[sel.algo == m]["run_dir"].nunique()
             k = int(n.max())  # runs with a score: a CuCo run whose design was never valid has none
             label = f"{k} seed{'s' * (k != 1)}" if k == runs else f"{k} of {runs} runs scored"
-            line, = ax.plot(grid, mean, label=f"{names.get(m, m)} ({label})")
+            (line,) = ax.plot(grid, mean, label=f"{names.get(m, m)} ({label})")
             ax.fill_between(grid, mean - se, mean + se, alpha=0.2, color=line.get_color())
     ax.set_title(TASK_NAMES.get(task, task))
     ax.ticklabel_format(style="sci", axis="x", scilimits=(0, 0))
     ax.set_xlabel("env steps")
     # a CuCo run's best_score is its stage's best: it starts anew, and may fall, at a stage change
-    ax.set_ylabel("best score (CuCo: best of its stage)" if any(m.startswith("cuco") for m in methods)
-                  else "best score")
+    ax.set_ylabel(
+        "best score (CuCo: best of its stage)" if any(m.startswith("cuco") for m in methods) else "best score"
+    )
     if ax.lines:
         ax.legend(fontsize=7)
     else:
@@ -69,6 +70,7 @@ def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS, variant=
     """The curves of ``progress``' runs; its runs of settings other than the defaults are named at the
     foot (:func:`reports.figures.note_figure`)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -92,4 +94,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

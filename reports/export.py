@@ -24,6 +24,7 @@ def export(results: Path, scale: str, out: Path, variant="") -> int:
     ones the reports beside them were drawn from, so a run renamed or of another variant does not stay
     behind. Returns the runs copied."""
     from .paper import normal_variant, split_method
+
     root = Path(results) / scale
     dest_root = Path(out) / scale
     new = dest_root.with_name(f".{scale}.new")
@@ -52,19 +53,23 @@ def export(results: Path, scale: str, out: Path, variant="") -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="Copy the runs' configs, progress logs, summaries and best bodies "
-                                            "next to the reports.")
+    p = argparse.ArgumentParser(
+        description="Copy the runs' configs, progress logs, summaries and best bodies next to the reports."
+    )
     p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default reports/out/<scale>/runs")
     from .figures import VARIANT_HELP
+
     p.add_argument("--variant", default="", metavar="NAME", help=VARIANT_HELP)
     a = p.parse_args(argv)
     from .figures import results_root
+
     results_root(a)  # an unknown scale, or no runs: one line, nothing written
     out = Path(a.out or Path("reports") / "out" / a.scale / "runs")
     n = export(Path(a.results), a.scale, out, a.variant)
     from .paper import variant_label
+
     if not n:
         raise UserError(f"no runs of variant {variant_label(a.variant)} under {Path(a.results) / a.scale}")
     print(f"copied {n} runs' summaries (variant {variant_label(a.variant)}) to {out / a.scale}")
@@ -73,4 +78,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

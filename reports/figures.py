@@ -16,15 +16,20 @@ def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
 
     # no creation date in the PDF, so regenerating a figure from the same runs gives the same bytes
     meta = {"png": None, "pdf": {"CreationDate": None}}
-    paths = [atomic_write(Path(out) / f"{name}.{ext}",
-                          lambda tmp, ext=ext: fig.savefig(tmp, dpi=dpi, format=ext, metadata=meta[ext]))
-             for ext in ("png", "pdf")]
+    paths = [
+        atomic_write(
+            Path(out) / f"{name}.{ext}", lambda tmp, ext=ext: fig.savefig(tmp, dpi=dpi, format=ext, metadata=meta[ext])
+        )
+        for ext in ("png", "pdf")
+    ]
     plt.close(fig)
     return paths
 
 
-VARIANT_HELP = ("read the runs of this variant, the <method>+NAME folders (e.g. corrected: cuco+corrected, "
-                "ga+corrected, ...); default: the plain names, the official code's behaviour (variant official)")
+VARIANT_HELP = (
+    "read the runs of this variant, the <method>+NAME folders (e.g. corrected: cuco+corrected, "
+    "ga+corrected, ...); default: the plain names, the official code's behaviour (variant official)"
+)
 
 
 def report_parser(description: str):
@@ -33,6 +38,7 @@ def report_parser(description: str):
     import argparse
 
     from cuco_bench.scales import DEFAULT_SCALE
+
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
@@ -42,13 +48,16 @@ def report_parser(description: str):
     return p
 
 
-DEFAULTS_ONLY_HELP = ("leave out the runs made with settings other than their scale's defaults (--set); "
-                      "without it they are included and marked")
+DEFAULTS_ONLY_HELP = (
+    "leave out the runs made with settings other than their scale's defaults (--set); "
+    "without it they are included and marked"
+)
 
 
 def _run_label(row) -> str:
-    """"Walker CuCo (corrected) seed 0"."""
+    """ "Walker CuCo (corrected) seed 0"."""
     from .paper import TASK_NAMES, method_label
+
     name = row["algorithm"] if "algorithm" in row else row["algo"]
     return f"{TASK_NAMES.get(row['task'], row['task'])} {method_label(name)} seed {row['seed']}"
 
@@ -79,14 +88,19 @@ def settings_note(frame, included: bool = True) -> str:
     parts = []
     if changed and (included or frame.attrs.get("left_out")):
         runs = "; ".join(f"{k} ({v})" for k, v in sorted(changed.items()))
-        parts.append(f"Left out (--defaults-only): {len(changed)} run{'s' * (len(changed) != 1)} with settings "
-                     f"other than the scale's defaults: {runs}." if frame.attrs.get("left_out") else
-                     f"Includes {len(changed)} run{'s' * (len(changed) != 1)} with settings other than the "
-                     f"scale's defaults: {runs} (--defaults-only leaves them out).")
+        parts.append(
+            f"Left out (--defaults-only): {len(changed)} run{'s' * (len(changed) != 1)} with settings "
+            f"other than the scale's defaults: {runs}."
+            if frame.attrs.get("left_out")
+            else f"Includes {len(changed)} run{'s' * (len(changed) != 1)} with settings other than the "
+            f"scale's defaults: {runs} (--defaults-only leaves them out)."
+        )
     if unchecked:
-        parts.append(f"Settings not checked against the defaults for {len(unchecked)} run"
-                     f"{'s' * (len(unchecked) != 1)} of an algorithm or variant this code does not know "
-                     f"(e.g. {unchecked[0]}).")
+        parts.append(
+            f"Settings not checked against the defaults for {len(unchecked)} run"
+            f"{'s' * (len(unchecked) != 1)} of an algorithm or variant this code does not know "
+            f"(e.g. {unchecked[0]})."
+        )
     return " ".join(parts)
 
 
@@ -96,6 +110,7 @@ def select_variant(frame, variant, where="the results"):
     ``frame.attrs["variants"]``: {method: the other variants it has runs of}. A one-line ``UserError``
     when ``frame`` holds runs but none of this variant (a report never draws an empty table of it)."""
     from .paper import normal_variant, split_method, variant_label
+
     variant = normal_variant(variant)
     if not len(frame) or "algo" not in frame:
         frame.attrs["variants"] = {}
@@ -107,8 +122,10 @@ def select_variant(frame, variant, where="the results"):
         others.setdefault(base, set()).add(variant_label(v))
     if not keep.any():
         seen = sorted({variant_label(v) for _, v in parts})
-        raise UserError(f"no runs of variant {variant_label(variant)} under {where} (its runs are of "
-                        f"variant{'s' * (len(seen) != 1)} {', '.join(seen)}: --variant NAME picks one)")
+        raise UserError(
+            f"no runs of variant {variant_label(variant)} under {where} (its runs are of "
+            f"variant{'s' * (len(seen) != 1)} {', '.join(seen)}: --variant NAME picks one)"
+        )
     out = frame[keep].copy()
     out["algorithm"] = out["algo"]
     out["algo"] = [p[0] for p in parts[keep]]
@@ -142,6 +159,7 @@ def note_figure(fig, frame) -> None:
     note = settings_note(frame)
     if note:
         import textwrap
+
         lines = textwrap.fill(note, 200)
         fig.tight_layout(rect=(0, 0.02 + 0.025 * (lines.count("\n") + 1), 1, 1))
         fig.text(0.5, 0.005, lines, ha="center", va="bottom", fontsize=7)
@@ -151,6 +169,7 @@ def run_main(main, argv=None) -> int:
     """``main(argv)`` as a command: a ``UserError`` (bad input, no runs) is one line on stderr and
     exit status 2; any other exception, a plain ``ValueError`` too, is a bug and keeps its traceback."""
     import sys
+
     spec = getattr(sys.modules.get(main.__module__), "__spec__", None)
     name = spec.name if spec is not None else main.__module__  # cuco_bench.reports.table1, also under python -m
     try:
@@ -163,6 +182,7 @@ def run_main(main, argv=None) -> int:
 def publish_md(path, md: str) -> Path:
     """A report's Markdown: written atomically to ``path``, and printed with where it went."""
     from cuco_bench.store import atomic_write_bytes
+
     atomic_write_bytes(Path(path), md.encode())
     print(md)
     print(f"wrote {path}")

@@ -48,6 +48,7 @@ def finished_counts(runs) -> dict:
 def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finished=None, variant="") -> list[Path]:
     """``finished``: :func:`finished_counts`, so that a cell whose runs all lack a body says so."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -87,4 +88,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

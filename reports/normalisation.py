@@ -32,13 +32,14 @@ RANDOM_ALGO = "random-search"
 @dataclass(frozen=True)
 class Reference:
     task: str
-    zero: float       # random search's mean final score at the scale
-    one: float        # the paper's best Table 1 mean, or the task's upper bound where that reaches it
+    zero: float  # random search's mean final score at the scale
+    one: float  # the paper's best Table 1 mean, or the task's upper bound where that reaches it
     zero_note: str
     one_note: str
 
     def normalise(self, scores):
         import numpy as np
+
         return (np.asarray(scores, dtype=float) - self.zero) / (self.one - self.zero)
 
 
@@ -64,21 +65,29 @@ def references(scale: str, tasks, path=None) -> dict:
     rec = read_record(path).get(scale, {})
     missing = [t for t in tasks if t not in rec or t not in TABLE1]
     if missing:
-        raise UserError(f"no fixed normalisation at scale {scale!r} for {', '.join(missing)}: "
-                        f"{'not a Table 1 task; ' if any(t not in TABLE1 for t in missing) else ''}"
-                        f"run 'cuco-bench run --algo {RANDOM_ALGO} --task {','.join(missing)} --seeds 0-2 --scale "
-                        f"{scale}', then 'python -m cuco_bench.reports.normalisation --scale {scale} --results RESULTS --record'")
+        raise UserError(
+            f"no fixed normalisation at scale {scale!r} for {', '.join(missing)}: "
+            f"{'not a Table 1 task; ' if any(t not in TABLE1 for t in missing) else ''}"
+            f"run 'cuco-bench run --algo {RANDOM_ALGO} --task {','.join(missing)} --seeds 0-2 --scale "
+            f"{scale}', then 'python -m cuco_bench.reports.normalisation --scale {scale} --results RESULTS --record'"
+        )
     out = {}
     for t in tasks:
         r = rec[t]
         one, one_note = paper_best(t)
         seeds = sorted(int(s) for s in r["runs"])
-        out[t] = Reference(t, float(r["mean"]), one,
-                           f"random search at {scale}: mean of {len(seeds)} run(s) (seeds {','.join(map(str, seeds))})",
-                           one_note)
+        out[t] = Reference(
+            t,
+            float(r["mean"]),
+            one,
+            f"random search at {scale}: mean of {len(seeds)} run(s) (seeds {','.join(map(str, seeds))})",
+            one_note,
+        )
         if not out[t].one > out[t].zero:
-            raise UserError(f"{t}: random search's {out[t].zero:.3f} at {scale} is not below the paper's "
-                            f"{one:.3f}, so it cannot be 0 of a scale whose 1 is the paper's")
+            raise UserError(
+                f"{t}: random search's {out[t].zero:.3f} at {scale} is not below the paper's "
+                f"{one:.3f}, so it cannot be 0 of a scale whose 1 is the paper's"
+            )
     return out
 
 
@@ -93,6 +102,7 @@ def reference_table(refs: dict) -> list[str]:
 def record(results, scale: str, path=None) -> dict:
     """Record the finished random-search runs under ``results/<scale>`` as ``scale``'s references."""
     from cuco_bench.store import load_runs
+
     root = Path(results) / scale
     runs = load_runs(root) if root.is_dir() else None
     if runs is None or not len(runs):
@@ -102,27 +112,38 @@ def record(results, scale: str, path=None) -> dict:
         raise UserError(f"no finished {RANDOM_ALGO} run under {str(root)!r}")
     data = {"scales": read_record(path)}
     data["scales"][scale] = {
-        t: {"mean": float(g.final_score.astype(float).mean()),
-            "runs": {str(int(s)): float(v) for s, v in zip(g.seed, g.final_score.astype(float))}}
-        for t, g in sorted(fin.groupby("task"), key=lambda kv: TASKS.index(kv[0]) if kv[0] in TASKS else 99)}
-    data["note"] = ("0 of reports/normalisation.py's fixed normalisation: the mean final score of random search "
-                    "(cuco-bench run --algo random-search) per task at each scale, recorded by python -m "
-                    "reports.normalisation --scale SCALE --results RESULTS --record")
-    atomic_write_bytes(Path(RECORD if path is None else path), (json.dumps(data, indent=1, sort_keys=False) + "\n").encode())
+        t: {
+            "mean": float(g.final_score.astype(float).mean()),
+            "runs": {str(int(s)): float(v) for s, v in zip(g.seed, g.final_score.astype(float))},
+        }
+        for t, g in sorted(fin.groupby("task"), key=lambda kv: TASKS.index(kv[0]) if kv[0] in TASKS else 99)
+    }
+    data["note"] = (
+        "0 of reports/normalisation.py's fixed normalisation: the mean final score of random search "
+        "(cuco-bench run --algo random-search) per task at each scale, recorded by python -m "
+        "reports.normalisation --scale SCALE --results RESULTS --record"
+    )
+    atomic_write_bytes(
+        Path(RECORD if path is None else path), (json.dumps(data, indent=1, sort_keys=False) + "\n").encode()
+    )
     return data["scales"][scale]
 
 
 def main(argv=None) -> int:
     from .figures import report_parser
+
     p = report_parser("Record (--results) or print the fixed normalisation's references of a scale.")
     p.add_argument("--record", action="store_true", help="record the random-search runs of --results/<scale>")
     a = p.parse_args(argv)
     from cuco_bench.scales import check_scale
+
     check_scale(a.scale)  # an unknown scale: one line, not an empty table
     if a.record:
         rec = record(a.results, a.scale)
-        print(f"recorded {sum(len(r['runs']) for r in rec.values())} random-search run(s) of {len(rec)} task(s) "
-              f"at {a.scale} in {RECORD}")
+        print(
+            f"recorded {sum(len(r['runs']) for r in rec.values())} random-search run(s) of {len(rec)} task(s) "
+            f"at {a.scale} in {RECORD}"
+        )
     refs = references(a.scale, [t for t in TASKS if t in read_record().get(a.scale, {})])
     print("\n".join(reference_table(refs)))
     return 0
@@ -130,4 +151,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

@@ -11,22 +11,85 @@ run directory ``<results>/<scale>/<task>/<algorithm>/seed-<n>/`` carries that fu
 METHODS = ["cuco", "cuco-ncu", "ga", "cppn_neat", "bo"]
 METHOD_NAMES = {"cuco": "CuCo", "cuco-ncu": "CuCo-NCU", "ga": "GA", "cppn_neat": "CPPN-NEAT", "bo": "BO"}
 # every algorithm a report names: Table 1's methods and CuCo's ablation variants
-ALGORITHM_NAMES = {**METHOD_NAMES, "cuco-nat": "CuCo-NAT", "cuco-nim": "CuCo-NIM", "cuco-nid": "CuCo-NID",
-                   "cuco-nic": "CuCo-NIC", "cuco-nidc": "CuCo-NIDC", "cuco-cppn": "CuCo-CPPN"}
+ALGORITHM_NAMES = {
+    **METHOD_NAMES,
+    "cuco-nat": "CuCo-NAT",
+    "cuco-nim": "CuCo-NIM",
+    "cuco-nid": "CuCo-NID",
+    "cuco-nic": "CuCo-NIC",
+    "cuco-nidc": "CuCo-NIDC",
+    "cuco-cppn": "CuCo-CPPN",
+}
 TASKS = ["walker", "pusher", "jumper", "up_stepper", "platform_jumper", "thrower", "climber", "lifter"]
-TASK_NAMES = {"walker": "Walker", "pusher": "Pusher", "jumper": "Jumper", "up_stepper": "UpStepper",
-              "platform_jumper": "PlatformJumper", "thrower": "Thrower", "climber": "Climber", "lifter": "Lifter"}
+TASK_NAMES = {
+    "walker": "Walker",
+    "pusher": "Pusher",
+    "jumper": "Jumper",
+    "up_stepper": "UpStepper",
+    "platform_jumper": "PlatformJumper",
+    "thrower": "Thrower",
+    "climber": "Climber",
+    "lifter": "Lifter",
+}
 
 # (mean, standard error); the paper marks Walker's 10.46/10.45 as reaching the upper bound
 TABLE1 = {
-    "walker": {"cuco": (10.46, 0.01), "cuco-ncu": (8.90, 2.01), "ga": (10.45, 0.02), "cppn_neat": (10.46, 0.01), "bo": (9.38, 1.13)},
-    "pusher": {"cuco": (11.74, 1.43), "cuco-ncu": (1.73, 2.19), "ga": (7.88, 1.30), "cppn_neat": (9.66, 1.24), "bo": (8.73, 1.16)},
-    "jumper": {"cuco": (13.08, 1.09), "cuco-ncu": (0.79, 1.98), "ga": (1.85, 1.31), "cppn_neat": (3.82, 2.33), "bo": (1.28, 0.78)},
-    "up_stepper": {"cuco": (4.40, 0.28), "cuco-ncu": (2.45, 1.70), "ga": (2.58, 0.74), "cppn_neat": (3.65, 0.50), "bo": (2.43, 0.53)},
-    "platform_jumper": {"cuco": (3.13, 0.93), "cuco-ncu": (1.58, 0.19), "ga": (2.03, 0.50), "cppn_neat": (2.36, 0.07), "bo": (1.60, 0.03)},
-    "thrower": {"cuco": (3.59, 1.61), "cuco-ncu": (2.88, 0.60), "ga": (1.75, 0.19), "cppn_neat": (1.60, 0.28), "bo": (1.91, 0.21)},
-    "climber": {"cuco": (0.54, 0.09), "cuco-ncu": (0.28, 0.28), "ga": (0.58, 0.66), "cppn_neat": (1.54, 0.52), "bo": (0.83, 0.91)},
-    "lifter": {"cuco": (0.00, 0.00), "cuco-ncu": (0.00, 0.00), "ga": (0.04, 0.04), "cppn_neat": (0.00, 0.00), "bo": (0.10, 0.16)},
+    "walker": {
+        "cuco": (10.46, 0.01),
+        "cuco-ncu": (8.90, 2.01),
+        "ga": (10.45, 0.02),
+        "cppn_neat": (10.46, 0.01),
+        "bo": (9.38, 1.13),
+    },
+    "pusher": {
+        "cuco": (11.74, 1.43),
+        "cuco-ncu": (1.73, 2.19),
+        "ga": (7.88, 1.30),
+        "cppn_neat": (9.66, 1.24),
+        "bo": (8.73, 1.16),
+    },
+    "jumper": {
+        "cuco": (13.08, 1.09),
+        "cuco-ncu": (0.79, 1.98),
+        "ga": (1.85, 1.31),
+        "cppn_neat": (3.82, 2.33),
+        "bo": (1.28, 0.78),
+    },
+    "up_stepper": {
+        "cuco": (4.40, 0.28),
+        "cuco-ncu": (2.45, 1.70),
+        "ga": (2.58, 0.74),
+        "cppn_neat": (3.65, 0.50),
+        "bo": (2.43, 0.53),
+    },
+    "platform_jumper": {
+        "cuco": (3.13, 0.93),
+        "cuco-ncu": (1.58, 0.19),
+        "ga": (2.03, 0.50),
+        "cppn_neat": (2.36, 0.07),
+        "bo": (1.60, 0.03),
+    },
+    "thrower": {
+        "cuco": (3.59, 1.61),
+        "cuco-ncu": (2.88, 0.60),
+        "ga": (1.75, 0.19),
+        "cppn_neat": (1.60, 0.28),
+        "bo": (1.91, 0.21),
+    },
+    "climber": {
+        "cuco": (0.54, 0.09),
+        "cuco-ncu": (0.28, 0.28),
+        "ga": (0.58, 0.66),
+        "cppn_neat": (1.54, 0.52),
+        "bo": (0.83, 0.91),
+    },
+    "lifter": {
+        "cuco": (0.00, 0.00),
+        "cuco-ncu": (0.00, 0.00),
+        "ga": (0.04, 0.04),
+        "cppn_neat": (0.00, 0.00),
+        "bo": (0.10, 0.16),
+    },
 }
 
 # The goal tasks' upper bound: a robot that reaches the goal line earns the distance from its start
@@ -70,7 +133,7 @@ def method_name(method: str, variant="") -> str:
 
 
 def variant_label(variant) -> str:
-    """"official" for the plain names, else the variant's name."""
+    """ "official" for the plain names, else the variant's name."""
     return normal_variant(variant) or OFFICIAL
 
 
@@ -92,7 +155,7 @@ def variant_note(variant) -> str:
 def variant_caption(variant) -> str:
     """The variant a report shows, for its title or caption: "variant: corrected — cuco-bench's ..."."""
     label = variant_label(variant)
-    return f"variant: {label} — " + variant_note(label)[len(label) + 2:]
+    return f"variant: {label} — " + variant_note(label)[len(label) + 2 :]
 
 
 def method_order(name) -> tuple:
@@ -100,5 +163,9 @@ def method_order(name) -> tuple:
     base, v = split_method(name)
     known = list(ALGORITHM_NAMES)
     variants = list(VARIANT_NOTES)
-    return (known.index(base) if base in known else len(known), base,
-            variants.index(variant_label(v)) if variant_label(v) in variants else len(variants), v)
+    return (
+        known.index(base) if base in known else len(known),
+        base,
+        variants.index(variant_label(v)) if variant_label(v) in variants else len(variants),
+        v,
+    )

@@ -32,12 +32,17 @@ def per_iteration(progress):
 
 def table(progress) -> str:
     rows = per_iteration(progress)
-    out = ["| task | method | stage | grid | iterations | s / iteration | rollout | update |", "|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| task | method | stage | grid | iterations | s / iteration | rollout | update |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for (task, algo, stage), g in rows.groupby(["task", "algo", "stage"]):
         size = int(g["size"].iloc[0])
         tot = g["rollout_it"] + g["update_it"]
-        out.append(f"| {task} | {algo} | {int(stage)} | {size}×{size} | {len(g)} | {tot.mean():.1f} | "
-                   f"{g['rollout_it'].mean():.1f} | {g['update_it'].mean():.1f} |")
+        out.append(
+            f"| {task} | {algo} | {int(stage)} | {size}×{size} | {len(g)} | {tot.mean():.1f} | "
+            f"{g['rollout_it'].mean():.1f} | {g['update_it'].mean():.1f} |"
+        )
     if len(out) == 2:
         out.append("| (no CuCo runs) | | | | | | | |")
     return "\n".join(out) + "\n"
@@ -47,12 +52,15 @@ def main(argv=None) -> int:
     p = report_parser("Wall time per CuCo iteration per stage, rollout vs update.")
     a = p.parse_args(argv)
     progress = read_results(a, load_progress)
-    md = (f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
-          f"{variant_caption(a.variant)}\n\n" + table(progress))
+    md = (
+        f"# CuCo: seconds per iteration per stage, scale '{a.scale}' (mean over the runs' iterations)\n\n"
+        f"{variant_caption(a.variant)}\n\n" + table(progress)
+    )
     publish_md(out_dir(a) / "cuco_stage_times.md", md)
     return 0
 
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

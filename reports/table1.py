@@ -28,6 +28,7 @@ from .paper import (
 def two_stage_tasks(tasks=TASKS) -> list[str]:
     """The tasks whose curriculum has two stages (3x3, 5x5): CuCo's budget there is 2/3 of the others'."""
     from cuco_bench.registry import resolve_task
+
     return [t for t in tasks if len(resolve_task(t).curriculum) == 2]
 
 
@@ -35,10 +36,14 @@ def budget_note(variant="") -> str:
     """What CuCo-NCU's budget is beside CuCo's, in the variant's runs."""
     two = ", ".join(TASK_NAMES[t] for t in two_stage_tasks())
     if normal_variant(variant) == "corrected-v0":
-        return (f"CuCo-NCU's corrected-v0 runs had CuCo's budget on every task (2000 iterations on the two-stage "
-                f"tasks, {two}); the official CuCo-NCU runs 3000 iterations on every task.")
-    return (f"CuCo-NCU runs the official 3000 iterations on every task, so on the two-stage tasks ({two}) it "
-            "spends 1.5x CuCo's budget of env steps.")
+        return (
+            f"CuCo-NCU's corrected-v0 runs had CuCo's budget on every task (2000 iterations on the two-stage "
+            f"tasks, {two}); the official CuCo-NCU runs 3000 iterations on every task."
+        )
+    return (
+        f"CuCo-NCU runs the official 3000 iterations on every task, so on the two-stage tasks ({two}) it "
+        "spends 1.5x CuCo's budget of env steps."
+    )
 
 
 def aggregate(runs, tasks=TASKS, methods=METHODS):
@@ -95,7 +100,7 @@ def kendall_tau(a: dict, b: dict) -> float:
     keys = [k for k in a if k in b and not math.isnan(a[k]) and not math.isnan(b[k])]
     conc = disc = ties_a = ties_b = 0
     for i, x in enumerate(keys):
-        for y in keys[i + 1:]:
+        for y in keys[i + 1 :]:
             da, db = np.sign(a[x] - a[y]), np.sign(b[x] - b[y])
             if da == 0 and db == 0:
                 continue
@@ -113,16 +118,23 @@ def kendall_tau(a: dict, b: dict) -> float:
 
 def ranking(agg) -> list[str]:
     """Markdown lines: each task's methods ordered by our mean and by the paper's, and Kendall's tau."""
-    lines = ["", "Ranking per task, best first (ours vs paper; Kendall's τ between the two orders, 1 = the same):", "",
-             "| Environment | ours | paper | τ |", "|---|---|---|---|"]
+    lines = [
+        "",
+        "Ranking per task, best first (ours vs paper; Kendall's τ between the two orders, 1 = the same):",
+        "",
+        "| Environment | ours | paper | τ |",
+        "|---|---|---|---|",
+    ]
     for t in TASKS:
         ours = {m: agg[t][m][0] for m in METHODS}
         paper = {m: TABLE1[t][m][0] for m in METHODS}
         order = [METHOD_NAMES[m] for m in sorted((m for m in ours if not math.isnan(ours[m])), key=lambda m: -ours[m])]
         porder = [METHOD_NAMES[m] for m in sorted(paper, key=lambda m: -paper[m])]
         tau = kendall_tau(ours, paper)
-        lines.append(f"| {TASK_NAMES[t]} | {' > '.join(order) or '—'} | {' > '.join(porder)} | "
-                     f"{'—' if math.isnan(tau) else f'{tau:+.2f}'} |")
+        lines.append(
+            f"| {TASK_NAMES[t]} | {' > '.join(order) or '—'} | {' > '.join(porder)} | "
+            f"{'—' if math.isnan(tau) else f'{tau:+.2f}'} |"
+        )
     return lines
 
 
@@ -133,18 +145,27 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
     ``note``: :func:`reports.figures.settings_note`, a line under the table."""
     changed = changed or {}
     label = variant_label(variant)
-    md = [f"Table 1 at scale `{scale}`, {variant_caption(variant)} (budget per run: " +
-          ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1]) +
-          f" env steps, 2/3 of that for two-stage tasks; {seeds_note}). Ours: mean ± standard error over seeds of "
-          "the final score (best body and controller, 5 deterministic test episodes). Paper: ICLR 2023 Table 1, "
-          "paper scale, 7 runs. Bold: the best mean in the row; *: the task's upper bound is reached.", ""]
-    head = "| Environment | " + " | ".join(f"{METHOD_NAMES[m]} (ours, {label}) | {METHOD_NAMES[m]} (paper)"
-                                          for m in METHODS) + " |"
+    md = [
+        f"Table 1 at scale `{scale}`, {variant_caption(variant)} (budget per run: "
+        + ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1])
+        + f" env steps, 2/3 of that for two-stage tasks; {seeds_note}). Ours: mean ± standard error over seeds of "
+        "the final score (best body and controller, 5 deterministic test episodes). Paper: ICLR 2023 Table 1, "
+        "paper scale, 7 runs. Bold: the best mean in the row; *: the task's upper bound is reached.",
+        "",
+    ]
+    head = (
+        "| Environment | "
+        + " | ".join(f"{METHOD_NAMES[m]} (ours, {label}) | {METHOD_NAMES[m]} (paper)" for m in METHODS)
+        + " |"
+    )
     md += [head, "|" + "---|" * (1 + 2 * len(METHODS))]
-    tex = [f"% Table 1 at scale {scale}, {variant_caption(variant)}",
-           r"\begin{tabular}{l" + "rr" * len(METHODS) + "}", r"\toprule",
-           "Environment & " + " & ".join(f"{METHOD_NAMES[m]} (ours, {label}) & (paper)" for m in METHODS) + r" \\",
-           r"\midrule"]
+    tex = [
+        f"% Table 1 at scale {scale}, {variant_caption(variant)}",
+        r"\begin{tabular}{l" + "rr" * len(METHODS) + "}",
+        r"\toprule",
+        "Environment & " + " & ".join(f"{METHOD_NAMES[m]} (ours, {label}) & (paper)" for m in METHODS) + r" \\",
+        r"\midrule",
+    ]
     notes = set()
     for t in TASKS:
         means = {m: agg[t][m][0] for m in METHODS}
@@ -175,49 +196,82 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         tex.append(" & ".join(row_tex) + r" \\")
     tex += [r"\bottomrule", r"\end{tabular}"]
     if changed:
-        tex.append("% $^5$: runs with settings other than the scale's defaults: " +
-                   "; ".join(f"{t} {m} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
-                             for (t, m), seeds in sorted(changed.items())))
+        tex.append(
+            "% $^5$: runs with settings other than the scale's defaults: "
+            + "; ".join(
+                f"{t} {m} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
+                for (t, m), seeds in sorted(changed.items())
+            )
+        )
     md.append("")
     if "1" in notes:
         md.append("¹ runs started but not finished (a gap, not a zero).")
     if "2" in notes:
-        elsewhere = [f"{METHOD_NAMES[m]}: {', '.join(sorted((others or {})[m]))}" for m in METHODS
-                     if (others or {}).get(m) and all(agg[t][m][2] + agg[t][m][3] == 0 for t in TASKS)]
-        md.append(f"² no run of this method on this task in the results (variant {label})" +
-                  (f"; runs of other variants: {'; '.join(elsewhere)} (--variant NAME)." if elsewhere else "."))
+        elsewhere = [
+            f"{METHOD_NAMES[m]}: {', '.join(sorted((others or {})[m]))}"
+            for m in METHODS
+            if (others or {}).get(m) and all(agg[t][m][2] + agg[t][m][3] == 0 for t in TASKS)
+        ]
+        md.append(
+            f"² no run of this method on this task in the results (variant {label})"
+            + (f"; runs of other variants: {'; '.join(elsewhere)} (--variant NAME)." if elsewhere else ".")
+        )
     if "3" in notes:
         md.append("³ the mean of the finished seeds only; more runs of this cell are started but not finished.")
     if "4" in notes:
-        which = ", ".join(f"{TASK_NAMES[t]} {METHOD_NAMES[m]} {agg[t][m][4]}/{agg[t][m][2]}"
-                          for t in TASKS for m in METHODS if agg[t][m][4])
-        md.append("⁴ runs in which no deterministic design was ever valid score 0 (the paper's reward for an "
-                  f"invalid body), not a gap: {which}.")
+        which = ", ".join(
+            f"{TASK_NAMES[t]} {METHOD_NAMES[m]} {agg[t][m][4]}/{agg[t][m][2]}"
+            for t in TASKS
+            for m in METHODS
+            if agg[t][m][4]
+        )
+        md.append(
+            "⁴ runs in which no deterministic design was ever valid score 0 (the paper's reward for an "
+            f"invalid body), not a gap: {which}."
+        )
     if "5" in notes:
-        which = "; ".join(f"{TASK_NAMES[t]} {METHOD_NAMES[m]} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
-                          for (t, m), seeds in sorted(changed.items(), key=lambda kv: (TASKS.index(kv[0][0]),
-                                                                                       METHODS.index(kv[0][1]))))
-        md.append(f"⁵ includes runs made with settings other than the scale's defaults (--set): {which}. "
-                  "--defaults-only leaves them out.")
+        which = "; ".join(
+            f"{TASK_NAMES[t]} {METHOD_NAMES[m]} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
+            for (t, m), seeds in sorted(
+                changed.items(), key=lambda kv: (TASKS.index(kv[0][0]), METHODS.index(kv[0][1]))
+            )
+        )
+        md.append(
+            f"⁵ includes runs made with settings other than the scale's defaults (--set): {which}. "
+            "--defaults-only leaves them out."
+        )
     if note:  # what the marks do not say: runs left out, settings that could not be checked
         md.append(note)
     md.append("Budget: " + budget_note(variant))
     md += ranking(agg) + [""]
-    md.append("Upper bounds: " + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items()) +
-              " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py).")
+    md.append(
+        "Upper bounds: "
+        + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items())
+        + " (goal line − the farthest start of a body in the design space + the goal bonus; reports/paper.py)."
+    )
     return "\n".join(md) + "\n", "\n".join(tex) + "\n"
 
 
 def main(argv=None) -> int:
     p = report_parser("Write Table 1 from run directories.")
-    p.add_argument("--require-complete", action="store_true",
-                   help="exit with status 1 if any (task, method) cell has no finished run")
+    p.add_argument(
+        "--require-complete",
+        action="store_true",
+        help="exit with status 1 if any (task, method) cell has no finished run",
+    )
     a = p.parse_args(argv)
     runs = read_results(a, load_runs)
     seeds = sorted(set(runs["seed"])) if len(runs) else []
     agg = aggregate(runs)
-    md, tex = render(agg, a.scale, f"seeds {', '.join(map(str, seeds)) or 'none'}", a.variant,
-                     runs.attrs.get("variants"), changed_cells(runs), settings_note(runs, included=False))
+    md, tex = render(
+        agg,
+        a.scale,
+        f"seeds {', '.join(map(str, seeds)) or 'none'}",
+        a.variant,
+        runs.attrs.get("variants"),
+        changed_cells(runs),
+        settings_note(runs, included=False),
+    )
     out = out_dir(a)
     atomic_write_bytes(out / "table1.md", md.encode())
     atomic_write_bytes(out / "table1.tex", tex.encode())
@@ -225,12 +279,15 @@ def main(argv=None) -> int:
     print(f"wrote {out / 'table1.md'} and {out / 'table1.tex'}")
     gaps = [f"{t}/{m}" for t, row in agg.items() for m, cell in row.items() if cell[2] == 0]
     if a.require_complete and gaps:
-        print(f"table1: {len(gaps)} of {len(gaps) + sum(c[2] > 0 for r in agg.values() for c in r.values())} "
-              f"cells have no finished run: {', '.join(gaps)}")
+        print(
+            f"table1: {len(gaps)} of {len(gaps) + sum(c[2] > 0 for r in agg.values() for c in r.values())} "
+            f"cells have no finished run: {', '.join(gaps)}"
+        )
         return 1
     return 0
 
 
 if __name__ == "__main__":
     from cuco_bench.reports.figures import run_main
+
     raise SystemExit(run_main(main))

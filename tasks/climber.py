@@ -1,6 +1,5 @@
 """Climber: climb up a vertical pipe (EvoGym's Climber-v0)."""
 
-
 from cuco_bench.envs import VoxelTaskEnv
 
 

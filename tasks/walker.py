@@ -1,6 +1,5 @@
 """Walker: walk as far as possible to the right on flat ground (EvoGym's Walker-v0)."""
 
-
 from cuco_bench.envs import VoxelTaskEnv
 
 

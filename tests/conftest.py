@@ -23,17 +23,36 @@ def pytest_configure(config):
     sources: pip builds in the source folder, and two builds there at once collide ("Directory not
     empty: build/bdist...")."""
     target = Path(tempfile.mkdtemp(prefix="cuco-bench-plugin-"))
-    sources = [str(shutil.copytree(p, target / "source" / p.name, ignore=shutil.ignore_patterns("build", "*.egg-info")))
-               for p in EXAMPLE_PLUGINS]
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--no-index", "--target", str(target / "site"), *sources], capture_output=True, text=True)
+    sources = [
+        str(shutil.copytree(p, target / "source" / p.name, ignore=shutil.ignore_patterns("build", "*.egg-info")))
+        for p in EXAMPLE_PLUGINS
+    ]
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(target / "site"),
+            *sources,
+        ],
+        capture_output=True,
+        text=True,
+    )
     if r.returncode != 0:
-        raise RuntimeError(f"could not install the example plugins {', '.join(map(str, EXAMPLE_PLUGINS))}: "
-                           f"{r.stderr.strip()}")
+        raise RuntimeError(
+            f"could not install the example plugins {', '.join(map(str, EXAMPLE_PLUGINS))}: {r.stderr.strip()}"
+        )
     site = str(target / "site")
     sys.path.insert(0, site)
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (site, os.environ.get("PYTHONPATH")) if p)
     from cuco_bench import registry
+
     registry.algorithm_specs.cache_clear()
 
 

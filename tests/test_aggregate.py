@@ -13,14 +13,33 @@ from cuco_bench.reports.paper import TABLE1, UPPER_BOUND
 # a fixed score matrix (runs x tasks) of two methods, and what rliable 1.2.0 (arch 7.2.0, numpy 2.4,
 # scipy 1.17, pandas 2.3) computed on it: get_interval_estimates(aggregate_iqm, reps=50000),
 # create_performance_profile(taus) (reps=2000), get_interval_estimates(probability_of_improvement, reps=2000)
-X = np.array([[0.12, 0.80, -0.05, 0.40], [0.33, 0.55, 0.10, 0.41], [0.90, 0.61, 0.02, 0.07],
-              [0.25, 0.95, 0.30, 0.66], [0.47, 0.20, 0.00, 0.52]])
-Y = np.array([[0.10, 0.70, 0.00, 0.35], [0.05, 0.62, -0.10, 0.20], [0.40, 0.30, 0.02, 0.15],
-              [0.22, 0.41, 0.12, 0.50], [0.47, 0.20, 0.05, 0.28]])
-RLIABLE = {"iqm": {"x": [0.355, 0.238, 0.479], "y": [0.232, 0.161975, 0.322]},
-           "profile": {"x": {"point": [0.9, 0.6, 0.35, 0.15], "lo": [0.8, 0.4, 0.2, 0.0], "hi": [1.0, 0.8, 0.5, 0.3]},
-                       "y": {"point": [0.9, 0.45, 0.1, 0.0], "lo": [0.8, 0.25, 0.0, 0.0], "hi": [1.0, 0.6, 0.2, 0.0]}},
-           "poi": [0.66, 0.475, 0.835], "poi_yx": 0.34}
+X = np.array(
+    [
+        [0.12, 0.80, -0.05, 0.40],
+        [0.33, 0.55, 0.10, 0.41],
+        [0.90, 0.61, 0.02, 0.07],
+        [0.25, 0.95, 0.30, 0.66],
+        [0.47, 0.20, 0.00, 0.52],
+    ]
+)
+Y = np.array(
+    [
+        [0.10, 0.70, 0.00, 0.35],
+        [0.05, 0.62, -0.10, 0.20],
+        [0.40, 0.30, 0.02, 0.15],
+        [0.22, 0.41, 0.12, 0.50],
+        [0.47, 0.20, 0.05, 0.28],
+    ]
+)
+RLIABLE = {
+    "iqm": {"x": [0.355, 0.238, 0.479], "y": [0.232, 0.161975, 0.322]},
+    "profile": {
+        "x": {"point": [0.9, 0.6, 0.35, 0.15], "lo": [0.8, 0.4, 0.2, 0.0], "hi": [1.0, 0.8, 0.5, 0.3]},
+        "y": {"point": [0.9, 0.45, 0.1, 0.0], "lo": [0.8, 0.25, 0.0, 0.0], "hi": [1.0, 0.6, 0.2, 0.0]},
+    },
+    "poi": [0.66, 0.475, 0.835],
+    "poi_yx": 0.34,
+}
 TAUS = [0.0, 0.25, 0.5, 0.75]
 
 
@@ -48,6 +67,7 @@ def test_point_estimates_equal_rliables():
 
 def test_iqm_is_scipys_trimmed_mean_and_the_bootstrap_is_seeded():
     from scipy.stats import mannwhitneyu, trim_mean
+
     rng = np.random.default_rng(3)
     for n in (1, 3, 4, 5, 7, 10, 24):
         x = rng.normal(size=n)
@@ -68,8 +88,11 @@ def test_the_paper_reference_is_table1s_best_or_the_bound_it_reaches():
 def record_file(tmp_path, scale="smoke", means=None):
     means = means or {"walker": 0.5, "pusher": 0.25}
     path = tmp_path / "random_search.json"
-    path.write_text(json.dumps({"scales": {scale: {t: {"mean": m, "runs": {"0": m - 0.1, "1": m + 0.1}}
-                                                   for t, m in means.items()}}}))
+    path.write_text(
+        json.dumps(
+            {"scales": {scale: {t: {"mean": m, "runs": {"0": m - 0.1, "1": m + 0.1}} for t, m in means.items()}}}
+        )
+    )
     return path
 
 
@@ -88,19 +111,22 @@ def test_references_normalise_random_search_to_0_and_the_paper_to_1(tmp_path):
 
 def test_the_recorded_small_references_cover_every_task():
     from cuco_bench.reports.paper import TASKS
+
     refs = norm.references("small", TASKS)
     assert all(r.one > r.zero for r in refs.values())
 
 
 def test_record_takes_the_finished_random_search_runs_of_a_scale(tmp_path, capsys):
     from test_reports import fake_run
+
     for seed, score in enumerate([0.2, 0.4]):
         fake_run(tmp_path, "walker", "random-search", seed, score)
     fake_run(tmp_path, "walker", "random-search", 2)  # started, not finished: left out
-    fake_run(tmp_path, "walker", "ga", 0, 5.0)        # another method: left out
+    fake_run(tmp_path, "walker", "ga", 0, 5.0)  # another method: left out
     path = tmp_path / "rec.json"
-    assert norm.record(tmp_path, "smoke", path) == {"walker": {"mean": pytest.approx(0.3),
-                                                               "runs": {"0": 0.2, "1": 0.4}}}
+    assert norm.record(tmp_path, "smoke", path) == {
+        "walker": {"mean": pytest.approx(0.3), "runs": {"0": 0.2, "1": 0.4}}
+    }
     assert norm.references("smoke", ["walker"], path)["walker"].zero == pytest.approx(0.3)
     other = tmp_path / "other"
     fake_run(other, "walker", "ga", 0, 5.0)

@@ -24,14 +24,21 @@ W3 = [[1, 1, 1], [3, 2, 3], [4, 0, 4]]
 
 def cli(*args, cwd=None):
     """``cuco-bench ARGS`` in a subprocess: (exit status, stdout, stderr)."""
-    p = subprocess.run([sys.executable, "-m", "cuco_bench.cli", *map(str, args)], capture_output=True, text=True,
-                       cwd=cwd or ROOT, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p = subprocess.run(
+        [sys.executable, "-m", "cuco_bench.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd or ROOT,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     return p.returncode, p.stdout, p.stderr
 
 
 def in_process(capsys, *args):
     """``cuco-bench ARGS`` in this process: (exit status, stdout, stderr)."""
     from cuco_bench.cli import main
+
     rc = main([str(a) for a in args])
     out = capsys.readouterr()
     return rc, out.out, out.err
@@ -46,9 +53,20 @@ def one_error_line(err: str) -> str:
 
 # ---- 1. locks and full disks
 
-@pytest.mark.parametrize("content", ["", "   \n", "garbage", "\x00\xff\x10", f"{socket.gethostname()} notapid",
-                                     f"{socket.gethostname()} 999999999", f"{socket.gethostname()} 0",
-                                     f"{socket.gethostname()} 12 extra"])
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        "",
+        "   \n",
+        "garbage",
+        "\x00\xff\x10",
+        f"{socket.gethostname()} notapid",
+        f"{socket.gethostname()} 999999999",
+        f"{socket.gethostname()} 0",
+        f"{socket.gethostname()} 12 extra",
+    ],
+)
 def test_a_lock_without_a_live_owner_is_reclaimed(tmp_path, content):
     rd = RunDir(tmp_path / "run")
     rd.path.mkdir()
@@ -89,6 +107,7 @@ def test_two_runners_racing_for_a_stale_lock_never_both_get_it(tmp_path):
     """The stale-lock reclaim used to read the lock and then unlink whatever was there, which could be the
     lock the other runner had just taken: both got it in 3 of 800 trials (issue 28)."""
     import multiprocessing as mp
+
     trials = 1000
     dirs = [tmp_path / f"run-{i}" for i in range(trials)]
     for d in dirs:
@@ -115,10 +134,13 @@ def _failing_open(code):
     def fake_open(file, mode="r", *a, **k):
         f = real_open(file, mode, *a, **k)
         if "w" in mode and str(file).endswith(".tmp"):
+
             def write(_data):
                 raise OSError(code, os.strerror(code))
+
             f.write = write
         return f
+
     return fake_open
 
 
@@ -145,12 +167,11 @@ def test_other_write_errors_give_the_os_message(tmp_path, monkeypatch):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
-
-
 def _device_copy(tmp_path, name, major, minor):
     """A character device like the system's (``/dev/null``: 1, 3; ``/dev/full``: 1, 7) made in the test's
     folder, so a wrong write replaces this one, never the real node; skipped where mknod is not allowed."""
     import stat
+
     node = tmp_path / name
     try:
         os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(major, minor))
@@ -163,6 +184,7 @@ def test_train_out_to_a_device_writes_to_it_and_leaves_it_a_device(tmp_path, cap
     """``--out /dev/null`` discards: the node stays a character device (atomic_write renamed its temporary
     file over the node before); ``--out /dev/full`` fails with one line and leaves the node too."""
     import stat
+
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
     train = ("train", "--task", "walker", "--body", body, "--scale", "smoke", "--set", "num_updates=1", "--out")
@@ -178,6 +200,7 @@ def test_train_out_to_a_device_writes_to_it_and_leaves_it_a_device(tmp_path, cap
 def test_an_output_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path):
     import stat
     import threading
+
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     got = []
@@ -204,7 +227,9 @@ def test_an_output_socket_is_refused_with_one_line(tmp_path):
     server = socket.socket(socket.AF_UNIX)
     try:
         server.bind(str(sock_path))
-        with pytest.raises(WriteError, match=f"will not write {sock_path}: it is a socket; give the name of a regular file"):
+        with pytest.raises(
+            WriteError, match=f"will not write {sock_path}: it is a socket; give the name of a regular file"
+        ):
             atomic_write_bytes(sock_path, b"x")
     finally:
         server.close()
@@ -212,18 +237,22 @@ def test_an_output_socket_is_refused_with_one_line(tmp_path):
 
 # ---- 2. tracebacks where a line is due
 
+
 def test_a_body_path_that_is_a_directory(tmp_path, capsys):
     from cuco_bench.bodies import load_body
+
     with pytest.raises(ValueError, match="is a directory"):
         load_body(tmp_path)
     rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", tmp_path, "--actions", "x.npy")
     assert rc == 2 and str(tmp_path) in one_error_line(err)
 
 
-@pytest.mark.parametrize("content, why", [(b"\xff\xfe\x00", "not valid JSON"), (b"[[1, 9]]", "valid body"),
-                                          (b'"text"', "valid body")])
+@pytest.mark.parametrize(
+    "content, why", [(b"\xff\xfe\x00", "not valid JSON"), (b"[[1, 9]]", "valid body"), (b'"text"', "valid body")]
+)
 def test_a_damaged_body_file_names_itself(tmp_path, content, why):
     from cuco_bench.bodies import load_body
+
     path = tmp_path / "b.json"
     path.write_bytes(content)
     with pytest.raises(ValueError, match=why) as info:
@@ -240,30 +269,60 @@ def test_a_body_of_json_booleans_is_refused_with_where(tmp_path, capsys):
     path = tmp_path / "b.json"
     path.write_text("[[3, 3, 3], [1, true, 1]]")
     rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", path, "--scale", "smoke")
-    assert rc == 2 and one_error_line(err).endswith(f"body file {str(path)!r} does not hold a valid body: body has "
-                                                   "true at row 1, column 1, not a voxel type; valid types are 0..4 "
-                                                   "(integers)")
+    assert rc == 2 and one_error_line(err).endswith(
+        f"body file {str(path)!r} does not hold a valid body: body has "
+        "true at row 1, column 1, not a voxel type; valid types are 0..4 "
+        "(integers)"
+    )
 
 
 def test_a_seed_list_above_the_limit_is_refused_before_planning(tmp_path, capsys):
     from cuco_bench.runner import MAX_SEEDS, parse_seeds
+
     assert parse_seeds(f"0-{MAX_SEEDS - 1}") == list(range(MAX_SEEDS)) == parse_seeds(f"5,0-{MAX_SEEDS - 1},3-9")
-    rc, _, err = in_process(capsys, "run", "--algo", "ga", "--task", "walker", "--seeds", "0-100000,7",
-                            "--scale", "smoke", "--results", tmp_path)
-    assert rc == 2 and one_error_line(err) == ("cuco-bench: error: --seeds '0-100000,7' asks for 100,001 seeds; one "
-                                               "command runs at most 1,000 (e.g. --seeds 0-999, then --seeds 1000-1999)")
+    rc, _, err = in_process(
+        capsys,
+        "run",
+        "--algo",
+        "ga",
+        "--task",
+        "walker",
+        "--seeds",
+        "0-100000,7",
+        "--scale",
+        "smoke",
+        "--results",
+        tmp_path,
+    )
+    assert rc == 2 and one_error_line(err) == (
+        "cuco-bench: error: --seeds '0-100000,7' asks for 100,001 seeds; one "
+        "command runs at most 1,000 (e.g. --seeds 0-999, then --seeds 1000-1999)"
+    )
     assert not list(tmp_path.iterdir())
 
 
 def test_a_controller_trained_on_another_task_is_refused(tmp_path, capsys):
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
-    rc, _, _ = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke", "--set",
-                          "num_updates=1", "--out", tmp_path / "c.pt")
+    rc, _, _ = in_process(
+        capsys,
+        "train",
+        "--task",
+        "walker",
+        "--body",
+        body,
+        "--scale",
+        "smoke",
+        "--set",
+        "num_updates=1",
+        "--out",
+        tmp_path / "c.pt",
+    )
     assert rc == 0
     rc, _, err = in_process(capsys, "rollout", "--task", "climber", "--controller", tmp_path / "c.pt")
-    assert rc == 2 and one_error_line(err).endswith("was trained on Walker-v0, not Climber-v0; give --task Walker-v0 "
-                                                   "or a controller trained on Climber-v0")
+    assert rc == 2 and one_error_line(err).endswith(
+        "was trained on Walker-v0, not Climber-v0; give --task Walker-v0 or a controller trained on Climber-v0"
+    )
 
 
 def test_a_damaged_actions_file_names_itself(tmp_path, capsys):
@@ -281,13 +340,16 @@ def test_gif_and_out_naming_a_directory_leave_no_temporary_files(tmp_path, capsy
     np.save(tmp_path / "a.npy", np.zeros((3, 4)))
     d = tmp_path / "x"
     d.mkdir()
-    rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy",
-                            "--gif", d)
+    rc, _, err = in_process(
+        capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy", "--gif", d
+    )
     assert rc == 2 and "--gif" in one_error_line(err) and "is a directory" in err
-    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
-                            "--set", "num_updates=1", "--out", d)
+    rc, _, err = in_process(
+        capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke", "--set", "num_updates=1", "--out", d
+    )
     assert rc == 2 and "--out" in one_error_line(err) and "is a directory" in err
     from cuco_bench.sim.render import body_image, save_gif, save_png
+
     with pytest.raises(ValueError, match="is a directory"):
         save_png(body_image(W3), d)
     with pytest.raises(ValueError, match="is a directory"):
@@ -299,13 +361,27 @@ def test_a_controller_with_the_right_tag_and_a_bad_spec(tmp_path, capsys):
     import torch
 
     from cuco_bench.rl.controller import CONTROLLER_FORMAT
+
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
-    for i, data in enumerate([{"format": CONTROLLER_FORMAT},
-                              {"format": CONTROLLER_FORMAT, "task": "walker", "body": W3, "fitness": 0.0,
-                               "policy_spec": {"obs_dim": 3, "act_dim": 2}, "state_dict": {"x": torch.zeros(2)},
-                               "obs_norm": None, "config": {}, "best_update": 0, "env_steps": 0,
-                               "wall_time": 0.0}]):
+    for i, data in enumerate(
+        [
+            {"format": CONTROLLER_FORMAT},
+            {
+                "format": CONTROLLER_FORMAT,
+                "task": "walker",
+                "body": W3,
+                "fitness": 0.0,
+                "policy_spec": {"obs_dim": 3, "act_dim": 2},
+                "state_dict": {"x": torch.zeros(2)},
+                "obs_norm": None,
+                "config": {},
+                "best_update": 0,
+                "env_steps": 0,
+                "wall_time": 0.0,
+            },
+        ]
+    ):
         path = tmp_path / f"c{i}.pt"
         torch.save(data, path)
         rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--controller", path)
@@ -319,17 +395,25 @@ def test_a_controller_with_the_right_tag_and_a_bad_spec(tmp_path, capsys):
 def _fake_run(tmp_path):
     d = tmp_path / "smoke" / "walker" / "ga" / "seed-0"
     d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke",
-                                               "budget": 100}))
+    (d / "config.json").write_text(
+        json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke", "budget": 100})
+    )
     return d
 
 
-@pytest.mark.parametrize("name, content", [("config.json", "{not json"), ("config.json", '{"task": "walker"}'),
-                                           ("config.json", "[1, 2]"), ("summary.json", "{bad"),
-                                           ("summary.json", '{"final_score": 1}'),
-                                           ("progress.csv", "step,env_steps\n1,abc\n"),
-                                           ("progress.csv", "step,env_steps\n1,2,3,4\n"),
-                                           ("progress.csv", "step,env_steps\n1,\x00\x00\n")])
+@pytest.mark.parametrize(
+    "name, content",
+    [
+        ("config.json", "{not json"),
+        ("config.json", '{"task": "walker"}'),
+        ("config.json", "[1, 2]"),
+        ("summary.json", "{bad"),
+        ("summary.json", '{"final_score": 1}'),
+        ("progress.csv", "step,env_steps\n1,abc\n"),
+        ("progress.csv", "step,env_steps\n1,2,3,4\n"),
+        ("progress.csv", "step,env_steps\n1,\x00\x00\n"),
+    ],
+)
 def test_show_on_a_damaged_run_names_the_file(tmp_path, capsys, name, content):
     d = _fake_run(tmp_path)
     (d / name).write_text(content)
@@ -347,6 +431,7 @@ def test_show_out_naming_a_file(tmp_path, capsys):
 
 def test_load_runs_names_a_damaged_config(tmp_path):
     from cuco_bench.store import load_runs
+
     d = _fake_run(tmp_path)
     (d / "config.json").write_text("{")
     with pytest.raises(ValueError, match="config.json"):
@@ -354,21 +439,41 @@ def test_load_runs_names_a_damaged_config(tmp_path):
 
 
 def test_a_report_at_an_unknown_scale_is_one_line(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "cuco_bench.reports.table1", "--scale", "huge", "--results", tmp_path,
-                        "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench.reports.table1",
+            "--scale",
+            "huge",
+            "--results",
+            tmp_path,
+            "--out",
+            tmp_path / "o",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert p.stderr.strip() == "cuco_bench.reports.table1: error: unknown scale 'huge'; valid scales: smoke, small, medium, paper"
+    assert (
+        p.stderr.strip()
+        == "cuco_bench.reports.table1: error: unknown scale 'huge'; valid scales: smoke, small, medium, paper"
+    )
 
 
 # ---- 3. where things went
+
 
 def test_rollout_says_where_the_gif_went(tmp_path, capsys):
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
     np.save(tmp_path / "a.npy", np.zeros((3, 4)))
     gif = tmp_path / "out" / "r.gif"
-    rc, out, _ = in_process(capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy",
-                            "--gif", gif)
+    rc, out, _ = in_process(
+        capsys, "rollout", "--task", "walker", "--body", body, "--actions", tmp_path / "a.npy", "--gif", gif
+    )
     assert rc == 0 and gif.exists() and f"wrote {gif}" in out
 
 
@@ -383,10 +488,12 @@ def test_each_algorithm_has_its_own_line(capsys):
 
 # ---- 4. reports do not overwrite committed results by accident
 
+
 @pytest.mark.parametrize("module", ["table1", "curves", "ablations", "aggregate", "gallery", "stage_times", "export"])
 @pytest.mark.parametrize("empty", [True, False])
 def test_a_report_without_runs_writes_nothing(tmp_path, module, empty):
     import importlib
+
     results = tmp_path / "results"
     if empty:
         (results / "smoke").mkdir(parents=True)
@@ -396,23 +503,28 @@ def test_a_report_without_runs_writes_nothing(tmp_path, module, empty):
     main = importlib.import_module(f"cuco_bench.reports.{module}").main
     with pytest.raises(ValueError) as info:
         main(["--scale", "smoke", "--results", str(results), "--out", str(out)])
-    assert str(info.value) == f"no runs under {results / 'smoke'}: run `make " \
-                              f"{'ablations' if module == 'ablations' else 'table1'}` first"
+    assert (
+        str(info.value) == f"no runs under {results / 'smoke'}: run `make "
+        f"{'ablations' if module == 'ablations' else 'table1'}` first"
+    )
     assert [p.name for p in out.iterdir()] == ["table1.md"] and (out / "table1.md").read_text() == "committed"
     from cuco_bench.reports.figures import run_main
+
     assert run_main(main, ["--scale", "smoke", "--results", str(results), "--out", str(out)]) == 2
 
 
 # ---- 5. show's body picture
+
 
 def test_the_body_picture_has_a_legend_and_the_box_its_own_colour():
     from cuco_bench.envs import TaskBatch
     from cuco_bench.registry import resolve_task
     from cuco_bench.sim.body import RIGID
     from cuco_bench.sim.render import BOX, COLORS, body_image, render_frame
+
     plain = body_image(W3)
     with_key = body_image(W3, legend=True, box=True)
-    assert with_key.shape[0] > plain.shape[0] + 5 * 12          # five legend rows under the body
+    assert with_key.shape[0] > plain.shape[0] + 5 * 12  # five legend rows under the body
     colours = {tuple(c) for c in with_key.reshape(-1, 3)}
     assert BOX in colours and BOX != COLORS[RIGID]
     batch = TaskBatch(resolve_task("lifter"), [W3])
@@ -423,8 +535,10 @@ def test_the_body_picture_has_a_legend_and_the_box_its_own_colour():
 def test_an_unknown_benchmark_case_is_one_line():
     import subprocess
     import sys
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--case", "nosuch"],
-                       capture_output=True, text=True)
+
+    r = subprocess.run(
+        [sys.executable, "-m", "cuco_bench", "bench", "sim", "--case", "nosuch"], capture_output=True, text=True
+    )
     assert r.returncode == 2 and "unknown benchmark case 'nosuch'; valid cases: walker_W3" in r.stderr, r.stderr
 
 
@@ -436,35 +550,53 @@ def test_ga_bo_and_random_search_draw_their_own_first_bodies():
 
     from cuco_bench.algorithm import Context
     from cuco_bench.bodies import sample_body
+
     firsts = set()
     for cls in (GA, BO, RandomSearch):
-        algo = cls("walker", cls.Config.preset("smoke"), 0, Context("walker", 10 ** 6, "smoke"))
+        algo = cls("walker", cls.Config.preset("smoke"), 0, Context("walker", 10**6, "smoke"))
         firsts.add(sample_body((5, 5), algo.rng).tobytes())
     assert len(firsts) == 3
 
 
 # ---- 6. a run directory's damaged files (issue 28)
 
-@pytest.mark.parametrize("name, content", [("config.json", "[]"), ("summary.json", "[1, 2]"),
-                                           ("config.json", '"text"'), ("summary.json", "{bad")])
+
+@pytest.mark.parametrize(
+    "name, content",
+    [("config.json", "[]"), ("summary.json", "[1, 2]"), ("config.json", '"text"'), ("summary.json", "{bad")],
+)
 def test_run_on_a_run_directory_with_a_damaged_json_file_names_it(tmp_path, name, content):
     d = tmp_path / "smoke" / "walker" / "random-search" / "seed-0"
     d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"task": "walker", "algo": "random-search", "seed": 0,
-                                               "scale": "smoke", "budget": 100}))
+    (d / "config.json").write_text(
+        json.dumps({"task": "walker", "algo": "random-search", "seed": 0, "scale": "smoke", "budget": 100})
+    )
     (d / name).write_text(content)
-    rc, out, err = cli("run", "--algo", "random-search", "--task", "walker", "--scale", "smoke", "--results", tmp_path,
-                       "--no-progress", "--resume")
+    rc, out, err = cli(
+        "run",
+        "--algo",
+        "random-search",
+        "--task",
+        "walker",
+        "--scale",
+        "smoke",
+        "--results",
+        tmp_path,
+        "--no-progress",
+        "--resume",
+    )
     assert rc == 2 and str(d / name) in one_error_line(err) and "damaged" in err, (out, err)
 
 
 # ---- 7. names and values that did the wrong thing silently (issue 28)
+
 
 def test_task_names_are_case_insensitive_and_another_version_is_refused():
     from cuco_bench.tasks.platform_jumper import PlatformJumper
     from cuco_bench.tasks.walker import Walker
 
     from cuco_bench.registry import resolve_task
+
     for name in ("walker", "WALKER", "Walker", "walker-v0", "Walker-v0", "WALKER-V0", "cuco_bench/Walker-v0"):
         assert resolve_task(name) is Walker, name
     for name in ("platform_jumper", "PlatformJumper", "PLATFORM_JUMPER", "platform-jumper", "PlatformJumper-v0"):
@@ -477,9 +609,26 @@ def test_task_names_are_case_insensitive_and_another_version_is_refused():
 
 
 def test_run_refuses_another_version_of_a_task(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker-v9",
-                        "--scale", "smoke", "--results", str(tmp_path), "--no-progress"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "run",
+            "--algo",
+            "random-search",
+            "--task",
+            "walker-v9",
+            "--scale",
+            "smoke",
+            "--results",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "walker-v9" in one_error_line(r.stderr) and not (tmp_path / "smoke").exists()
 
 
@@ -501,6 +650,7 @@ def test_complex_valued_actions_are_refused(tmp_path, capsys):
     import warnings
 
     import gymnasium
+
     env = gymnasium.make("cuco_bench/Walker-v0", body=np.array(W3))
     env.reset(seed=0)
     with warnings.catch_warnings():
@@ -512,11 +662,20 @@ def test_complex_valued_actions_are_refused(tmp_path, capsys):
 def test_a_controller_for_another_body_says_so(tmp_path, capsys):
     from cuco_bench.rl.controller import ControllerResult, save_controller
     from cuco_bench.rl.policy import MLPActorCritic
+
     W5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
     p = MLPActorCritic(74, 16)
-    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.0, best_update=1, policy_spec=p.spec(),
-                           state_dict=p.state_dict(), obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
-                           env_steps=1, eval_steps=1)
+    res = ControllerResult(
+        task="Walker-v0",
+        body=W5,
+        fitness=1.0,
+        best_update=1,
+        policy_spec=p.spec(),
+        state_dict=p.state_dict(),
+        obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
+        env_steps=1,
+        eval_steps=1,
+    )
     path = save_controller(res, tmp_path / "c.pt")
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
@@ -530,8 +689,9 @@ def test_train_out_in_a_folder_that_does_not_exist_is_refused(tmp_path, capsys):
     body = tmp_path / "b.json"
     body.write_text(json.dumps(W3))
     out = tmp_path / "no" / "such" / "c.pt"
-    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
-                            "--set", "num_updates=1", "--out", out)
+    rc, _, err = in_process(
+        capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke", "--set", "num_updates=1", "--out", out
+    )
     assert rc == 2 and "--out" in one_error_line(err) and "does not exist" in err
     assert not (tmp_path / "no").exists()
 
@@ -539,30 +699,82 @@ def test_train_out_in_a_folder_that_does_not_exist_is_refused(tmp_path, capsys):
 def test_run_log_naming_a_directory_is_refused_before_any_job_starts(tmp_path):
     logdir = tmp_path / "logs"
     logdir.mkdir()
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker",
-                        "--scale", "smoke", "--results", str(tmp_path / "r"), "--no-progress", "--log", str(logdir)],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "run",
+            "--algo",
+            "random-search",
+            "--task",
+            "walker",
+            "--scale",
+            "smoke",
+            "--results",
+            str(tmp_path / "r"),
+            "--no-progress",
+            "--log",
+            str(logdir),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--log" in one_error_line(r.stderr) and "is a directory" in r.stderr
     assert not (tmp_path / "r").exists()
 
 
 def test_run_results_with_a_too_long_name_is_one_line(tmp_path):
     results = tmp_path / ("x" * 300)
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", "random-search", "--task", "walker",
-                        "--scale", "smoke", "--results", str(results), "--no-progress"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "run",
+            "--algo",
+            "random-search",
+            "--task",
+            "walker",
+            "--scale",
+            "smoke",
+            "--results",
+            str(results),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--results" in one_error_line(r.stderr) and "too long" in r.stderr, r.stderr
 
 
 def test_a_summary_with_a_score_that_is_not_a_number_names_its_file(tmp_path):
     from cuco_bench.store import load_runs
+
     d = _fake_run(tmp_path)
     (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": "abc", "env_steps": 100}))
     with pytest.raises(ValueError, match="final_score") as info:
         load_runs(tmp_path)
     assert str(d / "summary.json") in str(info.value)
-    p = subprocess.run([sys.executable, "-m", "cuco_bench.reports.table1", "--scale", "smoke", "--results", tmp_path,
-                        "--out", tmp_path / "o"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench.reports.table1",
+            "--scale",
+            "smoke",
+            "--results",
+            tmp_path,
+            "--out",
+            tmp_path / "o",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 2 and "Traceback" not in p.stderr and str(d / "summary.json") in p.stderr, p.stderr
 
 
@@ -572,6 +784,7 @@ def test_a_torch_save_that_fails_for_a_full_disk_is_one_line(tmp_path):
     import torch
 
     from cuco_bench.store import atomic_write
+
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
     target = tmp_path / "c.pt"
@@ -585,6 +798,7 @@ def test_a_torch_save_that_fails_for_a_full_disk_is_one_line(tmp_path):
 def test_train_out_on_a_full_disk_is_refused_before_the_training(tmp_path, capsys, monkeypatch):
     """The probe writes where the controller's temporary file will be: /dev/full stands for a full disk."""
     import cuco_bench.rl.controller as controller
+
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
     body = tmp_path / "b.json"
@@ -593,18 +807,22 @@ def test_train_out_on_a_full_disk_is_refused_before_the_training(tmp_path, capsy
     (tmp_path / f".c.pt.{os.getpid()}.tmp").symlink_to("/dev/full")
     trained = []
     monkeypatch.setattr(controller, "train_controller", lambda *a, **k: trained.append(1))
-    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
-                            "--set", "num_updates=1", "--out", out)
+    rc, _, err = in_process(
+        capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke", "--set", "num_updates=1", "--out", out
+    )
     line = one_error_line(err)
     assert rc == 2 and "no space left" in line and str(out) in line, err
     assert not trained and not out.exists() and not list(tmp_path.glob(".*.tmp"))
     assert os.path.exists("/dev/full")  # the probe removed its own file, not what it pointed at
 
 
-@pytest.mark.parametrize("args, seeds", [([], "0-2"), (["SEEDS=3"], "0-2"), (["NSEEDS=5"], "0-4"),
-                                          (["SEED_LIST=3"], "3"), (["SEED_LIST=0,2,5"], "0,2,5")])
+@pytest.mark.parametrize(
+    "args, seeds",
+    [([], "0-2"), (["SEEDS=3"], "0-2"), (["NSEEDS=5"], "0-4"), (["SEED_LIST=3"], "3"), (["SEED_LIST=0,2,5"], "0,2,5")],
+)
 def test_make_seeds_is_a_number_of_seeds_and_seed_list_the_seeds(args, seeds):
     import shutil
+
     if shutil.which("make") is None:
         pytest.skip("no make")
     r = subprocess.run(["make", "-n", "table1", *args], capture_output=True, text=True, cwd=ROOT, timeout=60)
@@ -613,13 +831,17 @@ def test_make_seeds_is_a_number_of_seeds_and_seed_list_the_seeds(args, seeds):
 
 def test_make_seeds_that_is_not_a_number_of_seeds_is_one_line():
     import shutil
+
     if shutil.which("make") is None:
         pytest.skip("no make")
     r = subprocess.run(["make", "-n", "table1", "SEEDS=0-2"], capture_output=True, text=True, cwd=ROOT, timeout=60)
-    assert r.returncode == 2 and "number of seeds" in r.stderr and "SEED_LIST" in r.stderr and "cuco-bench" not in r.stdout
+    assert (
+        r.returncode == 2 and "number of seeds" in r.stderr and "SEED_LIST" in r.stderr and "cuco-bench" not in r.stdout
+    )
 
 
 # ---- 7. for every command: a user's mistake is one line (exit 2), a bug keeps its traceback
+
 
 def _boom(*args, **kwargs):
     raise ValueError("boom")
@@ -641,10 +863,16 @@ BUGS = {
     "tasks": (lambda p: ["tasks"], "cuco_bench.envs", "task_rows"),
     "bench": (lambda p: ["bench", "sim"], "cuco_bench.bench", "run_bench"),
     "export-tb": (lambda p: ["export-tb", p], "cuco_bench.tensorboard", "export"),
-    "rollout": (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p)],
-                "cuco_bench.rollout", "rollout"),
-    "train": (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "smoke", "--out", p / "c.pt"],
-              "cuco_bench.rl.controller", "controller_config"),
+    "rollout": (
+        lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p)],
+        "cuco_bench.rollout",
+        "rollout",
+    ),
+    "train": (
+        lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "smoke", "--out", p / "c.pt"],
+        "cuco_bench.rl.controller",
+        "controller_config",
+    ),
 }
 
 
@@ -665,6 +893,7 @@ def test_a_plain_value_error_inside_any_command_is_a_bug_with_its_traceback(tmp_
     import importlib
 
     from cuco_bench.cli import main
+
     make_args, module, name = BUGS[command]
     args = [str(a) for a in make_args(tmp_path)]
     monkeypatch.setattr(importlib.import_module(module), name, _boom)
@@ -674,13 +903,16 @@ def test_a_plain_value_error_inside_any_command_is_a_bug_with_its_traceback(tmp_
 
 
 def test_a_bug_in_queue_status_prints_its_traceback_and_bad_input_one_line(tmp_path):
-    code = ("import sys, cuco_bench.queue as q\n"
-            "def boom(*a, **k): raise ValueError('boom')\n"
-            "q.status_table = boom\n"
-            "from cuco_bench.cli import main\n"
-            "sys.exit(main(['queue', 'status', sys.argv[1]]))\n")
-    p = subprocess.run([sys.executable, "-c", code, str(_queue(tmp_path))], capture_output=True, text=True,
-                       cwd=ROOT, timeout=120)
+    code = (
+        "import sys, cuco_bench.queue as q\n"
+        "def boom(*a, **k): raise ValueError('boom')\n"
+        "q.status_table = boom\n"
+        "from cuco_bench.cli import main\n"
+        "sys.exit(main(['queue', 'status', sys.argv[1]]))\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(_queue(tmp_path))], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert p.returncode == 1 and "Traceback" in p.stderr and p.stderr.strip().endswith("ValueError: boom"), p.stderr
     assert "cuco-bench: error" not in p.stderr
     rc, out, err = cli("queue", "status", _queue(tmp_path, "walker ga x\n"))  # the same command, a bad line
@@ -692,6 +924,7 @@ def test_a_bug_in_a_report_keeps_its_traceback_and_bad_input_is_one_line(tmp_pat
     from cuco_bench.reports.figures import run_main
 
     from cuco_bench.errors import UserError
+
     argv = ["--scale", "smoke", "--results", str(tmp_path), "--out", str(tmp_path / "o")]
     monkeypatch.setattr(table1, "read_results", _boom)
     with pytest.raises(ValueError, match="^boom$"):
@@ -700,6 +933,7 @@ def test_a_bug_in_a_report_keeps_its_traceback_and_bad_input_is_one_line(tmp_pat
 
     def mistake(*args, **kwargs):
         raise UserError("no runs here")
+
     monkeypatch.setattr(table1, "read_results", mistake)
     assert run_main(table1.main, argv) == 2
     assert capsys.readouterr().err.strip() == "cuco_bench.reports.table1: error: no runs here"
@@ -708,6 +942,7 @@ def test_a_bug_in_a_report_keeps_its_traceback_and_bad_input_is_one_line(tmp_pat
 def _controller_file(tmp_path):
     path = tmp_path / "c.pt"
     import torch
+
     torch.save({"format": "something else"}, path)
     return path
 
@@ -733,30 +968,59 @@ SUMMARY = {"final_score": 0.1, "test_returns": [0.1], "env_steps": 100, "oversho
 
 # bad input to each command other than run (the cases tested elsewhere are not repeated here)
 BAD_INPUT = [
-    (lambda p: ["show", _file(p, "f.json", "{}")], "f.json is a file, not a run directory (a folder holding config.json)"),
-    (lambda p: ["show", _run_with(p, "summary.json", json.dumps({**SUMMARY, "best_train_score": "abc"})), "--no-gif"],
-     "summary.json' is damaged: its best_train_score is 'abc', not a number"),
-    (lambda p: ["export-tb", _run_with(p, "progress.csv", "step,env_steps\n1,abc\n")],
-     "progress.csv' is damaged: row 1 has env_steps 'abc', not a number"),
-    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _file(p, "a.npy", "0 0 0 0\n")],
-     "a.npy' is not a .npy array file (it does not begin as numpy.save writes one); give a .npy of shape"),
-    (lambda p: ["rollout", "--task", "walker", "--body", _file(p, "b.npy", "[[3, 3]]"), "--actions", _acts(p)],
-     "b.npy' is not a .npy array file (it does not begin as numpy.save writes one)"),
+    (
+        lambda p: ["show", _file(p, "f.json", "{}")],
+        "f.json is a file, not a run directory (a folder holding config.json)",
+    ),
+    (
+        lambda p: [
+            "show",
+            _run_with(p, "summary.json", json.dumps({**SUMMARY, "best_train_score": "abc"})),
+            "--no-gif",
+        ],
+        "summary.json' is damaged: its best_train_score is 'abc', not a number",
+    ),
+    (
+        lambda p: ["export-tb", _run_with(p, "progress.csv", "step,env_steps\n1,abc\n")],
+        "progress.csv' is damaged: row 1 has env_steps 'abc', not a number",
+    ),
+    (
+        lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _file(p, "a.npy", "0 0 0 0\n")],
+        "a.npy' is not a .npy array file (it does not begin as numpy.save writes one); give a .npy of shape",
+    ),
+    (
+        lambda p: ["rollout", "--task", "walker", "--body", _file(p, "b.npy", "[[3, 3]]"), "--actions", _acts(p)],
+        "b.npy' is not a .npy array file (it does not begin as numpy.save writes one)",
+    ),
     (lambda p: ["train", "--task", "swimmer", "--body", _w3(p), "--out", p / "c.pt"], "unknown task 'swimmer'"),
-    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "huge", "--out", p / "c.pt"],
-     "unknown scale 'huge'"),
-    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--device", "tpu", "--out", p / "c.pt"],
-     "device 'tpu' is not valid"),
-    (lambda p: ["train", "--task", "walker", "--body", _w3(p), "--set", "num_updates=0", "--out", p / "c.pt"],
-     "setting 'num_updates' must be >= 1"),
-    (lambda p: ["train", "--task", "walker", "--body", _body(p, [[3, 0, 3]]), "--out", p / "c.pt"],
-     "Walker: body is disconnected"),
-    (lambda p: ["rollout", "--task", "walker", "--body", _body(p, [[1, 1, 1]]), "--actions", _acts(p)],
-     "Walker: body has no actuator"),
-    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p, np.nan)],
-     "Walker: actions must be finite, got nan at step 0"),
-    (lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--controller", _controller_file(p)],
-     "is not a controller file cuco-bench knows"),
+    (
+        lambda p: ["train", "--task", "walker", "--body", _w3(p), "--scale", "huge", "--out", p / "c.pt"],
+        "unknown scale 'huge'",
+    ),
+    (
+        lambda p: ["train", "--task", "walker", "--body", _w3(p), "--device", "tpu", "--out", p / "c.pt"],
+        "device 'tpu' is not valid",
+    ),
+    (
+        lambda p: ["train", "--task", "walker", "--body", _w3(p), "--set", "num_updates=0", "--out", p / "c.pt"],
+        "setting 'num_updates' must be >= 1",
+    ),
+    (
+        lambda p: ["train", "--task", "walker", "--body", _body(p, [[3, 0, 3]]), "--out", p / "c.pt"],
+        "Walker: body is disconnected",
+    ),
+    (
+        lambda p: ["rollout", "--task", "walker", "--body", _body(p, [[1, 1, 1]]), "--actions", _acts(p)],
+        "Walker: body has no actuator",
+    ),
+    (
+        lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--actions", _acts(p, np.nan)],
+        "Walker: actions must be finite, got nan at step 0",
+    ),
+    (
+        lambda p: ["rollout", "--task", "walker", "--body", _w3(p), "--controller", _controller_file(p)],
+        "is not a controller file cuco-bench knows",
+    ),
     (lambda p: ["rollout", "--task", "walker", "--body", _w3(p)], "give exactly one of --actions"),
     (lambda p: ["show", p / "nowhere"], "is not a run directory (no such folder)"),
     (lambda p: ["show", p], "is not a run directory (no config.json)"),
@@ -789,17 +1053,21 @@ def test_bad_input_to_any_command_is_one_line_and_exit_2(tmp_path, capsys, make_
     assert rc == 2 and says in one_error_line(err), (args, err)
 
 
-@pytest.mark.parametrize("module, argv, says", [
-    ("normalisation", ["--scale", "huge"], "unknown scale 'huge'"),
-    ("normalisation", ["--scale", "smoke", "--record", "--results", "{p}"], "no runs under"),
-    ("campaign", ["--results", "{p}/nowhere", "--out", "{p}/o"], "no results folder"),
-    ("cuco_vs_official", ["--run", "{p}", "--out", "{p}/o"], "has no progress rows"),
-    ("curves", ["--scale", "huge", "--results", "{p}"], "unknown scale 'huge'"),
-])
+@pytest.mark.parametrize(
+    "module, argv, says",
+    [
+        ("normalisation", ["--scale", "huge"], "unknown scale 'huge'"),
+        ("normalisation", ["--scale", "smoke", "--record", "--results", "{p}"], "no runs under"),
+        ("campaign", ["--results", "{p}/nowhere", "--out", "{p}/o"], "no results folder"),
+        ("cuco_vs_official", ["--run", "{p}", "--out", "{p}/o"], "has no progress rows"),
+        ("curves", ["--scale", "huge", "--results", "{p}"], "unknown scale 'huge'"),
+    ],
+)
 def test_bad_input_to_a_report_is_one_line_and_exit_2(tmp_path, capsys, module, argv, says):
     import importlib
 
     from cuco_bench.reports.figures import run_main
+
     main = importlib.import_module(f"cuco_bench.reports.{module}").main
     assert run_main(main, [a.format(p=tmp_path) for a in argv]) == 2
     err = capsys.readouterr().err
@@ -819,6 +1087,7 @@ def test_a_checkpoint_of_a_newer_format_says_so(tmp_path):
     import torch
 
     from cuco_bench.store import RunDir
+
     rd = RunDir(tmp_path / "run")
     rd.ckpt_dir.mkdir(parents=True)
     path = rd.ckpt_dir / "ckpt-3.pt"
@@ -833,13 +1102,17 @@ def test_a_checkpoint_of_a_newer_format_says_so(tmp_path):
 @pytest.mark.parametrize("fmt", ["cuco-bench-controller/2", "cuco-bench-cuco/3"])
 def test_a_controller_of_a_newer_format_says_so(tmp_path, capsys, fmt):
     import torch
+
     path = tmp_path / "c.pt"
     torch.save({"format": fmt}, path)
     rc, _, err = in_process(capsys, "rollout", "--task", "walker", "--controller", path)
     old = "2" if fmt.endswith("3") else "1"
     new = fmt.rsplit("/", 1)[1]
-    assert rc == 2 and f"{str(path)!r}" in err and \
-        f"was written by a newer cuco-bench (format {new}); this one reads format {old}" in one_error_line(err)
+    assert (
+        rc == 2
+        and f"{str(path)!r}" in err
+        and f"was written by a newer cuco-bench (format {new}); this one reads format {old}" in one_error_line(err)
+    )
 
 
 @pytest.mark.parametrize("name", ["config.json", "summary.json"])
@@ -850,8 +1123,9 @@ def test_a_run_file_of_a_newer_format_says_so(tmp_path, capsys, name):
     (d / name).write_text(json.dumps({**data, "format": f"cuco-bench-{kind}/2"}))
     rc, _, err = in_process(capsys, "show", d, "--no-gif")
     assert rc == 2 and one_error_line(err).endswith(f"run {kind} {str(d / name)!r} {NEWER}")
-    rc, _, err = in_process(capsys, "run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results",
-                            tmp_path, "--resume")
+    rc, _, err = in_process(
+        capsys, "run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", tmp_path, "--resume"
+    )
     assert rc == 2 and NEWER in one_error_line(err)
 
 
@@ -867,4 +1141,7 @@ def test_a_queue_of_a_newer_format_says_so_and_format_1_reads(tmp_path, capsys):
 def test_the_files_a_run_writes_state_their_format(tmp_path):
     from cuco_bench.runner import Job, job_config
     from cuco_bench.store import CONFIG_FORMAT
-    assert job_config(Job("walker", "ga", 0, "smoke", str(tmp_path)))["format"] == CONFIG_FORMAT == "cuco-bench-config/1"
+
+    assert (
+        job_config(Job("walker", "ga", 0, "smoke", str(tmp_path)))["format"] == CONFIG_FORMAT == "cuco-bench-config/1"
+    )

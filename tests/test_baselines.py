@@ -29,6 +29,7 @@ class SurrogateContext:
 
     def __init__(self, task, budget, f=match):
         from cuco_bench.registry import resolve_task
+
         self.task, self.budget, self.f, self.spent, self.bodies = resolve_task(task), budget, f, 0, []
 
     @property
@@ -47,9 +48,19 @@ class SurrogateContext:
                 continue
             self.spent += 1
             self.bodies.append(np.asarray(b))
-            out.append(ControllerResult(task=self.task.world, body=np.asarray(b).tolist(), fitness=self.f(b),
-                                        best_update=1, policy_spec={}, state_dict={"w": torch.zeros(2)},
-                                        obs_norm=None, env_steps=1, eval_steps=0))
+            out.append(
+                ControllerResult(
+                    task=self.task.world,
+                    body=np.asarray(b).tolist(),
+                    fitness=self.f(b),
+                    best_update=1,
+                    policy_spec={},
+                    state_dict={"w": torch.zeros(2)},
+                    obs_norm=None,
+                    env_steps=1,
+                    eval_steps=0,
+                )
+            )
         return out
 
 
@@ -99,11 +110,11 @@ def test_ga_survivor_schedule():
 @pytest.mark.learning
 def test_ga_keeps_survivors_and_mutates_at_its_rate():
     algo, ctx, recs = run(GA, 0, 120)
-    assert recs[-1]["best_score"] > recs[0]["best_score"]       # evolution improves the surrogate
+    assert recs[-1]["best_score"] > recs[0]["best_score"]  # evolution improves the surrogate
     assert len({body_hash(b) for b in ctx.bodies}) == len(ctx.bodies)  # never the same body twice
     # every child after the first generation differs from some survivor in about 10 % of its cells
     first = ctx.bodies[:12]
-    diffs = [min((c != p).mean() for p in first) for c in ctx.bodies[12:12 + (12 - recs[0]["survivors"])]]
+    diffs = [min((c != p).mean() for p in first) for c in ctx.bodies[12 : 12 + (12 - recs[0]["survivors"])]]
     assert 0.0 < np.mean(diffs) < 0.2
     # survivors are not trained again: the second generation trained only the children
     assert len(recs[1]["scores"]) == 12 - recs[0]["survivors"]
@@ -124,7 +135,10 @@ def test_mutation_attempts_accumulate_as_evogyms():
     parent = np.array([[0, 0, 0, 0, 0], [0, 0, 3, 0, 0], [0, 0, 1, 0, 0], [0, 0, 4, 0, 0], [0, 0, 0, 0, 0]])
     retried = 0
     for seed in range(40):
-        ours, ref = try_mutate(parent, np.random.default_rng(seed), rate=0.3), evogym_mutate(parent, np.random.default_rng(seed), 0.3)
+        ours, ref = (
+            try_mutate(parent, np.random.default_rng(seed), rate=0.3),
+            evogym_mutate(parent, np.random.default_rng(seed), 0.3),
+        )
         assert (ours is None and ref is None) or np.array_equal(ours, ref)
         r = np.random.default_rng(seed)
         retried += not is_valid_body(np.where(r.random((5, 5)) < 0.3, r.choice(5, size=(5, 5), p=CELL_PROBS), parent))
@@ -144,8 +158,10 @@ def test_mutation_attempts_accumulate_as_evogyms():
 def test_ga_children_follow_evogyms_loop():
     ctx = SurrogateContext("up_stepper", 1000)
     ga = GA("up_stepper", GA.Config.preset("smoke"), 0, ctx)
-    parents = [np.array([[0, 0, 0, 0, 0], [0, 0, 3, 0, 0], [0, 0, 1, 0, 0], [0, 0, 4, 0, 0], [0, 0, 0, 0, 0]]),
-               np.array([[0, 0, 0, 0, 0], [0, 3, 3, 3, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]])]
+    parents = [
+        np.array([[0, 0, 0, 0, 0], [0, 0, 3, 0, 0], [0, 0, 1, 0, 0], [0, 0, 4, 0, 0], [0, 0, 0, 0, 0]]),
+        np.array([[0, 0, 0, 0, 0], [0, 3, 3, 3, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]),
+    ]
     ga.seen = {body_hash(p) for p in parents}
     rng = np.random.default_rng(np.random.SeedSequence(5))
     ga.rng = np.random.default_rng(np.random.SeedSequence(5))
@@ -168,23 +184,55 @@ def test_ga_and_bo_and_random_search_resume_exactly_from_a_safe_checkpoint():
 
 def test_cppn_neat_config_is_evogyms():
     official = {  # EvoGym's examples/cppn_neat/neat.cfg
-        "NEAT": {"fitness_criterion": "max", "fitness_threshold": "0", "no_fitness_termination": "True",
-                 "pop_size": "50", "reset_on_extinction": "True"},
+        "NEAT": {
+            "fitness_criterion": "max",
+            "fitness_threshold": "0",
+            "no_fitness_termination": "True",
+            "pop_size": "50",
+            "reset_on_extinction": "True",
+        },
         "DefaultGenome": {
-            "num_inputs": "3", "num_hidden": "1", "num_outputs": "5", "initial_connection": "partial_direct 0.5",
-            "feed_forward": "True", "compatibility_disjoint_coefficient": "1.0",
-            "compatibility_weight_coefficient": "0.6", "conn_add_prob": "0.2", "conn_delete_prob": "0.2",
-            "node_add_prob": "0.2", "node_delete_prob": "0.2", "activation_default": "sigmoid",
-            "activation_options": "sigmoid", "activation_mutate_rate": "0.0", "aggregation_default": "sum",
-            "aggregation_options": "sum", "aggregation_mutate_rate": "0.0", "bias_init_mean": "0.0",
-            "bias_init_stdev": "1.0", "bias_replace_rate": "0.1", "bias_mutate_rate": "0.7",
-            "bias_mutate_power": "0.5", "bias_max_value": "30.0", "bias_min_value": "-30.0",
-            "response_init_mean": "1.0", "response_init_stdev": "0.0", "response_replace_rate": "0.0",
-            "response_mutate_rate": "0.0", "response_mutate_power": "0.0", "response_max_value": "30.0",
-            "response_min_value": "-30.0", "weight_max_value": "30", "weight_min_value": "-30",
-            "weight_init_mean": "0.0", "weight_init_stdev": "1.0", "weight_mutate_rate": "0.8",
-            "weight_replace_rate": "0.1", "weight_mutate_power": "0.5", "enabled_default": "True",
-            "enabled_mutate_rate": "0.01"},
+            "num_inputs": "3",
+            "num_hidden": "1",
+            "num_outputs": "5",
+            "initial_connection": "partial_direct 0.5",
+            "feed_forward": "True",
+            "compatibility_disjoint_coefficient": "1.0",
+            "compatibility_weight_coefficient": "0.6",
+            "conn_add_prob": "0.2",
+            "conn_delete_prob": "0.2",
+            "node_add_prob": "0.2",
+            "node_delete_prob": "0.2",
+            "activation_default": "sigmoid",
+            "activation_options": "sigmoid",
+            "activation_mutate_rate": "0.0",
+            "aggregation_default": "sum",
+            "aggregation_options": "sum",
+            "aggregation_mutate_rate": "0.0",
+            "bias_init_mean": "0.0",
+            "bias_init_stdev": "1.0",
+            "bias_replace_rate": "0.1",
+            "bias_mutate_rate": "0.7",
+            "bias_mutate_power": "0.5",
+            "bias_max_value": "30.0",
+            "bias_min_value": "-30.0",
+            "response_init_mean": "1.0",
+            "response_init_stdev": "0.0",
+            "response_replace_rate": "0.0",
+            "response_mutate_rate": "0.0",
+            "response_mutate_power": "0.0",
+            "response_max_value": "30.0",
+            "response_min_value": "-30.0",
+            "weight_max_value": "30",
+            "weight_min_value": "-30",
+            "weight_init_mean": "0.0",
+            "weight_init_stdev": "1.0",
+            "weight_mutate_rate": "0.8",
+            "weight_replace_rate": "0.1",
+            "weight_mutate_power": "0.5",
+            "enabled_default": "True",
+            "enabled_mutate_rate": "0.01",
+        },
         "DefaultSpeciesSet": {"compatibility_threshold": "3.0"},
         "DefaultStagnation": {},
         "DefaultReproduction": {},
@@ -194,8 +242,11 @@ def test_cppn_neat_config_is_evogyms():
     assert {s: dict(ours[s]) for s in ours.sections()} == official
     cfg = neat_config(12)  # the library's defaults fill the empty sections; the run's size replaces 50
     assert cfg.pop_size == 12 and cfg.genome_config.compatibility_weight_coefficient == 0.6
-    assert (cfg.stagnation_config.species_fitness_func, cfg.stagnation_config.max_stagnation,
-            cfg.stagnation_config.species_elitism) == ("mean", 15, 0)
+    assert (
+        cfg.stagnation_config.species_fitness_func,
+        cfg.stagnation_config.max_stagnation,
+        cfg.stagnation_config.species_elitism,
+    ) == ("mean", 15, 0)
     assert (cfg.reproduction_config.elitism, cfg.reproduction_config.survival_threshold) == (0, 0.2)
 
 
@@ -233,19 +284,21 @@ def test_cppn_node_without_inputs_gives_its_raw_bias_as_pytorch_neat():
     add_connection(cfg, g, (-1, 4), 4.0)
     net = neat.nn.FeedForwardNetwork.create(g, cfg)
     assert net.activate([3.0, 0.0, 0.0])[3] == pytest.approx(1 / (1 + np.exp(-10.0)))
-    assert (genome_body(g, cfg, (4, 3)) == 3).all()   # raw bias 2.0 beats any sigmoid output (< 1)
+    assert (genome_body(g, cfg, (4, 3)) == 3).all()  # raw bias 2.0 beats any sigmoid output (< 1)
     # a hidden node without inputs feeds its raw bias on: output 1 = sigmoid(5 * (0.5 * 1.2 + 0))
     h = bare_genome(cfg, {3: 0.9})
     hidden = next(k for k in h.nodes if k not in cfg.genome_config.output_keys)
     h.nodes[hidden].bias = 1.2
     add_connection(cfg, h, (hidden, 1), 0.5)
     from cuco_bench.algorithms.cppn_neat import cppn_outputs
+
     assert cppn_outputs(h, cfg, (2, 2))[1] == pytest.approx([1 / (1 + np.exp(-3.0))] * 4, rel=1e-6)
     assert (genome_body(h, cfg, (2, 2)) == 1).all()
 
 
 def test_cppn_neat_replaces_invalid_and_duplicate_genomes_by_fresh_ones():
     import copy
+
     ctx = SurrogateContext("up_stepper", 1000)
     algo = CPPNNEAT("up_stepper", CPPNNEAT.Config.preset("smoke"), 0, ctx)
     pop, cfg = algo.pop, algo.neat_config
@@ -265,6 +318,7 @@ def test_cppn_neat_replaces_invalid_and_duplicate_genomes_by_fresh_ones():
         bodies = ask()
         evaluated.extend(algo.pop.population)
         return bodies
+
     algo.ask = ask_and_note
     algo.step()
     # the first copy is kept; the others are replaced by fresh random genomes (new keys, no parents)
@@ -278,10 +332,11 @@ def test_cppn_neat_improves_the_surrogate_and_resumes_exactly():
     algo, ctx, recs = run(CPPNNEAT, 1, 96)
     assert recs[-1]["best_score"] > recs[0]["eval_score"]
     assert len({body_hash(b) for b in ctx.bodies}) == len(ctx.bodies)
-    assert all(is_valid_body(b) for b in ctx.bodies)   # invalid bodies never simulated
+    assert all(is_valid_body(b) for b in ctx.bodies)  # invalid bodies never simulated
     # resume: the same future from a checkpoint read with weights_only=True
     a1, a2 = resumes_exactly(CPPNNEAT, 2, 120, 3, 3)
     from cuco_bench.algorithms.cppn_neat import population_state
+
     s1, s2 = population_state(a1.pop), population_state(a2.pop)
     assert s1 == s2 and len(s1["species"]) >= 1 and s1["generation"] == 6
 

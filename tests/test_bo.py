@@ -22,7 +22,7 @@ def test_first_batch_is_uniform_over_the_five_materials():
     # until valid, so ~18 % of the cells are empty (EvoGym's GA sampler, 3/7 empty, gives ~33 %)
     bodies = []
     for seed in range(25):
-        algo = BO("walker", BO.Config.preset("smoke"), seed, SurrogateContext("walker", 10 ** 6))
+        algo = BO("walker", BO.Config.preset("smoke"), seed, SurrogateContext("walker", 10**6))
         batch = algo.ask()
         assert len(batch) == 12 and len({body_hash(b) for b in batch}) == 12
         bodies += batch
@@ -43,7 +43,7 @@ def test_valid_mask_is_evogyms_constraint_also_on_gpyopts_zipped_points():
     x = one_hot([body])[0].reshape(3, 5)
     x[0] = [0, 0, 0.5, 0, 0.5]
     assert bo.valid_mask(bo.zip_cells(x.ravel()[None], (1, 3)))[0]
-    x[0] = [0, 0, 0.4, 0, 0.5]   # no cell is exactly 3 or 4 any more
+    x[0] = [0, 0, 0.4, 0, 0.5]  # no cell is exactly 3 or 4 any more
     assert not bo.valid_mask(bo.zip_cells(x.ravel()[None], (1, 3)))[0]
     x[0], x[1] = [0, 0, 0, 1, 0], [0.9, 0, 0, 0, 0]  # (3, 0, 1): two pieces
     assert not bo.valid_mask(bo.zip_cells(x.ravel()[None], (1, 3)))[0]
@@ -106,7 +106,7 @@ def test_anchors_improved_on_ei_and_rounded():
 
 
 def test_a_later_batch_is_thompson_batch_of_unseen_bodies():
-    ctx = SurrogateContext("up_stepper", 10 ** 6)
+    ctx = SurrogateContext("up_stepper", 10**6)
     algo = BO("up_stepper", BO.Config.preset("smoke"), 3, ctx)
     first = algo.step()
     assert first["data"] == 12
@@ -122,7 +122,7 @@ def test_a_later_batch_is_thompson_batch_of_unseen_bodies():
 
 
 def test_an_invalid_rounded_body_is_scored_minus_10_without_a_training(monkeypatch):
-    ctx = SurrogateContext("up_stepper", 10 ** 6)
+    ctx = SurrogateContext("up_stepper", 10**6)
     algo = BO("up_stepper", BO.Config.preset("smoke"), 0, ctx)
     algo.step()
     invalid = np.zeros((5, 5), dtype=np.int64)
@@ -136,7 +136,7 @@ def test_an_invalid_rounded_body_is_scored_minus_10_without_a_training(monkeypat
     n_trained = len(ctx.bodies)
     rec = algo.step()
     trained = [b.tolist() for b in ctx.bodies[n_trained:]]
-    assert trained == [good[0].tolist(), good[1].tolist()]     # ctx.train never saw the invalid body
+    assert trained == [good[0].tolist(), good[1].tolist()]  # ctx.train never saw the invalid body
     assert [b.tolist() for b in algo.bodies[-3:]] == [good[0].tolist(), invalid.tolist(), good[1].tolist()]
     assert algo.scores[-3:] == [match(good[0]), -10.0, match(good[1])]
     assert rec["invalid"] == 1 and rec["data"] == 15 and len(rec["scores"]) == 2

@@ -29,9 +29,26 @@ def test_walker_sine_through_the_rollout_cli(ref, tmp_path):
     actions, b = sine_actions(ref)
     np.save(tmp_path / "a.npy", actions)
     save_body(b["body_matrix"], tmp_path / "w5.json")
-    out = subprocess.run([sys.executable, "-m", "cuco_bench", "rollout", "--task", "walker", "--body",
-                          str(tmp_path / "w5.json"), "--actions", str(tmp_path / "a.npy"), "--json",
-                          "--gif", str(tmp_path / "w.gif")], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "rollout",
+            "--task",
+            "walker",
+            "--body",
+            str(tmp_path / "w5.json"),
+            "--actions",
+            str(tmp_path / "a.npy"),
+            "--json",
+            "--gif",
+            str(tmp_path / "w.gif"),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     res = json.loads(out)
     assert res["total_reward"] == pytest.approx(4.660, rel=0.10)
     assert res["steps"] == 500 and res["truncated"] and not res["terminated"]
@@ -50,8 +67,9 @@ def test_rollout_short_sequence_box_and_errors(tmp_path):
     res = json.loads(r.stdout)
     assert res["steps"] == 7 and len(res["object_com"]) == 7 and not res["truncated"]
     r = run("--task", "pusher", "--body", str(tmp_path / "b.npy"), "--actions", str(tmp_path / "bad.npy"))
-    assert r.returncode == 2 and r.stderr.strip() == ("cuco-bench: error: actions must have shape (steps, 4) for "
-                                                      "this body (4 actuators), got (7, 3)")
+    assert r.returncode == 2 and r.stderr.strip() == (
+        "cuco-bench: error: actions must have shape (steps, 4) for this body (4 actuators), got (7, 3)"
+    )
     r = run("--task", "swimmer", "--body", "x.json", "--actions", "a.npy")
     assert r.returncode == 2 and "unknown task 'swimmer'; valid tasks: walker" in r.stderr
     (tmp_path / "big.json").write_text(json.dumps(np.full((7, 7), 3).tolist()))
@@ -68,7 +86,9 @@ def test_sampler_follows_evogym_s_distribution():
     # cells rarer than 3/7, and leaves the four materials about equally likely
     assert 0.25 < freq[0] < CELL_PROBS[0] and freq[0] == freq.max()
     assert np.ptp(freq[1:]) < 0.03
-    assert sample_body((3, 3), np.random.default_rng(5)).tolist() == sample_body((3, 3), np.random.default_rng(5)).tolist()
+    assert (
+        sample_body((3, 3), np.random.default_rng(5)).tolist() == sample_body((3, 3), np.random.default_rng(5)).tolist()
+    )
 
 
 def test_mutation_rate_and_validity():

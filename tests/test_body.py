@@ -12,21 +12,24 @@ def test_valid_body_round_trips():
     assert is_valid_body(W5)
 
 
-@pytest.mark.parametrize("body, message", [
-    ([1, 2, 3], "2-D"),
-    ([[[3]]], "2-D"),
-    ([[1, 2], [3]], "equal length"),
-    (np.zeros((0, 3)), "empty"),
-    ([[0, 0], [0, 0]], "no voxels"),
-    ([[3, 7]], "voxel type 7"),
-    ([[3, -1]], "voxel type -1"),
-    ([[3, 5]], "voxel type 5"),
-    ([[3.5, 3]], "integer"),
-    ([["a", "b"]], "integer"),
-    ([[3, 0, 3]], "disconnected"),
-    ([[3, 0], [0, 3]], "disconnected"),
-    ([[1, 2], [2, 1]], "no actuator"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ([1, 2, 3], "2-D"),
+        ([[[3]]], "2-D"),
+        ([[1, 2], [3]], "equal length"),
+        (np.zeros((0, 3)), "empty"),
+        ([[0, 0], [0, 0]], "no voxels"),
+        ([[3, 7]], "voxel type 7"),
+        ([[3, -1]], "voxel type -1"),
+        ([[3, 5]], "voxel type 5"),
+        ([[3.5, 3]], "integer"),
+        ([["a", "b"]], "integer"),
+        ([[3, 0, 3]], "disconnected"),
+        ([[3, 0], [0, 3]], "disconnected"),
+        ([[1, 2], [2, 1]], "no actuator"),
+    ],
+)
 def test_invalid_bodies_name_the_problem(body, message):
     with pytest.raises(ValueError, match=message):
         validate_body(body)

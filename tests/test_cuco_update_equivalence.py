@@ -49,10 +49,14 @@ class RefTokenNet(nn.Module):
         nn.init.uniform_(self.embed.weight, -0.1, 0.1)
         if attention:
             self.pos = nn.Parameter(torch.randn(n_cells, d))
-            self.encoder = nn.TransformerEncoderLayer(d, nhead=1, dim_feedforward=ff, dropout=0.0,
-                                                      activation="relu", batch_first=True, norm_first=True)
-        self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU()) \
-            if task_mlp and task_dim else None
+            self.encoder = nn.TransformerEncoderLayer(
+                d, nhead=1, dim_feedforward=ff, dropout=0.0, activation="relu", batch_first=True, norm_first=True
+            )
+        self.task_mlp = (
+            nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU())
+            if task_mlp and task_dim
+            else None
+        )
         hidden_act = nn.Tanh() if out == "tanh" else nn.ReLU()
         self.decoder = nn.Sequential(nn.Linear(d + task_dim + 9, 64), hidden_act, nn.Linear(64, 1))
         nn.init.uniform_(self.decoder[-1].weight, -0.1, 0.1)
@@ -70,15 +74,35 @@ class RefTokenNet(nn.Module):
 
 
 class RefCuCoPolicy(nn.Module):
-    def __init__(self, size, task_dim, attention=True, learn_std=False, task_mlp=False, init_std=0.2,
-                 design_policy="nca", value_head="relu", token_order="grid", action_map="own_cell"):
+    def __init__(
+        self,
+        size,
+        task_dim,
+        attention=True,
+        learn_std=False,
+        task_mlp=False,
+        init_std=0.2,
+        design_policy="nca",
+        value_head="relu",
+        token_order="grid",
+        action_map="own_cell",
+    ):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
         self.token_order, self.action_map = token_order, action_map
-        self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
-                            task_mlp=task_mlp, init_std=init_std, design_policy=design_policy,
-                            value_head=value_head, token_order=token_order, action_map=action_map)
+        self.spec_kw = dict(
+            size=size,
+            task_dim=task_dim,
+            attention=attention,
+            learn_std=learn_std,
+            task_mlp=task_mlp,
+            init_std=init_std,
+            design_policy=design_policy,
+            value_head=value_head,
+            token_order=token_order,
+            action_map=action_map,
+        )
         self.nca = NCA() if design_policy == "nca" else CPPNDesign(size)
         self.actor = RefTokenNet(G, task_dim, attention, task_mlp=task_mlp, out="tanh")
         self.critic = RefTokenNet(G, task_dim, attention, task_mlp=task_mlp, out=value_head)
@@ -212,8 +236,14 @@ def mixed_batch(size=5, task_dim=3, n_design=5, n_control=19, seed=0, token_orde
     task = torch.randn(B, task_dim, generator=g)
     d = phase[:, 0] > 0.5
     tokens[d], task[d], empty[d], act[d] = 0.0, 0.0, True, False
-    obs = {"phase": phase, "design": design, "tokens": tokens, "mask": empty.to(torch.int8),
-           "act_mask": act.to(torch.int8), "task": task}
+    obs = {
+        "phase": phase,
+        "design": design,
+        "tokens": tokens,
+        "mask": empty.to(torch.int8),
+        "act_mask": act.to(torch.int8),
+        "task": task,
+    }
     if token_order != "grid":
         o = order_tokens({k: v.numpy() for k, v in obs.items()}, token_order)
         obs = {k: torch.as_tensor(v) for k, v in o.items()}
@@ -235,8 +265,9 @@ def assert_close(a, b, rtol=2e-5, atol=1e-6, what=""):
 def test_parameters_keep_their_names_and_shapes():
     for kw in CONFIGS.values():
         new, ref = pair(5, 3, **kw)
-        assert [(k, v.shape) for k, v in new.state_dict().items()] == \
-            [(k, v.shape) for k, v in ref.state_dict().items()]
+        assert [(k, v.shape) for k, v in new.state_dict().items()] == [
+            (k, v.shape) for k, v in ref.state_dict().items()
+        ]
         assert [k for k, _ in new.named_parameters()] == [k for k, _ in ref.named_parameters()]
 
 
@@ -256,7 +287,7 @@ def test_evaluate_and_its_gradients_match_the_reference(name):
     for what, a, b in zip(("logp", "entropy", "value"), new_out, out):
         assert_close(a, b, what=f"{name} {what}")
     for k, g in grads[1].items():
-        if g is None:   # e.g. the CPPN's or the NAT's unused parts
+        if g is None:  # e.g. the CPPN's or the NAT's unused parts
             assert grads[0][k] is None or not grads[0][k].any(), k
             continue
         assert grads[0][k] is not None, k
@@ -271,7 +302,7 @@ def test_act_and_value_match_the_reference(name):
         for deterministic in (False, True):
             outs = []
             for p in (new, ref):
-                torch.manual_seed(7)   # the same draws: the NCA's samples, then the control noise
+                torch.manual_seed(7)  # the same draws: the NCA's samples, then the control noise
                 outs.append(p.act(obs, deterministic=deterministic))
             for what, a, b in zip(("action", "logp", "value"), *outs):
                 assert_close(a, b, what=f"{name} act {what}")
@@ -312,18 +343,22 @@ def test_the_official_order_puts_voxels_first_and_maps_outputs_by_index():
     is grid cell k's action): a body whose first cells are empty reads its voxels' tokens at places
     0.., and its actuator at grid cell 4 gets the output of token 4, which is another cell's token;
     with ``action_map="own_cell"`` it gets its own token's output."""
-    mask = torch.tensor([[1, 1, 0, 0, 0, 1, 1, 1, 0]], dtype=torch.int8)   # voxels at cells 2, 3, 4, 8
+    mask = torch.tensor([[1, 1, 0, 0, 0, 1, 1, 1, 0]], dtype=torch.int8)  # voxels at cells 2, 3, 4, 8
     tokens = torch.zeros(1, 9, 9)
-    tokens[0, :, 0] = torch.arange(9, dtype=torch.float32)                  # token = its cell's number
+    tokens[0, :, 0] = torch.arange(9, dtype=torch.float32)  # token = its cell's number
     o = order_tokens({"tokens": tokens.numpy(), "mask": mask.numpy()}, "nonempty_first")
     assert o["cells"].tolist() == [[2, 3, 4, 8, 0, 1, 5, 6, 7]]
     assert o["tokens"][0, :4, 0].tolist() == [2, 3, 4, 8] and o["mask"].tolist() == [[0, 0, 0, 0, 1, 1, 1, 1, 1]]
     for action_map, want in (("grid_index", 4), ("own_cell", 2)):
         torch.manual_seed(0)
         policy = CuCoPolicy(3, 1, token_order="nonempty_first", action_map=action_map)
-        obs = {"phase": torch.zeros(1, 1), "design": torch.zeros(1, 9, 9), "task": torch.zeros(1, 1),
-               "act_mask": torch.tensor([[0, 0, 1, 0, 0, 0, 0, 0, 0]], dtype=torch.int8),   # cell 2 acts
-               **{k: torch.as_tensor(v) for k, v in o.items()}}
+        obs = {
+            "phase": torch.zeros(1, 1),
+            "design": torch.zeros(1, 9, 9),
+            "task": torch.zeros(1, 1),
+            "act_mask": torch.tensor([[0, 0, 1, 0, 0, 0, 0, 0, 0]], dtype=torch.int8),  # cell 2 acts
+            **{k: torch.as_tensor(v) for k, v in o.items()},
+        }
         with torch.no_grad():
             a, _, _ = policy.act(obs, deterministic=True)
             mean = policy.actor(obs["tokens"], obs["task"], obs["mask"].bool())
@@ -337,7 +372,7 @@ def test_a_sample_with_every_cell_masked_behaves_as_before(attention):
     tokens = torch.randn(3, 9, 9)
     task = torch.randn(3, 2)
     mask = torch.zeros(3, 9, dtype=torch.bool)
-    mask[0] = True           # no key at all: nn.MultiheadAttention's queries attend to nothing
+    mask[0] = True  # no key at all: nn.MultiheadAttention's queries attend to nothing
     mask[1, 4:] = True
     for grad in (True, False):
         with torch.set_grad_enabled(grad):
@@ -349,8 +384,7 @@ def test_a_sample_with_every_cell_masked_behaves_as_before(attention):
         assert_close(p.grad, q.grad, what=k)
     # and only some tokens' outputs (the evaluate path), in another order with their cells
     cells = torch.stack([torch.randperm(9) for _ in range(3)])
-    sub = new.actor(tokens.gather(1, cells[..., None].expand(-1, -1, 9)), task, mask.gather(1, cells),
-                    cells, n_out=4)
+    sub = new.actor(tokens.gather(1, cells[..., None].expand(-1, -1, 9)), task, mask.gather(1, cells), cells, n_out=4)
     assert_close(sub, b.detach().gather(1, cells[:, :4]), what="reordered subset")
 
 
@@ -365,9 +399,10 @@ def test_attention_weights_still_work():
 
 def _one_iteration(monkeypatch, policy_cls, task, size, switches):
     monkeypatch.setattr(cuco_algorithm, "CuCoPolicy", policy_cls)
-    cfg = dataclasses.replace(CuCoConfig.preset("smoke"), num_steps=20, stage_sizes=size, epochs=2,
-                              minibatches=2, **switches)
-    algo = CuCo(task, cfg, 0, Context(task, 10 ** 9, "smoke"))
+    cfg = dataclasses.replace(
+        CuCoConfig.preset("smoke"), num_steps=20, stage_sizes=size, epochs=2, minibatches=2, **switches
+    )
+    algo = CuCo(task, cfg, 0, Context(task, 10**9, "smoke"))
     before = {k: v.clone() for k, v in algo.policy.state_dict().items()}
     stats = algo.ppo.iteration()
     return stats, before, {k: v.clone() for k, v in algo.policy.state_dict().items()}
@@ -376,8 +411,15 @@ def _one_iteration(monkeypatch, policy_cls, task, size, switches):
 CORRECTED = {"token_order": "grid", "action_map": "own_cell", "time_limit": "bootstrap"}
 
 
-@pytest.mark.parametrize("task,size,switches", [("walker", "5", {}), ("walker", "5", CORRECTED),
-                                               ("walker", "3", {"attention": False}), ("jumper", "3", CORRECTED)])
+@pytest.mark.parametrize(
+    "task,size,switches",
+    [
+        ("walker", "5", {}),
+        ("walker", "5", CORRECTED),
+        ("walker", "3", {"attention": False}),
+        ("jumper", "3", CORRECTED),
+    ],
+)
 def test_one_fixed_seed_iteration_matches_the_reference(monkeypatch, task, size, switches):
     """One iteration (a rollout of 4 envs x 20 steps, then 2 epochs x 2 minibatches of updates) from
     seed 0 with the policy and with the reference: the same losses and parameters."""
@@ -391,7 +433,7 @@ def test_one_fixed_seed_iteration_matches_the_reference(monkeypatch, task, size,
     for k in ("pg_loss", "v_loss", "entropy", "approx_kl", "clipfrac"):
         assert new_stats[k] == pytest.approx(ref_stats[k], rel=5e-5, abs=1e-8), k
     assert new_params.keys() == ref_params.keys()
-    assert all(torch.equal(before[k], ref_before[k]) for k in before)   # the same start
+    assert all(torch.equal(before[k], ref_before[k]) for k in before)  # the same start
     for k, v in ref_params.items():
         err = (new_params[k] - v).abs().max().item()
         assert err <= 1e-6, f"{k}: {err:.3g}"

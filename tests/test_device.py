@@ -15,8 +15,9 @@ GPU = torch.cuda.is_available()
 
 @pytest.mark.parametrize("name", ["tpu", "cuda:x", "cpu:0", "gpu", ""])
 def test_an_unknown_device_is_one_line_naming_the_valid_ones(capsys, tmp_path, name):
-    rc, _, err = in_process(capsys, "run", "--algo", "ga", "--task", "walker", "--scale", "smoke",
-                            "--results", tmp_path, "--device", name)
+    rc, _, err = in_process(
+        capsys, "run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", tmp_path, "--device", name
+    )
     assert rc == 2
     assert f"device {name!r} is not valid; valid devices: auto, cpu, cuda, cuda:N" in one_error_line(err)
     assert not any(tmp_path.iterdir())  # refused before anything ran
@@ -31,8 +32,20 @@ def test_auto_takes_a_gpu_only_when_there_is_one():
 def test_cuda_without_a_gpu_says_so(capsys, tmp_path):
     body = tmp_path / "body.json"
     body.write_text(str(W3))
-    rc, _, err = in_process(capsys, "train", "--task", "walker", "--body", body, "--scale", "smoke",
-                            "--device", "cuda", "--out", tmp_path / "c.pt")
+    rc, _, err = in_process(
+        capsys,
+        "train",
+        "--task",
+        "walker",
+        "--body",
+        body,
+        "--scale",
+        "smoke",
+        "--device",
+        "cuda",
+        "--out",
+        tmp_path / "c.pt",
+    )
     assert rc == 2
     assert "sees no CUDA GPU on this machine; use --device cpu" in one_error_line(err)
     assert not (tmp_path / "c.pt").exists()
@@ -46,7 +59,7 @@ def _cuco_iteration(device):
     from cuco_bench.algorithm import Context
 
     cfg = dataclasses.replace(CuCoConfig.preset("smoke"), stage_sizes="3")
-    algo = CuCo("walker", cfg, 0, Context("walker", 10 ** 9, "smoke", device=device))
+    algo = CuCo("walker", cfg, 0, Context("walker", 10**9, "smoke", device=device))
     algo.step()
     return algo
 
@@ -67,4 +80,3 @@ def test_cuco_and_the_baselines_learn_on_a_gpu_and_their_files_load_on_the_cpu(t
     save_controller(res, tmp_path / "mlp.pt")
     c = MLPController.load(tmp_path / "mlp.pt")
     assert np.isfinite(c(np.zeros((1, c.policy.obs_dim), np.float32))).all()
-

@@ -13,19 +13,32 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cuco_bench"
 
 # bottom to top; a new module goes into the lowest layer whose modules it may import
 LAYERS = [
-    ["errors", "store", "provenance", "registry", "executors", "rl", "rl.device", "rl.gae", "rl.normalize", "rl.policy", "sim.constants",
-     "sim.body", "sim.observe"],
+    [
+        "errors",
+        "store",
+        "provenance",
+        "registry",
+        "executors",
+        "rl",
+        "rl.device",
+        "rl.gae",
+        "rl.normalize",
+        "rl.policy",
+        "sim.constants",
+        "sim.body",
+        "sim.observe",
+    ],
     ["sim", "sim.kernels", "sim.world", "sim.maps", "sim.batch", "sim.render"],  # the simulator
     ["scales", "bodies"],
     ["settings", "envs"],
     ["rl.ppo"],
     ["rl.controller"],
-    ["algorithm"],                                  # the plugin interface
+    ["algorithm"],  # the plugin interface
     ["population"],
-    ["runner", "tensorboard"],                      # the runner and its TensorBoard reporter
-    ["queue"],                                      # the campaign's run queue (runs cuco-bench run)
-    ["rollout", "bench", "testing"],                # replays, benchmarks, the plugins' conformance kit
-    ["cli", "__main__", ""],                        # the command line ("": the package itself)
+    ["runner", "tensorboard"],  # the runner and its TensorBoard reporter
+    ["queue"],  # the campaign's run queue (runs cuco-bench run)
+    ["rollout", "bench", "testing"],  # replays, benchmarks, the plugins' conformance kit
+    ["cli", "__main__", ""],  # the command line ("": the package itself)
 ]
 LAYER = {("cuco_bench." + m).rstrip("."): i for i, layer in enumerate(LAYERS) for m in layer}
 
@@ -45,7 +58,7 @@ def imported(path: Path) -> set[str]:
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
                 module = ".".join(base + ([node.module] if node.module else []))
             else:
                 module = node.module
@@ -68,10 +81,13 @@ def test_imports_go_down_and_never_into_a_plugin(path):
     me = module_name(path)
     for other in sorted(imported(path)):
         top = other.split(".")[0]
-        plugin = other.split(".")[:2] in (["cuco_bench", "algorithms"], ["cuco_bench", "tasks"]) or \
-            top in ("algorithms", "tasks")
+        plugin = other.split(".")[:2] in (["cuco_bench", "algorithms"], ["cuco_bench", "tasks"]) or top in (
+            "algorithms",
+            "tasks",
+        )
         assert not plugin, f"{me} imports the plugin {other}: use the registry"
         assert other.split(".")[:2] != ["cuco_bench", "reports"], f"{me} imports the reports ({other})"
         if top == "cuco_bench" and other in LAYER and me in LAYER:
-            assert LAYER[other] <= LAYER[me], (f"{me} (layer {LAYER[me]}) imports {other} (layer "
-                                               f"{LAYER[other]}), a higher layer")
+            assert LAYER[other] <= LAYER[me], (
+                f"{me} (layer {LAYER[me]}) imports {other} (layer {LAYER[other]}), a higher layer"
+            )

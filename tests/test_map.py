@@ -52,8 +52,12 @@ class ToyMap(Algorithm):
         done = [r for r in results if r is not None]
         assert all(isinstance(r["value"], list) for r in done)  # numpy arrays come back as lists, replayed or not
         self.best_value = max([self.best_value] + [r["value"][1] for r in done])
-        return {"best_score": self.best_value, "eval_score": float("nan"), "best_body": None,
-                "names": ",".join(r["name"] for r in done)}
+        return {
+            "best_score": self.best_value,
+            "eval_score": float("nan"),
+            "best_body": None,
+            "names": ",".join(r["name"] for r in done),
+        }
 
     def state_dict(self):
         return {"rng": self.rng_state(), "best": self.best_value}
@@ -121,8 +125,11 @@ def test_a_map_killed_between_its_jobs_resumes_without_running_one_twice(toy, tm
     assert CALLS["n"] == total - 2  # the two finished jobs came back from the checkpoint
 
     def rows(job):
-        return [{k: v for k, v in r.items() if k not in ("wall_time", "steps_per_s")}
-                for r in RunDir(job.path).read_progress()]
+        return [
+            {k: v for k, v in r.items() if k not in ("wall_time", "steps_per_s")}
+            for r in RunDir(job.path).read_progress()
+        ]
+
     assert rows(here) == rows(ref) and len(rows(ref)) == 3
     a, b = (json.loads(RunDir(j.path).summary_path.read_text()) for j in (ref, here))
     assert {k: v for k, v in a.items() if k != "wall_time"} == {k: v for k, v in b.items() if k != "wall_time"}
@@ -144,10 +151,18 @@ def test_a_training_checkpointed_inside_a_step_before_the_generic_map_still_repl
         raise AssertionError(f"trained {len(jobs)} robot(s) the checkpoint holds")
 
     cfg = controller_config("smoke")
-    stored = ControllerResult(task="Walker-v0", body=np.eye(5, dtype=int).tolist(), fitness=1.5, best_update=1,
-                              policy_spec={}, state_dict={"w": torch.zeros(2)}, obs_norm=None, env_steps=2048,
-                              eval_steps=0).to_dict()
-    ctx = Context("walker", 10 ** 6, "smoke", mapper=mapper)
+    stored = ControllerResult(
+        task="Walker-v0",
+        body=np.eye(5, dtype=int).tolist(),
+        fitness=1.5,
+        best_update=1,
+        policy_spec={},
+        state_dict={"w": torch.zeros(2)},
+        obs_norm=None,
+        env_steps=2048,
+        eval_steps=0,
+    ).to_dict()
+    ctx = Context("walker", 10**6, "smoke", mapper=mapper)
     ctx.replay.resume({"maps": [[OLD_TRAINING_KEY, [stored]]]})
     [result] = ctx.train([np.eye(5, dtype=int)], [3], cfg)
     assert result.fitness == 1.5 and ctx.spent == 2048 and ctx.ledger.units == 1
@@ -173,8 +188,15 @@ class Units(Reporter):
 def test_progress_moves_per_finished_map_job(toy, tmp_path):
     seen = Units()
     assert run_job(Job(results=str(tmp_path), **toy), reporters=[seen])["status"] == "finished"
-    assert seen.started == {"job": "walker/toy-map/seed-0", "scale": "smoke", "budget": 100, "spent": 0, "units": 0,
-                            "resumed_at": None, "kept": 0}
+    assert seen.started == {
+        "job": "walker/toy-map/seed-0",
+        "scale": "smoke",
+        "budget": 100,
+        "spent": 0,
+        "units": 0,
+        "resumed_at": None,
+        "kept": 0,
+    }
     assert seen.events == [(1 + i // 4, i + 1, 10 * (i + 1)) for i in range(10)]  # each job, as it finishes
 
 
@@ -191,7 +213,7 @@ def test_a_resumed_run_tells_its_reporters_what_the_checkpoint_kept(toy, tmp_pat
 def test_progress_moves_per_cuco_iteration(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 4 * 4 * 64)
     seen = Units()
-    job = Job("climber", "cuco", 0, "smoke", str(tmp_path), {"num_steps": "64"}, checkpoint_interval=10 ** 9)
+    job = Job("climber", "cuco", 0, "smoke", str(tmp_path), {"num_steps": "64"}, checkpoint_interval=10**9)
     assert run_job(job, reporters=[seen])["status"] == "finished"
     assert seen.events == [(i, i, 256 * i) for i in range(1, 5)]
 
@@ -212,13 +234,27 @@ def test_no_progress_prints_a_line_per_unit_at_most_every_interval(toy, tmp_path
 
 
 # ---------------------------------------------------------------------------------------- refused up front
-@pytest.mark.parametrize("algo, sets, why", [
-    ("ga", {"controller_updates": "100000"}, "one robot's training takes up to 51,200,000 env steps, 2,083x the "
-                                             "run's whole budget of 24,576"),
-    ("ga", {"pop_size": "100000"}, "one generation is 100,000 x one robot's training of up to 2,048 env steps, "
-                                   "and the run's whole budget of 24,576 covers 12 of them, less than half a generation"),
-    ("cuco", {"num_steps": "10000000"}, "one iteration takes up to 40,000,000 env steps, 1,628x the run's whole budget"),
-])
+@pytest.mark.parametrize(
+    "algo, sets, why",
+    [
+        (
+            "ga",
+            {"controller_updates": "100000"},
+            "one robot's training takes up to 51,200,000 env steps, 2,083x the run's whole budget of 24,576",
+        ),
+        (
+            "ga",
+            {"pop_size": "100000"},
+            "one generation is 100,000 x one robot's training of up to 2,048 env steps, "
+            "and the run's whole budget of 24,576 covers 12 of them, less than half a generation",
+        ),
+        (
+            "cuco",
+            {"num_steps": "10000000"},
+            "one iteration takes up to 40,000,000 env steps, 1,628x the run's whole budget",
+        ),
+    ],
+)
 def test_work_the_budget_cannot_hold_is_refused_before_anything_runs(algo, sets, why, tmp_path):
     with pytest.raises(UserError) as exc:
         runner.plan_jobs([algo], ["walker"], [0], "smoke", str(tmp_path), overrides=sets)
@@ -229,14 +265,32 @@ def test_work_the_budget_cannot_hold_is_refused_before_anything_runs(algo, sets,
 def test_every_algorithms_own_settings_fit_every_tasks_budget(tmp_path):
     from cuco_bench.registry import algorithm_names, task_names
     from cuco_bench.scales import SCALES
+
     for scale in SCALES:
         assert runner.plan_jobs(algorithm_names(), task_names(), [0], scale, str(tmp_path))
 
 
 def test_the_command_line_refuses_a_training_larger_than_the_budget_in_one_line(tmp_path, capsys):
     from cuco_bench.cli import main
-    assert main(["run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
-                 "--set", "controller_updates=100000"]) == 2
+
+    assert (
+        main(
+            [
+                "run",
+                "--algo",
+                "ga",
+                "--task",
+                "walker",
+                "--scale",
+                "smoke",
+                "--results",
+                str(tmp_path),
+                "--set",
+                "controller_updates=100000",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert err.startswith("cuco-bench: error: ga on walker at scale 'smoke': one robot's training") and "\n" not in err
 
@@ -252,6 +306,7 @@ class ToyBroken(ToyMap):
 
 def test_a_plugins_plain_value_error_is_a_bug_with_its_traceback(toy, tmp_path, monkeypatch, capsys):
     from cuco_bench.cli import main
+
     real = registry.algorithm_specs
     monkeypatch.setattr(registry, "algorithm_specs", lambda: {**real(), "toy-broken": "test_map:ToyBroken"})
     job = Job(results=str(tmp_path / "a"), **{**toy, "algo": "toy-broken"})
@@ -260,8 +315,23 @@ def test_a_plugins_plain_value_error_is_a_bug_with_its_traceback(toy, tmp_path, 
     text = (job.path / "error.txt").read_text()
     assert text.startswith("Traceback") and "in step" in text and "operands could not be broadcast" in text
     # the command line shows the traceback and the line that names the run directory
-    assert main(["run", "--algo", "toy-broken", "--task", "walker", "--scale", "smoke", "--no-progress",
-                 "--results", str(tmp_path / "b")]) == 1
+    assert (
+        main(
+            [
+                "run",
+                "--algo",
+                "toy-broken",
+                "--task",
+                "walker",
+                "--scale",
+                "smoke",
+                "--no-progress",
+                "--results",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 1
+    )
     cap = capsys.readouterr()
     assert "Traceback" in cap.err and "operands could not be broadcast" in cap.err
     [line] = [x for x in cap.out.splitlines() if x.startswith("walker/toy-broken/seed-0: failed")]
@@ -270,7 +340,27 @@ def test_a_plugins_plain_value_error_is_a_bug_with_its_traceback(toy, tmp_path, 
 
 def test_a_bad_set_is_still_one_line_and_exit_2(tmp_path, capsys):
     from cuco_bench.cli import main
-    assert main(["run", "--algo", "ga", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path),
-                 "--set", "pop_size=lots"]) == 2
+
+    assert (
+        main(
+            [
+                "run",
+                "--algo",
+                "ga",
+                "--task",
+                "walker",
+                "--scale",
+                "smoke",
+                "--results",
+                str(tmp_path),
+                "--set",
+                "pop_size=lots",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
-    assert err == "cuco-bench: error: setting 'pop_size' needs a value of type int, got 'lots' (cuco-bench algorithms ga --scale smoke lists them)\n"
+    assert (
+        err
+        == "cuco-bench: error: setting 'pop_size' needs a value of type int, got 'lots' (cuco-bench algorithms ga --scale smoke lists them)\n"
+    )

@@ -18,13 +18,16 @@ def fresh(code: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_the_plugins_and_reports_install_under_the_namespace(tmp_path):
-    p = fresh("import importlib.util as u\n"
-              "import cuco_bench.tasks.walker, cuco_bench.algorithms.ga, cuco_bench.algorithms.cuco, cuco_bench.reports.table1\n"
-              "from cuco_bench.registry import resolve_task, resolve_algorithm\n"
-              "assert resolve_task('walker') is cuco_bench.tasks.walker.Walker\n"
-              "assert resolve_algorithm('ga') is cuco_bench.algorithms.ga.GA\n"
-              "assert resolve_task('walker').world_map() is not None\n"
-              "print([n for n in ('tasks', 'algorithms', 'reports') if u.find_spec(n) is not None])\n", tmp_path)
+    p = fresh(
+        "import importlib.util as u\n"
+        "import cuco_bench.tasks.walker, cuco_bench.algorithms.ga, cuco_bench.algorithms.cuco, cuco_bench.reports.table1\n"
+        "from cuco_bench.registry import resolve_task, resolve_algorithm\n"
+        "assert resolve_task('walker') is cuco_bench.tasks.walker.Walker\n"
+        "assert resolve_algorithm('ga') is cuco_bench.algorithms.ga.GA\n"
+        "assert resolve_task('walker').world_map() is not None\n"
+        "print([n for n in ('tasks', 'algorithms', 'reports') if u.find_spec(n) is not None])\n",
+        tmp_path,
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "[]"  # no top-level module of those names to collide with a user's
 
@@ -32,13 +35,21 @@ def test_the_plugins_and_reports_install_under_the_namespace(tmp_path):
 def test_the_built_in_worlds_load_outside_the_checkout(tmp_path):
     """load_map's default package is cuco_bench.tasks (it was "tasks", which only a checkout's folder
     provides: `cuco-bench bench sim` failed outside it with "No module named 'tasks'")."""
-    p = fresh("from cuco_bench.sim.maps import load_map, world_path\n"
-              "m = load_map('Walker-v0')\n"
-              "print(sorted(m)[:3], str(world_path('Walker-v0')).endswith('worlds/Walker-v0.json'))\n", tmp_path)
+    p = fresh(
+        "from cuco_bench.sim.maps import load_map, world_path\n"
+        "m = load_map('Walker-v0')\n"
+        "print(sorted(m)[:3], str(world_path('Walker-v0')).endswith('worlds/Walker-v0.json'))\n",
+        tmp_path,
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip().endswith("True"), p.stdout
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--seconds", "0.05", "--case", "walker_W3"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "cuco_bench", "bench", "sim", "--seconds", "0.05", "--case", "walker_W3"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0 and "walker_W3" in r.stdout, r.stdout + r.stderr
 
 
@@ -59,6 +70,7 @@ def test_the_wheel_holds_the_package_and_its_data_and_no_results(tmp_path):
     that SOURCES.txt named (438 of reports/out in this project's working copy)."""
     import shutil
     import zipfile
+
     repo = README.parent
     src = tmp_path / "src"
     keep = shutil.ignore_patterns("__pycache__", "campaign", "*.egg-info", "build")
@@ -71,13 +83,29 @@ def test_the_wheel_holds_the_package_and_its_data_and_no_results(tmp_path):
     (src / stale).write_text("{}")
     (src / "cuco_bench.egg-info").mkdir()
     (src / "cuco_bench.egg-info" / "SOURCES.txt").write_text(f"pyproject.toml\n{stale}\n")
-    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                        "-w", str(tmp_path / "dist"), str(src)], capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path / "dist"),
+            str(src),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     names = zipfile.ZipFile(next((tmp_path / "dist").glob("cuco_bench-*.whl"))).namelist()
     data = sorted(n for n in names if not n.endswith(".py") and ".dist-info/" not in n)
     assert "cuco_bench/tasks/worlds/Walker-v0.json" in data and "cuco_bench/algorithms/cppn_neat.cfg" in data
     assert "cuco_bench/reports/data/official_cuco_pusher.csv" in data
     assert "cuco_bench/tasks/walker.py" in names and "cuco_bench/reports/table1.py" in names
-    assert [n for n in data if not n.startswith(("cuco_bench/tasks/worlds/", "cuco_bench/reports/data/"))] \
-        == ["cuco_bench/algorithms/cppn_neat.cfg"], data
+    assert [n for n in data if not n.startswith(("cuco_bench/tasks/worlds/", "cuco_bench/reports/data/"))] == [
+        "cuco_bench/algorithms/cppn_neat.cfg"
+    ], data

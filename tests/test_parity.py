@@ -54,7 +54,9 @@ def test_constant_action_barely_moves(ref):
 def test_drop_settles_like_evogym(ref, name):
     r = ref["lowlevel_drop_test"]["results"][name]
     x, y = r["start_voxel_xy"]
-    w = build_world(100, 1, [Placement(np.full((3, 3), r["material"]), x, y, "box", "box")] + map_placements("Walker-v0"))
+    w = build_world(
+        100, 1, [Placement(np.full((3, 3), r["material"]), x, y, "box", "box")] + map_placements("Walker-v0")
+    )
     sim = BatchSim([w])
     rows = np.array(r["rows_k_comx_comy_miny_every10"])
     ours = []
@@ -63,8 +65,8 @@ def test_drop_settles_like_evogym(ref, name):
             ours.append((k, *sim.com(0), sim.positions(0)[:, 1].min()))
         sim.step([np.zeros(0)])
     ours = np.array(ours)
-    assert np.abs(ours[-1, 2] - rows[-1, 2]) < 0.01          # rest height
-    assert np.abs(ours[:, 1:] - rows[:, 1:]).max() < 1e-3    # and the whole settling, sideways drift included
+    assert np.abs(ours[-1, 2] - rows[-1, 2]) < 0.01  # rest height
+    assert np.abs(ours[:, 1:] - rows[:, 1:]).max() < 1e-3  # and the whole settling, sideways drift included
     drift = rows[-1, 1] - rows[0, 1]
     assert np.sign(ours[-1, 1] - ours[0, 1]) == np.sign(drift)
 

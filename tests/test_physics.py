@@ -149,6 +149,7 @@ def test_replace_world_keeps_the_others():
 @pytest.mark.parametrize("angle", [0.3, 1.0, 2.5])
 def test_orientation_reads_rotations(angle):
     from cuco_bench.sim import orientation
+
     p0 = walker_world(W5).pos0
     c = p0.mean(axis=0)
     for a, expected in ((angle, angle), (-angle, 2 * np.pi - angle)):  # counter-clockwise, clockwise

@@ -21,6 +21,6 @@ def test_advantages_are_normalised_once_over_the_whole_rollout(monkeypatch):
 
     monkeypatch.setattr(gae, "normalise_advantages", spy)
     ppo.iteration()
-    assert calls == [(32,)]                   # one call, over all 2 x 16 samples, not one per minibatch
+    assert calls == [(32,)]  # one call, over all 2 x 16 samples, not one per minibatch
     x = torch.tensor([1.0, 2.0, 4.0])
     assert torch.allclose(real(x), (x - x.mean()) / (x.std() + 1e-5))

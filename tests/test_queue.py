@@ -28,7 +28,9 @@ def write_rows(path, n, step_s=10.0, env_per_step=1000, extra=None):
     keys = ["step", "env_steps", "wall_time"] + list(extra or {})
     lines = [",".join(keys)]
     for i in range(1, n + 1):
-        lines.append(",".join([str(i), str(i * env_per_step), str(i * step_s)] + [str(v) for v in (extra or {}).values()]))
+        lines.append(
+            ",".join([str(i), str(i * env_per_step), str(i * step_s)] + [str(v) for v in (extra or {}).values()])
+        )
     (path / "progress.csv").write_text("\n".join(lines) + "\n")
 
 
@@ -39,22 +41,27 @@ def finish(path):
 
 # ---- the format --------------------------------------------------------------------------------------
 def test_a_queue_is_one_run_a_line_with_comments_and_defaults():
-    entries = parse_queue_text("# a header\n\n"
-                               "pusher cuco 0 stop-after=300   # the departure study\n"
-                               "Walker-v0 CPPN-NEAT 1 scale=smoke pop_size=3 controller_updates=2\n"
-                               "   \n"
-                               "pusher ga+corrected 2\n")
+    entries = parse_queue_text(
+        "# a header\n\n"
+        "pusher cuco 0 stop-after=300   # the departure study\n"
+        "Walker-v0 CPPN-NEAT 1 scale=smoke pop_size=3 controller_updates=2\n"
+        "   \n"
+        "pusher ga+corrected 2\n"
+    )
     assert [(e.line, e.task, e.algo, e.seed, e.scale, e.stop_after, e.sets) for e in entries] == [
         (3, "pusher", "cuco", 0, "paper", 300, ()),
         (4, "walker", "cppn_neat", 1, "smoke", 0, (("pop_size", "3"), ("controller_updates", "2"))),
-        (6, "pusher", "ga+corrected", 2, "paper", 0, ())]
+        (6, "pusher", "ga+corrected", 2, "paper", 0, ()),
+    ]
     assert entries[1].path("res") == Path("res/smoke/walker/cppn_neat/seed-1")
     cmd = entries[0].command("reports/campaign", "reports/campaign/campaign.log")
     assert cmd[:3] == CLI and cmd[3] == "run"
     text = " ".join(cmd[3:])
-    assert text == ("run --algo cuco --task pusher --seeds 0 --scale paper --results reports/campaign --resume "
-                    "--jobs 1 --workers 1 --no-progress --checkpoint-interval 600 --drop-checkpoints "
-                    "--log reports/campaign/campaign.log --stop-after 300")
+    assert text == (
+        "run --algo cuco --task pusher --seeds 0 --scale paper --results reports/campaign --resume "
+        "--jobs 1 --workers 1 --no-progress --checkpoint-interval 600 --drop-checkpoints "
+        "--log reports/campaign/campaign.log --stop-after 300"
+    )
     assert "--set pop_size=3 --set controller_updates=2" in " ".join(entries[1].command("r"))
     assert "--log" not in entries[1].command("r") and "--stop-after" not in entries[1].command("r")
 
@@ -78,21 +85,24 @@ def test_the_committed_campaign_queue_is_valid():
     assert {e.seed for e in entries if e.algo == "bo" and e.scale == "paper"} == {0, 1}
 
 
-@pytest.mark.parametrize("line, message", [
-    ("pusher cuco", "a line is TASK ALGO SEED"),
-    ("pusher cuco x", "bad seed 'x'"),
-    ("pusher cuco -1", "bad seed '-1'"),
-    ("pusher cuco 0 foo", "'foo' is not KEY=VALUE"),
-    ("pusher cuco 0 =3", "'=3' is not KEY=VALUE"),
-    ("pusher cuco 0 stop-after=0", "bad stop-after=0"),
-    ("pusher cuco 0 stop-after=ten", "bad stop-after=ten"),
-    ("pusher cuco 0 scale=huge", "unknown scale 'huge'; valid scales: smoke"),
-    ("pusher cuco 0 bogus=1", "has no setting 'bogus'; valid settings:"),
-    ("pusher cuco 0 seed=2", "seed= is not a setting"),
-    ("pusher ga 0 pop_size=2 pop_size=3", "pop_size is set twice"),
-    ("pusher nope 0", "unknown algorithm 'nope'; valid algorithms:"),
-    ("pushr cuco 0", "unknown task 'pushr'; valid tasks:"),
-])
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("pusher cuco", "a line is TASK ALGO SEED"),
+        ("pusher cuco x", "bad seed 'x'"),
+        ("pusher cuco -1", "bad seed '-1'"),
+        ("pusher cuco 0 foo", "'foo' is not KEY=VALUE"),
+        ("pusher cuco 0 =3", "'=3' is not KEY=VALUE"),
+        ("pusher cuco 0 stop-after=0", "bad stop-after=0"),
+        ("pusher cuco 0 stop-after=ten", "bad stop-after=ten"),
+        ("pusher cuco 0 scale=huge", "unknown scale 'huge'; valid scales: smoke"),
+        ("pusher cuco 0 bogus=1", "has no setting 'bogus'; valid settings:"),
+        ("pusher cuco 0 seed=2", "seed= is not a setting"),
+        ("pusher ga 0 pop_size=2 pop_size=3", "pop_size is set twice"),
+        ("pusher nope 0", "unknown algorithm 'nope'; valid algorithms:"),
+        ("pushr cuco 0", "unknown task 'pushr'; valid tasks:"),
+    ],
+)
 def test_a_bad_line_is_a_one_line_error_naming_it(line, message):
     with pytest.raises(ValueError) as exc:
         parse_queue_text("# header\npusher cuco 0\n" + line + "\n", "the-queue")
@@ -259,11 +269,13 @@ def test_status_shows_each_entry_and_the_total(tmp_path):
 def _config(path, algo, settings=None, scale="paper"):
     """A config.json as the runner writes it: the algorithm's preset at the scale, with ``settings``."""
     from cuco_bench.registry import resolve_algorithm
+
     cfg = resolve_algorithm(algo).Config.preset(scale).to_dict()
     cfg.update(settings or {})
     Path(path).mkdir(parents=True, exist_ok=True)
-    (Path(path) / "config.json").write_text(json.dumps({"task": "walker", "algo": algo, "seed": 0, "scale": scale,
-                                                        "algo_config": cfg}))
+    (Path(path) / "config.json").write_text(
+        json.dumps({"task": "walker", "algo": algo, "seed": 0, "scale": scale, "algo_config": cfg})
+    )
 
 
 def _progress(path, walls, stages=None, env_per_step=1000):
@@ -275,8 +287,9 @@ def _progress(path, walls, stages=None, env_per_step=1000):
 
 def test_a_run_not_started_is_estimated_from_its_other_seeds(tmp_path):
     queue = tmp_path / "queue"
-    queue.write_text("walker ga 1\nwalker ga 2 pop_size=4\nwalker cuco 1 stop-after=3\nwalker cuco 2\n"
-                     "walker ga 3 results=apart\n")
+    queue.write_text(
+        "walker ga 1\nwalker ga 2 pop_size=4\nwalker cuco 1 stop-after=3\nwalker cuco 2\nwalker ga 3 results=apart\n"
+    )
     entries = parse_queue(queue)
     ga0 = entries[0].path(tmp_path).parent / "seed-0"
     _config(ga0, "ga")
@@ -304,7 +317,8 @@ def test_a_run_not_started_is_estimated_from_its_other_seeds(tmp_path):
     _progress(entries[0].path(tmp_path), [100, 200])
     started = q.status_rows(entries, tmp_path)[0]
     assert not started["from_sibling"] and started["left_h"] == pytest.approx(
-        (q.run_budget(entries[0], tmp_path) - 2000) * 0.1 / 3600)
+        (q.run_budget(entries[0], tmp_path) - 2000) * 0.1 / 3600
+    )
 
 
 # ---- the scheduler, with stand-in children -----------------------------------------------------------
@@ -341,8 +355,16 @@ def fake(tmp_path, monkeypatch):
 
     def command(self, results, log=""):
         rows, sleep, rc = behaviour[(self.seed, self.stop_after)]
-        return [sys.executable, str(script), str(self.path(results)), str(rows), str(sleep), str(rc), str(journal),
-                self.key]
+        return [
+            sys.executable,
+            str(script),
+            str(self.path(results)),
+            str(rows),
+            str(sleep),
+            str(rc),
+            str(journal),
+            self.key,
+        ]
 
     monkeypatch.setattr(Entry, "command", command)
     return behaviour, journal
@@ -378,7 +400,7 @@ def test_a_repeated_line_is_reported_by_status_and_run_and_runs_once(tmp_path, f
     queue = tmp_path / "queue"
     queue.write_text("walker ga 0 stop-after=2\nwalker ga 0\nwalker  ga 0   # again\n")
     note = "line 3 repeats line 2 (walker  ga 0): one run, run once"
-    assert q.repeated_lines(parse_queue(queue)) == [note]   # another stop-after is a later part, no repeat
+    assert q.repeated_lines(parse_queue(queue)) == [note]  # another stop-after is a later part, no repeat
     assert note in q.status_table(queue).splitlines()
     log = tmp_path / "log"
     assert q.Scheduler(queue, slots=2, log=str(log), poll=0.1, out=io.StringIO()).run() == 0
@@ -466,7 +488,7 @@ def test_a_live_process_trees_cpu_time_counts_its_descendants(tmp_path):
         times = q._proc_times()
         assert times[child.pid][1] < 0.3  # the child itself only waits
         assert q.tree_cpu_s([child.pid], times) >= 0.29  # its live grandchild's 0.3 s (at the clock's ticks)
-        assert q.tree_cpu_s([child.pid + 10 ** 7]) == 0.0  # no such process
+        assert q.tree_cpu_s([child.pid + 10**7]) == 0.0  # no such process
     finally:
         child.kill()
         child.wait()
@@ -518,12 +540,18 @@ def test_a_bad_queue_is_refused_before_anything_runs(tmp_path):
 def test_queue_run_end_to_end(tmp_path):
     """Two smoke-scale entries at once: one to its end, one paused after its first step."""
     queue = tmp_path / "queue"
-    queue.write_text("# two smoke runs (Up-Stepper: a budget of two stages, the shortest run)\n"
-                     "up_stepper random-search 0 scale=smoke pop_size=4\n"
-                     "walker random-search 1 scale=smoke pop_size=2 stop-after=1\n")
+    queue.write_text(
+        "# two smoke runs (Up-Stepper: a budget of two stages, the shortest run)\n"
+        "up_stepper random-search 0 scale=smoke pop_size=4\n"
+        "walker random-search 1 scale=smoke pop_size=2 stop-after=1\n"
+    )
     log = tmp_path / "campaign.log"
-    r = subprocess.run(CLI + ["queue", "run", str(queue), "--slots", "2", "--log", str(log), "--poll", "1"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        CLI + ["queue", "run", str(queue), "--slots", "2", "--log", str(log), "--poll", "1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     a, b = parse_queue(queue)
     assert q.RunDir(a.path(tmp_path)).is_finished()
@@ -547,10 +575,16 @@ def test_a_sigterm_to_the_process_group_stops_the_runs_saved(tmp_path):
     queue = tmp_path / "queue"
     queue.write_text("".join(f"walker random-search {s} scale=smoke pop_size=2\n" for s in range(3)))
     log = tmp_path / "campaign.log"
-    proc = subprocess.Popen(CLI + ["queue", "run", str(queue), "--log", str(log), "--poll", "1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        CLI + ["queue", "run", str(queue), "--log", str(log), "--poll", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     runs = [e.path(tmp_path) for e in parse_queue(queue)]
     deadline = time.time() + 120
+
     def stepped():  # both runs have done a step, not yet checkpointed (every 600 s)
         return all(q.rows_done(p) >= 1 for p in runs[:2])
 
@@ -572,9 +606,11 @@ def test_status_names_what_sets_an_entrys_run_apart(tmp_path):
     """Two entries of one task, algorithm and seed kept apart by results= and settings are told apart
     in the status table's algo column, as is another scale."""
     queue = tmp_path / "queue"
-    queue.write_text("walker cuco 0 stop-after=300 results=study-tokens token_order=grid action_map=own_cell\n"
-                     "walker cuco 0 stop-after=300 results=study-time-limit time_limit=bootstrap\n"
-                     "walker ga 0 scale=small\n")
+    queue.write_text(
+        "walker cuco 0 stop-after=300 results=study-tokens token_order=grid action_map=own_cell\n"
+        "walker cuco 0 stop-after=300 results=study-time-limit time_limit=bootstrap\n"
+        "walker ga 0 scale=small\n"
+    )
     lines = q.status_table(queue).splitlines()
     assert "cuco [study-tokens] token_order=grid action_map=own_cell" in lines[1]
     assert "cuco [study-time-limit] time_limit=bootstrap" in lines[2] and "ga (small)" in lines[3]

@@ -17,8 +17,9 @@ ray = pytest.importorskip("ray")
 
 # a smoke job of 8 steps (2048 env steps each: about 5 s apiece on a loaded 2-core machine), a
 # checkpoint after every step
-JOB = dict(task="up_stepper", algo="random-search", seed=0, scale="smoke", overrides={"pop_size": 1},
-           checkpoint_interval=0)
+JOB = dict(
+    task="up_stepper", algo="random-search", seed=0, scale="smoke", overrides={"pop_size": 1}, checkpoint_interval=0
+)
 
 
 def _rows(path) -> int:
@@ -38,7 +39,8 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.slow
 def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_the_uninterrupted_one(
-        tmp_path, capsys, monkeypatch):
+    tmp_path, capsys, monkeypatch
+):
     from ray.cluster_utils import Cluster
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
@@ -65,8 +67,9 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
         job = Job(results=str(tmp_path / "ray"), executor="ray", log=str(tmp_path / "run.log"), **JOB)
         rd = RunDir(job.path)
         outcome = {}
-        runner = threading.Thread(target=lambda: outcome.update(
-            result=run_jobs([job], executor="ray", progress=False)), daemon=True)
+        runner = threading.Thread(
+            target=lambda: outcome.update(result=run_jobs([job], executor="ray", progress=False)), daemon=True
+        )
         runner.start()
         deadline = time.time() + 300
         while (_rows(job.path) < 2 or len(rd.checkpoints()) < 2) and time.time() < deadline and runner.is_alive():
@@ -98,7 +101,6 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
     assert len(said) == 1 and "NodeDiedError" in said[0] and job.key in said[0] and "retry 1 of 3" in said[0], said
 
 
-
 @pytest.mark.slow
 def test_the_ray_executor_retries_a_lost_task_only(tmp_path, monkeypatch):
     """A task whose worker died runs again (with the arguments ``retry`` gives), at most RAY_RETRIES
@@ -108,6 +110,7 @@ def test_the_ray_executor_retries_a_lost_task_only(tmp_path, monkeypatch):
     def _crash_once(marker, value):  # (defined here: Ray's workers get it by value, not by module)
         """Kill this worker process the first time (as the OOM killer would), return ``value`` the next."""
         from pathlib import Path
+
         if not Path(marker).exists():
             Path(marker).touch()
             os._exit(1)

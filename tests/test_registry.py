@@ -40,20 +40,25 @@ def install_fake(root: Path, tasks: dict, algorithms: dict = None, with_map: boo
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fakepkg\nVersion: 0.1\n")
     groups = [("cuco_bench.tasks", tasks), ("cuco_bench.algorithms", algorithms or {})]
-    (info / "entry_points.txt").write_text("".join(
-        f"[{g}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items()) + "\n" for g, entries in groups if entries))
+    (info / "entry_points.txt").write_text(
+        "".join(
+            f"[{g}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items()) + "\n" for g, entries in groups if entries
+        )
+    )
 
 
 @pytest.fixture
 def fake_plugin(tmp_path, monkeypatch):
     """``install(tasks, algorithms, with_map)``: the fake package on the path, the registry's caches
     cleared before and after (and its warnings forgotten)."""
+
     def install(tasks, algorithms=None, with_map=True):
         install_fake(tmp_path / "site", tasks, algorithms, with_map)
         monkeypatch.syspath_prepend(str(tmp_path / "site"))
         registry.task_specs.cache_clear()
         registry.algorithm_specs.cache_clear()
         registry._warned.clear()
+
     yield install
     registry.task_specs.cache_clear()
     registry.algorithm_specs.cache_clear()
@@ -61,6 +66,7 @@ def fake_plugin(tmp_path, monkeypatch):
     for name in [m for m in sys.modules if m == "fakepkg" or m.startswith("fakepkg.")]:
         del sys.modules[name]
     from cuco_bench.sim.maps import load_map
+
     load_map.cache_clear()
 
 
@@ -68,10 +74,18 @@ def test_a_hyphenated_task_name_is_the_name_of_its_jobs_and_run_directory(fake_p
     fake_plugin({"low-hurdles": "fakepkg.hurdles:LowHurdler"})
     assert "low-hurdles" in registry.task_names()
     (job,) = plan_jobs(["random-search"], ["Low_Hurdles"], [0], "smoke", tmp_path / "r")
-    assert job.task == "low-hurdles" and job.path == tmp_path / "r" / "smoke" / "low-hurdles" / "random-search" / "seed-0"
+    assert (
+        job.task == "low-hurdles" and job.path == tmp_path / "r" / "smoke" / "low-hurdles" / "random-search" / "seed-0"
+    )
     assert job_config(job)["task"] == "low-hurdles" and job_config(job)["task_id"] == "cuco_bench/LowHurdler-v0"
-    for spelling in ("low-hurdles", "Low_Hurdles", "lowhurdles", "LowHurdler", "LowHurdler-v0",
-                     "cuco_bench/LowHurdler-v0"):
+    for spelling in (
+        "low-hurdles",
+        "Low_Hurdles",
+        "lowhurdles",
+        "LowHurdler",
+        "LowHurdler-v0",
+        "cuco_bench/LowHurdler-v0",
+    ):
         assert registry.task_name(spelling) == "low-hurdles", spelling
     # the job runs under that name (one generation of two robots is enough to see it)
     job.overrides, job.stop_after = {"pop_size": "2"}, 1
@@ -82,6 +96,7 @@ def test_a_hyphenated_task_name_is_the_name_of_its_jobs_and_run_directory(fake_p
 
 def test_the_registry_sets_nothing_on_the_classes_it_returns():
     from cuco_bench.algorithms.ga import GA
+
     assert registry.resolve_algorithm("GA") is GA and "name" not in GA.__dict__
     assert registry.algorithm_name("Random_Search") == "random-search"
     assert registry.algorithm_name("CPPN-NEAT") == "cppn_neat"
@@ -93,7 +108,7 @@ def test_a_task_whose_map_was_not_shipped_is_an_error_about_that_task_alone(fake
     fake_plugin({"low-hurdles": "fakepkg.hurdles:LowHurdler"}, with_map=False)
     assert main(["tasks"]) == 1
     out, err = capsys.readouterr()
-    assert "walker" in out and "pusher" in out and "low-hurdles" not in out   # the others are listed
+    assert "walker" in out and "pusher" in out and "low-hurdles" not in out  # the others are listed
     (line,) = err.strip().splitlines()
     assert "low-hurdles" in line and "LowHurdler-v0.json" in line and "package data" in line
     with pytest.raises(ValueError, match="task 'low-hurdles'.*no map file"):
@@ -102,8 +117,10 @@ def test_a_task_whose_map_was_not_shipped_is_an_error_about_that_task_alone(fake
 
 
 def test_a_broken_entry_point_is_skipped_with_one_warning(fake_plugin, tmp_path, capsys):
-    fake_plugin({"broken-task": "fakepkg.missing:Nope", "low-hurdles": "fakepkg.hurdles:LowHurdler"},
-                {"broken-algo": "no_such_module_anywhere:Algo"})
+    fake_plugin(
+        {"broken-task": "fakepkg.missing:Nope", "low-hurdles": "fakepkg.hurdles:LowHurdler"},
+        {"broken-algo": "no_such_module_anywhere:Algo"},
+    )
     assert main(["algorithms"]) == 0
     out, err = capsys.readouterr()
     assert "ga" in out and "hill-climber" in out and "broken-algo" not in out
@@ -118,26 +135,34 @@ def test_a_broken_entry_point_is_skipped_with_one_warning(fake_plugin, tmp_path,
     assert len(plan_jobs(["ga", "hill-climber"], ["walker", "low-hurdles"], [0], "smoke", tmp_path / "r")) == 4
     with pytest.raises(ValueError, match="'broken-algo'.*cannot be imported: ModuleNotFoundError"):
         plan_jobs(["broken-algo"], ["walker"], [0], "smoke", tmp_path / "r")
-    assert main(["run", "--algo", "broken-algo", "--task", "walker", "--scale", "smoke",
-                 "--results", str(tmp_path / "r")]) == 2
+    assert (
+        main(["run", "--algo", "broken-algo", "--task", "walker", "--scale", "smoke", "--results", str(tmp_path / "r")])
+        == 2
+    )
     assert "cannot be imported" in capsys.readouterr().err
 
 
 def test_an_entry_point_taking_a_known_name_is_skipped(fake_plugin):
     fake_plugin({"Walker": "fakepkg.hurdles:LowHurdler"})
     from cuco_bench.tasks.walker import Walker
+
     assert registry.resolve_task("walker") is Walker
     assert list(registry.task_specs()).count("walker") == 1
 
 
 def test_committed_run_directories_keep_their_paths():
     """The names of the runs committed under reports/campaign/ are the registry's own names."""
-    for task, algo in [("pusher", "cuco+corrected"), ("walker", "cuco-ncu+corrected"),
-                       ("up_stepper", "cppn_neat+corrected"), ("platform_jumper", "bo+corrected")]:
+    for task, algo in [
+        ("pusher", "cuco+corrected"),
+        ("walker", "cuco-ncu+corrected"),
+        ("up_stepper", "cppn_neat+corrected"),
+        ("platform_jumper", "bo+corrected"),
+    ]:
         job = Job(registry.task_name(task), registry.algorithm_name(algo), 0, "paper", "reports/campaign")
         assert str(job.path) == f"reports/campaign/paper/{task}/{algo}/seed-0"
     import gymnasium
     import numpy as np
+
     env = gymnasium.make("cuco_bench/PlatformJumper-v0", body=np.array([[3, 3], [3, 3]]))
     env.reset(seed=0)
 
@@ -166,12 +191,28 @@ def test_a_task_packaged_as_the_docs_say_finds_its_map_where_pip_installed_it(tm
     """docs/plugins.md's pyproject.toml (package data), built and installed with pip: the map is read
     from the installed package, not from the source folder."""
     import subprocess
+
     src = tmp_path / "src"
     install_fake(src, {})
     shutil.rmtree(src / "fakepkg-0.1.dist-info")
     (src / "pyproject.toml").write_text(PYPROJECT)
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--no-index", "--target", str(tmp_path / "site"), str(src)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(tmp_path / "site"),
+            str(src),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     shutil.rmtree(src)  # only the installed copy is left
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
@@ -179,6 +220,7 @@ def test_a_task_packaged_as_the_docs_say_finds_its_map_where_pip_installed_it(tm
     try:
         cls = registry.resolve_task("low-hurdles")
         from cuco_bench.sim.maps import world_path
+
         assert str(world_path(cls.world, cls.__module__)).startswith(str(tmp_path / "site"))
         assert cls.world_map()["objects"]
     finally:

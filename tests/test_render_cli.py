@@ -30,9 +30,25 @@ def test_render_headless_png_and_gif(tmp_path, monkeypatch):
 
 
 def test_bench_sim_json_lines():
-    out = subprocess.run([sys.executable, "-m", "cuco_bench", "bench", "sim", "--json", "--seconds", "0.05",
-                          "--case", "walker_W5", "--case", "walker_W5_x64"],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "bench",
+            "sim",
+            "--json",
+            "--seconds",
+            "0.05",
+            "--case",
+            "walker_W5",
+            "--case",
+            "walker_W5_x64",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     recs = [json.loads(line) for line in out.splitlines()]
     assert [r["case"] for r in recs] == ["walker_W5", "walker_W5_x64"]
     for r in recs:
@@ -48,8 +64,10 @@ def test_output_into_a_pipe_that_closed_is_not_an_error():
     """``cuco-bench algorithms | head -1``: the reader goes away; no traceback, exit 0."""
     import subprocess
     import sys
-    p = subprocess.Popen([sys.executable, "-m", "cuco_bench", "algorithms"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "cuco_bench", "algorithms"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     p.stdout.close()  # before the command writes anything: its first print meets a closed pipe
     err = p.stderr.read().decode()
     assert p.wait() == 0 and "Traceback" not in err, err

@@ -31,7 +31,7 @@ def plan(algo):
         return {"pop_size": "3", "controller_updates": "2"}, 4 * 2 * 512  # 2 PPO updates of 512 steps
     if hasattr(cls.Config, "cma_popsize"):  # examples/map_elites: 4 bodies of one CMA-ES generation of 2
         return {"batch_size": "2", "cma_popsize": "2", "cma_generations": "1"}, 4 * 2 * 400
-    return {"num_steps": "64"}, 4 * 4 * 64                # 4 envs x 64 steps per iteration
+    return {"num_steps": "64"}, 4 * 4 * 64  # 4 envs x 64 steps per iteration
 
 
 def small_job_kw(monkeypatch, algo="random-search", checkpoint_interval=0):
@@ -39,13 +39,14 @@ def small_job_kw(monkeypatch, algo="random-search", checkpoint_interval=0):
     ``checkpoint_interval`` says otherwise)."""
     overrides, steps = plan(algo)
     monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: steps)
-    return dict(task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides,
-                checkpoint_interval=checkpoint_interval)
+    return dict(
+        task="climber", algo=algo, seed=0, scale="smoke", overrides=overrides, checkpoint_interval=checkpoint_interval
+    )
 
 
 def far_apart_checkpoints(algo, monkeypatch) -> dict:
     """:func:`small_job_kw` with checkpoints never due."""
-    return small_job_kw(monkeypatch, algo, checkpoint_interval=10 ** 9)
+    return small_job_kw(monkeypatch, algo, checkpoint_interval=10**9)
 
 
 def finished_and_paused(tmp_path, kw):
@@ -80,15 +81,16 @@ def assert_same_run(ref, other):
     a, b = RunDir(ref.path), RunDir(other.path)
     assert rows_without_timing(b) == rows_without_timing(a)
     sa, sb = (json.loads(rd.summary_path.read_text()) for rd in (a, b))
-    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == \
-        {k: v for k, v in sa.items() if k not in SUMMARY_TIMING}
+    assert {k: v for k, v in sb.items() if k not in SUMMARY_TIMING} == {
+        k: v for k, v in sa.items() if k not in SUMMARY_TIMING
+    }
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", algorithm_names())
-def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path,
-                                                                                     monkeypatch):
+def test_killed_committed_cloned_and_resumed_run_ends_exactly_as_the_uninterrupted_one(algo, tmp_path, monkeypatch):
     from cuco_bench.testing import check_resume
+
     overrides, steps = plan(algo)
 
     def commit_and_clone(here, there):  # committed, and cloned on another machine
@@ -115,6 +117,7 @@ def test_a_run_killed_inside_a_generation_resumes_without_training_a_robot_twice
     checkpoint inside the step without running the finished job again, ending as the uninterrupted
     run), then what the resumed run wrote: rates over whole steps and the log's events."""
     from cuco_bench.testing import check_mid_step_resume
+
     overrides, steps = plan(algo)
     log = tmp_path / "campaign.log"
     here = check_mid_step_resume(algo, "climber", overrides, budget=steps, results=tmp_path, log=str(log))
@@ -207,8 +210,7 @@ def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_pat
     import torch
 
     monkeypatch.setattr(runner, "job_budget", lambda cls, task, scale, config: 2 * 4 * 512)
-    kw = dict(task="climber", algo="cuco", seed=0, scale="smoke", overrides={"num_steps": "512"},
-              checkpoint_interval=0)
+    kw = dict(task="climber", algo="cuco", seed=0, scale="smoke", overrides={"num_steps": "512"}, checkpoint_interval=0)
     before = torch.get_num_threads()
     rows = []
     try:
@@ -225,6 +227,7 @@ def test_a_jobs_numbers_do_not_depend_on_the_threads_it_was_started_with(tmp_pat
 
 # ---- a run resumes only from its own state (issue 28, property 3)
 
+
 def files_of(path):
     return {p.name: p.read_bytes() for p in sorted(path.iterdir())}
 
@@ -234,6 +237,7 @@ def test_checkpoints_carry_the_runs_identity(tmp_path, monkeypatch):
 
     from cuco_bench.runner import job_config
     from cuco_bench.store import run_identity
+
     kw = small_job_kw(monkeypatch)
     job = Job(results=str(tmp_path), stop_after=1, **kw)
     assert run_job(job)["status"] == "paused at step 1"
@@ -251,6 +255,7 @@ def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old
     """The old checkpoints are another run's, as far as anyone can tell: the run is refused (naming the
     directory) and nothing is touched; --restart starts it over, with only its own checkpoints."""
     from cuco_bench.runner import plan_jobs
+
     kw = small_job_kw(monkeypatch)
     ref, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
@@ -260,9 +265,27 @@ def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old
     with pytest.raises(ValueError, match="no config.json") as info:
         plan_jobs([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path / "here"), overrides=kw["overrides"])
     assert str(rd.path) in str(info.value) and "--restart" in str(info.value) and "\n" not in str(info.value)
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "run", "--algo", kw["algo"], "--task", kw["task"],
-                        "--scale", "smoke", "--results", str(tmp_path / "here"), "--no-progress", "--resume",
-                        *[f"--set={k}={v}" for k, v in kw["overrides"].items()]], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cuco_bench",
+            "run",
+            "--algo",
+            kw["algo"],
+            "--task",
+            kw["task"],
+            "--scale",
+            "smoke",
+            "--results",
+            str(tmp_path / "here"),
+            "--no-progress",
+            "--resume",
+            *[f"--set={k}={v}" for k, v in kw["overrides"].items()],
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and r.stderr.startswith("cuco-bench: error: run ") and "no config.json" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     out = run_job(Job(results=str(tmp_path / "here"), **kw))
@@ -270,8 +293,7 @@ def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old
     out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
     assert out["status"] == "error" and "no config.json" in out["message"], out
     assert files_of(rd.ckpt_dir) == before and not rd.config_path.exists() and not rd.progress_path.exists()
-    plan_jobs([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path / "here"), overrides=kw["overrides"],
-              restart=True)
+    plan_jobs([kw["algo"]], [kw["task"]], [0], "smoke", str(tmp_path / "here"), overrides=kw["overrides"], restart=True)
     out = run_job(Job(results=str(tmp_path / "here"), restart=True, **kw))
     assert out["status"] == "finished", out
     assert_same_run(ref, job)
@@ -281,6 +303,7 @@ def test_a_run_directory_that_lost_its_config_and_progress_does_not_keep_the_old
 def test_resume_refuses_another_runs_checkpoints(tmp_path, monkeypatch):
     """Seed 0's checkpoints copied into seed 1's run (same step, matching progress rows): not resumed."""
     import shutil as sh
+
     kw = small_job_kw(monkeypatch)
     a = Job(results=str(tmp_path), stop_after=1, **kw)
     b = Job(results=str(tmp_path), stop_after=1, **{**kw, "seed": 1})
@@ -313,7 +336,9 @@ def test_resume_with_no_readable_checkpoint_stops_and_names_them(tmp_path, monke
     msg = out["message"]
     assert "none of its checkpoints can be read" in msg and "--restart" in msg and "\n" not in msg, msg
     assert all(p.name in msg for p in rd.checkpoints()) and str(rd.ckpt_dir) in msg, msg
-    assert "falling back to the previous one" in seen.messages[0] and "falling back" not in seen.messages[-1], seen.messages
+    assert "falling back to the previous one" in seen.messages[0] and "falling back" not in seen.messages[-1], (
+        seen.messages
+    )
     assert (files_of(rd.path / "checkpoints"), rd.progress_path.read_bytes()) == kept
     out = run_job(Job(results=str(tmp_path / "here"), restart=True, **kw))
     assert out["status"] == "finished", out
@@ -327,6 +352,7 @@ def test_a_checkpoint_written_before_the_identity_still_resumes(tmp_path, monkey
     import io
 
     import torch
+
     kw = small_job_kw(monkeypatch)
     ref, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
@@ -348,7 +374,10 @@ def test_the_committed_campaign_runs_checkpoints_still_resume(tmp_path):
     from pathlib import Path
 
     from cuco_bench.runner import JobRun, check_run_dir, job_config
-    src = Path(__file__).resolve().parents[1] / "reports" / "campaign" / "paper" / "pusher" / "cuco+corrected" / "seed-1"
+
+    src = (
+        Path(__file__).resolve().parents[1] / "reports" / "campaign" / "paper" / "pusher" / "cuco+corrected" / "seed-1"
+    )
     if not (src / "checkpoints").is_dir():
         pytest.skip("no committed campaign run")
     job = Job("pusher", "cuco+corrected", 1, "paper", str(tmp_path), resume=True)
@@ -433,6 +462,7 @@ def test_a_run_says_on_which_machine_each_part_ran_and_warns_when_it_moves(tmp_p
     """machines.jsonl: a line per start and resume (the step it went on from, the CPU, the libraries);
     a resume on another CPU or libraries than the last part's is a warning, in the log too."""
     from cuco_bench import provenance
+
     kw = small_job_kw(monkeypatch)
     log = tmp_path / "run.log"
     job = Job(results=str(tmp_path), stop_after=1, log=str(log), **kw)
@@ -445,7 +475,9 @@ def test_a_run_says_on_which_machine_each_part_ran_and_warns_when_it_moves(tmp_p
     lines[0]["cpu"], lines[0]["numba"] = "Other CPU", "0.1"
     (job.path / provenance.FILE).write_text(json.dumps(lines[0]) + "\n")
     seen = Warnings()
-    assert run_job(Job(results=str(tmp_path), resume=True, log=str(log), **kw), reporters=[seen])["status"] == "finished"
+    assert (
+        run_job(Job(results=str(tmp_path), resume=True, log=str(log), **kw), reporters=[seen])["status"] == "finished"
+    )
     assert len(seen.messages) == 1 and seen.messages[0].startswith("resumed on another machine or libraries")
     lines = provenance.read(job.path)
     assert [(x["event"], x["step"]) for x in lines] == [("start", 0), ("resume", 1)]

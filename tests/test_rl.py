@@ -39,13 +39,14 @@ def test_truncation_bootstraps_termination_does_not():
     term = np.array([[False, False], [False, True]])
     trunc = np.array([[False, False], [True, False]])
     adv, _ = compute_gae(r, v, nv, term, trunc, g, lam)
-    assert adv[1, 0] == pytest.approx(1 + g * 10 - 3)   # bootstrapped from the final observation
-    assert adv[1, 1] == pytest.approx(1 - 3)            # terminal: no future
+    assert adv[1, 0] == pytest.approx(1 + g * 10 - 3)  # bootstrapped from the final observation
+    assert adv[1, 1] == pytest.approx(1 - 3)  # terminal: no future
     assert adv[0, 0] == pytest.approx((1 + g * 3 - 2) + g * lam * adv[1, 0])
     # the recursion stops at an episode end: what follows a done step does not leak into it
     r2 = np.array([[1.0], [100.0]])
-    adv2, _ = compute_gae(r2, np.zeros((2, 1)), np.zeros((2, 1)), np.array([[True], [False]]),
-                          np.zeros((2, 1), bool), g, lam)
+    adv2, _ = compute_gae(
+        r2, np.zeros((2, 1)), np.zeros((2, 1)), np.array([[True], [False]]), np.zeros((2, 1), bool), g, lam
+    )
     assert adv2[0, 0] == pytest.approx(1.0)
 
 
@@ -63,7 +64,7 @@ def test_a_cut_is_a_termination_for_evogyms_ppo_and_a_zero_advantage_for_cucos()
     assert out["terminal"][0][1, 0] == pytest.approx(1 - 3)
     assert out["zero"][0][1, 0] == 0.0 and out["zero"][1][1, 0] == pytest.approx(3.0)
     assert out["bootstrap"][0][1, 0] == pytest.approx(1 + g * 10 - 3)
-    for m, (adv, _) in out.items():   # a true termination and the step before the cut: the same in all
+    for m, (adv, _) in out.items():  # a true termination and the step before the cut: the same in all
         assert adv[1, 1] == pytest.approx(1 - 3), m
         assert adv[0, 0] == pytest.approx((1 + g * 3 - 2) + g * lam * adv[1, 0]), m
     with pytest.raises(ValueError, match="time_limit 'x' is not valid; valid: bootstrap, zero, terminal"):
@@ -72,7 +73,8 @@ def test_a_cut_is_a_termination_for_evogyms_ppo_and_a_zero_advantage_for_cucos()
 
 def test_the_official_time_limits_are_the_defaults_and_corrected_bootstraps():
     from cuco_bench.registry import resolve_algorithm
-    assert controller_config("paper").time_limit == "terminal"          # EvoGym's PPO: cut = termination
+
+    assert controller_config("paper").time_limit == "terminal"  # EvoGym's PPO: cut = termination
     assert resolve_algorithm("ga").Config.preset("paper").ppo().time_limit == "terminal"
     assert resolve_algorithm("ga+corrected").Config.preset("small").ppo().time_limit == "bootstrap"
     assert resolve_algorithm("cuco").Config.preset("paper").ppo().time_limit == "zero"
@@ -103,7 +105,7 @@ def test_obs_normalizer_clips_and_freezes():
 def test_reward_normalizer_scales_by_return_std_and_resets():
     rn = RewardNormalizer(2, gamma=0.5, clip=10.0)
     out = rn(np.array([1.0, 2.0]), np.array([False, True]))
-    assert rn.ret.tolist() == [1.0, 0.0]           # env 1's return restarts after its episode ended
+    assert rn.ret.tolist() == [1.0, 0.0]  # env 1's return restarts after its episode ended
     assert out == pytest.approx(np.array([1.0, 2.0]) / np.sqrt(rn.rms.var + 1e-8))
 
 
@@ -151,6 +153,7 @@ class _ScriptedPPO:
 
     def __init__(self, env, policy, cfg, seed=0, device="cpu"):
         from cuco_bench.rl.ppo import Timings
+
         self.obs_norm, self.finished, self.n, self.timings = None, [], 0, Timings()
 
     def iteration(self):
@@ -160,22 +163,28 @@ class _ScriptedPPO:
         return {"update": self.n, "lr": 0.0}
 
 
-@pytest.mark.parametrize("scale, updates, interval, episodes_at, expected", [
-    # paper: EvoGym's rule exactly: after update j (0-indexed) when j % interval == 0 and >= 2 episodes ended
-    ("paper", 12, 5, {3: 1, 6: 1}, [6, 11]),
-    ("paper", 12, 5, {4: 1, 8: 1}, [11]),            # one episode at j = 5 is not enough
-    ("paper", 11, 5, {1: 2}, [1, 6, 11]),            # the rule itself picks the first and the last update
-    ("paper", 3, 5, {}, [3]),                        # the rule gives none: the last update, so a fitness exists
-    # the smaller scales: the same rule, and always after the last update
-    ("smoke", 12, 5, {1: 2}, [1, 6, 11, 12]),
-    ("small", 10, 6, {}, [10]),
-])
+@pytest.mark.parametrize(
+    "scale, updates, interval, episodes_at, expected",
+    [
+        # paper: EvoGym's rule exactly: after update j (0-indexed) when j % interval == 0 and >= 2 episodes ended
+        ("paper", 12, 5, {3: 1, 6: 1}, [6, 11]),
+        ("paper", 12, 5, {4: 1, 8: 1}, [11]),  # one episode at j = 5 is not enough
+        ("paper", 11, 5, {1: 2}, [1, 6, 11]),  # the rule itself picks the first and the last update
+        ("paper", 3, 5, {}, [3]),  # the rule gives none: the last update, so a fitness exists
+        # the smaller scales: the same rule, and always after the last update
+        ("smoke", 12, 5, {1: 2}, [1, 6, 11, 12]),
+        ("small", 10, 6, {}, [10]),
+    ],
+)
 def test_evaluation_schedule(monkeypatch, scale, updates, interval, episodes_at, expected):
     monkeypatch.setattr(controller_module, "PPO", _ScriptedPPO)
     monkeypatch.setattr(_ScriptedPPO, "episodes_at", episodes_at)
     scores = {6: 3.0, 11: 5.0, 1: 1.0}
-    monkeypatch.setattr(controller_module, "evaluate",
-                        lambda task, body, policy, norm, episodes=1: (scores.get(_ScriptedPPO.current, 0.5), 7))
+    monkeypatch.setattr(
+        controller_module,
+        "evaluate",
+        lambda task, body, policy, norm, episodes=1: (scores.get(_ScriptedPPO.current, 0.5), 7),
+    )
     res = train_controller("walker", W5, controller_config(scale, num_updates=updates, eval_interval=interval))
     assert [r["update"] for r in res.curve] == expected
     assert res.fitness == max(r["eval_return"] for r in res.curve) and res.eval_steps == 7 * len(expected)
@@ -185,13 +194,23 @@ def test_evaluation_schedule(monkeypatch, scale, updates, interval, episodes_at,
 def test_result_is_plain_data_and_round_trips(tmp_path):
     from cuco_bench.rl.controller import ControllerResult
     from cuco_bench.store import check_plain
+
     p = MLPActorCritic(74, 8)
     norm = ObsNormalizer((74,))
     norm(np.random.default_rng(0).normal(size=(5, 74)), update=True)
-    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.5, best_update=3, policy_spec=p.spec(),
-                           state_dict=p.state_dict(), obs_norm=controller_module.plain_data(norm.state_dict()),
-                           env_steps=10, eval_steps=5, curve=[{"update": np.int64(3), "eval_return": np.float64(1.5)}],
-                           config=controller_config("smoke").to_dict())
+    res = ControllerResult(
+        task="Walker-v0",
+        body=W5,
+        fitness=1.5,
+        best_update=3,
+        policy_spec=p.spec(),
+        state_dict=p.state_dict(),
+        obs_norm=controller_module.plain_data(norm.state_dict()),
+        env_steps=10,
+        eval_steps=5,
+        curve=[{"update": np.int64(3), "eval_return": np.float64(1.5)}],
+        config=controller_config("smoke").to_dict(),
+    )
     d = res.to_dict()
     check_plain(d)
     back = ControllerResult.from_dict(d)
@@ -220,8 +239,9 @@ def test_learning_at_smoke_scale(smoke_result):
     0.94, 0.52, 1.29 (every 3-seed mean >= 0.48); with lr = 0, no learning (the policy still changes
     as the observation normaliser does), seeds 0-4 0.21, 0.18, -0.15, 0.10, 0.34 (every 3-seed mean
     <= 0.25), which fails. (The fitness, for comparison: 0.34-3.00 over seeds 0-9, 0.42 with lr = 0.)"""
-    results = [smoke_result] + [train_controller("walker", W5, controller_config("smoke", num_updates=40), seed=s)
-                                for s in (1, 2)]
+    results = [smoke_result] + [
+        train_controller("walker", W5, controller_config("smoke", num_updates=40), seed=s) for s in (1, 2)
+    ]
     rises = []
     for res in results:
         train = [rec["train_return"] for rec in res.curve]
@@ -264,18 +284,53 @@ def test_train_and_replay_from_the_cli(tmp_path):
 
     (tmp_path / "b.json").write_text(json.dumps(W5))
     cmd = [sys.executable, "-m", "cuco_bench"]
-    out = subprocess.run(cmd + ["train", "--task", "walker", "--body", str(tmp_path / "b.json"), "--scale", "smoke",
-                                "--set", "num_updates=2", "--set", "eval_interval=1", "--out", str(tmp_path / "c.pt")],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        cmd
+        + [
+            "train",
+            "--task",
+            "walker",
+            "--body",
+            str(tmp_path / "b.json"),
+            "--scale",
+            "smoke",
+            "--set",
+            "num_updates=2",
+            "--set",
+            "eval_interval=1",
+            "--out",
+            str(tmp_path / "c.pt"),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     trained = json.loads(out.splitlines()[-1])
     assert trained["env_steps"] == 2 * 512
-    out = subprocess.run(cmd + ["rollout", "--task", "walker", "--controller", str(tmp_path / "c.pt"), "--json",
-                                "--gif", str(tmp_path / "c.gif")], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        cmd
+        + [
+            "rollout",
+            "--task",
+            "walker",
+            "--controller",
+            str(tmp_path / "c.pt"),
+            "--json",
+            "--gif",
+            str(tmp_path / "c.gif"),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     replay = json.loads(out)
     assert replay["total_reward"] == pytest.approx(trained["fitness"], abs=1e-9)
     assert (tmp_path / "c.gif").exists()
-    r = subprocess.run(cmd + ["train", "--task", "walker", "--body", str(tmp_path / "b.json"), "--set", "epochz=3"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        cmd + ["train", "--task", "walker", "--body", str(tmp_path / "b.json"), "--set", "epochz=3"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "ControllerConfig has no setting 'epochz'" in r.stderr
 
 
@@ -284,6 +339,7 @@ def test_paper_scale_trains_a_robot_as_evogyms_loop_does():
     the update and the evaluation of j), so the last update is evaluated: 1001 updates, evaluations after
     updates 1, 51, ..., 1001 (given two finished training episodes)."""
     from cuco_bench.rl.controller import evaluation_due
+
     cfg = controller_config("paper")
     assert cfg.num_updates == 1001 and not cfg.final_eval
     due = [j for j in range(cfg.num_updates) if evaluation_due(j, 10, cfg, 1)]

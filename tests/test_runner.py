@@ -41,9 +41,11 @@ def test_every_algorithm_smoke_run(algo, tmp_path):
     # the kit's smoke run: its budget spent, at most one unit over (docs/design.md, "Budgets and
     # scales"), no unit of work larger than the budget, rows 1..n, the run directory, the best controller; a finished run is skipped
     from cuco_bench.testing import check_smoke_run
+
     if algo in TINY:
-        s = check_smoke_run(algo, "climber", overrides={"num_steps": "64", "eval_interval": "2"},
-                            budget=TINY_BUDGET, results=tmp_path)
+        s = check_smoke_run(
+            algo, "climber", overrides={"num_steps": "64", "eval_interval": "2"}, budget=TINY_BUDGET, results=tmp_path
+        )
         assert s["budget"] == TINY_BUDGET and s["steps"] == 8
         return
     s = check_smoke_run(algo, "climber", results=tmp_path)
@@ -54,14 +56,24 @@ def test_the_example_plugin_is_installed_and_registered():
     """examples/hill_climber (docs/plugins.md's example), installed by tests/conftest.py with pip, is found
     through its entry point, so every contract test above and in test_resume.py runs it."""
     from cuco_bench.registry import resolve_algorithm
+
     assert "hill-climber" in algorithm_names()
     cls = resolve_algorithm("hill-climber")
     assert cls.__module__ == "hill_climber" and cls.Config.preset("small").controller_updates == 10
 
 
 def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
-    args = CLI + ["run", *QUICK, "--results", str(tmp_path), "--workers", "1", "--checkpoint-interval", "0",
-                  "--no-progress"]
+    args = CLI + [
+        "run",
+        *QUICK,
+        "--results",
+        str(tmp_path),
+        "--workers",
+        "1",
+        "--checkpoint-interval",
+        "0",
+        "--no-progress",
+    ]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     rd = RunDir(tmp_path / "smoke" / "climber" / "random-search" / "seed-0")
     deadline = time.time() + 120
@@ -95,8 +107,9 @@ def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, mon
     assert run_job(done)["status"] == "finished"
     rd = RunDir(done.path)
     assert not rd.ckpt_dir.exists()
-    assert {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt"} <= \
-        {p.name for p in rd.path.iterdir()}
+    assert {"config.json", "progress.csv", "summary.json", "best_body.json", "best_controller.pt"} <= {
+        p.name for p in rd.path.iterdir()
+    }
     # a run stopped between its summary and the removal: asked for again, it is skipped and cleaned
     again = Job(results=str(tmp_path / "kept"), drop_checkpoints=True, **kw)
     assert run_job(again)["status"] == "skipped (finished)" and not RunDir(kept.path).checkpoints()
@@ -122,31 +135,64 @@ def test_a_second_runner_is_refused_clearly(tmp_path):
     try:
         out = run_job(job)
         assert out["status"] == "locked" and "in use by another runner" in out["message"]
-        r = subprocess.run(CLI + ["run", "--algo", "random-search", "--task", "walker", "--scale", "smoke",
-                                  "--results", str(tmp_path), "--no-progress"], capture_output=True, text=True)
+        r = subprocess.run(
+            CLI
+            + [
+                "run",
+                "--algo",
+                "random-search",
+                "--task",
+                "walker",
+                "--scale",
+                "smoke",
+                "--results",
+                str(tmp_path),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert r.returncode == 1 and "in use by another runner" in r.stdout
         assert not rd.config_path.exists()  # nothing was touched
     finally:
         rd.unlock()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--algo", "ga2", "--task", "walker"], "unknown algorithm 'ga2'; valid algorithms: random-search"),
-    (["--algo", "random-search", "--task", "swim"], "unknown task 'swim'; valid tasks: walker"),
-    (["--algo", "random-search", "--task", "walker", "--seeds", "a-b"], "bad --seeds 'a-b'"),
-    (["--algo", "random-search", "--task", "walker", "--set", "nope=1"], "has no setting 'nope'; valid settings: controller_scale"),
-    (["--algo", "random-search", "--task", "walker", "--set", "pop_size=1.5"], "setting 'pop_size' needs a value of type int"),
-    (["--algo", "random-search", "--task", "walker", "--scale", "huge"], "unknown scale 'huge'; valid scales: smoke"),
-    (["--algo", "random-search", "--task", "walker", "--set", "pop_size=0"], "setting 'pop_size' must be >= 1, got 0"),
-    (["--algo", "bo", "--task", "walker", "--set", "pop_size=-5"], "setting 'pop_size' must be >= 1, got -5"),
-    (["--algo", "ga", "--task", "walker", "--set", "pop_size=2"], "setting 'pop_size' must be >= 3, got 2"),
-    (["--algo", "ga", "--task", "walker", "--set", "controller_updates=0"], "'controller_updates' must be >= 1"),
-    (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=5"], "'mutation_rate' must be between"),
-    (["--algo", "bo", "--task", "walker", "--set", "controller_scale=huge"], "'controller_scale' must be one of smoke"),
-    (["--algo", "cuco", "--task", "walker", "--set", "lr=-1"], "setting 'lr' must be >= 0.0, got -1.0"),
-    (["--algo", "cuco", "--task", "walker", "--set", "lr=inf"], "setting 'lr' needs a finite number, got 'inf'"),
-    (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=-inf"], "'mutation_rate' needs a finite number"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--algo", "ga2", "--task", "walker"], "unknown algorithm 'ga2'; valid algorithms: random-search"),
+        (["--algo", "random-search", "--task", "swim"], "unknown task 'swim'; valid tasks: walker"),
+        (["--algo", "random-search", "--task", "walker", "--seeds", "a-b"], "bad --seeds 'a-b'"),
+        (
+            ["--algo", "random-search", "--task", "walker", "--set", "nope=1"],
+            "has no setting 'nope'; valid settings: controller_scale",
+        ),
+        (
+            ["--algo", "random-search", "--task", "walker", "--set", "pop_size=1.5"],
+            "setting 'pop_size' needs a value of type int",
+        ),
+        (
+            ["--algo", "random-search", "--task", "walker", "--scale", "huge"],
+            "unknown scale 'huge'; valid scales: smoke",
+        ),
+        (
+            ["--algo", "random-search", "--task", "walker", "--set", "pop_size=0"],
+            "setting 'pop_size' must be >= 1, got 0",
+        ),
+        (["--algo", "bo", "--task", "walker", "--set", "pop_size=-5"], "setting 'pop_size' must be >= 1, got -5"),
+        (["--algo", "ga", "--task", "walker", "--set", "pop_size=2"], "setting 'pop_size' must be >= 3, got 2"),
+        (["--algo", "ga", "--task", "walker", "--set", "controller_updates=0"], "'controller_updates' must be >= 1"),
+        (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=5"], "'mutation_rate' must be between"),
+        (
+            ["--algo", "bo", "--task", "walker", "--set", "controller_scale=huge"],
+            "'controller_scale' must be one of smoke",
+        ),
+        (["--algo", "cuco", "--task", "walker", "--set", "lr=-1"], "setting 'lr' must be >= 0.0, got -1.0"),
+        (["--algo", "cuco", "--task", "walker", "--set", "lr=inf"], "setting 'lr' needs a finite number, got 'inf'"),
+        (["--algo", "ga", "--task", "walker", "--set", "mutation_rate=-inf"], "'mutation_rate' needs a finite number"),
+    ],
+)
 def test_bad_run_input(args, message, tmp_path):
     r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
     assert r.returncode == 2
@@ -158,8 +204,12 @@ def test_bad_run_input(args, message, tmp_path):
 def test_seeds_and_planning():
     assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7] and parse_seeds("2") == [2]
     jobs = plan_jobs(["random-search"], ["walker", "PlatformJumper"], [0, 1], "smoke", "r")
-    assert [j.key for j in jobs] == ["walker/random-search/seed-0", "platform_jumper/random-search/seed-0",
-                                     "walker/random-search/seed-1", "platform_jumper/random-search/seed-1"]
+    assert [j.key for j in jobs] == [
+        "walker/random-search/seed-0",
+        "platform_jumper/random-search/seed-0",
+        "walker/random-search/seed-1",
+        "platform_jumper/random-search/seed-1",
+    ]
 
 
 def test_reader_and_show(tmp_path):
@@ -178,9 +228,26 @@ def test_reader_and_show(tmp_path):
 
 def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     pytest.importorskip("ray")
-    r = subprocess.run(CLI + ["run", *QUICK, "--seeds", "0-1", "--executor", "ray", "--workers", "1",
-                              "--results", str(tmp_path), "--no-progress"],
-                       capture_output=True, text=True, timeout=600, env={**os.environ, "RAY_ADDRESS": ""})
+    r = subprocess.run(
+        CLI
+        + [
+            "run",
+            *QUICK,
+            "--seeds",
+            "0-1",
+            "--executor",
+            "ray",
+            "--workers",
+            "1",
+            "--results",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "RAY_ADDRESS": ""},
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("finished") == 2
     assert len(load_runs(tmp_path)) == 2
@@ -192,9 +259,11 @@ def test_the_ray_executor_starts_its_own_ray_unless_ray_address_names_one(monkey
     import types
 
     from cuco_bench import executors
+
     calls = []
-    fake = types.SimpleNamespace(is_initialized=lambda: False, init=lambda **kw: calls.append(kw),
-                                 remote=lambda **kw: (lambda fn: fn))
+    fake = types.SimpleNamespace(
+        is_initialized=lambda: False, init=lambda **kw: calls.append(kw), remote=lambda **kw: lambda fn: fn
+    )
     monkeypatch.setitem(sys.modules, "ray", fake)
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     executors.Ray()
@@ -236,12 +305,34 @@ def _alive(pid):
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
 def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
-    args = CLI + ["run", "--algo", "random-search", "--task", "walker,pusher", "--scale", "smoke", "--jobs", "2",
-                  "--workers", "1", "--results", str(tmp_path), "--no-progress", "--set", "pop_size=2"]
+    args = CLI + [
+        "run",
+        "--algo",
+        "random-search",
+        "--task",
+        "walker,pusher",
+        "--scale",
+        "smoke",
+        "--jobs",
+        "2",
+        "--workers",
+        "1",
+        "--results",
+        str(tmp_path),
+        "--no-progress",
+        "--set",
+        "pop_size=2",
+    ]
     # as from a terminal: SIGINT at its default (a shell's background job, as CI may be, inherits it ignored,
     # and Python then installs no KeyboardInterrupt handler)
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     locks = [tmp_path / "smoke" / t / "random-search" / "seed-0" / ".lock" for t in ("walker", "pusher")]
     deadline = time.time() + 120
     while time.time() < deadline and not all(p.exists() for p in locks):
@@ -293,8 +384,23 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
     holding its run's lock. Now every process of the runner's group is gone within seconds, and
     ``--resume`` finishes the runs; nothing but the runner's own lines reaches the user."""
     parallel = ["--workers", "2"] if how == "workers" else ["--jobs", "2", "--workers", "1", "--seeds", "0-1"]
-    args = CLI + ["run", "--algo", "ga", "--task", "climber", "--scale", "smoke", "--results", str(tmp_path),
-                  "--checkpoint-interval", "0", "--no-progress", "--set", "pop_size=3", *parallel]
+    args = CLI + [
+        "run",
+        "--algo",
+        "ga",
+        "--task",
+        "climber",
+        "--scale",
+        "smoke",
+        "--results",
+        str(tmp_path),
+        "--checkpoint-interval",
+        "0",
+        "--no-progress",
+        "--set",
+        "pop_size=3",
+        *parallel,
+    ]
     runs = [RunDir(tmp_path / "smoke" / "climber" / "ga" / f"seed-{s}") for s in ((0,) if how == "workers" else (0, 1))]
     err = open(tmp_path / "stderr", "w+")
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
@@ -326,8 +432,12 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
 
 def test_bench_load_killed_with_sigkill_leaves_no_competitor_running():
     """``bench load`` starts a busy-loop competitor; a SIGKILL of the benchmark must not leave it running."""
-    proc = subprocess.Popen(CLI + ["bench", "load", "--seconds", "30"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        CLI + ["bench", "load", "--seconds", "30"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 60
         while time.time() < deadline and len(_group(proc.pid)) < 2:
@@ -342,17 +452,27 @@ def test_bench_load_killed_with_sigkill_leaves_no_competitor_running():
 
 
 def _run(tmp_path, *extra):
-    return subprocess.run(CLI + ["run", *QUICK, "--results", str(tmp_path), "--no-progress", *extra],
-                          capture_output=True, text=True)
+    return subprocess.run(
+        CLI + ["run", *QUICK, "--results", str(tmp_path), "--no-progress", *extra], capture_output=True, text=True
+    )
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--algo", "", "--task", "walker"], "no algorithm given"),
-    (["--algo", "random-search", "--task", ","], "no task given"),
-    (["--algo", "random-search", "--task", "walker", "--workers", "0"], "--workers must be at least 1, got 0"),
-    (["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "-5"], "--checkpoint-interval must be"),
-    (["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "nan"], "--checkpoint-interval must be"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--algo", "", "--task", "walker"], "no algorithm given"),
+        (["--algo", "random-search", "--task", ","], "no task given"),
+        (["--algo", "random-search", "--task", "walker", "--workers", "0"], "--workers must be at least 1, got 0"),
+        (
+            ["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "-5"],
+            "--checkpoint-interval must be",
+        ),
+        (
+            ["--algo", "random-search", "--task", "walker", "--checkpoint-interval", "nan"],
+            "--checkpoint-interval must be",
+        ),
+    ],
+)
 def test_run_input_that_would_do_nothing_or_nonsense_is_refused(args, message, tmp_path):
     r = subprocess.run(CLI + ["run", "--results", str(tmp_path)] + args, capture_output=True, text=True)
     assert r.returncode == 2 and message in r.stderr, r.stderr
@@ -367,7 +487,9 @@ def test_a_task_named_twice_is_one_job():
 def test_a_finished_run_asked_for_with_other_settings_is_refused(tmp_path):
     assert _run(tmp_path).returncode == 0
     r = _run(tmp_path, "--set", "controller_updates=2")
-    assert r.returncode == 2 and "was finished with other settings (controller_updates=4 there, 2 now)" in r.stderr, r.stderr
+    assert r.returncode == 2 and "was finished with other settings (controller_updates=4 there, 2 now)" in r.stderr, (
+        r.stderr
+    )
     assert _run(tmp_path).stdout.strip().endswith("skipped (finished)")
 
 
@@ -385,10 +507,10 @@ def test_resume_checks_the_progress_rows_against_the_checkpoint(tmp_path, monkey
     job = Job(results=str(tmp_path), **kw)
     assert run_job(job)["status"] == "finished"
     rd = RunDir(job.path)
-    rd.summary_path.unlink()              # as if killed after its last checkpoint
+    rd.summary_path.unlink()  # as if killed after its last checkpoint
     rows = rd.read_progress()
     assert len(rows) >= 3
-    rd.write_progress([rows[0]] + rows[3:])   # rows deleted behind the runner's back
+    rd.write_progress([rows[0]] + rows[3:])  # rows deleted behind the runner's back
     out = run_job(Job(results=str(tmp_path), resume=True, **kw))
     assert out["status"] == "error" and "does not match the checkpoint" in out["message"], out
     assert f"the file has {len(rows) - 2} row(s) (steps 1, 4-{len(rows)})" in out["message"], out["message"]
@@ -412,6 +534,7 @@ def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
             return {}
 
     import sys
+
     monkeypatch.setattr(sys.modules[__name__], "IdleAlgorithm", Idle)
     monkeypatch.setitem(algorithm_specs(), "idle", f"{__name__}:IdleAlgorithm")
     out = run_job(Job("walker", "idle", 0, "smoke", str(tmp_path)))
@@ -440,9 +563,10 @@ def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch):
 
 def test_a_ray_node_without_the_shared_results_directory_refuses_the_job(tmp_path):
     from cuco_bench.runner import check_shared_results, mark_shared_results
+
     job = Job("walker", "random-search", 0, "smoke", str(tmp_path / "shared"))
     token = mark_shared_results([job])
-    check_shared_results(job, token)                  # a node that shares the file system: fine
+    check_shared_results(job, token)  # a node that shares the file system: fine
     elsewhere = Job("walker", "random-search", 0, "smoke", str(tmp_path / "not-shared"))
     with pytest.raises(ValueError, match="not shared with the Ray node .*shared file system"):
         check_shared_results(elsewhere, token)
@@ -455,11 +579,18 @@ def test_two_runners_on_one_results_folder_at_once_finish_as_each_alone(tmp_path
     """Two ``cuco-bench run`` processes, each its own run (seeds 0 and 1) in one ``--results``, at the
     same time on both cores: each run's rows and summary are those of the run made alone."""
     from cuco_bench.testing import assert_same_run
+
     alone = _run(tmp_path / "alone", "--seeds", "0-1", "--jobs", "1")
     assert alone.returncode == 0, alone.stdout + alone.stderr
-    both = [subprocess.Popen(CLI + ["run", *QUICK, "--results", str(tmp_path / "both"), "--no-progress", "--seeds",
-                                    str(seed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            for seed in (0, 1)]
+    both = [
+        subprocess.Popen(
+            CLI + ["run", *QUICK, "--results", str(tmp_path / "both"), "--no-progress", "--seeds", str(seed)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for seed in (0, 1)
+    ]
     outs = [p.communicate(timeout=600)[0] for p in both]
     assert [p.returncode for p in both] == [0, 0], outs
     for seed in (0, 1):

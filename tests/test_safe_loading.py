@@ -69,6 +69,7 @@ def test_the_crafted_file_would_run_code(evil, tmp_path):
 @pytest.mark.parametrize("fmt", ["cuco-bench-controller/1", "cuco-bench-cuco/2", None])
 def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
     from cuco_bench.rl.controller import MLPController, load_any_controller, load_controller
+
     path = evil(tmp_path / "evil.pt", **({"format": fmt} if fmt else {}))
     for load in (MLPController.load, load_controller, load_any_controller):
         err = outcome(load, path)
@@ -80,10 +81,19 @@ def test_controller_loaders_refuse_crafted_files(evil, tmp_path, fmt):
 def test_controller_loaders_still_read_real_files(tmp_path):
     from cuco_bench.rl.controller import ControllerResult, MLPController, load_any_controller, save_controller
     from cuco_bench.rl.policy import MLPActorCritic
+
     p = MLPActorCritic(74, 16)
-    res = ControllerResult(task="Walker-v0", body=W5, fitness=1.0, best_update=1, policy_spec=p.spec(),
-                           state_dict=p.state_dict(), obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
-                           env_steps=1, eval_steps=1)
+    res = ControllerResult(
+        task="Walker-v0",
+        body=W5,
+        fitness=1.0,
+        best_update=1,
+        policy_spec=p.spec(),
+        state_dict=p.state_dict(),
+        obs_norm={"mean": [0.0] * 74, "var": [1.0] * 74, "count": 5.0},
+        env_steps=1,
+        eval_steps=1,
+    )
     path = save_controller(res, tmp_path / "c.pt")
     c = load_any_controller(path)
     assert isinstance(c, MLPController) and c(torch.zeros(1, 74).numpy()).shape == (1, 16)
@@ -96,27 +106,44 @@ def test_controller_loaders_still_read_real_files(tmp_path):
 
 def test_rollout_command_refuses_a_crafted_controller(evil, tmp_path, capsys):
     from cuco_bench.cli import main
+
     path = evil(tmp_path / "evil.pt", format="cuco-bench-controller/1")
     rc = outcome(main, ["rollout", "--task", "walker", "--controller", str(path)])
     assert evil.untouched(), "cuco-bench rollout --controller ran the crafted file's code"
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.startswith("cuco-bench: error: controller file") and "evil.pt" in err and "\n" not in err
     # and as a user runs it
-    r = subprocess.run([sys.executable, "-m", "cuco_bench", "rollout", "--task", "walker", "--controller", str(path),
-                        "--json"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "cuco_bench", "rollout", "--task", "walker", "--controller", str(path), "--json"],
+        capture_output=True,
+        text=True,
+    )
     assert evil.untouched()
     assert r.returncode == 2 and "could not be read" in r.stderr and r.stdout == ""
 
 
 def test_show_command_refuses_a_crafted_controller(evil, tmp_path, capsys):
     from cuco_bench.cli import main
+
     run = tmp_path / "results" / "smoke" / "walker" / "ga" / "seed-0"
     run.mkdir(parents=True)
-    (run / "config.json").write_text(json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke",
-                                                 "budget": 1000}))
-    (run / "summary.json").write_text(json.dumps({"status": "finished", "final_score": 1.0, "test_returns": [1.0] * 5,
-                                                  "env_steps": 1000, "overshoot": 0, "units": 1, "wall_time": 1.0,
-                                                  "best_body": W5}))
+    (run / "config.json").write_text(
+        json.dumps({"task": "walker", "algo": "ga", "seed": 0, "scale": "smoke", "budget": 1000})
+    )
+    (run / "summary.json").write_text(
+        json.dumps(
+            {
+                "status": "finished",
+                "final_score": 1.0,
+                "test_returns": [1.0] * 5,
+                "env_steps": 1000,
+                "overshoot": 0,
+                "units": 1,
+                "wall_time": 1.0,
+                "best_body": W5,
+            }
+        )
+    )
     (run / "best_body.json").write_text(json.dumps(W5))
     evil(run / "best_controller.pt", format="cuco-bench-controller/1")
     rc = outcome(main, ["show", str(run), "--out", str(tmp_path)])
@@ -135,13 +162,14 @@ def _plant_checkpoint(rd, step, data: bytes):
 
 def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(evil, tmp_path):
     from cuco_bench.store import RunDir
+
     rd = RunDir(tmp_path / "run")
     rd.save_checkpoint(1, {"algo": {"seen": [], "evaluated": 0}, "step": 1})
     bad = _plant_checkpoint(rd, 2, evil(tmp_path / "evil.pt", algo={}, step=2).read_bytes())
     warnings = []
     payload = outcome(rd.load_latest_checkpoint, warn=warnings.append)
     assert evil.untouched(), "loading the checkpoint ran the crafted file's code"
-    assert payload == {"algo": {"seen": [], "evaluated": 0}, "step": 1}   # the previous, intact one
+    assert payload == {"algo": {"seen": [], "evaluated": 0}, "step": 1}  # the previous, intact one
     assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]
     # a plain checkpoint from before the format tag still resumes; a plain file of something else does not
     legacy = io.BytesIO()
@@ -155,6 +183,7 @@ def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(e
     assert "ckpt-000006.pt is damaged: it is not a cuco-bench checkpoint" in warnings[-1]
     # a payload that is not plain data is refused when it is written, not found out at resume
     import numpy as np
+
     with pytest.raises(TypeError, match=r"checkpoint\['algo'\]\['bodies'\]\[0\] is a numpy.ndarray"):
         rd.save_checkpoint(3, {"algo": {"bodies": [np.zeros(2)]}})
 
@@ -164,15 +193,26 @@ def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):
     from cuco_bench.runner import TEST_EPISODES, Job, run_job
     from cuco_bench.scales import budget
     from cuco_bench.store import RunDir, atomic_write_json
+
     job = Job("walker", "random-search", 0, "smoke", str(tmp_path / "results"), resume=True)
     cls, task = resolve_algorithm(job.algo), resolve_task(job.task)
     rd = RunDir(job.path)
-    atomic_write_json(rd.config_path, {  # what run_job wrote when the run started
-        "task": job.task, "task_id": f"cuco_bench/{task.world}", "algo": job.algo, "seed": job.seed,
-        "scale": job.scale, "budget": budget(task, job.scale), "algo_config": cls.Config.preset(job.scale).to_dict(),
-        "test_episodes": TEST_EPISODES})
-    bad = _plant_checkpoint(rd, 1, evil(tmp_path / "evil.pt", algo={}, spent=0, units=0, step=1, wall_time=0.0,
-                                        n_rows=0).read_bytes())
+    atomic_write_json(
+        rd.config_path,
+        {  # what run_job wrote when the run started
+            "task": job.task,
+            "task_id": f"cuco_bench/{task.world}",
+            "algo": job.algo,
+            "seed": job.seed,
+            "scale": job.scale,
+            "budget": budget(task, job.scale),
+            "algo_config": cls.Config.preset(job.scale).to_dict(),
+            "test_episodes": TEST_EPISODES,
+        },
+    )
+    bad = _plant_checkpoint(
+        rd, 1, evil(tmp_path / "evil.pt", algo={}, spent=0, units=0, step=1, wall_time=0.0, n_rows=0).read_bytes()
+    )
     warnings = []
 
     class Stop(Exception):

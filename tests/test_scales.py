@@ -48,6 +48,7 @@ def test_cuco_bench_scales_says_how_many_cuco_iterations_of_how_many_steps_a_run
     """At smoke it said "1 CuCo iterations of 8192 steps per curriculum stage", where a smoke run makes 8
     iterations of 1,024 steps (the budget's unit is one iteration at Table 2's size; smoke's are smaller)."""
     from cuco_bench.cli import main
+
     assert main(["scales"]) == 0
     lines = {line.split(":", 1)[0]: line for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")}
     assert "8 CuCo iterations of 1,024 steps per curriculum stage" in lines["smoke"], lines["smoke"]

@@ -9,8 +9,16 @@ from cuco_bench.registry import gym_id, resolve_task, task_names
 
 W3 = np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]])
 W5 = np.array([[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]])
-EVOGYM_FLAT_W5 = {"walker": 74, "pusher": 78, "up_stepper": 86, "jumper": 79, "platform_jumper": 86,
-                  "thrower": 78, "climber": 74, "lifter": 79}
+EVOGYM_FLAT_W5 = {
+    "walker": 74,
+    "pusher": 78,
+    "up_stepper": 86,
+    "jumper": 79,
+    "platform_jumper": 86,
+    "thrower": 78,
+    "climber": 74,
+    "lifter": 79,
+}
 
 
 @pytest.mark.parametrize("task", task_names())
@@ -18,6 +26,7 @@ def test_check_env(task):
     """The conformance kit's task checks: gymnasium's check_env in both views, rendering, the map and
     the observation and action sizes at every curriculum size, step counts, the episode limit."""
     from cuco_bench.testing import check_task
+
     check_task(task)
 
 
@@ -43,7 +52,7 @@ def test_flat_observation_layout():
     s = batch.state
     assert np.allclose(obs[:2], s.vel[0]) and np.isclose(obs[2], s.theta[0])
     rel = batch.sim.positions(0, 0) - s.com[0]
-    assert np.allclose(obs[3:3 + 36], rel[:, 0]) and np.allclose(obs[39:75], rel[:, 1])
+    assert np.allclose(obs[3 : 3 + 36], rel[:, 0]) and np.allclose(obs[39:75], rel[:, 1])
     assert np.allclose(obs[75:], s.floor[0])
     # at rest on the first step: the COM is 0.25 above the floor at y = 0.1, beyond sight (0.5)? no: 0.25
     assert np.allclose(s.floor[0][5], s.com[0, 1] - 0.1, atol=1e-9)
@@ -74,8 +83,15 @@ def test_modular_actions_drive_their_own_cells():
 
 
 def state(com=(0, 0), theta=0.0, box=(0, 0), n=1):
-    return State(np.tile(np.array(com, float), (n, 1)), np.zeros((n, 2)), np.full(n, theta),
-                 np.tile(np.array(box, float), (n, 1)), np.zeros((n, 2)), np.zeros(n), np.zeros((n, 0)))
+    return State(
+        np.tile(np.array(com, float), (n, 1)),
+        np.zeros((n, 2)),
+        np.full(n, theta),
+        np.tile(np.array(box, float), (n, 1)),
+        np.zeros((n, 2)),
+        np.zeros(n),
+        np.zeros((n, 0)),
+    )
 
 
 def test_rewards_on_constructed_situations():
@@ -121,11 +137,11 @@ def test_walker_goal_in_the_simulator(ref):
     env = gymnasium.make(gym_id("walker"), body=W5).unwrapped
     env.reset()
     sl = env.sim.object_slice(0, 0)
-    env.sim.pos[sl, 0] += 9.7 - env.batch.state.com[0, 0]   # carried to just short of the line
+    env.sim.pos[sl, 0] += 9.7 - env.batch.state.com[0, 0]  # carried to just short of the line
     env.batch.state = env.batch._observe()
     phases = np.array(ref["behaviour"]["Walker-v0/W5/sine_rng27"]["phases"])
     total, done, n = 0.0, False, 0
-    while not done and n < 300:   # EvoGym's best sine gait walks right at about 0.01 per step
+    while not done and n < 300:  # EvoGym's best sine gait walks right at about 0.01 per step
         a = np.clip(1.1 + 0.5 * np.sin(2 * np.pi * n / 20 + phases), 0.6, 1.6) - 1.0
         _, r, done, trunc, _ = env.step(a)
         total, n = total + r, n + 1
@@ -163,8 +179,8 @@ def test_vector_env_autoreset_same_step():
         obs, r, term, trunc, info = venv.step(rng.uniform(-1, 1, (3, 9)))
     assert trunc.all() and not term.any()
     assert info["_final_obs"].all()
-    assert not np.allclose(info["final_obs"][0]["tokens"], first[0])   # the robot had moved
-    assert np.allclose(obs["tokens"], first)                           # and is back at the start
+    assert not np.allclose(info["final_obs"][0]["tokens"], first[0])  # the robot had moved
+    assert np.allclose(obs["tokens"], first)  # and is back at the start
     assert venv.env_steps == 900
     obs, r, term, trunc, info = venv.step(np.zeros((3, 9)))
     assert "final_obs" not in info
@@ -186,13 +202,16 @@ def test_vector_env_matches_single_envs():
             assert ri == r[i] and np.array_equal(o["tokens"], obs["tokens"][i])
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(body=np.full((7, 7), 3)), r"larger than the 5x5"),
-    (dict(body=[[3, 0, 3]]), "disconnected"),
-    (dict(body=[[1, 2]]), "no actuator"),
-    (dict(body=W3, obs_view="pixels"), "obs_view 'pixels' is not valid; valid views: flat, modular"),
-    (dict(body=W3, jump=True), "has no option 'jump'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(body=np.full((7, 7), 3)), r"larger than the 5x5"),
+        (dict(body=[[3, 0, 3]]), "disconnected"),
+        (dict(body=[[1, 2]]), "no actuator"),
+        (dict(body=W3, obs_view="pixels"), "obs_view 'pixels' is not valid; valid views: flat, modular"),
+        (dict(body=W3, jump=True), "has no option 'jump'"),
+    ],
+)
 def test_bad_env_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gymnasium.make(gym_id("climber"), **kwargs)
@@ -209,20 +228,27 @@ def test_a_third_party_task_brings_its_own_world(tmp_path, monkeypatch):
     """A task outside this repository names its world, and its map is read from its own package."""
     import json
     import sys
+
     pkg = tmp_path / "my_tasks"
     (pkg / "worlds").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
-    world = {"name": "Hopper-v0", "width": 30, "height": 3, "robot_cell": [2, 1], "legend": {},
-             "objects": [{"name": "ground", "kind": "terrain", "x": 0, "y": 0, "rows": ["#" * 30]}]}
+    world = {
+        "name": "Hopper-v0",
+        "width": 30,
+        "height": 3,
+        "robot_cell": [2, 1],
+        "legend": {},
+        "objects": [{"name": "ground", "kind": "terrain", "x": 0, "y": 0, "rows": ["#" * 30]}],
+    }
     (pkg / "worlds" / "Hopper-v0.json").write_text(json.dumps(world))
     (pkg / "hopper.py").write_text(
-        "from cuco_bench.tasks.walker import Walker\n\n"
-        "class Hopper(Walker):\n"
-        "    world = 'Hopper-v0'\n")
+        "from cuco_bench.tasks.walker import Walker\n\nclass Hopper(Walker):\n    world = 'Hopper-v0'\n"
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     from my_tasks.hopper import Hopper
+
     env = VoxelVectorEnv(Hopper, [W3])
-    assert env.batch.sim.worlds[0].width == 30                     # its own map, not Walker's 100 cells
+    assert env.batch.sim.worlds[0].width == 30  # its own map, not Walker's 100 cells
     obs, _ = env.reset(seed=0)
     obs, r, *_ = env.step(np.zeros(env.action_space.shape))
     assert np.isfinite(r).all()

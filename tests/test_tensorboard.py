@@ -45,6 +45,7 @@ def raw_steps(path):
     """The step of every event in the file, in file order, as the tensorboard package's loader reads it
     (the accumulator would hide a repeated step: it purges out-of-order events)."""
     from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+
     return [e.step for e in EventFileLoader(str(path)).Load() if e.HasField("summary")]
 
 
@@ -82,8 +83,14 @@ def test_a_runs_event_file_holds_its_progress_csv_also_after_a_kill_and_resume(a
     whole = assert_events_hold_progress(ref.path)
     assert {"score/best_score", "time/steps_per_s", "progress/step"} <= set(whole["scalars"])
     if algo == "cuco":
-        assert {"score/train_score", "score/design_success", "ppo/entropy", "ppo/approx_kl", "time/rollout_s",
-                "time/update_s"} <= set(whole["scalars"])
+        assert {
+            "score/train_score",
+            "score/design_success",
+            "ppo/entropy",
+            "ppo/approx_kl",
+            "time/rollout_s",
+            "time/update_s",
+        } <= set(whole["scalars"])
     else:
         assert "progress/scores" in whole["histograms"]  # every robot's score of a generation
 
@@ -96,8 +103,9 @@ def test_a_runs_event_file_holds_its_progress_csv_also_after_a_kill_and_resume(a
     assert list(job.path.glob("*tfevents*")) == [job.path / tb.EVENT_FILE]  # one event file per run
     # the resumed run's numbers are the uninterrupted run's, timings apart
     timing = {tb.tag(c) for c in ("wall_time", "steps_per_s", "rollout_s", "update_s")}
-    assert {t: v for t, v in again["scalars"].items() if t not in timing} == \
-        {t: v for t, v in whole["scalars"].items() if t not in timing}
+    assert {t: v for t, v in again["scalars"].items() if t not in timing} == {
+        t: v for t, v in whole["scalars"].items() if t not in timing
+    }
 
 
 def test_no_tensorboard_and_no_package_write_no_event_file(tmp_path, monkeypatch):
@@ -131,8 +139,10 @@ def test_export_tb_writes_the_live_files_numbers_from_progress_csv(tmp_path, mon
 def test_export_tb_of_a_committed_campaign_run_and_the_tensorboard_command(tmp_path, capsys):
     out = tmp_path / "tb"
     assert main(["export-tb", str(CAMPAIGN_GA), "--out", str(out)]) == 0
-    assert not (CAMPAIGN_GA / tb.EVENT_FILE).exists() or (CAMPAIGN_GA / tb.EVENT_FILE).stat().st_mtime < \
-        (out / tb.EVENT_FILE).stat().st_mtime  # the campaign's folder is not written with --out
+    assert (
+        not (CAMPAIGN_GA / tb.EVENT_FILE).exists()
+        or (CAMPAIGN_GA / tb.EVENT_FILE).stat().st_mtime < (out / tb.EVENT_FILE).stat().st_mtime
+    )  # the campaign's folder is not written with --out
     shutil.copy(CAMPAIGN_GA / "progress.csv", out / "progress.csv")
     got = assert_events_hold_progress(out)
     assert {"progress/scores", "progress/population_fitness"} <= set(got["histograms"])

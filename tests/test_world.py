@@ -29,9 +29,9 @@ def test_spring_counts(cells):
 
 
 def test_shared_side_takes_the_later_non_rigid_constant():
-    obj = build_object(np.array([[2, 1]]), 0, 0)   # soft then rigid: the shared side stays soft
+    obj = build_object(np.array([[2, 1]]), 0, 0)  # soft then rigid: the shared side stays soft
     assert obj.spring_k[obj.vox_sides[0, 1]] == C.K_SOFT_SIDE
-    obj = build_object(np.array([[2, 3]]), 0, 0)   # soft then actuator: the actuator wins
+    obj = build_object(np.array([[2, 3]]), 0, 0)  # soft then actuator: the actuator wins
     assert obj.spring_k[obj.vox_sides[0, 1]] == C.K_ACT_SIDE
     obj = build_object(np.array([[1, 1]]), 0, 0)
     assert obj.spring_k[obj.vox_sides[0, 1]] == C.K_RIGID_SIDE

@@ -43,9 +43,9 @@ class TaskSettings:
     Jumper and Thrower; docs/design.md, "Departures from the official code"); a task without hints gets
     these defaults."""
 
-    learn_std: bool = False          # a learnable std per token (else fixed), fresh at every stage
-    init_std: float = 0.2            # the std a stage starts from
-    task_mlp: bool = False           # the task observation through task obs -> 32 -> task obs (ReLU)
+    learn_std: bool = False  # a learnable std per token (else fixed), fresh at every stage
+    init_std: float = 0.2  # the std a stage starts from
+    task_mlp: bool = False  # the task observation through task obs -> 32 -> task obs (ReLU)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed
 
     @classmethod
@@ -59,8 +59,9 @@ class TaskSettings:
             raise ValueError(f"task {name}: cuco_hints must be a dict of {', '.join(types)}, got {hints!r}")
         unknown = sorted(set(hints) - set(types))
         if unknown:
-            raise ValueError(f"task {name}: unknown cuco_hints {', '.join(map(repr, unknown))}; valid hints: "
-                             f"{', '.join(types)}")
+            raise ValueError(
+                f"task {name}: unknown cuco_hints {', '.join(map(repr, unknown))}; valid hints: {', '.join(types)}"
+            )
         out = {}
         for k, v in hints.items():
             ok = isinstance(v, bool) if types[k] is bool else isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -75,36 +76,41 @@ class CuCoConfig(AlgoConfig, PPOConfig):
     """CuCo's settings: its own, and PPO's (:class:`~cuco_bench.rl.ppo.PPOConfig`, every one of them, by
     its own name: ``--set adam_eps=1e-6``) at Table 2's values where the paper gives them."""
 
-    curriculum: bool = True          # False: one stage at the target size (CuCo-NCU)
-    attention: bool = True           # False: a per-voxel MLP instead of self-attention (CuCo-NAT)
+    curriculum: bool = True  # False: one stage at the target size (CuCo-NCU)
+    attention: bool = True  # False: a per-voxel MLP instead of self-attention (CuCo-NAT)
     inherit_morphology: bool = True  # False: every stage starts from the plain seed (CuCo-NIM)
-    inherit_design: bool = True      # False: a fresh NCA at every stage (CuCo-NID)
-    inherit_control: bool = True     # False: a fresh actor and critic at every stage (CuCo-NIC)
-    design_policy: str = "nca"       # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
+    inherit_design: bool = True  # False: a fresh NCA at every stage (CuCo-NID)
+    inherit_control: bool = True  # False: a fresh actor and critic at every stage (CuCo-NIC)
+    design_policy: str = "nca"  # "cppn": a CPPN draws the body in one step (CuCo-CPPN)
     # The critic's per-voxel output. "relu" (the official code's) floors every value at a failed design's
     # return, 0. "linear" lets it fall below. On Walker 3x3 at the smoke preset neither collapses nor
     # rises by rule: design success over the first 20 -> last 20 of 60 iterations, seeds 0 and 1, was
     # 0.40 -> 0.78 and 0.10 -> 0.04 with "linear", 0.36 -> 0.82 and 0.08 -> 0.08 with "relu" (Zen 5).
     value_head: str = "relu"
     # PPO's settings that Table 2 sets otherwise than PPOConfig's defaults
-    num_steps: int = 2048            # steps per env per rollout
-    epochs: int = 8                  # passes over each rollout
-    minibatches: int = 8             # minibatches per epoch
-    lr_decay_updates: int = 4880     # the official schedule's horizon: a stage ends near 0.8 lr
-    eval_interval: int = 10          # iterations between deterministic evaluations
+    num_steps: int = 2048  # steps per env per rollout
+    epochs: int = 8  # passes over each rollout
+    minibatches: int = 8  # minibatches per epoch
+    lr_decay_updates: int = 4880  # the official schedule's horizon: a stage ends near 0.8 lr
+    eval_interval: int = 10  # iterations between deterministic evaluations
     design_steps: int = DESIGN_STEPS  # NCA steps that grow the body before control starts
-    episode_steps: int = 0           # training episodes' limit, design included (0: the task's limit)
-    stage_sizes: str = ""            # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
+    episode_steps: int = 0  # training episodes' limit, design included (0: the task's limit)
+    stage_sizes: str = ""  # e.g. "3,5": the stages' grid sizes; empty: the task's curriculum
     # The official code's behaviour, and cuco-bench's three corrections of it (the "+corrected"
     # variants set all three; see algorithms/cuco/policy.py and cuco_bench/rl/gae.py):
     token_order: str = "nonempty_first"  # "grid": tokens in the grid's order, a position embedding per cell
-    action_map: str = "grid_index"   # "own_cell": output k drives its own token's voxel
-    time_limit: str = "zero"         # a cut's advantage is 0; "bootstrap": V of the cut episode's last obs
+    action_map: str = "grid_index"  # "own_cell": output k drives its own token's voxel
+    time_limit: str = "zero"  # a cut's advantage is 0; "bootstrap": V of the cut episode's last obs
 
     # PPO's own limits and choices come from PPOConfig
     LIMITS = {"eval_interval": (1, None), "design_steps": (1, None), "episode_steps": (0, None)}
-    CHOICES = {"value_head": ("relu", "linear"), "design_policy": ("nca", "cppn"), "token_order": TOKEN_ORDERS,
-               "action_map": ACTION_MAPS, "time_limit": TIME_LIMITS}
+    CHOICES = {
+        "value_head": ("relu", "linear"),
+        "design_policy": ("nca", "cppn"),
+        "token_order": TOKEN_ORDERS,
+        "action_map": ACTION_MAPS,
+        "time_limit": TIME_LIMITS,
+    }
 
     def validate(self):
         super().validate()
@@ -115,8 +121,10 @@ class CuCoConfig(AlgoConfig, PPOConfig):
         if any(x < 1 for x in sizes):
             raise UserError(f"setting 'stage_sizes' must be positive grid sizes, got {self.stage_sizes!r}")
         if self.minibatches > self.num_envs * self.num_steps:
-            raise UserError(f"setting 'minibatches' ({self.minibatches}) exceeds the rollout's "
-                            f"{self.num_envs * self.num_steps} samples")
+            raise UserError(
+                f"setting 'minibatches' ({self.minibatches}) exceeds the rollout's "
+                f"{self.num_envs * self.num_steps} samples"
+            )
         return self
 
     @classmethod
@@ -185,8 +193,9 @@ def act_deterministic(policy, obs) -> np.ndarray:
 def rollout_deterministic(task, size, seed_grid, policy, norm, design_steps=DESIGN_STEPS, rule="nca"):
     """One deterministic episode (argmax design, mean control) within the task's step limit, design
     steps included: (return, final design, success). A failed design scores 0, the official rule."""
-    env = DesignControlEnv(task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule,
-                           token_order=policy.token_order)
+    env = DesignControlEnv(
+        task, 1, size, seed_grid=seed_grid, design_steps=design_steps, rule=rule, token_order=policy.token_order
+    )
     obs, _ = env.reset()
     total = 0.0
     while True:
@@ -219,19 +228,31 @@ class CuCoController:
 
     def __call__(self, obs):
         n, G = obs["tokens"].shape[:2]
-        full = {"phase": np.zeros((n, 1), np.float32), "design": np.zeros((n, G, 9), np.float32),
-                "tokens": obs["tokens"], "mask": obs["mask"], "task": obs["task"],
-                "act_mask": np.isin(np.rint(obs["tokens"][..., 8]), (3, 4)).astype(np.int8)}
+        full = {
+            "phase": np.zeros((n, 1), np.float32),
+            "design": np.zeros((n, G, 9), np.float32),
+            "tokens": obs["tokens"],
+            "mask": obs["mask"],
+            "task": obs["task"],
+            "act_mask": np.isin(np.rint(obs["tokens"][..., 8]), (3, 4)).astype(np.int8),
+        }
         full = order_tokens(full, self.policy.token_order)
         return act_deterministic(self.policy, self.norm(full, update=False))
 
     def save(self, path):
         buf = io.BytesIO()
-        torch.save({"format": CONTROLLER_FORMAT, "spec": dict(self.policy.spec_kw),
-                    "state_dict": {k: v.cpu() for k, v in self.policy.state_dict().items()},
-                    "norm": plain(self.norm.state_dict()),
-                    "size": int(self.size), "max_steps": self.max_steps,
-                    "body": None if self.body is None else np.asarray(self.body).tolist()}, buf)
+        torch.save(
+            {
+                "format": CONTROLLER_FORMAT,
+                "spec": dict(self.policy.spec_kw),
+                "state_dict": {k: v.cpu() for k, v in self.policy.state_dict().items()},
+                "norm": plain(self.norm.state_dict()),
+                "size": int(self.size),
+                "max_steps": self.max_steps,
+                "body": None if self.body is None else np.asarray(self.body).tolist(),
+            },
+            buf,
+        )
         atomic_write_bytes(path, buf.getvalue())
 
     def views(self, task, body, out_dir, step: int = 50) -> list:
@@ -242,6 +263,7 @@ class CuCoController:
         from pathlib import Path
 
         from .views import attention_png
+
         path = attention_png(task, body, self, step, Path(out_dir) / f"attention-step{step}.png")
         return [(path, f"the control policy's attention at step {step}")]
 
@@ -252,8 +274,9 @@ class CuCoController:
         try:
             data = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:
-            raise UserError(f"controller file {str(path)!r} could not be read as a cuco-bench file "
-                            f"({exc.__class__.__name__})") from None
+            raise UserError(
+                f"controller file {str(path)!r} could not be read as a cuco-bench file ({exc.__class__.__name__})"
+            ) from None
         if isinstance(data, dict):
             check_format(data.get("format"), CONTROLLER_FORMAT, f"controller file {str(path)!r}")
         if not isinstance(data, dict) or data.get("format") != CONTROLLER_FORMAT:
@@ -261,12 +284,15 @@ class CuCoController:
         try:
             policy = CuCoPolicy(**data["spec"])
             policy.load_state_dict(data["state_dict"])
-            norm = CuCoObsNorm(data["spec"]["size"] ** 2, data["spec"]["task_dim"],
-                               zero_empty=policy.token_order == "grid")
+            norm = CuCoObsNorm(
+                data["spec"]["size"] ** 2, data["spec"]["task_dim"], zero_empty=policy.token_order == "grid"
+            )
             norm.load_state_dict(unplain(data["norm"]))
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-            raise UserError(f"CuCo controller file {str(path)!r} is damaged "
-                            f"({exc.__class__.__name__}: {str(exc).splitlines()[0][:120]})") from None
+            raise UserError(
+                f"CuCo controller file {str(path)!r} is damaged "
+                f"({exc.__class__.__name__}: {str(exc).splitlines()[0][:120]})"
+            ) from None
         return cls(policy, norm, int(data["size"]), data["body"], data.get("max_steps"))
 
 
@@ -298,8 +324,10 @@ class CuCo(Algorithm):
         torch.manual_seed(self.run_seed)
         sizes = [int(x) for x in config.stage_sizes.split(",") if x.strip()] or [s[0] for s in self.task.curriculum]
         if max(sizes) > self.task.design_space[0]:
-            raise UserError(f"stage_sizes {config.stage_sizes!r} exceed {self.task.__name__}'s design space "
-                            f"{self.task.design_space[0]}x{self.task.design_space[1]}")
+            raise UserError(
+                f"stage_sizes {config.stage_sizes!r} exceed {self.task.__name__}'s design space "
+                f"{self.task.design_space[0]}x{self.task.design_space[1]}"
+            )
         self.stages = sizes if config.curriculum else sizes[-1:]
         steps_per_iter = config.num_envs * config.num_steps
         self.iters_per_stage = max(1, math.ceil(ctx.budget / (len(self.stages) * steps_per_iter)))
@@ -310,8 +338,8 @@ class CuCo(Algorithm):
         # the latest deterministic evaluation: (iteration, stage size, score, design or None if it failed);
         # at a stage's end it is the stage's final evaluation, whose design seeds the next stage
         self.last_eval = None
-        self.best_by_size = {}       # stage size -> (best evaluation score, its design)
-        self.best_eval = None        # (score, design, size) of the best evaluation of any stage, failed ones included
+        self.best_by_size = {}  # stage size -> (best evaluation score, its design)
+        self.best_eval = None  # (score, design, size) of the best evaluation of any stage, failed ones included
         self.ppo = self.env = self.policy = None
         self._start_stage(inherit_from=None)
 
@@ -323,13 +351,21 @@ class CuCo(Algorithm):
     # ------------------------------------------------------------------ stages
     def _new_policy(self, size):
         t = self.task_settings
-        return CuCoPolicy(size, self._task_dim(size), attention=self.config.attention, learn_std=t.learn_std,
-                          design_policy=self.config.design_policy, value_head=self.config.value_head,
-                          task_mlp=t.task_mlp, init_std=t.init_std, token_order=self.config.token_order,
-                          action_map=self.config.action_map)
+        return CuCoPolicy(
+            size,
+            self._task_dim(size),
+            attention=self.config.attention,
+            learn_std=t.learn_std,
+            design_policy=self.config.design_policy,
+            value_head=self.config.value_head,
+            task_mlp=t.task_mlp,
+            init_std=t.init_std,
+            token_order=self.config.token_order,
+            action_map=self.config.action_map,
+        )
 
     def _new_norm(self, policy):
-        return CuCoObsNorm(policy.size ** 2, policy.task_dim, zero_empty=self.config.token_order == "grid")
+        return CuCoObsNorm(policy.size**2, policy.task_dim, zero_empty=self.config.token_order == "grid")
 
     def _task_dim(self, size):
         env = DesignControlEnv(self.task, 1, size)
@@ -341,9 +377,16 @@ class CuCo(Algorithm):
         size = self.stages[self.stage]
         if self.env is not None:
             self.ctx.retire(self.env)
-        self.env = DesignControlEnv(self.task, self.config.num_envs, size, seed_grid=self.seed_grid,
-                                    design_steps=self.config.design_steps, rule=self.rule,
-                                    max_steps=self.config.episode_steps, token_order=self.config.token_order)
+        self.env = DesignControlEnv(
+            self.task,
+            self.config.num_envs,
+            size,
+            seed_grid=self.seed_grid,
+            design_steps=self.config.design_steps,
+            rule=self.rule,
+            max_steps=self.config.episode_steps,
+            token_order=self.config.token_order,
+        )
         self.ctx.track(self.env)
         policy = self._new_policy(size)
         if inherit_from is not None:
@@ -361,7 +404,7 @@ class CuCo(Algorithm):
             policy.load_state_dict(keep, strict=False)
         self.policy = policy
         self.norm = self._new_norm(policy)
-        seed = int(self.rng.integers(2 ** 31)) if ppo_seed is None else int(ppo_seed)
+        seed = int(self.rng.integers(2**31)) if ppo_seed is None else int(ppo_seed)
         self.ppo = PPO(self.env, policy, self.config.ppo(), seed=seed, obs_norm=self.norm, device=self.ctx.device)
         self.iter_in_stage = 0
 
@@ -386,14 +429,20 @@ class CuCo(Algorithm):
         self.iteration += 1
         size = self.stages[self.stage]
         recent = [r for r, _ in self.ppo.finished[-20:]]
-        rec = {"stage": self.stage + 1, "size": size, "iteration": self.iteration,
-               "train_score": float(np.mean(recent)) if recent else float("nan"),
-               "design_success": done / (done + failed) if done + failed else float("nan"),
-               # the share of this iteration's built designs with an empty cell
-               "empty_cell_designs": with_empty / done if done else float("nan"),
-               "eval_score": float("nan"),
-               "rollout_s": self.ppo.timings.env + self.ppo.timings.policy + self.ppo.timings.other,
-               "update_s": self.ppo.timings.update, "entropy": stats["entropy"], "approx_kl": stats["approx_kl"]}
+        rec = {
+            "stage": self.stage + 1,
+            "size": size,
+            "iteration": self.iteration,
+            "train_score": float(np.mean(recent)) if recent else float("nan"),
+            "design_success": done / (done + failed) if done + failed else float("nan"),
+            # the share of this iteration's built designs with an empty cell
+            "empty_cell_designs": with_empty / done if done else float("nan"),
+            "eval_score": float("nan"),
+            "rollout_s": self.ppo.timings.env + self.ppo.timings.policy + self.ppo.timings.other,
+            "update_s": self.ppo.timings.update,
+            "entropy": stats["entropy"],
+            "approx_kl": stats["approx_kl"],
+        }
         stage_end = self.iter_in_stage >= self.iters_per_stage
         if self.iter_in_stage % self.config.eval_interval == 0 or stage_end or self.ctx.remaining == 0:
             score, design = self._evaluate()
@@ -409,8 +458,9 @@ class CuCo(Algorithm):
     def _evaluate(self):
         """The deterministic evaluation (a failed design scores 0 and counts); returns (score, design)."""
         size = self.stages[self.stage]
-        score, design, ok = rollout_deterministic(self.task, size, self.seed_grid, self.policy, self.norm,
-                                                  self.config.design_steps, self.rule)
+        score, design, ok = rollout_deterministic(
+            self.task, size, self.seed_grid, self.policy, self.norm, self.config.design_steps, self.rule
+        )
         self.last_eval = (self.iteration, size, score, design if ok else None)
         if size not in self.best_by_size or score > self.best_by_size[size][0]:
             self.best_by_size[size] = (score, design if ok else None)
@@ -423,20 +473,32 @@ class CuCo(Algorithm):
         """Everything the run continues from, as tensors and plain containers: the generators, the
         stage, the evaluations so far, PPO (weights, optimiser, normalisers, the rollout's position) and
         the envs mid-episode (grids, bodies, simulator state)."""
+
         def arr(x):
             return None if x is None else np.asarray(x).tolist()
-        return plain({
-            "rng": self.rng_state(), "torch_rng": torch.get_rng_state(), "stage": self.stage,
-            "iter_in_stage": self.iter_in_stage, "iteration": self.iteration, "seed_grid": arr(self.seed_grid),
-            "last_eval": None if self.last_eval is None else [*self.last_eval[:3], arr(self.last_eval[3])],
-            "best_by_size": {int(k): [v[0], arr(v[1])] for k, v in self.best_by_size.items()},
-            "best_eval": None if self.best_eval is None else [self.best_eval[0], arr(self.best_eval[1]),
-                                                              self.best_eval[2]],
-            "ppo": self.ppo.state_dict(), "env": self.env.state_dict()})
+
+        return plain(
+            {
+                "rng": self.rng_state(),
+                "torch_rng": torch.get_rng_state(),
+                "stage": self.stage,
+                "iter_in_stage": self.iter_in_stage,
+                "iteration": self.iteration,
+                "seed_grid": arr(self.seed_grid),
+                "last_eval": None if self.last_eval is None else [*self.last_eval[:3], arr(self.last_eval[3])],
+                "best_by_size": {int(k): [v[0], arr(v[1])] for k, v in self.best_by_size.items()},
+                "best_eval": None
+                if self.best_eval is None
+                else [self.best_eval[0], arr(self.best_eval[1]), self.best_eval[2]],
+                "ppo": self.ppo.state_dict(),
+                "env": self.env.state_dict(),
+            }
+        )
 
     def load_state_dict(self, s):
         def arr(x):
             return None if x is None else np.asarray(x, dtype=np.int64)
+
         self.stage, self.seed_grid = int(s["stage"]), arr(s["seed_grid"])
         self._start_stage(inherit_from=None, ppo_seed=0)  # rebuilt, then overwritten below: draws nothing
         self.iter_in_stage, self.iteration = int(s["iter_in_stage"]), int(s["iteration"])
@@ -453,16 +515,22 @@ class CuCo(Algorithm):
     def summary(self) -> dict:
         """What the run's summary.json keeps beside the final score: the best evaluation of any stage."""
         le, be = self.last_eval, self.best_eval
-        return {"final_eval_score": None if le is None else le[2],
-                "final_eval_iteration": None if le is None else le[0],
-                "best_eval_score": None if be is None else be[0],
-                "best_eval_size": None if be is None else be[2],
-                "best_eval_body": None if be is None or be[1] is None else be[1].tolist()}
+        return {
+            "final_eval_score": None if le is None else le[2],
+            "final_eval_iteration": None if le is None else le[0],
+            "best_eval_score": None if be is None else be[0],
+            "best_eval_size": None if be is None else be[2],
+            "best_eval_body": None if be is None or be[1] is None else be[1].tolist(),
+        }
 
     def best(self):
         """The final design and the current policy: the last stage's final evaluation, re-run if the
         run stopped on an iteration without one. ``(None, None)`` when that design failed: it scores 0."""
-        if self.last_eval is None or self.last_eval[0] != self.iteration or self.last_eval[1] != self.stages[self.stage]:
+        if (
+            self.last_eval is None
+            or self.last_eval[0] != self.iteration
+            or self.last_eval[1] != self.stages[self.stage]
+        ):
             self._evaluate()
         design = self.last_eval[3]
         if design is None:
@@ -473,8 +541,9 @@ class CuCo(Algorithm):
         norm = self._new_norm(policy)
         norm.load_state_dict(copy.deepcopy(self.norm.state_dict()))
         limit = DesignControlEnv(self.task, 1, size, design_steps=self.config.design_steps).max_steps
-        return np.asarray(design), CuCoController(policy, norm, size, design,
-                                                  max_steps=limit - self.config.design_steps)
+        return np.asarray(design), CuCoController(
+            policy, norm, size, design, max_steps=limit - self.config.design_steps
+        )
 
 
 # variant name -> the settings it switches (everything else is CuCo's)
@@ -487,8 +556,7 @@ VARIANTS = {
     "cuco-nic": {"inherit_control": False},
     "cuco-nidc": {"inherit_design": False, "inherit_control": False},
     # paper Appendix B.2: the CPPN and the morphology are not inherited, the actor and critic are
-    "cuco-cppn": {"design_policy": "cppn", "design_steps": 1, "inherit_design": False,
-                  "inherit_morphology": False},
+    "cuco-cppn": {"design_policy": "cppn", "design_steps": 1, "inherit_design": False, "inherit_morphology": False},
 }
 
 

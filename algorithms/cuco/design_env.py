@@ -44,8 +44,7 @@ def nonempty_first(tokens: np.ndarray, mask: np.ndarray):
     non-empty cells first (in grid order), then its empty ones, as the official code builds its
     modular observation, and (N, G) the grid cell of each token."""
     cells = np.argsort(mask, axis=1, kind="stable")
-    return (np.take_along_axis(tokens, cells[..., None], axis=1), np.take_along_axis(mask, cells, axis=1),
-            cells)
+    return (np.take_along_axis(tokens, cells[..., None], axis=1), np.take_along_axis(mask, cells, axis=1), cells)
 
 
 def order_tokens(obs: dict, token_order: str) -> dict:
@@ -75,7 +74,7 @@ def centre(design, size: int) -> np.ndarray:
         raise ValueError(f"a {h}x{w} design does not fit a {size}x{size} grid")
     g = np.zeros((size, size), dtype=np.int64)
     r, c = (size - h) // 2, (size - w) // 2
-    g[r:r + h, c:c + w] = d
+    g[r : r + h, c : c + w] = d
     return g
 
 
@@ -84,7 +83,7 @@ def neighbourhoods(grids: np.ndarray) -> np.ndarray:
     n, s, _ = grids.shape
     p = np.zeros((n, s + 2, s + 2), dtype=grids.dtype)
     p[:, 1:-1, 1:-1] = grids
-    out = np.stack([p[:, dr:dr + s, dc:dc + s] for dr in range(3) for dc in range(3)], axis=-1)
+    out = np.stack([p[:, dr : dr + s, dc : dc + s] for dr in range(3) for dc in range(3)], axis=-1)
     return out.reshape(n, s * s, 9)
 
 
@@ -100,9 +99,19 @@ class DesignControlEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, task, num_envs: int, size: int, seed_grid=None, design_steps: int = DESIGN_STEPS,
-                 rule: str = "nca", max_steps: int = 0, token_order: str = "grid"):
+    def __init__(
+        self,
+        task,
+        num_envs: int,
+        size: int,
+        seed_grid=None,
+        design_steps: int = DESIGN_STEPS,
+        rule: str = "nca",
+        max_steps: int = 0,
+        token_order: str = "grid",
+    ):
         from cuco_bench.registry import resolve_task
+
         self.task = resolve_task(task)
         # the episode limit, design steps included: the task's, or a shorter one (smoke runs)
         self.max_steps = min(int(max_steps), self.task.max_steps) if max_steps else self.task.max_steps
@@ -116,8 +125,7 @@ class DesignControlEnv(VectorEnv):
         self.seed_grid = seed_design(size) if seed_grid is None else centre(seed_grid, size)
         placeholder = np.zeros((size, size), dtype=np.int64)
         placeholder[(size - 1) // 2, (size - 1) // 2] = H_ACT  # a valid body until the first design
-        self.batch = TaskBatch(self.task, [placeholder] * self.num_envs, obs_view="modular",
-                               design_shape=(size, size))
+        self.batch = TaskBatch(self.task, [placeholder] * self.num_envs, obs_view="modular", design_shape=(size, size))
         G, k = size * size, self.batch.single_observation_space["task"].shape[0]
         obs_spaces = {
             "phase": spaces.Box(0.0, 1.0, (1,), np.float32),
@@ -132,10 +140,10 @@ class DesignControlEnv(VectorEnv):
         self.single_observation_space = spaces.Dict(obs_spaces)
         self.single_action_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (G,), np.float32)
         self.grids = np.repeat(self.seed_grid[None], self.num_envs, axis=0)
-        self.t = np.zeros(self.num_envs, dtype=np.int64)     # steps into the episode (design included)
+        self.t = np.zeros(self.num_envs, dtype=np.int64)  # steps into the episode (design included)
         self.env_steps = 0
-        self.designs_done = 0      # episodes that reached control
-        self.designs_failed = 0    # episodes whose design became invalid
+        self.designs_done = 0  # episodes that reached control
+        self.designs_failed = 0  # episodes whose design became invalid
         # designs built with an empty cell: the only bodies for which the official token order and action
         # map differ from the grid order and own-cell map (docs/validation.md, the departure study)
         self.designs_with_empty = 0
@@ -216,9 +224,14 @@ class DesignControlEnv(VectorEnv):
     def state_dict(self) -> dict:
         """Where every episode stands (grids, steps, the worlds' bodies and simulator state) and the
         design counters: a rebuilt env continues bit-identically after :meth:`load_state_dict`."""
-        return {"grids": self.grids.copy(), "t": self.t.copy(), "designs_done": self.designs_done,
-                "designs_failed": self.designs_failed, "designs_with_empty": self.designs_with_empty,
-                "batch": self.batch.state_dict()}
+        return {
+            "grids": self.grids.copy(),
+            "t": self.t.copy(),
+            "designs_done": self.designs_done,
+            "designs_failed": self.designs_failed,
+            "designs_with_empty": self.designs_with_empty,
+            "batch": self.batch.state_dict(),
+        }
 
     def load_state_dict(self, d: dict) -> None:
         self.grids[...] = np.asarray(d["grids"], dtype=np.int64)

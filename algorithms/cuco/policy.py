@@ -69,8 +69,9 @@ def _rows(table, index):
 class NCA(nn.Module):
     def __init__(self, hidden: int = 64):
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(9, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
-                                 nn.Linear(hidden, 5))
+        self.net = nn.Sequential(
+            nn.Linear(9, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, 5)
+        )
 
     def forward(self, design):  # (B, G, 9) -> (B, G, 5) logits
         return self.net(design)
@@ -82,15 +83,18 @@ class CPPNDesign(nn.Module):
 
     def __init__(self, size: int, hidden: int = 64):
         super().__init__()
-        x, y = torch.meshgrid(torch.arange(size, dtype=torch.float32), torch.arange(size, dtype=torch.float32),
-                              indexing="ij")
+        x, y = torch.meshgrid(
+            torch.arange(size, dtype=torch.float32), torch.arange(size, dtype=torch.float32), indexing="ij"
+        )
         c = (size - 1) / 2
         d = ((x - c) ** 2 + (y - c) ** 2).sqrt()
         scale = max(c, 1.0)
-        self.register_buffer("coords", torch.stack([(x - c) / scale, (y - c) / scale, d / (scale * 2 ** 0.5)],
-                                                   -1).reshape(-1, 3))
-        self.net = nn.Sequential(nn.Linear(3, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
-                                 nn.Linear(hidden, 5))
+        self.register_buffer(
+            "coords", torch.stack([(x - c) / scale, (y - c) / scale, d / (scale * 2**0.5)], -1).reshape(-1, 3)
+        )
+        self.net = nn.Sequential(
+            nn.Linear(3, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, 5)
+        )
 
     def forward(self, design):  # the grid's content does not matter to a CPPN
         return self.net(self.coords)[None].expand(design.shape[0], -1, -1)
@@ -123,8 +127,16 @@ class TokenNet(nn.Module):
       and everything after the attention run on the actuators alone and the critic's on the voxels.
     """
 
-    def __init__(self, n_cells: int, task_dim: int, attention: bool = True, d: int = 64, ff: int = 128,
-                 task_mlp: bool = False, out: str = "tanh"):
+    def __init__(
+        self,
+        n_cells: int,
+        task_dim: int,
+        attention: bool = True,
+        d: int = 64,
+        ff: int = 128,
+        task_mlp: bool = False,
+        out: str = "tanh",
+    ):
         super().__init__()
         if out not in OUTPUTS:
             raise ValueError(f"output {out!r} is not valid; valid: {', '.join(OUTPUTS)}")
@@ -138,13 +150,17 @@ class TokenNet(nn.Module):
         # (CuCo-NAT, the official 'fc') has neither
         if attention:
             self.pos = nn.Parameter(torch.randn(n_cells, d))
-            self.encoder = nn.TransformerEncoderLayer(d, nhead=1, dim_feedforward=ff, dropout=0.0,
-                                                      activation="relu", batch_first=True, norm_first=True)
+            self.encoder = nn.TransformerEncoderLayer(
+                d, nhead=1, dim_feedforward=ff, dropout=0.0, activation="relu", batch_first=True, norm_first=True
+            )
         else:
             self.pos = self.encoder = None
         # Jumper's and Thrower's task-observation encoder: task obs -> 32 -> task obs, ReLU after both
-        self.task_mlp = nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU()) \
-            if task_mlp and task_dim else None
+        self.task_mlp = (
+            nn.Sequential(nn.Linear(task_dim, 32), nn.ReLU(), nn.Linear(32, task_dim), nn.ReLU())
+            if task_mlp and task_dim
+            else None
+        )
         # the decoder's hidden activation: tanh for the actor, ReLU for the critic; its last layer
         # U(-0.1, 0.1) with a zero bias
         hidden_act = nn.Tanh() if out == "tanh" else nn.ReLU()
@@ -172,8 +188,8 @@ class TokenNet(nn.Module):
             return F.linear(tokens[:, :n], w_in) + (pos[:n] if cells is None else _rows(pos, cells[:, :n]))
 
         x = embed(L)
-        a = self._attend(x, mask, nq)                # (B * nq, d)
-        x = x if nq == L else embed(nq)              # the residual, recomputed: cheaper than a slice
+        a = self._attend(x, mask, nq)  # (B * nq, d)
+        x = x if nq == L else embed(nq)  # the residual, recomputed: cheaper than a slice
         y = self._feed_forward(a, x.reshape(B * nq, d))
         return self._decode(y, tokens[:, :nq], task)
 
@@ -185,32 +201,33 @@ class TokenNet(nn.Module):
         B, L, d = x.shape
         h = F.layer_norm(x, (d,), enc.norm1.weight, enc.norm1.bias, enc.norm1.eps)
         w, b, wo, bo = sa.in_proj_weight, sa.in_proj_bias, sa.out_proj.weight, sa.out_proj.bias
-        alone = None if mask is None else mask.all(-1)      # samples whose every key is masked
+        alone = None if mask is None else mask.all(-1)  # samples whose every key is masked
         if alone is not None and bool(alone.any()):
             mask = mask.masked_fill(alone[:, None], False)  # finite scores; their outputs zeroed below
         else:
             alone = None
         if not torch.is_grad_enabled() and nq == L:  # inference (the rollout): the fewest kernels
             q, k, v = F.linear(h, w, b).view(B, 1, L, 3, d).unbind(3)
-            bias = None if mask is None else \
-                x.new_zeros(B, 1, 1, L).masked_fill_(mask.reshape(B, 1, 1, L), float("-inf"))
+            bias = (
+                None if mask is None else x.new_zeros(B, 1, 1, L).masked_fill_(mask.reshape(B, 1, 1, L), float("-inf"))
+            )
             a = F.scaled_dot_product_attention(q, k, v, attn_mask=bias).view(B, L, d)
         else:
-            scale = d ** -0.5                         # the scores' scale, taken into the query projection
+            scale = d**-0.5  # the scores' scale, taken into the query projection
             q = F.linear(h if nq == L else h[:, :nq], w[:d] * scale, b[:d] * scale)
-            k = F.linear(h, w[d:2 * d])              # the key bias does not change the softmax
-            v = F.linear(h, w[2 * d:])
-            if alone is None:                         # every query attends to a key: fold b_v into b_o
-                bo = torch.addmv(bo, wo, b[2 * d:])
+            k = F.linear(h, w[d : 2 * d])  # the key bias does not change the softmax
+            v = F.linear(h, w[2 * d :])
+            if alone is None:  # every query attends to a key: fold b_v into b_o
+                bo = torch.addmv(bo, wo, b[2 * d :])
             else:
-                v = v + b[2 * d:]
+                v = v + b[2 * d :]
             if mask is None:
                 sc = torch.bmm(q, k.transpose(1, 2))
             else:
                 bias = x.new_zeros(B, 1, L).masked_fill_(mask.reshape(B, 1, L), float("-inf"))
                 sc = torch.baddbmm(bias, q, k.transpose(1, 2))
             a = torch.bmm(torch.softmax(sc, -1), v)
-        if alone is not None:                          # as nn.MultiheadAttention: attends to nothing
+        if alone is not None:  # as nn.MultiheadAttention: attends to nothing
             a = a * alone.logical_not().to(a.dtype)[:, None, None]
         return F.linear(a.reshape(B * nq, d), wo, bo)
 
@@ -220,8 +237,9 @@ class TokenNet(nn.Module):
         enc = self.encoder
         x = a.add_(x)
         h = F.layer_norm(x, (self.d,), enc.norm2.weight, enc.norm2.bias, enc.norm2.eps)
-        return F.linear(F.relu_(F.linear(h, enc.linear1.weight, enc.linear1.bias)),
-                        enc.linear2.weight, enc.linear2.bias).add_(x)
+        return F.linear(
+            F.relu_(F.linear(h, enc.linear1.weight, enc.linear1.bias)), enc.linear2.weight, enc.linear2.bias
+        ).add_(x)
 
     def _decode(self, y, tok, task):
         """The decoder on encoder outputs y (B * n, d) of tokens tok (B, n, 9) -> (B, n): its first
@@ -261,15 +279,34 @@ class CuCoPolicy(nn.Module):
 
     # (the defaults of token_order and action_map are those of controller files written before they
     # were settings; CuCo's config passes the official ones)
-    def __init__(self, size: int, task_dim: int, attention: bool = True, learn_std: bool = False,
-                 task_mlp: bool = False, init_std: float = 0.2, design_policy: str = "nca",
-                 value_head: str = "relu", token_order: str = "grid", action_map: str = "own_cell"):
+    def __init__(
+        self,
+        size: int,
+        task_dim: int,
+        attention: bool = True,
+        learn_std: bool = False,
+        task_mlp: bool = False,
+        init_std: float = 0.2,
+        design_policy: str = "nca",
+        value_head: str = "relu",
+        token_order: str = "grid",
+        action_map: str = "own_cell",
+    ):
         super().__init__()
         G = size * size
         self.size, self.task_dim = size, task_dim
-        self.spec_kw = dict(size=size, task_dim=task_dim, attention=attention, learn_std=learn_std,
-                            task_mlp=task_mlp, init_std=init_std, design_policy=design_policy,
-                            value_head=value_head, token_order=token_order, action_map=action_map)
+        self.spec_kw = dict(
+            size=size,
+            task_dim=task_dim,
+            attention=attention,
+            learn_std=learn_std,
+            task_mlp=task_mlp,
+            init_std=init_std,
+            design_policy=design_policy,
+            value_head=value_head,
+            token_order=token_order,
+            action_map=action_map,
+        )
         if design_policy not in ("nca", "cppn"):
             raise ValueError(f"design_policy {design_policy!r} is not valid; valid: nca, cppn")
         if action_map not in ACTION_MAPS:

@@ -14,6 +14,7 @@ from cuco_bench.store import atomic_write
 def attention_png(task, body, controller, step: int, path):
     """A heatmap of the control policy's attention (paper Appendix C) at ``step`` of a replay."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -24,12 +25,17 @@ def attention_png(task, body, controller, step: int, path):
         if term[0] or trunc[0]:
             break
     n, G = obs["tokens"].shape[:2]
-    full = {"phase": np.zeros((n, 1), np.float32), "design": np.zeros((n, G, 9), np.float32), **obs,
-            "act_mask": np.zeros((n, G), np.int8)}
+    full = {
+        "phase": np.zeros((n, 1), np.float32),
+        "design": np.zeros((n, G, 9), np.float32),
+        **obs,
+        "act_mask": np.zeros((n, G), np.int8),
+    }
     x = controller.norm(full, update=False)
     with torch.no_grad():
-        w = controller.policy.actor.attention_weights(torch.as_tensor(x["tokens"]),
-                                                      torch.as_tensor(x["mask"]).bool())[0].numpy()
+        w = controller.policy.actor.attention_weights(torch.as_tensor(x["tokens"]), torch.as_tensor(x["mask"]).bool())[
+            0
+        ].numpy()
     cells = np.flatnonzero(obs["mask"][0] == 0)
     names = {1: "R", 2: "S", 3: "H", 4: "V"}
     size = controller.design_shape[1]

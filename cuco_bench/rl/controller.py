@@ -29,21 +29,23 @@ class ControllerConfig(PPOConfig):
     """The inner PPO of the population baselines (and ``cuco-bench train``): :class:`~cuco_bench.rl.ppo.PPOConfig`,
     how many updates, and when to evaluate (see :func:`train_controller`)."""
 
-    num_updates: int = 1001           # rollouts (policy iterations) in a training run
-    eval_interval: int = 50           # deterministic evaluation every this many updates (EvoGym's rule)
-    eval_episodes: int = 1            # deterministic episodes per evaluation
-    final_eval: bool = False          # also evaluate after the last update (the smaller scales)
+    num_updates: int = 1001  # rollouts (policy iterations) in a training run
+    eval_interval: int = 50  # deterministic evaluation every this many updates (EvoGym's rule)
+    eval_episodes: int = 1  # deterministic episodes per evaluation
+    final_eval: bool = False  # also evaluate after the last update (the smaller scales)
 
-    LIMITS: typing.ClassVar[dict] = {"num_updates": (1, None), "eval_interval": (1, None),
-                                     "eval_episodes": (1, None)}
+    LIMITS: typing.ClassVar[dict] = {"num_updates": (1, None), "eval_interval": (1, None), "eval_episodes": (1, None)}
 
     @classmethod
     def preset(cls, scale: str) -> ControllerConfig:
         """EvoGym's inner loop (updates 0..1000 of 4 x 128 steps, evaluated every 50 by EvoGym's rule) with
         the updates and evaluations of ``scale`` (:data:`cuco_bench.scales.TABLE`)."""
         s = settings(scale)
-        return cls(num_updates=s.controller_updates, eval_interval=s.controller_eval_interval,
-                   final_eval=s.controller_final_eval)
+        return cls(
+            num_updates=s.controller_updates,
+            eval_interval=s.controller_eval_interval,
+            final_eval=s.controller_final_eval,
+        )
 
 
 def controller_config(scale: str = DEFAULT_SCALE, **overrides) -> ControllerConfig:
@@ -73,12 +75,12 @@ class ControllerResult:
 
     task: str
     body: list
-    fitness: float                 # best deterministic evaluation return during training
+    fitness: float  # best deterministic evaluation return during training
     best_update: int
     policy_spec: dict
-    state_dict: dict               # policy weights at the best evaluation
-    obs_norm: dict                 # observation statistics at the best evaluation
-    env_steps: int                 # training steps (evaluation steps are not counted)
+    state_dict: dict  # policy weights at the best evaluation
+    obs_norm: dict  # observation statistics at the best evaluation
+    env_steps: int  # training steps (evaluation steps are not counted)
     eval_steps: int
     curve: list = field(default_factory=list)
     wall_time: float = 0.0
@@ -122,8 +124,9 @@ def evaluate(task, body, policy, obs_norm: ObsNormalizer | None, episodes: int =
     return float(np.mean([r for r, _ in runs])), sum(n for _, n in runs)
 
 
-def train_controller(task, body, config: ControllerConfig | None = None, seed: int = 0, progress=None,
-                     device="cpu") -> ControllerResult:
+def train_controller(
+    task, body, config: ControllerConfig | None = None, seed: int = 0, progress=None, device="cpu"
+) -> ControllerResult:
     """Train an MLP controller for ``body`` on ``task`` with PPO; fitness = the best evaluation return.
 
     An evaluation is one deterministic episode (``eval_episodes``) of the current policy with the
@@ -155,11 +158,18 @@ def train_controller(task, body, config: ControllerConfig | None = None, seed: i
             score, n = evaluate(cls, body, policy, ppo.obs_norm, cfg.eval_episodes)
             eval_steps += n
             recent = [r for r, _ in ppo.finished[-10:]]
-            rec = plain_data({"update": u, "env_steps": env.env_steps, "eval_return": score,
-                              "train_return": float(np.mean(recent)) if recent else float("nan"),
-                              "train_episodes": len(ppo.finished), "wall_time": time.perf_counter() - start,
-                              "env_steps_per_s": env.env_steps / max(time.perf_counter() - start, 1e-9),
-                              **stats})
+            rec = plain_data(
+                {
+                    "update": u,
+                    "env_steps": env.env_steps,
+                    "eval_return": score,
+                    "train_return": float(np.mean(recent)) if recent else float("nan"),
+                    "train_episodes": len(ppo.finished),
+                    "wall_time": time.perf_counter() - start,
+                    "env_steps_per_s": env.env_steps / max(time.perf_counter() - start, 1e-9),
+                    **stats,
+                }
+            )
             curve.append(rec)
             if score > best:
                 best, best_update = score, u
@@ -167,11 +177,21 @@ def train_controller(task, body, config: ControllerConfig | None = None, seed: i
                 best_norm = plain_data(ppo.obs_norm.state_dict()) if ppo.obs_norm is not None else None
             if progress is not None:
                 progress(rec)
-    return ControllerResult(task=cls.world, body=np.asarray(body).tolist(), fitness=float(best),
-                            best_update=best_update, policy_spec=policy.spec(), state_dict=best_state,
-                            obs_norm=best_norm, env_steps=int(env.env_steps), eval_steps=int(eval_steps),
-                            curve=curve, wall_time=time.perf_counter() - start, config=plain_data(cfg.to_dict()),
-                            timings=plain_data(ppo.timings.as_dict()))
+    return ControllerResult(
+        task=cls.world,
+        body=np.asarray(body).tolist(),
+        fitness=float(best),
+        best_update=best_update,
+        policy_spec=policy.spec(),
+        state_dict=best_state,
+        obs_norm=best_norm,
+        env_steps=int(env.env_steps),
+        eval_steps=int(eval_steps),
+        curve=curve,
+        wall_time=time.perf_counter() - start,
+        config=plain_data(cfg.to_dict()),
+        timings=plain_data(ppo.timings.as_dict()),
+    )
 
 
 def train_job(task, body, config: ControllerConfig, seed: int = 0, device="cpu") -> dict:
@@ -200,8 +220,10 @@ def read_torch_file(path, what: str = "controller file"):
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise UserError(f"{what} {str(path)!r} could not be read ({exc.__class__.__name__}): it is not a "
-                        "cuco-bench file, or it is damaged, or it holds more than tensors and plain data") from None
+        raise UserError(
+            f"{what} {str(path)!r} could not be read ({exc.__class__.__name__}): it is not a "
+            "cuco-bench file, or it is damaged, or it holds more than tensors and plain data"
+        ) from None
 
 
 def controller_from_data(data, path) -> MLPController:
@@ -214,8 +236,10 @@ def controller_from_data(data, path) -> MLPController:
         result = ControllerResult.from_dict(data)
         return MLPController.from_result(result)
     except Exception as exc:
-        raise UserError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
-                        f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+        raise UserError(
+            f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+            f"{str(exc).splitlines()[0] if str(exc) else ''})"
+        ) from None
 
 
 def load_controller(path):
@@ -237,6 +261,7 @@ def load_any_controller(path):
     if fmt == CONTROLLER_FORMAT:
         return controller_from_data(data, path)
     from ..registry import algorithm_names, resolve_algorithm
+
     check_format(fmt, CONTROLLER_FORMAT, f"controller file {str(path)!r}")
     for name in algorithm_names():  # a plugin's saved controllers: its Controller class, by format tag
         loader = getattr(resolve_algorithm(name), "Controller", None)
@@ -249,8 +274,10 @@ def load_any_controller(path):
         except ValueError:
             raise
         except Exception as exc:  # the right tag, a damaged spec
-            raise UserError(f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
-                            f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+            raise UserError(
+                f"controller file {str(path)!r} is damaged ({exc.__class__.__name__}: "
+                f"{str(exc).splitlines()[0] if str(exc) else ''})"
+            ) from None
     raise UserError(f"{str(path)!r} is not a controller file cuco-bench knows")
 
 

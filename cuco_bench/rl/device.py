@@ -30,9 +30,13 @@ def resolve_device(name="cpu") -> torch.device:
     if base == "cpu":
         return torch.device("cpu")
     if not torch.cuda.is_available():
-        raise UserError(f"device {name!r}: torch {torch.__version__} sees no CUDA GPU on this machine; "
-                        "use --device cpu (or auto, which takes a GPU only when there is one)")
+        raise UserError(
+            f"device {name!r}: torch {torch.__version__} sees no CUDA GPU on this machine; "
+            "use --device cpu (or auto, which takes a GPU only when there is one)"
+        )
     if index and int(index) >= torch.cuda.device_count():
-        raise UserError(f"device {name!r}: this machine has {torch.cuda.device_count()} GPU(s), "
-                        f"cuda:0 to cuda:{torch.cuda.device_count() - 1}")
+        raise UserError(
+            f"device {name!r}: this machine has {torch.cuda.device_count()} GPU(s), "
+            f"cuda:0 to cuda:{torch.cuda.device_count() - 1}"
+        )
     return torch.device(text)

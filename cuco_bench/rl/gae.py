@@ -39,8 +39,9 @@ def _gae(rewards, values, next_values, terminated, truncated, gamma, lam, mode, 
             adv[t, n] = last
 
 
-def compute_gae(rewards, values, next_values, terminated, truncated, gamma: float, lam: float,
-                time_limit: str = "bootstrap"):
+def compute_gae(
+    rewards, values, next_values, terminated, truncated, gamma: float, lam: float, time_limit: str = "bootstrap"
+):
     """Advantages and returns for a rollout of T steps x N envs.
 
     ``values[t]`` = V(s_t); ``next_values[t]`` = V of the observation that followed step t (for a
@@ -52,9 +53,17 @@ def compute_gae(rewards, values, next_values, terminated, truncated, gamma: floa
     rewards = np.ascontiguousarray(rewards, dtype=np.float64)
     values = np.ascontiguousarray(values, dtype=np.float64)
     adv = np.zeros_like(rewards)
-    _gae(rewards, values, np.ascontiguousarray(next_values, dtype=np.float64),
-         np.ascontiguousarray(terminated, dtype=np.bool_), np.ascontiguousarray(truncated, dtype=np.bool_),
-         float(gamma), float(lam), TIME_LIMITS.index(time_limit), adv)
+    _gae(
+        rewards,
+        values,
+        np.ascontiguousarray(next_values, dtype=np.float64),
+        np.ascontiguousarray(terminated, dtype=np.bool_),
+        np.ascontiguousarray(truncated, dtype=np.bool_),
+        float(gamma),
+        float(lam),
+        TIME_LIMITS.index(time_limit),
+        adv,
+    )
     return adv, adv + values
 
 

@@ -26,7 +26,7 @@ class RunningMeanStd:
         delta = b_mean - self.mean
         total = self.count + b_count
         self.mean = self.mean + delta * b_count / total
-        m2 = self.var * self.count + b_var * b_count + delta ** 2 * self.count * b_count / total
+        m2 = self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total
         self.var = m2 / total
         self.count = total
 
@@ -34,7 +34,11 @@ class RunningMeanStd:
         return {"mean": self.mean.copy(), "var": self.var.copy(), "count": self.count}
 
     def load_state_dict(self, d: dict) -> None:
-        self.mean, self.var, self.count = np.array(d["mean"], dtype=np.float64), np.array(d["var"], dtype=np.float64), float(d["count"])
+        self.mean, self.var, self.count = (
+            np.array(d["mean"], dtype=np.float64),
+            np.array(d["var"], dtype=np.float64),
+            float(d["count"]),
+        )
 
 
 class ObsNormalizer:

@@ -21,8 +21,8 @@ import torch
 from torch import nn
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
-ACTOR_OUT_GAIN = 1.0             # EvoGym's DiagGaussian.fc_mean: orthogonal, gain 1
-CRITIC_OUT_GAIN = math.sqrt(2)   # EvoGym's MLPBase.critic_linear: orthogonal, gain sqrt(2)
+ACTOR_OUT_GAIN = 1.0  # EvoGym's DiagGaussian.fc_mean: orthogonal, gain 1
+CRITIC_OUT_GAIN = math.sqrt(2)  # EvoGym's MLPBase.critic_linear: orthogonal, gain sqrt(2)
 
 
 def gaussian_log_prob(x, mean, log_std):
@@ -42,9 +42,13 @@ def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -
 
 
 def mlp(n_in: int, n_out: int, hidden: int, out_std: float) -> nn.Sequential:
-    return nn.Sequential(layer_init(nn.Linear(n_in, hidden)), nn.Tanh(),
-                         layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
-                         layer_init(nn.Linear(hidden, n_out), std=out_std))
+    return nn.Sequential(
+        layer_init(nn.Linear(n_in, hidden)),
+        nn.Tanh(),
+        layer_init(nn.Linear(hidden, hidden)),
+        nn.Tanh(),
+        layer_init(nn.Linear(hidden, n_out), std=out_std),
+    )
 
 
 def run_mlp(net: nn.Sequential, x):

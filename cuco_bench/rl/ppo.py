@@ -28,32 +28,43 @@ class PPOConfig(Settings):
     baselines, docs/design.md "Algorithms"). How many iterations to run and when to evaluate is the caller's
     (:class:`~cuco_bench.rl.controller.ControllerConfig`, CuCo's config)."""
 
-    num_envs: int = 4                 # parallel envs in the rollout
-    num_steps: int = 128              # steps per env per rollout
-    epochs: int = 4                   # passes over each rollout
-    minibatches: int = 4              # minibatches per epoch
-    lr: float = 2.5e-4                # Adam learning rate at the start
-    lr_decay_updates: int = 19531     # lr falls linearly to 0 over this many updates (EvoGym's horizon)
-    adam_eps: float = 1e-5            # Adam's epsilon
-    gamma: float = 0.99               # discount factor
-    gae_lambda: float = 0.95          # GAE's lambda
-    clip_coef: float = 0.1            # surrogate clipping
-    clip_value_loss: bool = True      # clip the value update around the old values
-    vf_coef: float = 0.5              # weight of the value loss
-    ent_coef: float = 0.01            # weight of the entropy bonus
-    max_grad_norm: float = 0.5        # gradients clipped to this norm
-    norm_obs: bool = True             # running normalisation of the observations
-    norm_reward: bool = True          # running normalisation of the rewards (by the return's std)
-    norm_clip: float = 10.0           # clip of normalised observations and rewards
+    num_envs: int = 4  # parallel envs in the rollout
+    num_steps: int = 128  # steps per env per rollout
+    epochs: int = 4  # passes over each rollout
+    minibatches: int = 4  # minibatches per epoch
+    lr: float = 2.5e-4  # Adam learning rate at the start
+    lr_decay_updates: int = 19531  # lr falls linearly to 0 over this many updates (EvoGym's horizon)
+    adam_eps: float = 1e-5  # Adam's epsilon
+    gamma: float = 0.99  # discount factor
+    gae_lambda: float = 0.95  # GAE's lambda
+    clip_coef: float = 0.1  # surrogate clipping
+    clip_value_loss: bool = True  # clip the value update around the old values
+    vf_coef: float = 0.5  # weight of the value loss
+    ent_coef: float = 0.01  # weight of the entropy bonus
+    max_grad_norm: float = 0.5  # gradients clipped to this norm
+    norm_obs: bool = True  # running normalisation of the observations
+    norm_reward: bool = True  # running normalisation of the rewards (by the return's std)
+    norm_clip: float = 10.0  # clip of normalised observations and rewards
     # what a time-limit cut is to GAE (cuco_bench.rl.gae): "terminal" as EvoGym 1.0's PPO, which trained
     # the paper's baselines; "bootstrap" (V of the cut episode's final observation) is the correction
     time_limit: str = "terminal"
 
     LIMITS: typing.ClassVar[dict] = {
-        "num_envs": (1, None), "num_steps": (1, None), "epochs": (1, None),
-        "minibatches": (1, None), "lr": (0.0, None), "lr_decay_updates": (1, None), "adam_eps": (0.0, None),
-        "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0), "clip_coef": (0.0, None), "vf_coef": (0.0, None),
-        "ent_coef": (0.0, None), "max_grad_norm": (0.0, None), "norm_clip": (0.0, None)}
+        "num_envs": (1, None),
+        "num_steps": (1, None),
+        "epochs": (1, None),
+        "minibatches": (1, None),
+        "lr": (0.0, None),
+        "lr_decay_updates": (1, None),
+        "adam_eps": (0.0, None),
+        "gamma": (0.0, 1.0),
+        "gae_lambda": (0.0, 1.0),
+        "clip_coef": (0.0, None),
+        "vf_coef": (0.0, None),
+        "ent_coef": (0.0, None),
+        "max_grad_norm": (0.0, None),
+        "norm_clip": (0.0, None),
+    }
     CHOICES: typing.ClassVar[dict] = {"time_limit": gae.TIME_LIMITS}
 
     @property
@@ -63,7 +74,6 @@ class PPOConfig(Settings):
     @property
     def minibatch_size(self) -> int:
         return self.batch_size // self.minibatches
-
 
 
 def _zeros_like_obs(obs, T):
@@ -112,9 +122,16 @@ class Timings:
 
     def as_dict(self) -> dict:
         total = self.env + self.policy + self.update + self.other
-        return {"env_steps": self.steps, "seconds": total, "env_steps_per_s": self.steps / max(total, 1e-9),
-                "simulation_s": self.sim, "env_overhead_s": self.env - self.sim, "policy_inference_s": self.policy,
-                "update_s": self.update, "other_s": self.other}
+        return {
+            "env_steps": self.steps,
+            "seconds": total,
+            "env_steps_per_s": self.steps / max(total, 1e-9),
+            "simulation_s": self.sim,
+            "env_overhead_s": self.env - self.sim,
+            "policy_inference_s": self.policy,
+            "update_s": self.update,
+            "other_s": self.other,
+        }
 
 
 class PPO:
@@ -128,6 +145,7 @@ class PPO:
 
     def __init__(self, env, policy: nn.Module, cfg: PPOConfig, seed: int = 0, obs_norm=None, device="cpu"):
         from .device import resolve_device
+
         self.device = resolve_device(device)
         self.env, self.policy, self.cfg = env, policy.to(self.device), cfg
         torch.manual_seed(seed)
@@ -190,7 +208,9 @@ class PPO:
             act_buf[t], logp_buf[t], val_buf[t], rew_buf[t] = action, logp, value, r
             term_buf[t], trunc_buf[t] = term, trunc
             t3 = time.perf_counter()
-            if bootstrap and trunc.any():  # a time-limit cut: bootstrap from the value of the episode's final observation
+            if (
+                bootstrap and trunc.any()
+            ):  # a time-limit cut: bootstrap from the value of the episode's final observation
                 idx = np.flatnonzero(trunc)
                 final = self._norm(self._stack([info["final_obs"][i] for i in idx]), update=False)
                 with torch.inference_mode():
@@ -206,8 +226,16 @@ class PPO:
         nval_buf = np.where(trunc_buf, nval_buf, following)
         tm.policy += time.perf_counter() - t0
         tm.steps += T * N
-        return {"obs": obs_buf, "actions": act_buf, "logprobs": logp_buf, "values": val_buf, "rewards": rew_buf,
-                "next_values": nval_buf, "terminated": term_buf, "truncated": trunc_buf}
+        return {
+            "obs": obs_buf,
+            "actions": act_buf,
+            "logprobs": logp_buf,
+            "values": val_buf,
+            "rewards": rew_buf,
+            "next_values": nval_buf,
+            "terminated": term_buf,
+            "truncated": trunc_buf,
+        }
 
     @staticmethod
     def _stack(items):
@@ -219,8 +247,16 @@ class PPO:
     def update(self, ro: dict) -> dict:
         cfg = self.cfg
         t0 = time.perf_counter()
-        adv, ret = compute_gae(ro["rewards"], ro["values"], ro["next_values"], ro["terminated"],
-                               ro["truncated"], cfg.gamma, cfg.gae_lambda, cfg.time_limit)
+        adv, ret = compute_gae(
+            ro["rewards"],
+            ro["values"],
+            ro["next_values"],
+            ro["terminated"],
+            ro["truncated"],
+            cfg.gamma,
+            cfg.gae_lambda,
+            cfg.time_limit,
+        )
         dev = self.device
         b_obs = to_torch(_flat(ro["obs"]), dev)
         b_act = torch.as_tensor(_flat(ro["actions"]), device=dev)
@@ -235,7 +271,7 @@ class PPO:
         for _ in range(cfg.epochs):
             perm = torch.randperm(n).to(dev)  # the CPU generator: the same draws on any device
             for start in range(0, n, mb):
-                mb_inds = perm[start:start + mb]
+                mb_inds = perm[start : start + mb]
                 mb_obs = {k: v[mb_inds] for k, v in b_obs.items()} if isinstance(b_obs, dict) else b_obs[mb_inds]
                 new_logp, entropy, new_val = self.policy.evaluate(mb_obs, b_act[mb_inds])
                 logratio = new_logp - b_logp[mb_inds]
@@ -244,8 +280,9 @@ class PPO:
                     approx_kl = ((ratio - 1) - logratio).mean()
                     clipfracs.append(((ratio - 1.0).abs() > cfg.clip_coef).float().mean())
                 mb_adv = b_adv[mb_inds]
-                pg_loss = torch.max(-mb_adv * ratio,
-                                    -mb_adv * torch.clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+                pg_loss = torch.max(
+                    -mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)
+                ).mean()
                 if cfg.clip_value_loss:
                     v_clipped = b_val[mb_inds] + torch.clamp(new_val - b_val[mb_inds], -cfg.clip_coef, cfg.clip_coef)
                     v_loss = 0.5 * torch.max((new_val - b_ret[mb_inds]) ** 2, (v_clipped - b_ret[mb_inds]) ** 2).mean()
@@ -257,8 +294,13 @@ class PPO:
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm, foreach=True)
                 self.optimizer.step()
-        stats = {"pg_loss": pg_loss.item(), "v_loss": v_loss.item(), "entropy": ent.item(),
-                 "approx_kl": approx_kl.item(), "clipfrac": torch.stack(clipfracs).mean().item()}
+        stats = {
+            "pg_loss": pg_loss.item(),
+            "v_loss": v_loss.item(),
+            "entropy": ent.item(),
+            "approx_kl": approx_kl.item(),
+            "clipfrac": torch.stack(clipfracs).mean().item(),
+        }
         self.timings.update += time.perf_counter() - t0
         return stats
 
@@ -277,12 +319,17 @@ class PPO:
         """Everything the next iteration depends on, as tensors and plain containers (safe to load with
         ``weights_only=True``): weights, optimiser, normalisers, the schedule, and the rollout's position
         (the normalised next observation, the running episodes). The env's own state is the env's."""
-        return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "obs_norm": plain(self.obs_norm.state_dict()) if self.obs_norm is not None else None,
-                "rew_norm": plain(self.rew_norm.state_dict()) if self.rew_norm is not None else None,
-                "update_idx": self.update_idx, "next_obs": plain(self.next_obs),
-                "ep_return": plain(self.ep_return), "ep_len": plain(self.ep_len),
-                "finished": [tuple(f) for f in self.finished[-self.KEEP_FINISHED:]]}
+        return {
+            "policy": self.policy.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "obs_norm": plain(self.obs_norm.state_dict()) if self.obs_norm is not None else None,
+            "rew_norm": plain(self.rew_norm.state_dict()) if self.rew_norm is not None else None,
+            "update_idx": self.update_idx,
+            "next_obs": plain(self.next_obs),
+            "ep_return": plain(self.ep_return),
+            "ep_len": plain(self.ep_len),
+            "finished": [tuple(f) for f in self.finished[-self.KEEP_FINISHED :]],
+        }
 
     def load_state_dict(self, d: dict) -> None:
         self.policy.load_state_dict(d["policy"])

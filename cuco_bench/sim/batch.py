@@ -93,8 +93,9 @@ class BatchSim:
         self.tvox_pts = _cat([w.tvox_pts + tp[i] for i, w in enumerate(ws)], (4,), np.int64)
         self.tvox_surf = _cat([w.tvox_side_surf for w in ws], (4,), np.bool_)
         self.tvox_ab = _cat([w.tvox_side_ab + tp[i] for i, w in enumerate(ws)], (4, 2), np.int64)
-        self.cell_tvox = _cat([np.where(w.cell_tvox >= 0, w.cell_tvox + w_tvox[i], -1).ravel()
-                               for i, w in enumerate(ws)], (), np.int64)
+        self.cell_tvox = _cat(
+            [np.where(w.cell_tvox >= 0, w.cell_tvox + w_tvox[i], -1).ravel() for i, w in enumerate(ws)], (), np.int64
+        )
         self.vert_start = _cat([w.vert_start + w_items[i] for i, w in enumerate(ws)], (), np.int64)
         self.vert_items = _cat([w.vert_items + np.array([w_tvox[i], 0]) for i, w in enumerate(ws)], (2,), np.int64)
 
@@ -126,8 +127,10 @@ class BatchSim:
         if isinstance(actions, np.ndarray) and actions.ndim == 1 and actions.dtype != object:
             flat = np.asarray(actions, dtype=np.float64)
             if flat.shape != self._actions.shape:
-                raise ValueError(f"expected {len(self._actions)} actions in all (one per actuator of every "
-                                 f"world), got an array of shape {flat.shape}")
+                raise ValueError(
+                    f"expected {len(self._actions)} actions in all (one per actuator of every "
+                    f"world), got an array of shape {flat.shape}"
+                )
         else:
             actions = list(actions)
             if len(actions) != self.n_worlds:
@@ -136,8 +139,10 @@ class BatchSim:
             for w, a in enumerate(actions):
                 a = np.asarray(a, dtype=np.float64).reshape(-1) if np.ndim(a) <= 1 else np.asarray(a)
                 if a.shape != (self.n_actuators(w),):
-                    raise ValueError(f"world {w}: expected an action of shape ({self.n_actuators(w)},) "
-                                     f"(one per actuator), got shape {np.shape(a)}")
+                    raise ValueError(
+                        f"world {w}: expected an action of shape ({self.n_actuators(w)},) "
+                        f"(one per actuator), got shape {np.shape(a)}"
+                    )
                 parts.append(a)
             flat = np.concatenate(parts) if parts else np.zeros(0)
         if not np.all(np.isfinite(flat)):
@@ -152,16 +157,59 @@ class BatchSim:
         sx = self._scratch
         kernel = step_batch if self.uses_threads(n_steps) else step_batch_serial
         t0 = time.perf_counter()
-        kernel(int(n_steps), self._actions, self.unstable,
-                   self.pos, self.vel, self.vtrue, self._snap_pos, self._snap_vel,
-                   sx[0], sx[1], sx[2], sx[3], sx[4], sx[5], sx[6], sx[7], self._bb, self.goal, self._leq,
-                   self._act_count,
-                   self.w_pts, self.w_nmov, self.w_spr, self.w_act, self.w_rig, self.w_vox, self.w_obj,
-                   self.sa, self.sb, self.L0, self.ks, self.act_springs, self.rigid,
-                   self.vox_pts, self.vox_surf, self.vox_ab, self.vox_rc, self.vox_surface,
-                   self.obj_vox, self.obj_robot, self.obj_nsurf,
-                   self.tvox_pts, self.tvox_surf, self.tvox_ab, self.w_grid, self.w_gw, self.w_gh,
-                   self.cell_tvox, self.w_vert, self.vert_start, self.vert_items)
+        kernel(
+            int(n_steps),
+            self._actions,
+            self.unstable,
+            self.pos,
+            self.vel,
+            self.vtrue,
+            self._snap_pos,
+            self._snap_vel,
+            sx[0],
+            sx[1],
+            sx[2],
+            sx[3],
+            sx[4],
+            sx[5],
+            sx[6],
+            sx[7],
+            self._bb,
+            self.goal,
+            self._leq,
+            self._act_count,
+            self.w_pts,
+            self.w_nmov,
+            self.w_spr,
+            self.w_act,
+            self.w_rig,
+            self.w_vox,
+            self.w_obj,
+            self.sa,
+            self.sb,
+            self.L0,
+            self.ks,
+            self.act_springs,
+            self.rigid,
+            self.vox_pts,
+            self.vox_surf,
+            self.vox_ab,
+            self.vox_rc,
+            self.vox_surface,
+            self.obj_vox,
+            self.obj_robot,
+            self.obj_nsurf,
+            self.tvox_pts,
+            self.tvox_surf,
+            self.tvox_ab,
+            self.w_grid,
+            self.w_gw,
+            self.w_gh,
+            self.cell_tvox,
+            self.w_vert,
+            self.vert_start,
+            self.vert_items,
+        )
         self.kernel_seconds += time.perf_counter() - t0
         return self.unstable.copy()
 
@@ -197,7 +245,7 @@ class BatchSim:
             c, d = self._point_range(i)
             self.pos[c:d], self.vel[c:d], self.vtrue[c:d] = pos[a:b], vel[a:b], vtrue[a:b]
             t0 = self.w_spr[i]
-            self.goal[t0:t0 + (s1 - s0)] = goal[s0:s1]
+            self.goal[t0 : t0 + (s1 - s0)] = goal[s0:s1]
 
     # the arrays that carry a batch's state from one environment step to the next (the rest is built from
     # the worlds, or is scratch that every step overwrites)
@@ -252,5 +300,5 @@ class BatchSim:
     def voxel_corners(self, w: int, obj: int = 0) -> np.ndarray:
         """(v, 4, 2) corner positions (TL, TR, BR, BL) of an object's voxels, in row-major body order."""
         lo, hi = self.worlds[w].obj_vox[obj]
-        pts = self.vox_pts[int(self.w_vox[w]) + lo:int(self.w_vox[w]) + hi]
+        pts = self.vox_pts[int(self.w_vox[w]) + lo : int(self.w_vox[w]) + hi]
         return self.pos[pts].copy()

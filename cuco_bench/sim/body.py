@@ -13,8 +13,14 @@ import numpy as np
 
 EMPTY, RIGID, SOFT, H_ACT, V_ACT, FIXED = 0, 1, 2, 3, 4, 5
 ROBOT_TYPES = (EMPTY, RIGID, SOFT, H_ACT, V_ACT)
-TYPE_NAMES = {EMPTY: "empty", RIGID: "rigid", SOFT: "soft", H_ACT: "horizontal actuator",
-              V_ACT: "vertical actuator", FIXED: "fixed"}
+TYPE_NAMES = {
+    EMPTY: "empty",
+    RIGID: "rigid",
+    SOFT: "soft",
+    H_ACT: "horizontal actuator",
+    V_ACT: "vertical actuator",
+    FIXED: "fixed",
+}
 
 
 def as_body_array(body, max_shape: tuple[int, int] | None = None, allow_fixed: bool = False) -> np.ndarray:
@@ -26,8 +32,10 @@ def as_body_array(body, max_shape: tuple[int, int] | None = None, allow_fixed: b
         for r, row in enumerate(body):
             for c, cell in enumerate(row if isinstance(row, (list, tuple)) else ()):
                 if isinstance(cell, (bool, np.bool_)):
-                    raise ValueError(f"body has {str(cell).lower()} at row {r}, column {c}, not a voxel type; valid "
-                                     f"types are 0..{FIXED if allow_fixed else V_ACT} (integers)")
+                    raise ValueError(
+                        f"body has {str(cell).lower()} at row {r}, column {c}, not a voxel type; valid "
+                        f"types are 0..{FIXED if allow_fixed else V_ACT} (integers)"
+                    )
     try:
         arr = np.asarray(body)
     except Exception:  # ragged nested lists and the like
@@ -48,11 +56,14 @@ def as_body_array(body, max_shape: tuple[int, int] | None = None, allow_fixed: b
     bad = (arr < 0) | (arr > top)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise ValueError(f"body has voxel type {arr[r, c]} at row {r}, column {c}; valid types are 0..{top} "
-                         f"({', '.join(f'{k} {TYPE_NAMES[k]}' for k in range(top + 1))})")
+        raise ValueError(
+            f"body has voxel type {arr[r, c]} at row {r}, column {c}; valid types are 0..{top} "
+            f"({', '.join(f'{k} {TYPE_NAMES[k]}' for k in range(top + 1))})"
+        )
     if max_shape is not None and (arr.shape[0] > max_shape[0] or arr.shape[1] > max_shape[1]):
-        raise ValueError(f"body of shape {arr.shape} is larger than the {max_shape[0]}x{max_shape[1]} "
-                         "that this world allows")
+        raise ValueError(
+            f"body of shape {arr.shape} is larger than the {max_shape[0]}x{max_shape[1]} that this world allows"
+        )
     return arr
 
 
@@ -97,11 +108,12 @@ def validate_body(body, max_shape: tuple[int, int] | None = None) -> np.ndarray:
         raise ValueError(f"body of shape {arr.shape} has no voxels (all cells are 0)")
     n_parts = int(components(arr).max()) + 1
     if n_parts > 1:
-        raise ValueError(f"body is disconnected: its voxels form {n_parts} separate pieces "
-                         "(voxels connect only through shared sides)")
+        raise ValueError(
+            f"body is disconnected: its voxels form {n_parts} separate pieces "
+            "(voxels connect only through shared sides)"
+        )
     if not has_actuator(arr):
-        raise ValueError("body has no actuator: it needs at least one voxel of type 3 (horizontal) "
-                         "or 4 (vertical)")
+        raise ValueError("body has no actuator: it needs at least one voxel of type 3 (horizontal) or 4 (vertical)")
     return arr
 
 

@@ -35,11 +35,16 @@ def load_map(name: str, module: str = "cuco_bench.tasks", file: str = "") -> dic
         text = path.read_text()
     except (FileNotFoundError, NotADirectoryError):
         folder = path.parent if hasattr(path, "parent") else None
-        known = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json")) \
-            if folder is not None and folder.is_dir() else []
-        raise ValueError(f"world {name!r} has no map file {str(path)!r}; maps there: "
-                         f"{', '.join(known) or 'none'} (a package ships its maps as package data: "
-                         "docs/plugins.md, 'Adding a task')") from None
+        known = (
+            sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+            if folder is not None and folder.is_dir()
+            else []
+        )
+        raise ValueError(
+            f"world {name!r} has no map file {str(path)!r}; maps there: "
+            f"{', '.join(known) or 'none'} (a package ships its maps as package data: "
+            "docs/plugins.md, 'Adding a task')"
+        ) from None
     return json.loads(text)
 
 

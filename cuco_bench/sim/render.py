@@ -23,8 +23,9 @@ BACKGROUND = (250, 250, 250)
 EDGE = (60, 60, 60)
 
 
-def render_frame(sim, w: int = 0, size: tuple[int, int] = (480, 240), scale: float = 200.0,
-                 center: tuple[float, float] | None = None) -> np.ndarray:
+def render_frame(
+    sim, w: int = 0, size: tuple[int, int] = (480, 240), scale: float = 200.0, center: tuple[float, float] | None = None
+) -> np.ndarray:
     """An RGB array (height, width, 3) of world ``w`` of a :class:`BatchSim`.
 
     ``scale`` is pixels per length unit (a voxel is ``0.1 * scale`` pixels); the view is centred on
@@ -84,8 +85,9 @@ def body_image(body, cell: int = 24, legend: bool = False, box: bool = False) ->
         for c in range(w):
             t = int(body[r, c])
             if t != EMPTY:
-                draw.rectangle([c * cell + 1, r * cell + 1, (c + 1) * cell, (r + 1) * cell],
-                               fill=COLORS[t], outline=EDGE)
+                draw.rectangle(
+                    [c * cell + 1, r * cell + 1, (c + 1) * cell, (r + 1) * cell], fill=COLORS[t], outline=EDGE
+                )
     y = h * cell + 2 + 4
     for color, label in entries:
         draw.rectangle([2, y + 1, 2 + sw, y + 1 + sw], fill=color, outline=EDGE)
@@ -112,6 +114,7 @@ def _write_atomically(path: Path, write, what: str) -> Path:
     """``write(tmp)`` to ``path`` via :func:`cuco_bench.store.atomic_write`, after checking that ``path``
     can be a file."""
     from ..store import atomic_write
+
     return atomic_write(check_output_file(path, what), write)
 
 
@@ -126,7 +129,10 @@ def save_gif(frames, path, fps: float = 30.0) -> Path:
     frames = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
     if not frames:
         raise ValueError("save_gif needs at least one frame")
-    return _write_atomically(path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True,
-                                                             append_images=frames[1:],
-                                                             duration=max(int(1000 / fps), 20), loop=0),
-                             "GIF file")
+    return _write_atomically(
+        path,
+        lambda tmp: frames[0].save(
+            tmp, format="GIF", save_all=True, append_images=frames[1:], duration=max(int(1000 / fps), 20), loop=0
+        ),
+        "GIF file",
+    )

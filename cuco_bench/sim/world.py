@@ -45,16 +45,16 @@ class Placement:
 class ObjectArrays:
     """Points, springs and voxels of one object, indices local to the object."""
 
-    pos: np.ndarray          # (n, 2) initial point positions
-    spring_ab: np.ndarray    # (s, 2) endpoint indices
-    spring_L0: np.ndarray    # (s,) rest lengths
-    spring_k: np.ndarray     # (s,) spring constants
-    vox_pts: np.ndarray      # (v, 4) corner points TL, TR, BR, BL
-    vox_sides: np.ndarray    # (v, 4) side springs top, right, bottom, left
+    pos: np.ndarray  # (n, 2) initial point positions
+    spring_ab: np.ndarray  # (s, 2) endpoint indices
+    spring_L0: np.ndarray  # (s,) rest lengths
+    spring_k: np.ndarray  # (s,) spring constants
+    vox_pts: np.ndarray  # (v, 4) corner points TL, TR, BR, BL
+    vox_sides: np.ndarray  # (v, 4) side springs top, right, bottom, left
     vox_side_surf: np.ndarray  # (v, 4) bool: that side is on the object's surface
     vox_side_ab: np.ndarray  # (v, 4, 2) endpoints of each side, oriented for the contact normal
-    vox_rc: np.ndarray       # (v, 2) (row, col) in the object's grid
-    vox_type: np.ndarray     # (v,) voxel type
+    vox_rc: np.ndarray  # (v, 2) (row, col) in the object's grid
+    vox_type: np.ndarray  # (v,) voxel type
     shape: tuple[int, int]
 
 
@@ -122,7 +122,9 @@ def build_object(cells: np.ndarray, x: int, y: int) -> ObjectArrays:
         top, left = index_of.get((r - 1, c)), index_of.get((r, c - 1))
         vox_sides[i, S_TOP] = vox_sides[top, S_BOT] if top is not None else spring(p[TL], p[TR], C.CELL, C.K_RIGID_SIDE)
         vox_sides[i, S_BOT] = spring(p[BL], p[BR], C.CELL, C.K_RIGID_SIDE)
-        vox_sides[i, S_LEFT] = vox_sides[left, S_RIGHT] if left is not None else spring(p[TL], p[BL], C.CELL, C.K_RIGID_SIDE)
+        vox_sides[i, S_LEFT] = (
+            vox_sides[left, S_RIGHT] if left is not None else spring(p[TL], p[BL], C.CELL, C.K_RIGID_SIDE)
+        )
         vox_sides[i, S_RIGHT] = spring(p[TR], p[BR], C.CELL, C.K_RIGID_SIDE)
 
     diag = math.sqrt(C.CELL * C.CELL + C.CELL * C.CELL)
@@ -161,7 +163,10 @@ def build_object(cells: np.ndarray, x: int, y: int) -> ObjectArrays:
         spring_ab=np.array(ab, dtype=np.int64).reshape(-1, 2),
         spring_L0=np.array(L0, dtype=np.float64),
         spring_k=np.array(k, dtype=np.float64),
-        vox_pts=vox_pts, vox_sides=vox_sides, vox_side_surf=side_surf, vox_side_ab=side_ab,
+        vox_pts=vox_pts,
+        vox_sides=vox_sides,
+        vox_side_surf=side_surf,
+        vox_side_ab=side_ab,
         vox_rc=np.array(vox, dtype=np.int64).reshape(-1, 2),
         vox_type=np.array([cells[r, c] for r, c in vox], dtype=np.int64),
         shape=(h, w),
@@ -183,20 +188,20 @@ class World:
     spring_k: np.ndarray
     # moving voxels
     vox_pts: np.ndarray
-    vox_sides: np.ndarray    # (v, 4) side springs top, right, bottom, left
+    vox_sides: np.ndarray  # (v, 4) side springs top, right, bottom, left
     vox_side_surf: np.ndarray
     vox_side_ab: np.ndarray
     vox_rc: np.ndarray
     vox_type: np.ndarray
     vox_surface: np.ndarray
     # moving objects
-    obj_vox: np.ndarray      # (m, 2) voxel range [start, end)
-    obj_points: np.ndarray   # (m, 2) point range [start, end)
+    obj_vox: np.ndarray  # (m, 2) voxel range [start, end)
+    obj_points: np.ndarray  # (m, 2) point range [start, end)
     obj_is_robot: np.ndarray
     obj_n_surface: np.ndarray
     # actuation: springs driven by each actuator (robot), in actuator order
     act_springs: np.ndarray  # (n_act, 2)
-    act_cells: np.ndarray    # (n_act, 2) (row, col) in the robot's body
+    act_cells: np.ndarray  # (n_act, 2) (row, col) in the robot's body
     # rigid sides, projected one after another to within ±3 %
     rigid_sides: np.ndarray
     # terrain: fixed points and surface voxels
@@ -204,9 +209,9 @@ class World:
     tvox_pts: np.ndarray
     tvox_side_surf: np.ndarray
     tvox_side_ab: np.ndarray
-    cell_tvox: np.ndarray     # (height, width): terrain surface voxel in that cell, or -1
-    vert_start: np.ndarray    # ((height+1)*(width+1) + 1,) CSR over grid vertices
-    vert_items: np.ndarray    # (n, 2): (terrain surface voxel, corner slot) at that vertex
+    cell_tvox: np.ndarray  # (height, width): terrain surface voxel in that cell, or -1
+    vert_start: np.ndarray  # ((height+1)*(width+1) + 1,) CSR over grid vertices
+    vert_items: np.ndarray  # (n, 2): (terrain surface voxel, corner slot) at that vertex
 
     @property
     def n_points(self) -> int:
@@ -231,8 +236,10 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         raise ValueError(f"world size must be positive, got {width} x {height}")
     for p in placements:
         if p.x < 0 or p.y < 0:
-            raise ValueError(f"{p.name or p.kind} at cell ({p.x}, {p.y}) lies outside the world "
-                             "(cells start at (0, 0), the bottom-left)")
+            raise ValueError(
+                f"{p.name or p.kind} at cell ({p.x}, {p.y}) lies outside the world "
+                "(cells start at (0, 0), the bottom-left)"
+            )
     # like EvoGym's world, the grid grows to hold every object (a robot above a one-row floor)
     for p in placements:
         h, w = np.shape(p.cells)[:2] if np.ndim(p.cells) >= 2 else (0, 0)
@@ -265,7 +272,7 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
                 raise ValueError(f"{what} overlaps another object at cell ({gx}, {gy})")
             occupied[gy, gx] = n
         checked.append(Placement(cells, p.x, p.y, p.kind, p.name))
-    moving, terrain = checked[:len(moving)], checked[len(moving):]
+    moving, terrain = checked[: len(moving)], checked[len(moving) :]
 
     # --- moving objects ---------------------------------------------------------------------------
     parts = [build_object(p.cells, p.x, p.y) for p in moving]
@@ -336,25 +343,35 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
     vert_start = np.cumsum(counts)
     vert_items = np.zeros((max(int(vert_start[-1]), 0), 2), dtype=np.int64)
     for key, items in incid.items():
-        vert_items[vert_start[key]:vert_start[key] + len(items)] = items
+        vert_items[vert_start[key] : vert_start[key] + len(items)] = items
 
     return World(
-        width=int(width), height=int(height), placements=checked,
+        width=int(width),
+        height=int(height),
+        placements=checked,
         pos0=cat(pos0, (0, 2), np.float64),
-        spring_ab=cat(spring_ab, (0, 2), np.int64), spring_L0=cat(L0, (0,), np.float64),
+        spring_ab=cat(spring_ab, (0, 2), np.int64),
+        spring_L0=cat(L0, (0,), np.float64),
         spring_k=cat(K, (0,), np.float64),
-        vox_pts=cat(vox_fields["pts"], (0, 4), np.int64), vox_sides=cat(vox_fields["sides"], (0, 4), np.int64),
-        vox_side_surf=vox_surf, vox_side_ab=cat(vox_fields["ab"], (0, 4, 2), np.int64),
-        vox_rc=cat(vox_fields["rc"], (0, 2), np.int64), vox_type=cat(vox_fields["type"], (0,), np.int64),
+        vox_pts=cat(vox_fields["pts"], (0, 4), np.int64),
+        vox_sides=cat(vox_fields["sides"], (0, 4), np.int64),
+        vox_side_surf=vox_surf,
+        vox_side_ab=cat(vox_fields["ab"], (0, 4, 2), np.int64),
+        vox_rc=cat(vox_fields["rc"], (0, 2), np.int64),
+        vox_type=cat(vox_fields["type"], (0,), np.int64),
         vox_surface=vox_surf.any(axis=1) if len(vox_surf) else np.zeros(0, bool),
         obj_vox=np.array(obj_vox, dtype=np.int64).reshape(-1, 2),
         obj_points=np.array(obj_points, dtype=np.int64).reshape(-1, 2),
-        obj_is_robot=np.array(obj_is_robot, dtype=bool), obj_n_surface=np.array(obj_n_surface, dtype=np.int64),
+        obj_is_robot=np.array(obj_is_robot, dtype=bool),
+        obj_n_surface=np.array(obj_n_surface, dtype=np.int64),
         act_springs=np.array(act_springs, dtype=np.int64).reshape(-1, 2),
         act_cells=np.array(act_cells, dtype=np.int64).reshape(-1, 2),
         rigid_sides=np.array(rigid_sides, dtype=np.int64),
-        tpos=cat(tpos, (0, 2), np.float64), tvox_pts=np.array(tvox_pts, dtype=np.int64).reshape(-1, 4),
+        tpos=cat(tpos, (0, 2), np.float64),
+        tvox_pts=np.array(tvox_pts, dtype=np.int64).reshape(-1, 4),
         tvox_side_surf=np.array(tvox_surf, dtype=bool).reshape(-1, 4),
         tvox_side_ab=np.array(tvox_ab, dtype=np.int64).reshape(-1, 4, 2),
-        cell_tvox=cell_tvox, vert_start=vert_start, vert_items=vert_items,
+        cell_tvox=cell_tvox,
+        vert_start=vert_start,
+        vert_items=vert_items,
     )

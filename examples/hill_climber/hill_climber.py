@@ -15,7 +15,7 @@ from cuco_bench.population import PopulationAlgorithm, PopulationConfig
 
 @dataclass
 class HillClimberConfig(PopulationConfig):
-    mutation_rate: float = 0.1       # per-cell redraw probability of a child
+    mutation_rate: float = 0.1  # per-cell redraw probability of a child
 
     LIMITS = {"mutation_rate": (1e-9, 1.0)}
 

@@ -30,7 +30,7 @@ def decode(x, n: int, period_range) -> tuple[np.ndarray, np.ndarray, float]:
     if x.shape != (2 * n + 1,):
         raise ValueError(f"a sine controller of {n} actuators has {2 * n + 1} parameters, got {x.shape}")
     lo, hi = float(period_range[0]), float(period_range[1])
-    return (x[:n] + 1.0) / 2.0, math.pi * x[n:2 * n], lo + (x[2 * n] + 1.0) / 2.0 * (hi - lo)
+    return (x[:n] + 1.0) / 2.0, math.pi * x[n : 2 * n], lo + (x[2 * n] + 1.0) / 2.0 * (hi - lo)
 
 
 def sine_actions(amplitude, phase, period: float, t) -> np.ndarray:
@@ -76,14 +76,21 @@ class SineController:
         import torch
 
         from cuco_bench.store import atomic_write
-        data = {"format": FORMAT, "amplitude": self.amplitude.tolist(), "phase": self.phase.tolist(),
-                "period": self.period, **self.data}
+
+        data = {
+            "format": FORMAT,
+            "amplitude": self.amplitude.tolist(),
+            "phase": self.phase.tolist(),
+            "period": self.period,
+            **self.data,
+        }
         return atomic_write(path, lambda tmp: torch.save(data, tmp))
 
     @classmethod
     def load(cls, path) -> SineController:
         """A file written by :meth:`save`, read with ``torch.load(weights_only=True)`` (no code runs)."""
         from cuco_bench.rl.controller import read_torch_file
+
         data = read_torch_file(path)
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise UserError(f"{str(path)!r} is not a map-elites sine controller file")
@@ -106,8 +113,9 @@ def episode_returns(env, amplitude, phase, period) -> np.ndarray:
     return total
 
 
-def tune_body(task: str, body, seed: int, popsize: int, generations: int, sigma: float, period_range,
-              parent=None) -> dict:
+def tune_body(
+    task: str, body, seed: int, popsize: int, generations: int, sigma: float, period_range, parent=None
+) -> dict:
     """CMA-ES over one body's sine controller: ``generations`` generations of ``popsize`` candidates,
     each scored by one episode (the task is deterministic). ``parent`` (optional): ``{"cells": the
     parent's actuator cells, "x": its tuned vector}``, whose values for the cells that are actuators in
@@ -117,6 +125,7 @@ def tune_body(task: str, body, seed: int, popsize: int, generations: int, sigma:
     import cma
 
     from cuco_bench.envs import VoxelVectorEnv
+
     env = VoxelVectorEnv(task, [np.asarray(body)] * int(popsize))
     cells = [tuple(int(v) for v in c) for c in env.batch.sim.worlds[0].act_cells]
     n = len(cells)
@@ -129,9 +138,17 @@ def tune_body(task: str, body, seed: int, popsize: int, generations: int, sigma:
                 x0[i], x0[n + i] = px[where[c]], px[m + where[c]]
         x0[2 * n] = px[2 * m]
     gen = np.random.default_rng(int(seed))
-    es = cma.CMAEvolutionStrategy(x0.tolist(), float(sigma), {
-        "popsize": int(popsize), "bounds": [-1.0, 1.0], "verbose": -9, "seed": float("nan"),
-        "randn": lambda *shape: gen.standard_normal(shape)})
+    es = cma.CMAEvolutionStrategy(
+        x0.tolist(),
+        float(sigma),
+        {
+            "popsize": int(popsize),
+            "bounds": [-1.0, 1.0],
+            "verbose": -9,
+            "seed": float("nan"),
+            "randn": lambda *shape: gen.standard_normal(shape),
+        },
+    )
     best_x, best_f = x0, -math.inf
     for _ in range(int(generations)):
         xs = np.asarray(es.ask())
@@ -141,5 +158,9 @@ def tune_body(task: str, body, seed: int, popsize: int, generations: int, sigma:
         k = int(np.argmax(f))
         if f[k] > best_f:
             best_x, best_f = xs[k], float(f[k])
-    return {"env_steps": int(env.env_steps), "fitness": best_f, "x": [float(v) for v in best_x],
-            "cells": [list(c) for c in cells]}
+    return {
+        "env_steps": int(env.env_steps),
+        "fitness": best_f,
+        "x": [float(v) for v in best_x],
+        "cells": [list(c) for c in cells],
+    }

@@ -19,11 +19,13 @@ def archive_figure(algo, path, title: str = "") -> Path:
     atomically; empty cells are blank (matplotlib; pyribs' own heat map needs seaborn, which this
     example does not install)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
     from cuco_bench.store import atomic_write
+
     archive = algo.archive
     grid = np.full(tuple(int(d) for d in archive.dims), np.nan)  # (actuator fraction, voxel count)
     d = archive.data()
@@ -36,8 +38,9 @@ def archive_figure(algo, path, title: str = "") -> Path:
     ax.set_xlabel("actuator fraction (H, V voxels / voxels)")
     ax.set_ylabel("voxel count")
     stats = algo.archive_stats()
-    ax.set_title(title or f"{algo.task.world}: {stats['archive_size']} elites, "
-                 f"QD score {stats['qd_score']:.2f}", fontsize=9)
+    ax.set_title(
+        title or f"{algo.task.world}: {stats['archive_size']} elites, QD score {stats['qd_score']:.2f}", fontsize=9
+    )
     fig.axes[-1].set_ylabel("tuned return")
     fig.tight_layout()
     try:
@@ -53,6 +56,7 @@ def algorithm_of_run(run_dir):
     from cuco_bench.algorithm import Context
     from cuco_bench.registry import resolve_algorithm
     from cuco_bench.store import RunDir
+
     rd = RunDir(Path(run_dir))
     if not rd.config_path.is_file():
         raise UserError(f"{str(run_dir)!r} is not a run directory (no config.json)")
