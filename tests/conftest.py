@@ -60,3 +60,31 @@ def pytest_configure(config):
 def ref():
     """EvoGym's own measured behaviour (see tests/data/evogym-behaviour.json's "about")."""
     return json.loads((DATA / "evogym-behaviour.json").read_text())
+
+
+class Waited(AssertionError):
+    """What a test awaited did not happen within a bound derived from measured work."""
+
+
+def wait_for_event(condition, what: str, bound_s: float, seen=lambda: "", alive=lambda: True, poll: float = 0.1):
+    """Wait until ``condition()``; fail with :class:`Waited` saying ``what`` was awaited and ``seen()``
+    (the state reached) if ``bound_s`` seconds pass first, or at once if ``alive()`` turns false. The
+    bound is the caller's measure of the work awaited (e.g. a multiple of the same job's time when run
+    alone in this session), so a loaded machine lengthens it as it lengthens the work."""
+    import time
+
+    start = time.monotonic()
+    while not condition():
+        if not alive():
+            if condition():
+                return
+            raise Waited(f"awaited {what}, but what would do it has ended; seen: {seen()}")
+        if time.monotonic() - start > bound_s:
+            raise Waited(f"awaited {what} for {bound_s:.0f} s (the bound its measured work gives); seen: {seen()}")
+        time.sleep(poll)
+
+
+@pytest.fixture
+def wait_until():
+    """:func:`wait_for_event`, for a test that waits on another process or thread."""
+    return wait_for_event

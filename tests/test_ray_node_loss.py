@@ -6,6 +6,7 @@ the uninterrupted run does, with no lock left behind and one line saying what ha
 import os
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from test_resume import assert_same_run
@@ -37,17 +38,32 @@ def _alive(pid: int) -> bool:
     return True
 
 
+# how many times the work a wait awaits may take what it took when measured in the same test (the job
+# alone, in this process; the cluster's start): room for a retry's start-up and for a loaded machine
+WORK_MARGIN = 10
+
+
+def _state(job, rd) -> str:
+    log = Path(job.log).read_text().splitlines() if Path(job.log).exists() else []
+    return f"{_rows(job.path)} progress rows, {len(rd.checkpoints())} checkpoints; last log line: {log[-1] if log else '-'}"
+
+
 @pytest.mark.slow
 def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_the_uninterrupted_one(
-    tmp_path, capsys, monkeypatch
+    tmp_path, capsys, monkeypatch, wait_until
 ):
+    """Every wait is bounded by measured work: ``WORK_MARGIN`` times the job's run alone plus the
+    cluster's start, both timed in this test, so a busy machine lengthens the bound with the work."""
     from ray.cluster_utils import Cluster
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     ref = Job(results=str(tmp_path / "ref"), **JOB)
+    began = time.monotonic()
     assert run_job(ref)["status"] == "finished"  # the uninterrupted run, in this process
+    alone_s = time.monotonic() - began
 
+    began = time.monotonic()
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
     try:
         second = cluster.add_node(num_cpus=1)
@@ -62,7 +78,8 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
 
         # the head's one CPU is taken, so the job can start on the second node only
         holder = HoldsTheHeadsCPU.options(scheduling_strategy=NodeAffinitySchedulingStrategy(head, soft=False)).remote()
-        assert ray.get(holder.ready.remote(), timeout=120)
+        assert ray.get(holder.ready.remote(), timeout=WORK_MARGIN * (alone_s + time.monotonic() - began))
+        bound = WORK_MARGIN * (alone_s + time.monotonic() - began)
 
         job = Job(results=str(tmp_path / "ray"), executor="ray", log=str(tmp_path / "run.log"), **JOB)
         rd = RunDir(job.path)
@@ -71,20 +88,27 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
             target=lambda: outcome.update(result=run_jobs([job], executor="ray", progress=False)), daemon=True
         )
         runner.start()
-        deadline = time.time() + 300
-        while (_rows(job.path) < 2 or len(rd.checkpoints()) < 2) and time.time() < deadline and runner.is_alive():
-            time.sleep(0.2)
-        assert _rows(job.path) >= 2 and not rd.summary_path.exists(), "the job did not get two steps in"
+        wait_until(
+            lambda: _rows(job.path) >= 2 and len(rd.checkpoints()) >= 2,
+            "the job's first two steps and checkpoints on the second node",
+            bound,
+            seen=lambda: _state(job, rd),
+            alive=runner.is_alive,
+            poll=0.2,
+        )
+        assert not rd.summary_path.exists(), "the job finished before its node could be removed"
         pid = int((job.path / ".lock").read_text().split()[1])  # the job's process, on the second node
         ray.kill(holder)  # the head's CPU is free for the retry
         cluster.remove_node(second)  # its raylet and workers are killed, as on a preempted node
-        for _ in range(100):
-            if not _alive(pid):
-                break
-            time.sleep(0.1)
-        assert not _alive(pid), "removing the node did not end the job's process: it was not on that node"
-        runner.join(timeout=300)
-        assert not runner.is_alive(), "the retried job did not finish"
+        wait_until(
+            lambda: not _alive(pid),
+            "the end of the job's process as its node was removed",
+            bound,
+            seen=lambda: f"process {pid} still runs: was it on that node?",
+        )
+        wait_until(
+            lambda: not runner.is_alive(), "the retried job's end on the head node", bound, seen=lambda: _state(job, rd)
+        )
     finally:
         ray.shutdown()
         cluster.shutdown()
