@@ -25,6 +25,7 @@ the reference's rounding, exactly 0 here), by at most 4 * lr * 1e-10 / 1e-5 = 1e
 within 5e-5 relative (seen: 3e-6).
 """
 
+import copy
 import dataclasses
 import math
 
@@ -397,20 +398,33 @@ def test_attention_weights_still_work():
     assert (w[0, :, :3] == 0).all()
 
 
-def _one_iteration(monkeypatch, policy_cls, task, size, switches):
+def _one_iteration(monkeypatch, policy_cls, task, size, switches, rollout=None):
+    """One iteration from seed 0 with ``policy_cls``: its own rollout, or the given ``rollout`` (a
+    rollout and the torch generator's state after it), then the update. Returns (stats, parameters
+    before, parameters after, the rollout)."""
     monkeypatch.setattr(cuco_algorithm, "CuCoPolicy", policy_cls)
+    # clip_coef: no sample's ratio or value near PPO's clipping boundary, where a rounding difference
+    # would switch the sample's gradient on or off: the update is a smooth function of the weights
     cfg = dataclasses.replace(
-        CuCoConfig.preset("smoke"), num_steps=20, stage_sizes=size, epochs=2, minibatches=2, **switches
+        CuCoConfig.preset("smoke"), num_steps=20, stage_sizes=size, epochs=2, minibatches=2, clip_coef=1e3, **switches
     )
     algo = CuCo(task, cfg, 0, Context(task, 10**9, "smoke"))
     before = {k: v.clone() for k, v in algo.policy.state_dict().items()}
-    stats = algo.ppo.iteration()
-    return stats, before, {k: v.clone() for k, v in algo.policy.state_dict().items()}
+    algo.ppo.set_lr()
+    if rollout is None:
+        ro = algo.ppo.collect()
+        rollout = (copy.deepcopy(ro), torch.get_rng_state())
+    else:
+        ro = copy.deepcopy(rollout[0])
+        torch.set_rng_state(rollout[1])  # the same minibatches
+    stats = algo.ppo.update(ro)
+    return stats, before, {k: v.clone() for k, v in algo.policy.state_dict().items()}, rollout
 
 
 CORRECTED = {"token_order": "grid", "action_map": "own_cell", "time_limit": "bootstrap"}
 
 
+@pytest.mark.learning
 @pytest.mark.parametrize(
     "task,size,switches",
     [
@@ -422,12 +436,18 @@ CORRECTED = {"token_order": "grid", "action_map": "own_cell", "time_limit": "boo
 )
 def test_one_fixed_seed_iteration_matches_the_reference(monkeypatch, task, size, switches):
     """One iteration (a rollout of 4 envs x 20 steps, then 2 epochs x 2 minibatches of updates) from
-    seed 0 with the policy and with the reference: the same losses and parameters."""
+    seed 0: the policy's rollout, then its update and the reference's from the same start on that
+    rollout: the same losses and parameters. (Each with a rollout of its own, the ~1e-6 differences of
+    the two implementations' actions and design logits reach the simulator and the categorical draws,
+    where on some CPUs' kernels a draw lands the other side of a boundary: a verdict of the kernels,
+    not of the implementations.)"""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        new_stats, before, new_params = _one_iteration(monkeypatch, CuCoPolicy, task, size, switches)
-        ref_stats, ref_before, ref_params = _one_iteration(monkeypatch, RefCuCoPolicy, task, size, switches)
+        new_stats, before, new_params, rollout = _one_iteration(monkeypatch, CuCoPolicy, task, size, switches)
+        ref_stats, ref_before, ref_params, _ = _one_iteration(
+            monkeypatch, RefCuCoPolicy, task, size, switches, rollout=rollout
+        )
     finally:
         torch.set_num_threads(threads)
     for k in ("pg_loss", "v_loss", "entropy", "approx_kl", "clipfrac"):
