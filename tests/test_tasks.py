@@ -30,7 +30,12 @@ def test_check_env(task):
     check_task(task)
 
 
-@pytest.mark.parametrize("task", task_names())
+def test_every_built_in_task_has_evogym_s_flat_size():
+    built_in = [t for t in task_names() if resolve_task(t).__module__.startswith("cuco_bench.tasks.")]
+    assert len(built_in) == 8 and set(built_in) <= set(EVOGYM_FLAT_W5)
+
+
+@pytest.mark.parametrize("task", sorted(EVOGYM_FLAT_W5))  # (a task plugin installed beside has no EvoGym size)
 def test_flat_sizes_are_evogym_s(task):
     env = gymnasium.make(gym_id(task), body=W5)
     assert env.observation_space.shape == (EVOGYM_FLAT_W5[task],)
