@@ -876,9 +876,15 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
         return [outcomes[j.key] for j in jobs]
     budgets = {j.key: job_config(j)["budget"] for j in todo}
     overall = tqdm(
-        total=sum(budgets.values()), unit="step", unit_scale=True, desc="all jobs", disable=not progress, position=0
+        total=sum(budgets.values()),
+        unit="step",
+        unit_scale=True,
+        desc="all jobs",
+        disable=not progress,
+        position=0,
+        bar_format=BAR_FORMAT,
     )
-    bars, spent, lines = {}, {k: 0 for k in budgets}, {}
+    bars, spent, lines, etas, overall_eta = {}, {k: 0 for k in budgets}, {}, {}, Eta()
 
     def handle(kind, key, *data):
         if kind == "warning":
@@ -900,11 +906,20 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
                 leave=False,
                 disable=not progress,
                 position=len(bars) + 1,
+                bar_format=BAR_FORMAT,
             )
+            etas[key] = Eta()
+        now = time.monotonic()
         bars[key].n = min(value, bars[key].total)
-        bars[key].refresh()
         overall.update(min(value, budgets[key]) - spent[key])
         spent[key] = min(value, budgets[key])
+        if not detail.get("start"):  # a unit of work done: the estimates' measure
+            etas[key].update(bars[key].n, now)
+            overall_eta.update(overall.n, now)
+        bars[key].set_postfix_str(etas[key].text(bars[key].total), refresh=False)
+        overall.set_postfix_str(overall_eta.text(overall.total), refresh=False)
+        bars[key].refresh()
+        overall.refresh()
 
     ex = make_executor(executor, n_parallel)
     try:
@@ -932,6 +947,36 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     for j, r in zip(todo, results):
         outcomes[j.key] = r
     return [outcomes[j.key] for j in jobs]
+
+
+# the progress bars: tqdm's, without its own estimate of the time left (from the bar's start, so weighed
+# down by the start-up: workers, compilation); Eta's instead, in the postfix
+BAR_FORMAT = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"
+
+
+class Eta:
+    """The time left, from measured work only: the rate between the first unit of work done (whose
+    time holds the start-up) and the latest one; no estimate until two units are done."""
+
+    def __init__(self):
+        self.first = self.last = None
+
+    def update(self, done: float, now: float) -> None:
+        if self.first is None:
+            self.first = (done, now)
+        else:
+            self.last = (done, now)
+
+    def text(self, total: float) -> str:
+        """``"ETA 12:34"``, or "" while the work measured is not enough to say."""
+        if self.last is None:
+            return ""
+        (n0, t0), (n1, t1) = self.first, self.last
+        if n1 <= n0 or t1 <= t0:
+            return ""
+        from tqdm import tqdm
+
+        return "ETA " + tqdm.format_interval(max(total - n1, 0) * (t1 - t0) / (n1 - n0))
 
 
 def _progress_line(key, spent, budget, detail: dict) -> str:

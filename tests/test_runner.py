@@ -606,3 +606,27 @@ def test_run_into_a_pipe_writes_plain_lines(tmp_path):
     out = r.stdout + r.stderr
     assert "\r" not in out and "\x1b" not in out and "climber/random-search/seed-0: finished" in out
     assert "climber/random-search/seed-0 started: 0/" in out
+
+
+def test_the_time_left_is_estimated_from_measured_work_only():
+    """No estimate before two units of work are done; then the rate between the first (whose time
+    holds the start-up) and the latest."""
+    from cuco_bench.runner import Eta
+
+    eta = Eta()
+    assert eta.text(1000) == ""
+    eta.update(100, 50.0)  # the first unit, after 50 s of start-up
+    assert eta.text(1000) == ""
+    eta.update(200, 60.0)  # 100 steps in 10 s: 800 steps left take 80 s
+    assert eta.text(1000) == "ETA 01:20"
+    eta.update(400, 80.0)  # 300 steps in 30 s since the first unit: 600 steps left take 60 s
+    assert eta.text(1000) == "ETA 01:00"
+
+
+def test_the_progress_bars_show_the_estimate_once_work_is_measured(tmp_path, monkeypatch, capsys):
+    from cuco_bench.runner import run_jobs
+
+    job = Job(results=str(tmp_path), **small_job_kw(monkeypatch))
+    [outcome] = run_jobs([job], progress=True)
+    err = capsys.readouterr().err
+    assert outcome["status"] == "finished" and "all jobs: 100%" in err and "ETA" in err, err
