@@ -6,10 +6,10 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from test_resume import small_job_kw
+from waiting import run_awaited, wait_for_event, wait_for_exit, work_bound
 
 from cuco_bench.registry import algorithm_names, resolve_algorithm
 from cuco_bench.runner import Job, parse_seeds, plan_jobs, run_job
@@ -29,6 +29,18 @@ TINY_BUDGET = 8 * 4 * 64
 # the runner's mechanics (kills, resumes, checkpoints, executors) on the cheapest smoke run there is:
 # random search, two robots at a time, on Climber (two stages' budget, 16 k env steps; 400-step episodes)
 QUICK = ["--algo", "random-search", "--task", "climber", "--scale", "smoke", "--set", "pop_size=2"]
+# the work the tests below await, in work units (waiting.work_unit_s): about 1.5 times the most it
+# measured on a 2-core machine (in brackets: alone, numba's cache warm; in make test-under-load, beside
+# two busy processes, the cache cold); a wait's bound is waiting.MARGIN times it
+QUICK_TWO_CHECKPOINTS = 15  # QUICK's start and first two steps, each checkpointed (4.4; 10.5)
+RAY_TWO_RUNS = 130  # two QUICK runs on a Ray started for them, one CPU each, at nice 0 (86; 24.1)
+RUNNER_START = 15  # a runner's start up to its jobs' locks, the smoke jobs of Walker and Pusher (10.5; 9.9)
+RUNNER_STOP = 3  # a runner's (or its workers') end once signalled, its checkpoints saved (1.9; 0.7)
+GA_FIRST_CHECKPOINTS = 35  # a GA smoke run's start up to its first checkpoint, one or two at once (24; 17.1)
+GA_RESUMED = 70  # the rest of those GA smoke runs, resumed (33.4; 46.3)
+GROUP_GONE = 1  # the end of a killed runner's processes, killed with it (0.1; 0.0)
+BENCH_START = 2  # bench load's start up to its competitor's (0.5; 0.7)
+TWO_QUICK_RUNS_AT_ONCE = 80  # two QUICK runs side by side (54.5; 40.7)
 
 
 def test_the_tiny_smoke_runs_are_cucos_variants():
@@ -63,7 +75,8 @@ def test_the_example_plugin_is_installed_and_registered():
     assert cls.__module__ == "hill_climber" and cls.Config.preset("small").controller_updates == 10
 
 
-def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
+@pytest.mark.concurrency
+def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path, wait_until):
     args = CLI + [
         "run",
         *QUICK,
@@ -75,13 +88,22 @@ def test_resume_after_sigkill_has_no_gap_and_no_duplicate(tmp_path):
         "0",
         "--no-progress",
     ]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out = tmp_path / "first-run.out"
+    with open(out, "w") as f:
+        proc = subprocess.Popen(args, stdout=f, stderr=subprocess.STDOUT)
     rd = RunDir(tmp_path / "smoke" / "climber" / "random-search" / "seed-0")
-    deadline = time.time() + 120
-    while time.time() < deadline and len(rd.checkpoints()) < 2:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    try:
+        wait_until(
+            lambda: len(rd.checkpoints()) >= 2,
+            "the run's first two checkpoints",
+            work_bound(QUICK_TWO_CHECKPOINTS),
+            seen=lambda: f"{len(rd.checkpoints())} checkpoint(s); the run's output: {out.read_text()!r}",
+            alive=lambda: proc.poll() is None,
+            poll=0.05,
+        )
+    finally:
+        proc.kill()  # SIGKILL
+        proc.wait()
     assert len(rd.checkpoints()) >= 2 and not rd.summary_path.exists()
     r = subprocess.run(args, capture_output=True, text=True)
     assert r.returncode == 2 and "resume it with --resume" in r.stderr + r.stdout or r.returncode == 1
@@ -241,9 +263,10 @@ def test_reader_and_show(tmp_path):
     assert json.loads((job.path / "config.json").read_text())["format"] == "cuco-bench-config/1"
 
 
+@pytest.mark.concurrency
 def test_ray_executor_runs_two_smoke_jobs(tmp_path):
     pytest.importorskip("ray")
-    r = subprocess.run(
+    r = run_awaited(
         CLI
         + [
             "run",
@@ -258,10 +281,10 @@ def test_ray_executor_runs_two_smoke_jobs(tmp_path):
             str(tmp_path),
             "--no-progress",
         ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env={**os.environ, "RAY_ADDRESS": ""},
+        "two smoke runs on a Ray of their own",
+        work_bound(RAY_TWO_RUNS),
+        # (Ray's workers at nice 0, not Ray's 15: the work unit is measured at nice 0)
+        env={**os.environ, "RAY_ADDRESS": "", "RAY_worker_niceness": "0"},
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("finished") == 2
@@ -317,9 +340,10 @@ def _alive(pid):
     return state != "Z"
 
 
+@pytest.mark.concurrency
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
-def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
+def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path, wait_until):
     args = CLI + [
         "run",
         "--algo",
@@ -340,33 +364,49 @@ def test_a_stopped_runner_leaves_no_worker_and_no_lock(how, tmp_path):
     ]
     # as from a terminal: SIGINT at its default (a shell's background job, as CI may be, inherits it ignored,
     # and Python then installs no KeyboardInterrupt handler)
-    proc = subprocess.Popen(
-        args,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    out, err = tmp_path / "runner.out", tmp_path / "runner.err"
+    with open(out, "w") as o, open(err, "w") as e:
+        proc = subprocess.Popen(
+            args,
+            stdout=o,
+            stderr=e,
+            start_new_session=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
     locks = [tmp_path / "smoke" / t / "random-search" / "seed-0" / ".lock" for t in ("walker", "pusher")]
-    deadline = time.time() + 120
-    while time.time() < deadline and not all(p.exists() for p in locks):
-        time.sleep(0.1)
-    assert all(p.exists() for p in locks), proc.communicate()
-    workers = _descendants(proc.pid)
-    assert len(workers) >= 2
-    if how == "sigterm":
-        proc.send_signal(signal.SIGTERM)
-    else:  # a terminal's Ctrl-C reaches the whole foreground process group
-        os.killpg(proc.pid, signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "--resume" in err, err
-    deadline = time.time() + 20
-    while time.time() < deadline and any(_alive(w) for w in workers):
-        time.sleep(0.2)
-    assert not [w for w in workers if _alive(w)]
-    assert not any(p.exists() for p in locks)
+
+    def said():
+        return f"the runner's output: {out.read_text()!r}, errors: {err.read_text()!r}"
+
+    try:
+        wait_until(
+            lambda: all(p.exists() for p in locks),
+            "both jobs' locks (both jobs started)",
+            work_bound(RUNNER_START),
+            seen=lambda: f"locks {[p.exists() for p in locks]}; {said()}",
+            alive=lambda: proc.poll() is None,
+        )
+        workers = _descendants(proc.pid)
+        assert len(workers) >= 2
+        if how == "sigterm":
+            proc.send_signal(signal.SIGTERM)
+        else:  # a terminal's Ctrl-C reaches the whole foreground process group
+            os.killpg(proc.pid, signal.SIGINT)
+        rc = wait_for_exit(proc, f"the runner's exit after its {how}", work_bound(RUNNER_STOP), seen=said)
+        assert rc == 130, said()
+        assert "Traceback" not in err.read_text() and "--resume" in err.read_text(), said()
+        wait_until(
+            lambda: not any(_alive(w) for w in workers),
+            "the end of the stopped runner's workers",
+            work_bound(RUNNER_STOP),
+            seen=lambda: f"workers {[w for w in workers if _alive(w)]} of {workers} still run",
+            poll=0.2,
+        )
+        assert not [w for w in workers if _alive(w)]
+        assert not any(p.exists() for p in locks)
+    finally:
+        for pid in _group(proc.pid):  # (only when the test failed: the processes this test started)
+            os.kill(pid, signal.SIGKILL)
 
 
 def _group(pgid):
@@ -383,17 +423,28 @@ def _group(pgid):
     return out
 
 
-def _gone(pgid, seconds):
-    """Wait up to ``seconds`` for process group ``pgid`` to have no live process; what is left."""
-    deadline = time.time() + seconds
-    while time.time() < deadline and _group(pgid):
-        time.sleep(0.1)
-    return _group(pgid)
+def _cmdline(pid):
+    try:
+        return open(f"/proc/{pid}/cmdline").read().replace("\0", " ").strip()
+    except OSError:
+        return "(gone)"
 
 
+def _gone(pgid, what):
+    """Wait until process group ``pgid`` has no live process: ``what`` it awaits, with a bound of
+    ``GROUP_GONE`` work units; the failure names the processes left."""
+
+    def left():
+        pids = _group(pgid)
+        return f"{len(pids)} process(es) of the group still run: " + "; ".join(_cmdline(p) for p in pids)
+
+    wait_for_event(lambda: not _group(pgid), what, work_bound(GROUP_GONE), seen=left)
+
+
+@pytest.mark.concurrency
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["workers", "jobs"])
-def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, tmp_path):
+def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, tmp_path, wait_until):
     """``kill -9`` of the runner: its pool workers (a job's trainings with --workers 2, or the jobs
     themselves with --jobs 2) used to be re-parented to PID 1 and run on forever, an orphaned job
     holding its run's lock. Now every process of the runner's group is gone within seconds, and
@@ -420,14 +471,20 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
     err = open(tmp_path / "stderr", "w+")
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     try:
-        deadline = time.time() + 180
-        while time.time() < deadline and not all(rd.checkpoints() for rd in runs):
-            time.sleep(0.05)
+        wait_until(
+            lambda: all(rd.checkpoints() for rd in runs),
+            f"a first checkpoint of each of the {len(runs)} run(s)",
+            work_bound(GA_FIRST_CHECKPOINTS),
+            seen=lambda: (
+                f"checkpoints {[len(rd.checkpoints()) for rd in runs]}; errors: {(tmp_path / 'stderr').read_text()!r}"
+            ),
+            alive=lambda: proc.poll() is None,
+            poll=0.05,
+        )
         assert all(rd.checkpoints() for rd in runs) and len(_group(proc.pid)) >= 3
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        left = _gone(proc.pid, 10)
-        assert not left, f"{len(left)} process(es) of the killed runner's group still run"
+        _gone(proc.pid, "the end of every process of the killed runner's group")
         # nothing from the dying processes reaches the user (multiprocessing's resource tracker, which
         # outlives the runner to remove its semaphores, used to warn of "leaked semaphore objects")
         err.seek(0)
@@ -436,7 +493,7 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
         err.close()
         for pid in _group(proc.pid):  # (only when the test failed: the processes this test started)
             os.kill(pid, signal.SIGKILL)
-    r = subprocess.run(args + ["--resume"], capture_output=True, text=True, timeout=600)
+    r = run_awaited(args + ["--resume"], "the resumed runs' end", work_bound(GA_RESUMED))
     assert r.returncode == 0 and r.stdout.count(": finished") == len(runs), r.stdout + r.stderr
     for rd in runs:
         rows = rd.read_progress()
@@ -445,22 +502,28 @@ def test_a_runner_killed_with_sigkill_leaves_no_process_behind_and_resumes(how, 
         assert not (rd.path / ".lock").exists() and not (rd.path / "error.txt").exists()
 
 
-def test_bench_load_killed_with_sigkill_leaves_no_competitor_running():
+@pytest.mark.concurrency
+def test_bench_load_killed_with_sigkill_leaves_no_competitor_running(wait_until):
     """``bench load`` starts a busy-loop competitor; a SIGKILL of the benchmark must not leave it running."""
-    proc = subprocess.Popen(
-        CLI + ["bench", "load", "--seconds", "30"],
+    bound = work_bound(BENCH_START)
+    proc = subprocess.Popen(  # (seconds per case as long as the wait's bound: it outlasts the wait)
+        CLI + ["bench", "load", "--seconds", f"{bound:.0f}"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline and len(_group(proc.pid)) < 2:
-            time.sleep(0.05)
-        assert len(_group(proc.pid)) >= 2, "the competitor did not start"
+        wait_until(
+            lambda: len(_group(proc.pid)) >= 2,
+            "the benchmark's competitor",
+            bound,
+            seen=lambda: f"the benchmark's group: {[_cmdline(p) for p in _group(proc.pid)]}",
+            alive=lambda: proc.poll() is None,
+            poll=0.05,
+        )
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        assert not _gone(proc.pid, 10), "the busy-loop competitor outlived the benchmark"
+        _gone(proc.pid, "the end of the busy-loop competitor with the benchmark")
     finally:
         for pid in _group(proc.pid):
             os.kill(pid, signal.SIGKILL)
@@ -557,7 +620,8 @@ def test_a_job_whose_steps_spend_nothing_is_stopped(tmp_path, monkeypatch):
     assert len(RunDir(Job("walker", "idle", 0, "smoke", str(tmp_path)).path).read_progress()) == 20
 
 
-def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch):
+@pytest.mark.concurrency
+def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch, wait_until):
     """(numba's compiler calls back into Python; a stop raised there would only print a traceback)"""
     import sys
     import types
@@ -570,9 +634,8 @@ def test_a_stop_that_lands_in_a_c_callback_is_signalled_again(monkeypatch):
     executors.catch_stops_in_callbacks()
     executors.catch_stops_in_callbacks()  # once is enough
     sys.unraisablehook(types.SimpleNamespace(exc_value=executors.Stopped("signal 15")))
-    deadline = time.time() + 5
-    while not sent and time.time() < deadline:
-        time.sleep(0.01)
+    # (sent from a timer's thread after 0.05 s: far less work than one unit)
+    wait_until(lambda: sent, "the stop signalled again", work_bound(1), seen=lambda: f"sent {sent}", poll=0.01)
     assert sent == [(os.getpid(), signal.SIGTERM)]
 
 
@@ -589,6 +652,7 @@ def test_a_ray_node_without_the_shared_results_directory_refuses_the_job(tmp_pat
         check_shared_results(job, "another token")
 
 
+@pytest.mark.concurrency
 @pytest.mark.slow
 def test_two_runners_on_one_results_folder_at_once_finish_as_each_alone(tmp_path):
     """Two ``cuco-bench run`` processes, each its own run (seeds 0 and 1) in one ``--results``, at the
@@ -597,16 +661,30 @@ def test_two_runners_on_one_results_folder_at_once_finish_as_each_alone(tmp_path
 
     alone = _run(tmp_path / "alone", "--seeds", "0-1", "--jobs", "1")
     assert alone.returncode == 0, alone.stdout + alone.stderr
-    both = [
-        subprocess.Popen(
-            CLI + ["run", *QUICK, "--results", str(tmp_path / "both"), "--no-progress", "--seeds", str(seed)],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        for seed in (0, 1)
-    ]
-    outs = [p.communicate(timeout=600)[0] for p in both]
+    logs = [tmp_path / f"seed-{seed}.out" for seed in (0, 1)]
+    both = []
+    for seed, log in zip((0, 1), logs):
+        with open(log, "w") as f:
+            both.append(
+                subprocess.Popen(
+                    CLI + ["run", *QUICK, "--results", str(tmp_path / "both"), "--no-progress", "--seeds", str(seed)],
+                    stdout=f,
+                    stderr=subprocess.STDOUT,
+                )
+            )
+    try:
+        for seed, p, log in zip((0, 1), both, logs):
+            wait_for_exit(
+                p,
+                f"the end of seed {seed}'s runner beside the other",
+                work_bound(TWO_QUICK_RUNS_AT_ONCE),
+                seen=lambda log=log: f"its output: {log.read_text()!r}",
+            )
+    finally:
+        for p in both:
+            p.kill()
+            p.wait()
+    outs = [log.read_text() for log in logs]
     assert [p.returncode for p in both] == [0, 0], outs
     for seed in (0, 1):
         key = f"smoke/climber/random-search/seed-{seed}"
