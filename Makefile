@@ -29,7 +29,7 @@ comma := ,
 with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
 TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
 
-.PHONY: help install test test-fast test-portable check-campaign lint bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
+.PHONY: help install test test-fast test-under-load test-portable check-campaign lint bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
 ABLATION_TASKS   := walker,pusher
 # the paper-scale runs committed under campaign/ and resumed session after session, in the
@@ -58,6 +58,15 @@ test: install  ## run the test suite (sets everything up on a fresh clone), one 
 
 test-fast: install  ## the tests without the slow marker
 	$(PY) -m pytest -q -n $(TEST_WORKERS) $(NOT_CAMPAIGN) -m "not slow"
+
+# make test-under-load's two busy processes: bench load's competitor, a CPU-bound loop that also ends
+# when the shell that started it does (a make killed with SIGKILL leaves none behind)
+BUSY := $(PY) -c 'import sys; from cuco_bench.bench import COMPETITOR; exec(COMPETITOR)'
+test-under-load: install  ## the slow tests and those that wait on other processes or threads (the concurrency marker), beside two busy processes
+	@$(BUSY) $$$$ & a=$$!; $(BUSY) $$$$ & b=$$!; \
+	trap 'kill $$a $$b 2>/dev/null' EXIT; trap 'exit 130' INT TERM; \
+	echo "two busy processes beside the tests: pids $$a $$b"; \
+	$(PY) -m pytest -q -n $(TEST_WORKERS) $(NOT_CAMPAIGN) -m "slow or concurrency"
 
 check-campaign: install  ## check the committed campaign (campaign/): its queue parses, its runs resume and hold what the reports read
 	$(PY) -m pytest -q -n $(TEST_WORKERS) tests/campaign
