@@ -12,7 +12,9 @@ import pytest
 from test_resume import assert_same_run
 from waiting import MARGIN
 
-from cuco_bench.runner import Job, run_job, run_jobs
+from cuco_bench.batch import run_jobs
+from cuco_bench.jobs import Job
+from cuco_bench.runner import run_job
 from cuco_bench.store import RunDir
 
 ray = pytest.importorskip("ray")
@@ -61,7 +63,7 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
     monkeypatch.setenv("RAY_worker_niceness", "0")
     ref = Job(results=str(tmp_path / "ref"), **JOB)
     began = time.monotonic()
-    assert run_job(ref)["status"] == "finished"  # the uninterrupted run, in this process
+    assert run_job(ref).status == "finished"  # the uninterrupted run, in this process
     alone_s = time.monotonic() - began
 
     began = time.monotonic()
@@ -115,7 +117,7 @@ def test_a_job_whose_ray_node_is_removed_resumes_on_the_other_node_and_ends_as_t
         cluster.shutdown()
 
     [result] = outcome["result"]
-    assert result["status"] == "finished", result
+    assert result.status == "finished", result
     assert_same_run(ref, job)
     assert not (job.path / ".lock").exists()
     log = (tmp_path / "run.log").read_text().splitlines()
