@@ -9,6 +9,7 @@ import pytest
 from cuco_bench.reports import aggregate as agg
 from cuco_bench.reports import normalisation as norm
 from cuco_bench.reports.paper import TABLE1, UPPER_BOUND
+from fake_runs import fake_run
 
 # a fixed score matrix (runs x tasks) of two methods, and what rliable 1.2.0 (arch 7.2.0, numpy 2.4,
 # scipy 1.17, pandas 2.3) computed on it: get_interval_estimates(aggregate_iqm, reps=50000),
@@ -117,8 +118,6 @@ def test_the_recorded_small_references_cover_every_task():
 
 
 def test_record_takes_the_finished_random_search_runs_of_a_scale(tmp_path, capsys):
-    from test_reports import fake_run
-
     for seed, score in enumerate([0.2, 0.4]):
         fake_run(tmp_path, "walker", "random-search", seed, score)
     fake_run(tmp_path, "walker", "random-search", 2)  # started, not finished: left out

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_calls import W3, in_process, one_error_line
 from waiting import COMMAND, run_awaited, wait_for_event, work_bound
 
 from cuco_bench.atomic import WriteError, atomic_write_bytes, atomic_write_json
@@ -21,7 +22,6 @@ from cuco_bench.locks import LockedError
 from cuco_bench.store import RunDir
 
 ROOT = Path(__file__).resolve().parents[1]
-W3 = [[1, 1, 1], [3, 2, 3], [4, 0, 4]]
 # the work the tests below await, in work units (waiting.work_unit_s; COMMAND, a refused command's, is
 # there too): about 1.5 times the most it measured on a 2-core machine (in brackets: alone; in make
 # test-under-load, beside two busy processes); a wait's bound is waiting.MARGIN times it
@@ -41,22 +41,6 @@ def cli(*args, cwd=None):
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     return p.returncode, p.stdout, p.stderr
-
-
-def in_process(capsys, *args):
-    """``cuco-bench ARGS`` in this process: (exit status, stdout, stderr)."""
-    from cuco_bench.cli import main
-
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def one_error_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("cuco-bench: error: "), err
-    return lines[0]
 
 
 # ---- 1. locks and full disks

@@ -1,67 +1,18 @@
 """The population baselines' own mechanisms, on cheap surrogate fitnesses (no physics)."""
 
 import configparser
-import io
 
 import neat
 import numpy as np
 import pytest
-import torch
 from cuco_bench.algorithms.bo import BO, expected_improvement, one_hot
 from cuco_bench.algorithms.cppn_neat import CONFIG_FILE, CPPNNEAT, cppn_inputs, genome_body, neat_config
 from cuco_bench.algorithms.ga import GA, n_survivors
 from cuco_bench.algorithms.random_search import RandomSearch
+from surrogates import SurrogateContext, resumes_exactly
 
 from cuco_bench.bodies import CELL_PROBS, body_hash, mutate_body, try_mutate
-from cuco_bench.rl.controller import ControllerResult
 from cuco_bench.sim import is_valid_body
-from cuco_bench.store import check_plain
-
-TARGET = np.array([[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]])
-
-
-def match(body):
-    return float((np.asarray(body) == TARGET).sum())
-
-
-class SurrogateContext:
-    """A stand-in for the runner's context: fitness = a function of the body, one step per robot."""
-
-    def __init__(self, task, budget, f=match):
-        from cuco_bench.registry import resolve_task
-
-        self.task, self.budget, self.f, self.spent, self.bodies = resolve_task(task), budget, f, 0, []
-
-    @property
-    def remaining(self):
-        return max(self.budget - self.spent, 0)
-
-    @property
-    def exhausted(self):
-        return self.spent >= self.budget
-
-    def train(self, bodies, seeds, cfg):
-        out = []
-        for b in bodies:
-            if self.exhausted:
-                out.append(None)
-                continue
-            self.spent += 1
-            self.bodies.append(np.asarray(b))
-            out.append(
-                ControllerResult(
-                    task=self.task.world,
-                    body=np.asarray(b).tolist(),
-                    fitness=self.f(b),
-                    best_update=1,
-                    policy_spec={},
-                    state_dict={"w": torch.zeros(2)},
-                    obs_norm=None,
-                    env_steps=1,
-                    eval_steps=0,
-                )
-            )
-        return out
 
 
 def run(cls, seed, budget, task="up_stepper"):
@@ -71,36 +22,6 @@ def run(cls, seed, budget, task="up_stepper"):
     while not ctx.exhausted:
         records.append(algo.step())
     return algo, ctx, records
-
-
-def checkpoint_round_trip(state):
-    """``state`` as the runner's checkpoint stores and reads it: torch.save, then weights_only=True."""
-    check_plain(state)
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    buf.seek(0)
-    return torch.load(buf, weights_only=True)
-
-
-def resumes_exactly(cls, seed, budget, steps_before, steps_after, task="up_stepper"):
-    """Run ``cls`` for ``steps_before`` steps, checkpoint it, and check that a fresh instance loaded from
-    the checkpoint makes the same next ``steps_after`` steps (same bodies, same records)."""
-    ctx1 = SurrogateContext(task, budget)
-    a1 = cls(task, cls.Config.preset("smoke"), seed, ctx1)
-    for _ in range(steps_before):
-        a1.step()
-    state = checkpoint_round_trip(a1.state_dict())
-    ctx2 = SurrogateContext(task, budget)
-    ctx2.spent = ctx1.spent
-    a2 = cls(task, cls.Config.preset("smoke"), seed + 99, ctx2)
-    a2.load_state_dict(state)
-    n1 = len(ctx1.bodies)
-    rec1 = [a1.step() for _ in range(steps_after)]
-    rec2 = [a2.step() for _ in range(steps_after)]
-    assert len(ctx2.bodies) > 0
-    assert [b.tolist() for b in ctx1.bodies[n1:]] == [b.tolist() for b in ctx2.bodies]
-    assert rec1 == rec2
-    return a1, a2
 
 
 def test_ga_survivor_schedule():

@@ -5,7 +5,7 @@ import cuco_bench.algorithms.bo as bo
 import numpy as np
 import pytest
 from cuco_bench.algorithms.bo import BO, one_hot
-from test_baselines import TARGET, SurrogateContext, match, resumes_exactly
+from surrogates import TARGET, SurrogateContext, match, resumes_exactly
 
 from cuco_bench.bodies import body_hash
 from cuco_bench.sim import is_valid_body

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_bad_input import W3, in_process, one_error_line
+from cli_calls import W3, in_process, one_error_line
 
 from cuco_bench.rl.device import resolve_device
 

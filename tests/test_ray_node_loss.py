@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_resume import assert_same_run
+from small_runs import assert_same_run
 from waiting import MARGIN
 
 from cuco_bench.batch import run_jobs

@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import pytest
-from test_resume import small_job_kw
+from small_runs import small_job_kw
 from waiting import run_awaited, wait_for_event, wait_for_exit, work_bound
 
 from cuco_bench.cli import parse_seeds

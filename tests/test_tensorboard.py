@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_resume import plan
+from small_runs import plan
 
 import cuco_bench.jobs as jobs
 from cuco_bench import tensorboard as tb
