@@ -59,7 +59,10 @@ class VoxelTaskEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / (C.DT * C.SUBSTEPS) / 10}
 
     world: str = ""  # the world's name (gymnasium id cuco_bench/<world>)
-    world_file: str = ""  # its map, relative to the task's package (default worlds/<world>.json)
+    # its map, relative to the task's package (default worlds/<world>.json): the project's map format or
+    # one of EvoGym's own world files (cuco_bench.sim.evogym_files)
+    world_file: str = ""
+    robot_cell: tuple[int, int] | None = None  # the robot's bottom-left cell where the map names none
     design_space: tuple[int, int] = (7, 7)
     curriculum: tuple[tuple[int, int], ...] = ((3, 3), (5, 5), (7, 7))
     max_steps: int = 500
@@ -68,8 +71,17 @@ class VoxelTaskEnv(gymnasium.Env):
 
     @classmethod
     def world_map(cls) -> dict:
-        """The task's map (terrain, boxes, robot cell), read from ``world_file`` beside the task's module."""
-        return load_map(cls.world, cls.__module__, cls.world_file)
+        """The task's map (its objects and the robot's cell), read from ``world_file`` beside the task's
+        module; the task's ``robot_cell``, when set, places the robot (an EvoGym world file has no cell)."""
+        m = load_map(cls.world, cls.__module__, cls.world_file)
+        if cls.robot_cell is not None:
+            return {**m, "robot_cell": [int(v) for v in cls.robot_cell]}
+        if m.get("robot_cell") is None:
+            raise ValueError(
+                f"{cls.__name__}: its world {cls.world!r} names no robot cell (an EvoGym world file has "
+                "none): set the task's robot_cell = (x, y), the robot's bottom-left cell"
+            )
+        return m
 
     # --- the task: override these two -------------------------------------------------------------
     @classmethod

@@ -16,7 +16,8 @@ from .body import (
     is_valid_body,
     validate_body,
 )
-from .maps import load_map, map_placements, task_world, walker_world
+from .evogym_files import read_evogym_object, read_evogym_world
+from .maps import load_map, map_placements, read_map_file, task_world, walker_world
 from .observe import orientation
 from .world import Placement, World, build_object, build_world
 
@@ -37,6 +38,9 @@ __all__ = [
     "is_valid_body",
     "validate_body",
     "load_map",
+    "read_evogym_object",
+    "read_evogym_world",
+    "read_map_file",
     "map_placements",
     "task_world",
     "walker_world",

@@ -27,7 +27,8 @@ S_TOP, S_RIGHT, S_BOT, S_LEFT = 0, 1, 2, 3
 # the two sides of a voxel that meet at each corner slot
 CORNER_SIDES = np.array([[S_TOP, S_LEFT], [S_TOP, S_RIGHT], [S_BOT, S_RIGHT], [S_BOT, S_LEFT]], dtype=np.int64)
 
-KIND_ROBOT, KIND_BOX, KIND_TERRAIN = "robot", "box", "terrain"
+KIND_ROBOT, KIND_BOX, KIND_TERRAIN, KIND_OBJECT = "robot", "box", "terrain", "object"
+KINDS = (KIND_ROBOT, KIND_OBJECT, KIND_BOX, KIND_TERRAIN)
 
 
 @dataclass(frozen=True)
@@ -226,6 +227,13 @@ class World:
         return slice(int(a), int(b))
 
 
+def is_static(p: Placement) -> bool:
+    """Is the object all fixed voxels (terrain that never moves)?"""
+    cells = np.asarray(p.cells)
+    filled = cells != EMPTY
+    return bool(filled.any() and np.all(cells[filled] == FIXED))
+
+
 def build_world(width: int, height: int, placements: list[Placement]) -> World:
     """Build a world of ``width`` x ``height`` cells from its placements (terrain, robot, boxes).
 
@@ -249,10 +257,10 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
     if len(robots) > 1:
         raise ValueError(f"a world holds at most one robot, got {len(robots)}")
     for p in placements:
-        if p.kind not in (KIND_ROBOT, KIND_BOX, KIND_TERRAIN):
-            raise ValueError(f"unknown object kind {p.kind!r}; valid kinds: robot, box, terrain")
-    moving = robots + [p for p in placements if p.kind == KIND_BOX]
-    terrain = [p for p in placements if p.kind == KIND_TERRAIN]
+        if p.kind not in KINDS:
+            raise ValueError(f"unknown object kind {p.kind!r}; valid kinds: {', '.join(KINDS)}")
+    moving = robots + [p for p in placements if p.kind == KIND_BOX or (p.kind == KIND_OBJECT and not is_static(p))]
+    terrain = [p for p in placements if p.kind == KIND_TERRAIN or (p.kind == KIND_OBJECT and is_static(p))]
 
     checked = []
     for n, p in enumerate(moving + terrain):
@@ -265,6 +273,10 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
                 raise ValueError(f"terrain {what!r} may hold only fixed voxels (5)")
             if p.kind == KIND_BOX and np.any(cells == FIXED):
                 raise ValueError(f"box {what!r} may not hold fixed voxels (5)")
+            if p.kind == KIND_OBJECT and np.any(cells == FIXED) and not is_static(p):
+                raise ValueError(f"object {what!r} mixes fixed voxels (5) with others, which this simulator lacks")
+            if np.any((cells == H_ACT) | (cells == V_ACT)):
+                raise ValueError(f"object {what!r} holds actuators (3, 4): only the robot has them")
         h, w = cells.shape
         for r, c in np.argwhere(cells != EMPTY):
             gx, gy = p.x + c, p.y + h - 1 - r
