@@ -163,9 +163,9 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
             K.rk4_kernel(p0, p1, x, v, xs, vs, acc, kx, kv, cf, s0, s1, sa, sb, leq, ks)
 
     @njit
-    def limits(n, pos, delta, p0, p1, s0, s1, sa, sb, L0, r0, r1, rigid):
+    def limits(n, pos, delta, p0, p1, s0, s1, sa, sb, L0, r0, r1, rigid, pinned):
         for _ in range(n):
-            K.limits_kernel(p0, p1, pos.copy(), delta, s0, s1, sa, sb, L0, r0, r1, rigid)
+            K.limits_kernel(p0, p1, pos.copy(), delta, s0, s1, sa, sb, L0, r0, r1, rigid, pinned)
 
     cf = np.zeros_like(s.pos)
     phases = {
@@ -174,7 +174,9 @@ def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 2
         "rk4": lambda n: rk4(
             n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1, s.sa, s.sb, s._leq, s.ks
         ),
-        "strain_limits": lambda n: limits(n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0, 0, len(s.rigid), s.rigid),
+        "strain_limits": lambda n: limits(
+            n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0, 0, len(s.rigid), s.rigid, s.pinned
+        ),
     }
     out = {"bench": "sim_profile", "case": f"{world}/{body}", "unit": "us_per_substep"}
     for name, f in phases.items():

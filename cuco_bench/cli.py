@@ -757,7 +757,7 @@ def cmd_show(args) -> int:
     for row in body:
         print("  " + " ".join(str(v) for v in row))
     try:
-        has_box = bool(resolve_task(cfg["task"]).has_box)
+        has_box = bool(resolve_task(cfg["task"]).moving_objects())
     except UserError:  # a task this installation does not have: its picture without a box
         has_box = False
     png = save_png(body_image(body, legend=True, box=has_box), out_dir / "best_body.png")

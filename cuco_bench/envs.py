@@ -21,16 +21,17 @@ non-actuator cells are ignored). The simulator receives clip(1 + a, 0.6, 1.6).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .sim import BatchSim, load_map, task_world, validate_body
+from .sim import BatchSim, load_map, map_placements, task_world, validate_body
 from .sim import constants as C
-from .sim.observe import observe_batch
+from .sim.observe import observe_objects, terrain_view
+from .sim.world import is_static
 
 OBS_VIEWS = ("flat", "modular")
 UNSTABLE_PENALTY = -3.0
@@ -38,16 +39,50 @@ OBS_BOUND = 1000.0  # |observation| bound of the spaces (EvoGym used 100; point 
 
 
 @dataclass
+class ObjectState:
+    """One object of the world in every env of a batch (arrays over envs): its centre of mass (the plain
+    mean of its points), mean velocity, orientation (EvoGym's estimate, in [0, 2 pi)) and points."""
+
+    com: np.ndarray  # (N, 2)
+    vel: np.ndarray  # (N, 2)
+    theta: np.ndarray  # (N,)
+    ranges: np.ndarray | None = None  # (N, 2): its points [start, end) in ``snapshot``
+    snapshot: np.ndarray | None = None  # every point's position in the batch at this state
+
+    def points(self, i: int) -> np.ndarray:
+        """(n, 2) positions of the object's points in env ``i``, in EvoGym's point order."""
+        if self.snapshot is None:
+            raise ValueError("this state holds no point positions")
+        a, b = self.ranges[i]
+        return self.snapshot[a:b]
+
+
+@dataclass
 class State:
-    """What rewards and observations read, for every env of a batch (arrays over envs)."""
+    """What rewards and observations read, for every env of a batch (arrays over envs).
+
+    ``com``, ``vel`` and ``theta`` are the robot's (also in ``robot``, with its points); ``objects``
+    holds every other object of the world by its name in the map or world file (a box, a beam, a soft
+    bridge, static terrain); ``floor`` and ``ceiling`` are the task's terrain views; ``memory`` is what
+    the task carries from step to step (see :meth:`VoxelTaskEnv.memory`)."""
 
     com: np.ndarray  # (N, 2) robot centre of mass
     vel: np.ndarray  # (N, 2) robot mean velocity
     theta: np.ndarray  # (N,) robot orientation in [0, 2 pi)
-    box_com: np.ndarray  # (N, 2) box COM (zeros where the task has no box)
-    box_vel: np.ndarray
-    box_theta: np.ndarray
-    floor: np.ndarray  # (N, 2d + 1) floor view h(d); (N, 0) where the task has none
+    objects: dict = field(default_factory=dict)  # name -> ObjectState
+    floor: np.ndarray | None = None  # (N, 2d + 1) floor view; (N, 0) where the task has none
+    ceiling: np.ndarray | None = None  # (N, 2c + 1) ceiling view; (N, 0) where the task has none
+    robot: ObjectState | None = None
+    memory: dict = field(default_factory=dict)  # name -> (N, ...) array
+
+    def __post_init__(self):
+        n = len(self.com)
+        if self.floor is None:
+            self.floor = np.zeros((n, 0))
+        if self.ceiling is None:
+            self.ceiling = np.zeros((n, 0))
+        if self.robot is None:
+            self.robot = ObjectState(self.com, self.vel, self.theta)
 
 
 class VoxelTaskEnv(gymnasium.Env):
@@ -66,8 +101,10 @@ class VoxelTaskEnv(gymnasium.Env):
     design_space: tuple[int, int] = (7, 7)
     curriculum: tuple[tuple[int, int], ...] = ((3, 3), (5, 5), (7, 7))
     max_steps: int = 500
-    has_box: bool = False
     floor_sight: int = 0  # d of the floor view h(d); 0 = not observed
+    floor_objects: tuple[str, ...] | None = None  # the objects it sees (None: every static one)
+    ceiling_sight: int = 0  # d of the ceiling view; 0 = not observed
+    ceiling_objects: tuple[str, ...] | None = None  # the objects it sees (None: every static one)
 
     @classmethod
     def world_map(cls) -> dict:
@@ -99,6 +136,19 @@ class VoxelTaskEnv(gymnasium.Env):
         """Task options and their defaults (e.g. UpStepper's ``flip_termination``)."""
         return {}
 
+    @classmethod
+    def memory(cls, n: int, options: dict, rng: np.random.Generator) -> dict:
+        """What the task carries from step to step, as arrays over ``n`` envs at the start of an episode
+        (e.g. Flipper's count of turns), drawn from ``rng`` where the start is random. Before
+        :meth:`reward` runs, ``cur.memory`` holds a copy of ``prev.memory``, which ``reward`` updates in
+        place; ``task_obs`` reads it."""
+        return {}
+
+    @classmethod
+    def moving_objects(cls) -> list[str]:
+        """The names of the world's objects, but the robot, that move (all but the static terrain)."""
+        return [p.name for p in map_placements(cls.world_map()) if not is_static(p)]
+
     # --- the env ----------------------------------------------------------------------------------
     def __init__(
         self,
@@ -117,8 +167,8 @@ class VoxelTaskEnv(gymnasium.Env):
         self.body = self.batch.bodies[0]
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)  # the task is deterministic: every episode starts at rest at the spawn
-        self.batch.reset()
+        super().reset(seed=seed)  # every episode starts at rest at the spawn (a task's own draws: seed)
+        self.batch.reset(seed=seed)
         return self.batch.obs_at(0), {}
 
     def step(self, action):
@@ -214,6 +264,8 @@ class TaskBatch:
         self.sim = BatchSim([task_world(world, b) for b in self.bodies])
         self._index()
         self.t = np.zeros(len(self.bodies), dtype=np.int64)
+        self.rng = np.random.default_rng(0)  # the task's own draws at reset (seeded by reset(seed=...))
+        self.memory = self.task.memory(len(self.bodies), self.opts, self.rng)
         self.state = self._observe()
         self._spaces()
 
@@ -230,14 +282,33 @@ class TaskBatch:
         self.rob = np.stack(
             [base + [w.obj_points[0][0] for w in sim.worlds], base + [w.obj_points[0][1] for w in sim.worlds]], axis=1
         ).astype(np.int64)
-        if self.task.has_box:
-            self.box = np.stack(
-                [base + [w.obj_points[1][0] for w in sim.worlds], base + [w.obj_points[1][1] for w in sim.worlds]],
-                axis=1,
-            ).astype(np.int64)
-        else:
-            self.box = np.full((n, 2), -1, dtype=np.int64)
-        self.ter = np.stack([base + sim.w_nmov, sim.w_pts[1:]], axis=1).astype(np.int64)
+        # every object of the world, the robot first, as point ranges of the batch (the same names in every
+        # world: one map; the ranges differ with the bodies' numbers of points)
+        w0 = sim.worlds[0]
+        self.names = [n for n in w0.names if n != "robot"]
+        self.obj_rng = np.array(
+            [
+                [np.array(w.point_range(name)) + base[i] for name in ["robot"] + self.names]
+                for i, w in enumerate(sim.worlds)
+            ],
+            dtype=np.int64,
+        ).reshape(n, len(self.names) + 1, 2)
+        self.view_rng = {}
+        for key, sight, names in (
+            ("floor", self.task.floor_sight, self.task.floor_objects),
+            ("ceiling", self.task.ceiling_sight, self.task.ceiling_objects),
+        ):
+            if not sight:
+                continue
+            names = list(w0.static_names) if names is None else list(names)
+            unknown = [m for m in names if m not in self.names]
+            if unknown:
+                raise ValueError(
+                    f"{self.task.__name__}: its {key} view names the object {unknown[0]!r}, which its world "
+                    f"lacks; its objects: {', '.join(self.names)}"
+                )
+            idx = [self.names.index(m) + 1 for m in names]
+            self.view_rng[key] = np.ascontiguousarray(self.obj_rng[:, idx]).reshape(n, len(idx), 2)
         self.n_act = np.array([sim.n_actuators(i) for i in range(n)])
         self.n_pts = self.rob[:, 1] - self.rob[:, 0]
         # flat view: the same number of robot points and actuators in every env
@@ -291,33 +362,23 @@ class TaskBatch:
 
     # ------------------------------------------------------------------ state and observations
     def _observe(self) -> State:
-        n, d = len(self.bodies), self.task.floor_sight
-        s = State(
-            np.zeros((n, 2)),
-            np.zeros((n, 2)),
-            np.zeros(n),
-            np.zeros((n, 2)),
-            np.zeros((n, 2)),
-            np.zeros(n),
-            np.zeros((n, 2 * d + 1 if d else 0)),
-        )
-        observe_batch(
-            self.sim.pos,
-            self.sim.vel,
-            self.sim.pos0,
-            self.rob,
-            self.box,
-            self.ter,
-            d,
-            s.com,
-            s.vel,
-            s.theta,
-            s.box_com,
-            s.box_vel,
-            s.box_theta,
-            s.floor if d else np.zeros((n, 1)),
-        )
-        return s
+        n, k = len(self.bodies), self.obj_rng.shape[1]
+        com, vel, theta = np.zeros((n * k, 2)), np.zeros((n * k, 2)), np.zeros(n * k)
+        observe_objects(self.sim.pos, self.sim.vel, self.sim.pos0, self.obj_rng.reshape(-1, 2), com, vel, theta)
+        com, vel, theta = com.reshape(n, k, 2), vel.reshape(n, k, 2), theta.reshape(n, k)
+        snapshot = self.sim.pos.copy()
+        objs = {
+            name: ObjectState(com[:, j], vel[:, j], theta[:, j], self.obj_rng[:, j], snapshot)
+            for j, name in enumerate(["robot"] + self.names)
+        }
+        robot = objs.pop("robot")
+        views = {}
+        for key, sight in (("floor", self.task.floor_sight), ("ceiling", self.task.ceiling_sight)):
+            views[key] = np.zeros((n, 2 * sight + 1 if sight else 0))
+            if sight:
+                rc = np.ascontiguousarray(robot.com)
+                terrain_view(self.sim.pos, rc, self.view_rng[key], int(sight), key == "floor", views[key])
+        return State(robot.com, robot.vel, robot.theta, objs, views["floor"], views["ceiling"], robot, self.memory)
 
     def observations(self):
         """The current observations of all envs (an (N, D) array, or a dict of batched arrays)."""
@@ -346,12 +407,25 @@ class TaskBatch:
         return self.take(self.observations(), i)
 
     # ------------------------------------------------------------------ dynamics
-    def reset(self, idx=None):
-        """Reset the given envs (all by default) to their initial state."""
+    def reset(self, idx=None, seed=None):
+        """Reset the given envs (all by default) to their initial state; ``seed`` seeds the task's own
+        draws (a task whose episodes start at random, as BidirectionalWalker's goals)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
         idx = np.arange(len(self.bodies)) if idx is None else np.atleast_1d(idx)
         self.sim.reset(idx)
         self.t[idx] = 0
+        self.reset_memory(idx)
         self.state = self._observe()
+
+    def reset_memory(self, idx) -> None:
+        """The task's memory of envs ``idx`` back to (a new draw of) its start."""
+        fresh = self.task.memory(len(self.bodies), self.opts, self.rng)
+        for key, value in fresh.items():
+            if key not in self.memory or self.memory[key].shape != value.shape:
+                self.memory[key] = value
+            else:
+                self.memory[key][idx] = value[idx]
 
     def ratios(self, actions) -> np.ndarray:
         """Env actions (N, A) in [-1, 1] to the simulator's clipped ratios, flat over all actuators."""
@@ -371,6 +445,7 @@ class TaskBatch:
         """One step of every env: (obs, reward, terminated, truncated, info) as batched arrays."""
         prev = self.state
         unstable = self.sim.step(self.ratios(actions))
+        self.memory = {key: value.copy() for key, value in prev.memory.items()}
         self.state = self._observe()
         r, term = self.task.reward(prev, self.state, self.opts)
         r = np.where(unstable, UNSTABLE_PENALTY, r).astype(np.float64)
@@ -381,7 +456,12 @@ class TaskBatch:
 
     def state_dict(self) -> dict:
         """The batch's bodies, step counters and simulator state (numpy arrays and lists)."""
-        return {"bodies": [b.tolist() for b in self.bodies], "t": self.t.copy(), "sim": self.sim.state_dict()}
+        return {
+            "bodies": [b.tolist() for b in self.bodies],
+            "t": self.t.copy(),
+            "sim": self.sim.state_dict(),
+            "memory": {key: value.copy() for key, value in self.memory.items()},
+        }
 
     def load_state_dict(self, d: dict) -> None:
         """Continue exactly from a :meth:`state_dict` of a batch of the same task and view."""
@@ -390,6 +470,8 @@ class TaskBatch:
                 self.set_body(i, body)
         self.sim.load_state_dict(d["sim"])
         self.t[:] = np.asarray(d["t"])
+        for key, value in d.get("memory", {}).items():
+            self.memory[key] = np.array(value, dtype=self.memory[key].dtype if key in self.memory else None)
         self.state = self._observe()
 
     def set_body(self, i: int, body) -> None:
@@ -401,6 +483,7 @@ class TaskBatch:
         self.sim.replace_world(i, task_world(self.task.world_map(), body))
         self._index()
         self.t[i] = 0
+        self.reset_memory([i])
         self.state = self._observe()
         if self.obs_view == "flat" and self.single_action_space.shape != (int(self.n_act[0]),):
             raise ValueError("the flat view needs bodies with equal numbers of actuators")
@@ -433,7 +516,7 @@ class VoxelVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         self._np_random_seed = seed
-        self.batch.reset()
+        self.batch.reset(seed=seed)
         return self.batch.observations(), {}
 
     def step(self, actions):

@@ -33,7 +33,8 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
         raise UserError(
             f"{cls.__name__}: actions must be finite, got {actions[k][~np.isfinite(actions[k])][0]} at step {k}"
         )
-    frames, coms, box = [], [], []
+    moving = cls.moving_objects()
+    frames, coms, objects = [], [], {name: [] for name in moving}
     total, term, trunc, steps = 0.0, False, False, 0
     if gif:
         from .sim.render import render_frame
@@ -44,8 +45,8 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
         total += float(r[0])
         steps += 1
         coms.append(batch.state.com[0].tolist())
-        if cls.has_box:
-            box.append(batch.state.box_com[0].tolist())
+        for name in moving:
+            objects[name].append(batch.state.objects[name].com[0].tolist())
         if gif and (k % gif_every == 0 or te[0] or tr[0]):
             frames.append(render_frame(batch.sim, 0))
         term, trunc = bool(te[0]), bool(tr[0])
@@ -59,8 +60,8 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
         "truncated": trunc,
         "robot_com": coms,
     }
-    if cls.has_box:
-        out["object_com"] = box
+    if moving:
+        out["objects_com"] = objects
     if gif:
         from .sim.render import save_gif
 

@@ -45,16 +45,22 @@ class Lifter(VoxelTaskEnv):
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 300
-    has_box = True
 
     @classmethod
     def task_obs(cls, s):
-        return [s.vel, s.box_com - s.com, s.box_vel, s.box_theta[:, None]], []
+        return [
+            s.vel,
+            s.objects["package"].com - s.com,
+            s.objects["package"].vel,
+            s.objects["package"].theta[:, None],
+        ], []
 
     @classmethod
     def reward(cls, prev, cur, options):
-        r = 10.0 * (cur.box_com[:, 1] - prev.box_com[:, 1])
-        r = r - 10.0 * (np.abs(0.55 - cur.box_com[:, 0]) - np.abs(0.55 - prev.box_com[:, 0]))
+        r = 10.0 * (cur.objects["package"].com[:, 1] - prev.objects["package"].com[:, 1])
+        r = r - 10.0 * (
+            np.abs(0.55 - cur.objects["package"].com[:, 0]) - np.abs(0.55 - prev.objects["package"].com[:, 0])
+        )
         low = cur.com[:, 1] < 0.3
         r = r + np.where(low, 20.0 * (cur.com[:, 1] - prev.com[:, 1]), 0.0)
         return r, np.zeros(len(r), dtype=bool)

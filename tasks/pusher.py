@@ -44,19 +44,20 @@ class Pusher(VoxelTaskEnv):
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 500
-    has_box = True
 
     @classmethod
     def task_obs(cls, s):
-        return [s.vel, s.box_com - s.com, s.box_vel], []
+        return [s.vel, s.objects["package"].com - s.com, s.objects["package"].vel], []
 
     @classmethod
     def reward(cls, prev, cur, options):
         dxr = cur.com[:, 0] - prev.com[:, 0]
-        dxb = cur.box_com[:, 0] - prev.box_com[:, 0]
-        sep = np.abs(prev.box_com[:, 0] - prev.com[:, 0]) - np.abs(cur.box_com[:, 0] - cur.com[:, 0])
+        dxb = cur.objects["package"].com[:, 0] - prev.objects["package"].com[:, 0]
+        sep = np.abs(prev.objects["package"].com[:, 0] - prev.com[:, 0]) - np.abs(
+            cur.objects["package"].com[:, 0] - cur.com[:, 0]
+        )
         r = 0.75 * dxb + 0.5 * dxr + sep
-        falling = cur.box_com[:, 1] < 0.0
-        r = r + np.where(falling, 10.0 * (cur.box_com[:, 1] - prev.box_com[:, 1]), 0.0)
+        falling = cur.objects["package"].com[:, 1] < 0.0
+        r = r + np.where(falling, 10.0 * (cur.objects["package"].com[:, 1] - prev.objects["package"].com[:, 1]), 0.0)
         done = cur.com[:, 0] > 9.9
         return r + done, done

@@ -44,16 +44,17 @@ class Thrower(VoxelTaskEnv):
     design_space = (5, 5)
     curriculum = ((3, 3), (5, 5))
     max_steps = 300
-    has_box = True
     # what CuCo does on this task (the official code's settings for Thrower: docs/plugins.md, "CuCo's hints")
     cuco_hints = {"task_mlp": True}
 
     @classmethod
     def task_obs(cls, s):
-        return [s.vel, s.box_com - s.com, s.box_vel], []
+        return [s.vel, s.objects["package"].com - s.com, s.objects["package"].vel], []
 
     @classmethod
     def reward(cls, prev, cur, options):
         dxr = cur.com[:, 0] - prev.com[:, 0]
         penalty = np.where(cur.com[:, 0] < 0, 0.25 * dxr, -0.25 * dxr)
-        return cur.box_com[:, 0] - prev.box_com[:, 0] + penalty, np.zeros(len(dxr), dtype=bool)
+        return cur.objects["package"].com[:, 0] - prev.objects["package"].com[:, 0] + penalty, np.zeros(
+            len(dxr), dtype=bool
+        )

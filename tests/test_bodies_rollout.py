@@ -65,7 +65,7 @@ def test_rollout_short_sequence_box_and_errors(tmp_path):
 
     r = run("--task", "pusher", "--body", str(tmp_path / "b.npy"), "--actions", str(tmp_path / "a.npy"), "--json")
     res = json.loads(r.stdout)
-    assert res["steps"] == 7 and len(res["object_com"]) == 7 and not res["truncated"]
+    assert res["steps"] == 7 and len(res["objects_com"]["package"]) == 7 and not res["truncated"]
     r = run("--task", "pusher", "--body", str(tmp_path / "b.npy"), "--actions", str(tmp_path / "bad.npy"))
     assert r.returncode == 2 and r.stderr.strip() == (
         "cuco-bench: error: actions must have shape (steps, 4) for this body (4 actuators), got (7, 3)"

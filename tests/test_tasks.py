@@ -4,7 +4,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-from cuco_bench.envs import State, TaskBatch, VoxelVectorEnv
+from cuco_bench.envs import ObjectState, State, TaskBatch, VoxelVectorEnv
 from cuco_bench.registry import gym_id, resolve_task, task_names
 
 W3 = np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]])
@@ -88,15 +88,8 @@ def test_modular_actions_drive_their_own_cells():
 
 
 def state(com=(0, 0), theta=0.0, box=(0, 0), n=1):
-    return State(
-        np.tile(np.array(com, float), (n, 1)),
-        np.zeros((n, 2)),
-        np.full(n, theta),
-        np.tile(np.array(box, float), (n, 1)),
-        np.zeros((n, 2)),
-        np.zeros(n),
-        np.zeros((n, 0)),
-    )
+    package = ObjectState(np.tile(np.array(box, float), (n, 1)), np.zeros((n, 2)), np.zeros(n))
+    return State(np.tile(np.array(com, float), (n, 1)), np.zeros((n, 2)), np.full(n, theta), {"package": package})
 
 
 def test_rewards_on_constructed_situations():
@@ -262,3 +255,15 @@ def test_a_third_party_task_brings_its_own_world(tmp_path, monkeypatch):
         VoxelVectorEnv(Hopper, [W3])
     sys.modules.pop("my_tasks.hopper", None)
     sys.modules.pop("my_tasks", None)
+
+
+def test_the_state_holds_every_object_by_its_name():
+    batch = TaskBatch(resolve_task("pusher"), [W5, W3], obs_view="modular", design_shape=(5, 5))
+    s = batch.state
+    assert list(s.objects) == ["package", "ground"] and resolve_task("pusher").moving_objects() == ["package"]
+    for i in range(2):
+        assert np.array_equal(s.objects["package"].com[i], batch.sim.com(i, "package"))
+        assert np.array_equal(s.objects["package"].points(i), batch.sim.positions(i, "package"))
+        assert np.array_equal(s.robot.points(i), batch.sim.positions(i, 0))
+        assert np.array_equal(s.objects["ground"].vel[i], [0.0, 0.0])
+    assert np.isclose(s.objects["ground"].com[0, 1], 0.05)

@@ -75,6 +75,8 @@ class BatchSim:
         p = self.w_pts
         # moving points of world i are p[i] .. p[i]+nmov[i]; its terrain points follow them
         self.pos0 = _cat([np.concatenate([w.pos0, w.tpos]) for w in ws], (2,), np.float64)
+        # pinned: the fixed voxels' points of moving objects (terrain points are never integrated)
+        self.pinned = _cat([np.concatenate([w.pinned, np.zeros(len(w.tpos), bool)]) for w in ws], (), np.bool_)
         self.sa = _cat([w.spring_ab[:, 0] + p[i] for i, w in enumerate(ws)], (), np.int64)
         self.sb = _cat([w.spring_ab[:, 1] + p[i] for i, w in enumerate(ws)], (), np.int64)
         self.L0 = _cat([w.spring_L0 for w in ws], (), np.float64)
@@ -189,6 +191,7 @@ class BatchSim:
             self.sb,
             self.L0,
             self.ks,
+            self.pinned,
             self.act_springs,
             self.rigid,
             self.vox_pts,
@@ -269,30 +272,36 @@ class BatchSim:
         a = int(self.w_pts[w])
         return a, a + int(self.w_nmov[w])
 
-    def object_slice(self, w: int, obj: int = 0) -> slice:
+    def object_slice(self, w: int, obj=0) -> slice:
+        """The points of one object of world w among the batch's: a moving object by its index (0 = the
+        robot) or any object, moving or static, by its name."""
         a = int(self.w_pts[w])
-        lo, hi = self.worlds[w].obj_points[obj]
+        if isinstance(obj, str):
+            lo, hi = self.worlds[w].point_range(obj)
+        else:
+            lo, hi = self.worlds[w].obj_points[obj]
         return slice(a + int(lo), a + int(hi))
 
-    def positions(self, w: int, obj: int | None = None) -> np.ndarray:
-        """(n, 2) positions of the moving points of world w (or of one of its objects; 0 = the robot)."""
+    def positions(self, w: int, obj=None) -> np.ndarray:
+        """(n, 2) positions of the moving points of world w (or of one of its objects: an index, 0 = the
+        robot, or a name)."""
         sl = slice(*self._point_range(w)) if obj is None else self.object_slice(w, obj)
         return self.pos[sl].copy()
 
-    def velocities(self, w: int, obj: int | None = None) -> np.ndarray:
+    def velocities(self, w: int, obj=None) -> np.ndarray:
         """(n, 2) integrator velocities of the moving points of world w (or of one object)."""
         sl = slice(*self._point_range(w)) if obj is None else self.object_slice(w, obj)
         return self.vel[sl].copy()
 
-    def com(self, w: int, obj: int = 0) -> np.ndarray:
+    def com(self, w: int, obj=0) -> np.ndarray:
         """Centre of mass of an object: the plain mean of its points (all masses are equal)."""
         return self.pos[self.object_slice(w, obj)].mean(axis=0)
 
-    def com_velocity(self, w: int, obj: int = 0) -> np.ndarray:
+    def com_velocity(self, w: int, obj=0) -> np.ndarray:
         """Mean integrator velocity of an object's points."""
         return self.vel[self.object_slice(w, obj)].mean(axis=0)
 
-    def orientation(self, w: int, obj: int = 0) -> float:
+    def orientation(self, w: int, obj=0) -> float:
         """EvoGym's orientation estimate of an object in [0, 2*pi)."""
         sl = self.object_slice(w, obj)
         return orientation(self.pos[sl], self.pos0[sl])

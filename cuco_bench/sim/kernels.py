@@ -8,9 +8,15 @@ and a world's numbers depend neither on what else is in the batch nor on which o
 
 One substep (docs/design.md, "The simulator"), in EvoGym's order:
 contact forces (held over the RK4 stages) -> rest-length relaxation -> RK4 (springs, drag, gravity,
-contact, ground) -> strain limits -> rigid-side limits -> finite-difference velocity. The
-instability rule is checked on the bounding boxes taken at the start of the substep; an unstable
-environment step is undone (positions and velocities of the last completed step are restored).
+contact, ground) -> pinned points back -> strain limits -> rigid-side limits -> finite-difference
+velocity. The instability rule is checked on the bounding boxes taken at the start of the substep;
+an unstable environment step is undone (positions and velocities of the last completed step are
+restored).
+
+Pinned points (those of a moving object's fixed voxels) take part in the RK4 stages as any point does,
+and are then put back where the substep found them, at rest; the strain limits leave them where they
+are, while the rigid-side limits move them as any point (so a fixed voxel beside a rigid one yields
+to it), as EvoGym's own simulator does.
 """
 
 from __future__ import annotations
@@ -371,16 +377,18 @@ def _project(pos, out, a, b, L0, strain, gain):
 
 
 @njit(cache=True, error_model="numpy")
-def limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid):
-    """Strain limits on every spring (all computed from the same positions), then rigid sides in turn."""
+def limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid, pinned):
+    """Strain limits on every spring (all computed from the same positions; pinned points stay), then
+    rigid sides in turn."""
     for i in range(p0, p1):
         delta[i, 0] = 0.0
         delta[i, 1] = 0.0
     for s in range(s0, s1):
         _project(pos, delta, sa[s], sb[s], L0[s], C.STRAIN_MAX, C.STRAIN_GAIN)
     for i in range(p0, p1):
-        pos[i, 0] += delta[i, 0]
-        pos[i, 1] += delta[i, 1]
+        if not pinned[i]:
+            pos[i, 0] += delta[i, 0]
+            pos[i, 1] += delta[i, 1]
     for r in range(r0, r1):  # sequential: each projection sees the previous ones
         s = rigid[r]
         _project(pos, pos, sa[s], sb[s], L0[s], C.RIGID_STRAIN_MAX, C.RIGID_GAIN)
@@ -420,6 +428,7 @@ def _step_world(
     sb,
     L0,
     ks,
+    pinned,
     act_springs,
     rigid,
     vox_pts,
@@ -508,7 +517,13 @@ def _step_world(
             rk4_kernel(
                 p0, p1, pos, vel, scratch_x, scratch_v, scratch_a, scratch_kx, scratch_kv, cf, s0, s1, sa, sb, leq, ks
             )
-            limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, w_rig[w], w_rig[w + 1], rigid)
+            for i in range(p0, p1):
+                if pinned[i]:
+                    pos[i, 0] = start[i, 0]
+                    pos[i, 1] = start[i, 1]
+                    vel[i, 0] = 0.0
+                    vel[i, 1] = 0.0
+            limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, w_rig[w], w_rig[w + 1], rigid, pinned)
             for i in range(p0, p1):
                 vtrue[i, 0] = (pos[i, 0] - start[i, 0]) / C.DT
                 vtrue[i, 1] = (pos[i, 1] - start[i, 1]) / C.DT
@@ -555,6 +570,7 @@ def step_batch(
     sb,
     L0,
     ks,
+    pinned,
     act_springs,
     rigid,
     vox_pts,
@@ -616,6 +632,7 @@ def step_batch(
             sb,
             L0,
             ks,
+            pinned,
             act_springs,
             rigid,
             vox_pts,
@@ -672,6 +689,7 @@ def step_batch_serial(
     sb,
     L0,
     ks,
+    pinned,
     act_springs,
     rigid,
     vox_pts,
@@ -729,6 +747,7 @@ def step_batch_serial(
             sb,
             L0,
             ks,
+            pinned,
             act_springs,
             rigid,
             vox_pts,

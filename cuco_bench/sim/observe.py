@@ -86,33 +86,47 @@ def _mean_state(pos, vel, a, b, com, cvel, w):
 
 
 @njit(cache=True, error_model="numpy")
-def observe_batch(pos, vel, pos0, rob, box, ter, floor_d, com, cvel, theta, bcom, bvel, btheta, floor):
-    """Per world w: robot COM, mean velocity and orientation; the same for its box (``box[w, 0] < 0``:
-    none); and the floor view h(floor_d) under the robot's COM from the terrain points ``ter[w]``.
-    On the calling thread: a microsecond or so per world never pays for a parallel region."""
-    for w in range(rob.shape[0]):
-        _mean_state(pos, vel, rob[w, 0], rob[w, 1], com, cvel, w)
-        theta[w] = _orientation(pos, pos0, rob[w, 0], rob[w, 1])
-        if box[w, 0] >= 0:
-            _mean_state(pos, vel, box[w, 0], box[w, 1], bcom, bvel, w)
-            btheta[w] = _orientation(pos, pos0, box[w, 0], box[w, 1])
-        if floor_d > 0:
-            x = com[w, 0]
-            y = com[w, 1]
-            for k in range(2 * floor_d + 1):
-                floor[w, k] = -1.0  # highest terrain y below the COM in window k; -1: none yet
-            for i in range(ter[w, 0], ter[w, 1]):
-                py = pos[i, 1]
-                if py >= y:
-                    continue
-                # window k covers x + (k - d - 0.5) * 0.1 < px < x + (k - d + 0.5) * 0.1 (open)
-                for k in range(2 * floor_d + 1):
-                    lo = x + (k - floor_d - 0.5) * 0.1
-                    hi = x + (k - floor_d + 0.5) * 0.1
-                    if lo < pos[i, 0] < hi and (floor[w, k] < 0.0 or py > floor[w, k]):
-                        floor[w, k] = py
-            for k in range(2 * floor_d + 1):
-                if floor[w, k] < 0.0:
-                    floor[w, k] = 0.5
-                else:
-                    floor[w, k] = min(max(y - floor[w, k], 0.0), 0.5)
+def observe_objects(pos, vel, pos0, rng, com, cvel, theta):
+    """Per row k of ``rng`` (point ranges [start, end), one per object of every world): the object's COM
+    (the plain mean of its points), mean velocity and orientation into row k of ``com``, ``cvel`` and
+    ``theta``. On the calling thread: a microsecond or so per object never pays for a parallel region."""
+    for k in range(rng.shape[0]):
+        _mean_state(pos, vel, rng[k, 0], rng[k, 1], com, cvel, k)
+        theta[k] = _orientation(pos, pos0, rng[k, 0], rng[k, 1])
+
+
+@njit(cache=True, error_model="numpy")
+def terrain_view(pos, com, rng, d, below, out):
+    """EvoGym's floor (``below``) or ceiling view of world w for every row w of ``com`` (the robot's COM):
+    for each window k = 0 .. 2d, one voxel wide and centred at the COM's x + (k - d) * 0.1 (open), the
+    distance from the COM down to the highest (up to the lowest) of the terrain points ``rng[w]`` (point
+    ranges of the objects that count as terrain) beyond it, clipped to [0, 0.5]; 0.5 where there is none."""
+    for w in range(com.shape[0]):
+        x = com[w, 0]
+        y = com[w, 1]
+        for k in range(2 * d + 1):
+            found = False
+            best = 0.0
+            lo = x + (k - d - 0.5) * 0.1
+            hi = x + (k - d + 0.5) * 0.1
+            for j in range(rng.shape[1]):
+                for i in range(rng[w, j, 0], rng[w, j, 1]):
+                    py = pos[i, 1]
+                    if below:
+                        if py >= y or not (lo < pos[i, 0] < hi):
+                            continue
+                        if not found or py > best:
+                            best = py
+                            found = True
+                    else:
+                        if py <= y or not (lo < pos[i, 0] < hi):
+                            continue
+                        if not found or py < best:
+                            best = py
+                            found = True
+            if not found:
+                out[w, k] = 0.5
+            elif below:
+                out[w, k] = min(max(y - best, 0.0), 0.5)
+            else:
+                out[w, k] = min(max(best - y, 0.0), 0.5)

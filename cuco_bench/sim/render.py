@@ -17,7 +17,7 @@ COLORS = {  # EvoGym's palette, roughly
     V_ACT: (109, 175, 232),
     FIXED: (110, 110, 110),
 }
-BOX = (176, 112, 52)  # boxes (Pusher, Thrower, Lifter ...): brown, unlike the robot's black rigid voxels
+BOX = (176, 112, 52)  # moving objects' voxels (boxes, beams, a soft bridge): brown, unlike the robot's
 NAMES = {RIGID: "rigid", SOFT: "soft", H_ACT: "H actuator", V_ACT: "V actuator", FIXED: "fixed"}
 BACKGROUND = (250, 250, 250)
 EDGE = (60, 60, 60)
@@ -46,8 +46,9 @@ def render_frame(
     # terrain: static squares from the placements, only those in view
     x_lo, x_hi = cx - width / (2 * scale) - 0.1, cx + width / (2 * scale) + 0.1
     y_lo, y_hi = cy - height / (2 * scale) - 0.1, cy + height / (2 * scale) + 0.1
+    static = set(world.static_names)
     for p in world.placements:
-        if p.kind != "terrain":
+        if p.name not in static:
             continue
         h = p.cells.shape[0]
         for r, c in np.argwhere(p.cells != EMPTY):
@@ -62,7 +63,7 @@ def render_frame(
         corners = to_px(sim.voxel_corners(w, obj))
         robot = world.obj_is_robot[obj] if hasattr(world, "obj_is_robot") else obj == 0
         for quad, t in zip(corners, world.vox_type[lo:hi]):
-            fill = COLORS.get(int(t), (200, 0, 200)) if robot else BOX
+            fill = COLORS.get(int(t), (200, 0, 200)) if robot or t == FIXED else BOX
             draw.polygon([tuple(q) for q in quad], fill=fill, outline=EDGE)
     return np.asarray(img)
 

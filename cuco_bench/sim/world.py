@@ -1,4 +1,11 @@
-"""A world: fixed terrain plus moving voxel objects (the robot, boxes), turned into point masses and springs.
+"""A world: voxel objects (the robot, boxes, beams, terrain) turned into point masses and springs.
+
+Any number of objects, each a grid of EvoGym's voxel types (1 rigid, 2 soft, 5 fixed; the robot's
+also 3 and 4, the actuators), each with a name. An object of fixed voxels only is static terrain: its
+points never move and it is found through a grid for contact. Every other object moves; the points
+of its fixed voxels (a bridge's or a pipe's anchored ends, a pivot) are pinned: the integrator puts
+them back where each substep found them (cuco_bench/sim/kernels.py says when they yield), while its
+other points move as any object's do.
 
 The construction follows EvoGym's object creator (docs/design.md, "The simulator"): one point mass per voxel corner, shared
 between voxels that share a side (and, through them, around a corner); four side springs per voxel
@@ -33,7 +40,11 @@ KINDS = (KIND_ROBOT, KIND_OBJECT, KIND_BOX, KIND_TERRAIN)
 
 @dataclass(frozen=True)
 class Placement:
-    """One object of a world: ``cells[row][col]`` (row 0 = top) with its bottom-left cell at (x, y)."""
+    """One object of a world: ``cells[row][col]`` (row 0 = top) with its bottom-left cell at (x, y).
+
+    ``kind``: ``"robot"`` (the one object with actuators), ``"object"`` (any other: static when all its
+    voxels are fixed, moving otherwise), or the project map format's ``"box"`` (a moving object without
+    fixed voxels) and ``"terrain"`` (fixed voxels only)."""
 
     cells: np.ndarray
     x: int
@@ -181,8 +192,9 @@ class World:
     width: int
     height: int
     placements: list
-    # moving points (robot first, then boxes)
+    # moving points (robot first, then the other moving objects, in the order of the placements)
     pos0: np.ndarray
+    pinned: np.ndarray  # (n,) bool: a point of a fixed voxel of a moving object (held in place)
     # springs between moving points
     spring_ab: np.ndarray
     spring_L0: np.ndarray
@@ -196,6 +208,7 @@ class World:
     vox_type: np.ndarray
     vox_surface: np.ndarray
     # moving objects
+    obj_names: list  # (m,) names, the robot's "robot"
     obj_vox: np.ndarray  # (m, 2) voxel range [start, end)
     obj_points: np.ndarray  # (m, 2) point range [start, end)
     obj_is_robot: np.ndarray
@@ -206,6 +219,8 @@ class World:
     # rigid sides, projected one after another to within ±3 %
     rigid_sides: np.ndarray
     # terrain: fixed points and surface voxels
+    static_names: list  # names of the static objects, in the order of the placements
+    static_points: np.ndarray  # (k, 2) each one's range of terrain points [start, end) in tpos
     tpos: np.ndarray
     tvox_pts: np.ndarray
     tvox_side_surf: np.ndarray
@@ -225,6 +240,29 @@ class World:
     def object_points(self, i: int) -> slice:
         a, b = self.obj_points[i]
         return slice(int(a), int(b))
+
+    @property
+    def names(self) -> list:
+        """Every object's name: the moving ones (robot first), then the static ones."""
+        return list(self.obj_names) + list(self.static_names)
+
+    def point_range(self, name: str) -> tuple[int, int]:
+        """The points [start, end) of the object ``name`` among the world's points, the moving ones
+        first and then the terrain's (the order of :class:`~cuco_bench.sim.batch.BatchSim`)."""
+        if name in self.obj_names:
+            a, b = self.obj_points[self.obj_names.index(name)]
+        elif name in self.static_names:
+            a, b = self.static_points[self.static_names.index(name)] + self.n_points
+        else:
+            raise KeyError(f"the world has no object {name!r}; its objects: {', '.join(self.names)}")
+        return int(a), int(b)
+
+
+def pinned_points(a: ObjectArrays) -> np.ndarray:
+    """(n,) bool: the points of an object's fixed voxels, which a moving object holds in place."""
+    pins = np.zeros(len(a.pos), dtype=bool)
+    pins[a.vox_pts[a.vox_type == FIXED].ravel()] = True
+    return pins
 
 
 def is_static(p: Placement) -> bool:
@@ -273,8 +311,6 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
                 raise ValueError(f"terrain {what!r} may hold only fixed voxels (5)")
             if p.kind == KIND_BOX and np.any(cells == FIXED):
                 raise ValueError(f"box {what!r} may not hold fixed voxels (5)")
-            if p.kind == KIND_OBJECT and np.any(cells == FIXED) and not is_static(p):
-                raise ValueError(f"object {what!r} mixes fixed voxels (5) with others, which this simulator lacks")
             if np.any((cells == H_ACT) | (cells == V_ACT)):
                 raise ValueError(f"object {what!r} holds actuators (3, 4): only the robot has them")
         h, w = cells.shape
@@ -285,16 +321,21 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
             occupied[gy, gx] = n
         checked.append(Placement(cells, p.x, p.y, p.kind, p.name))
     moving, terrain = checked[: len(moving)], checked[len(moving) :]
+    names = [p.name or ("robot" if p.kind == KIND_ROBOT else f"object_{i}") for i, p in enumerate(moving + terrain)]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"two objects of a world are named {dup[0]!r}: names are unique")
 
     # --- moving objects ---------------------------------------------------------------------------
     parts = [build_object(p.cells, p.x, p.y) for p in moving]
-    pos0, spring_ab, L0, K = [], [], [], []
+    pos0, pinned, spring_ab, L0, K = [], [], [], [], []
     vox_fields = {k: [] for k in ("pts", "sides", "surf", "ab", "rc", "type")}
     obj_vox, obj_points, obj_is_robot, obj_n_surface = [], [], [], []
     act_springs, act_cells, rigid_sides = [], [], []
     np_, ns_, nv_ = 0, 0, 0
     for p, a in zip(moving, parts):
         pos0.append(a.pos)
+        pinned.append(pinned_points(a))
         spring_ab.append(a.spring_ab + np_)
         L0.append(a.spring_L0)
         K.append(a.spring_k)
@@ -328,7 +369,7 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
 
     # --- terrain ----------------------------------------------------------------------------------
     tparts = [build_object(p.cells, p.x, p.y) for p in terrain]
-    tpos, tvox_pts, tvox_surf, tvox_ab = [], [], [], []
+    tpos, tvox_pts, tvox_surf, tvox_ab, static_points = [], [], [], [], []
     cell_tvox = np.full((height, width), -1, dtype=np.int64)
     incid: dict = {}
     ntp, ntv = 0, 0
@@ -336,6 +377,7 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         h = a.shape[0]
         surf_rows = np.flatnonzero(a.vox_side_surf.any(axis=1))
         tpos.append(a.pos)
+        static_points.append((ntp, ntp + len(a.pos)))
         for v in surf_rows:  # only surface voxels take part in contact
             r, c = a.vox_rc[v]
             gx, gy = p.x + c, p.y + h - 1 - r
@@ -362,6 +404,7 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         height=int(height),
         placements=checked,
         pos0=cat(pos0, (0, 2), np.float64),
+        pinned=cat(pinned, (0,), bool),
         spring_ab=cat(spring_ab, (0, 2), np.int64),
         spring_L0=cat(L0, (0,), np.float64),
         spring_k=cat(K, (0,), np.float64),
@@ -372,6 +415,7 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         vox_rc=cat(vox_fields["rc"], (0, 2), np.int64),
         vox_type=cat(vox_fields["type"], (0,), np.int64),
         vox_surface=vox_surf.any(axis=1) if len(vox_surf) else np.zeros(0, bool),
+        obj_names=names[: len(moving)],
         obj_vox=np.array(obj_vox, dtype=np.int64).reshape(-1, 2),
         obj_points=np.array(obj_points, dtype=np.int64).reshape(-1, 2),
         obj_is_robot=np.array(obj_is_robot, dtype=bool),
@@ -379,6 +423,8 @@ def build_world(width: int, height: int, placements: list[Placement]) -> World:
         act_springs=np.array(act_springs, dtype=np.int64).reshape(-1, 2),
         act_cells=np.array(act_cells, dtype=np.int64).reshape(-1, 2),
         rigid_sides=np.array(rigid_sides, dtype=np.int64),
+        static_names=names[len(moving) :],
+        static_points=np.array(static_points, dtype=np.int64).reshape(-1, 2),
         tpos=cat(tpos, (0, 2), np.float64),
         tvox_pts=np.array(tvox_pts, dtype=np.int64).reshape(-1, 4),
         tvox_side_surf=np.array(tvox_surf, dtype=bool).reshape(-1, 4),
