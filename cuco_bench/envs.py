@@ -30,7 +30,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .sim import BatchSim, load_map, map_placements, task_world, validate_body
 from .sim import constants as C
-from .sim.observe import observe_objects, terrain_view
+from .sim.observe import hull_areas, observe_objects, spans, terrain_view
 from .sim.world import is_static
 
 OBS_VIEWS = ("flat", "modular")
@@ -145,9 +145,66 @@ class VoxelTaskEnv(gymnasium.Env):
         return {}
 
     @classmethod
+    def episode_map(cls, rng: np.random.Generator, options: dict) -> dict | None:
+        """The world of a new episode, for a task whose world changes from episode to episode (drawn
+        from ``rng``; a map as :meth:`world_map` returns); None, the default: every episode is
+        :meth:`world_map`'s."""
+        return None
+
+    @classmethod
     def moving_objects(cls) -> list[str]:
         """The names of the world's objects, but the robot, that move (all but the static terrain)."""
         return [p.name for p in map_placements(cls.world_map()) if not is_static(p)]
+
+    # --- EvoGym's observation and reward parts, shared by the tasks ---------------------------------
+    @staticmethod
+    def column(x) -> np.ndarray:
+        """An (N,) array as the (N, 1) part of an observation."""
+        return np.asarray(x)[:, None]
+
+    @staticmethod
+    def relative(s: State, name: str) -> np.ndarray:
+        """(N, 2): the object ``name``'s centre of mass relative to the robot's."""
+        return s.objects[name].com - s.com
+
+    @staticmethod
+    def com_of(s: State, name: str = "robot") -> np.ndarray:
+        """(N, 2): the centre of mass of the robot or of the object ``name``."""
+        return s.com if name == "robot" else s.objects[name].com
+
+    @classmethod
+    def moved(cls, prev: State, cur: State, name: str = "robot", axis: int = 0) -> np.ndarray:
+        """(N,): how far the robot's (or ``name``'s) centre of mass moved along ``axis`` (0 x, 1 y)."""
+        return cls.com_of(cur, name)[:, axis] - cls.com_of(prev, name)[:, axis]
+
+    @classmethod
+    def closer(cls, prev: State, cur: State, target, name: str = "robot", axis: int = 0) -> np.ndarray:
+        """(N,): how much closer the centre of mass came to ``target`` along ``axis``: |target - before|
+        - |target - after| (``target`` a number, an (N,) array, or another object's name)."""
+        if isinstance(target, str):
+            t0, t1 = cls.com_of(prev, target)[:, axis], cls.com_of(cur, target)[:, axis]
+        else:
+            t0 = t1 = target
+        return np.abs(t0 - cls.com_of(prev, name)[:, axis]) - np.abs(t1 - cls.com_of(cur, name)[:, axis])
+
+    @staticmethod
+    def upside_down(theta, margin: float = 0.0) -> np.ndarray:
+        """(N,) bools: an orientation in (pi/2 - margin, 3 pi/2 + margin), EvoGym's "flipped"."""
+        return (theta > np.pi / 2 - margin) & (theta < 3 * np.pi / 2 + margin)
+
+    @staticmethod
+    def hull_area(s: State) -> np.ndarray:
+        """(N,): the area of the convex hull of the robot's points."""
+        out = np.zeros(len(s.com))
+        hull_areas(s.robot.snapshot, np.ascontiguousarray(s.robot.ranges), out)
+        return out
+
+    @staticmethod
+    def span(s: State, axis: int) -> np.ndarray:
+        """(N,): the robot's extent along ``axis`` (0: its width, 1: its height)."""
+        out = np.zeros(len(s.com))
+        spans(s.robot.snapshot, np.ascontiguousarray(s.robot.ranges), int(axis), out)
+        return out
 
     # --- the env ----------------------------------------------------------------------------------
     def __init__(
@@ -260,11 +317,12 @@ class TaskBatch:
             if b.shape[0] > design_shape[0] or b.shape[1] > design_shape[1]:
                 raise ValueError(f"body of shape {b.shape} does not fit design_shape {design_shape}")
         self.design_shape = design_shape
+        self.rng = np.random.default_rng(0)  # the task's own draws at reset (seeded by reset(seed=...))
         world = task.world_map()
-        self.sim = BatchSim([task_world(world, b) for b in self.bodies])
+        self.maps = [task.episode_map(self.rng, self.opts) or world for _ in self.bodies]
+        self.sim = BatchSim([task_world(m, b) for m, b in zip(self.maps, self.bodies)])
         self._index()
         self.t = np.zeros(len(self.bodies), dtype=np.int64)
-        self.rng = np.random.default_rng(0)  # the task's own draws at reset (seeded by reset(seed=...))
         self.memory = self.task.memory(len(self.bodies), self.opts, self.rng)
         self.state = self._observe()
         self._spaces()
@@ -376,8 +434,7 @@ class TaskBatch:
         for key, sight in (("floor", self.task.floor_sight), ("ceiling", self.task.ceiling_sight)):
             views[key] = np.zeros((n, 2 * sight + 1 if sight else 0))
             if sight:
-                rc = np.ascontiguousarray(robot.com)
-                terrain_view(self.sim.pos, rc, self.view_rng[key], int(sight), key == "floor", views[key])
+                terrain_view(self.sim.pos, self.rob, self.view_rng[key], int(sight), key == "floor", views[key])
         return State(robot.com, robot.vel, robot.theta, objs, views["floor"], views["ceiling"], robot, self.memory)
 
     def observations(self):
@@ -394,7 +451,11 @@ class TaskBatch:
         tokens[self.v_world, self.v_cell, 0:4] = corners[:, :, 0]
         tokens[self.v_world, self.v_cell, 4:8] = corners[:, :, 1]
         tokens[self.v_world, self.v_cell, 8] = self.v_mat
-        task = np.concatenate(before + after, axis=1).astype(np.float32)
+        task = (
+            np.concatenate(before + after, axis=1).astype(np.float32)
+            if before + after
+            else np.zeros((n, 0), np.float32)
+        )
         return {"tokens": tokens, "mask": self.mask.copy(), "task": task}
 
     @staticmethod
@@ -413,6 +474,15 @@ class TaskBatch:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         idx = np.arange(len(self.bodies)) if idx is None else np.atleast_1d(idx)
+        rebuilt = False
+        for i in idx:  # a task whose world changes from episode to episode (Catcher's falling box)
+            m = self.task.episode_map(self.rng, self.opts)
+            if m is not None:
+                self.maps[int(i)] = m
+                self.sim.replace_world(int(i), task_world(m, self.bodies[int(i)]))
+                rebuilt = True
+        if rebuilt:
+            self._index()
         self.sim.reset(idx)
         self.t[idx] = 0
         self.reset_memory(idx)
@@ -480,7 +550,7 @@ class TaskBatch:
         if body.shape[0] > self.design_shape[0] or body.shape[1] > self.design_shape[1]:
             raise ValueError(f"body of shape {body.shape} does not fit design_shape {self.design_shape}")
         self.bodies[i] = body
-        self.sim.replace_world(i, task_world(self.task.world_map(), body))
+        self.sim.replace_world(i, task_world(self.maps[i], body))
         self._index()
         self.t[i] = 0
         self.reset_memory([i])

@@ -38,6 +38,31 @@ IN_REPO_TASKS = {
     "thrower": "cuco_bench.tasks.thrower:Thrower",
     "climber": "cuco_bench.tasks.climber:Climber",
     "lifter": "cuco_bench.tasks.lifter:Lifter",
+    # EvoGym's other tasks (its 2.0 registry), read from its own world files
+    "pusher_v1": "cuco_bench.tasks.pusher_v1:PusherV1",
+    "climber_v1": "cuco_bench.tasks.climber_v1:ClimberV1",
+    "climber_v2": "cuco_bench.tasks.climber_v2:ClimberV2",
+    "down_stepper": "cuco_bench.tasks.down_stepper:DownStepper",
+    "obstacle_traverser": "cuco_bench.tasks.obstacle_traverser:ObstacleTraverser",
+    "obstacle_traverser_v1": "cuco_bench.tasks.obstacle_traverser_v1:ObstacleTraverserV1",
+    "hurdler": "cuco_bench.tasks.hurdler:Hurdler",
+    "gap_jumper": "cuco_bench.tasks.gap_jumper:GapJumper",
+    "bridge_walker": "cuco_bench.tasks.bridge_walker:BridgeWalker",
+    "cave_crawler": "cuco_bench.tasks.cave_crawler:CaveCrawler",
+    "carrier": "cuco_bench.tasks.carrier:Carrier",
+    "carrier_v1": "cuco_bench.tasks.carrier_v1:CarrierV1",
+    "beam_toppler": "cuco_bench.tasks.beam_toppler:BeamToppler",
+    "beam_slider": "cuco_bench.tasks.beam_slider:BeamSlider",
+    "catcher": "cuco_bench.tasks.catcher:Catcher",
+    "flipper": "cuco_bench.tasks.flipper:Flipper",
+    "balancer": "cuco_bench.tasks.balancer:Balancer",
+    "balancer_v1": "cuco_bench.tasks.balancer_v1:BalancerV1",
+    "traverser": "cuco_bench.tasks.traverser:Traverser",
+    "bidirectional_walker": "cuco_bench.tasks.bidirectional_walker:BidirectionalWalker",
+    "area_maximizer": "cuco_bench.tasks.area_maximizer:AreaMaximizer",
+    "area_minimizer": "cuco_bench.tasks.area_minimizer:AreaMinimizer",
+    "wingspan_mazimizer": "cuco_bench.tasks.wingspan_mazimizer:WingspanMazimizer",
+    "height_maximizer": "cuco_bench.tasks.height_maximizer:HeightMaximizer",
 }
 NAMESPACE = "cuco_bench"
 TASK_GROUP, ALGORITHM_GROUP = "cuco_bench.tasks", "cuco_bench.algorithms"
@@ -221,6 +246,14 @@ def task_name(name) -> str:
             f"task class {name.__module__}.{name.__qualname__} is not registered (docs/plugins.md, 'Adding a task')"
         )
     key, version = _split_task(name)
+    if version is not None:  # a world with its version names one task: Pusher-v1 is not Pusher-v0
+        world = lookup_key(f"{key}-v{version}")
+        for k in task_specs():
+            try:
+                if lookup_key(getattr(TASKS.load(k), "world", "")) == world:
+                    return k
+            except Unloadable:
+                continue
     short = TASKS.canonical(key, aliases=lambda k, cls: (_world_stem(cls), cls.__name__))
     if short is None:
         raise TASKS.unknown(name)

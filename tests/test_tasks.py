@@ -1,5 +1,8 @@
 """The eight tasks: gymnasium's contract, observation layouts, rewards and terminations."""
 
+import json
+from pathlib import Path
+
 import gymnasium
 import numpy as np
 import pytest
@@ -9,16 +12,9 @@ from cuco_bench.registry import gym_id, resolve_task, task_names
 
 W3 = np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]])
 W5 = np.array([[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]])
-EVOGYM_FLAT_W5 = {
-    "walker": 74,
-    "pusher": 78,
-    "up_stepper": 86,
-    "jumper": 79,
-    "platform_jumper": 86,
-    "thrower": 78,
-    "climber": 74,
-    "lifter": 79,
-}
+# EvoGym's flat observation size for W5 in each of its tasks (the recordings of tests/data/evogym-tasks)
+EVOGYM_INDEX = json.loads((Path(__file__).parent / "data" / "evogym-tasks" / "index.json").read_text())
+EVOGYM_FLAT_W5 = {t: EVOGYM_INDEX["tasks"][t]["obs_shape"]["W5"][0] for t in EVOGYM_INDEX["task_order"]}
 
 
 @pytest.mark.parametrize("task", task_names())
@@ -30,14 +26,16 @@ def test_check_env(task):
     check_task(task)
 
 
-def test_every_built_in_task_has_evogym_s_flat_size():
-    built_in = [t for t in task_names() if resolve_task(t).__module__.startswith("cuco_bench.tasks.")]
-    assert len(built_in) == 8 and set(built_in) <= set(EVOGYM_FLAT_W5)
+def test_the_built_in_tasks_are_evogym_s_32():
+    built_in = [
+        resolve_task(t).world for t in task_names() if resolve_task(t).__module__.startswith("cuco_bench.tasks.")
+    ]
+    assert len(built_in) == 32 and set(built_in) == set(EVOGYM_FLAT_W5)
 
 
 @pytest.mark.parametrize("task", sorted(EVOGYM_FLAT_W5))  # (a task plugin installed beside has no EvoGym size)
 def test_flat_sizes_are_evogym_s(task):
-    env = gymnasium.make(gym_id(task), body=W5)
+    env = gymnasium.make(f"cuco_bench/{task}", body=W5)
     assert env.observation_space.shape == (EVOGYM_FLAT_W5[task],)
     obs, _ = env.reset()
     assert obs.shape == (EVOGYM_FLAT_W5[task],)

@@ -96,37 +96,104 @@ def observe_objects(pos, vel, pos0, rng, com, cvel, theta):
 
 
 @njit(cache=True, error_model="numpy")
-def terrain_view(pos, com, rng, d, below, out):
-    """EvoGym's floor (``below``) or ceiling view of world w for every row w of ``com`` (the robot's COM):
-    for each window k = 0 .. 2d, one voxel wide and centred at the COM's x + (k - d) * 0.1 (open), the
-    distance from the COM down to the highest (up to the lowest) of the terrain points ``rng[w]`` (point
-    ranges of the objects that count as terrain) beyond it, clipped to [0, 0.5]; 0.5 where there is none."""
-    for w in range(com.shape[0]):
-        x = com[w, 0]
-        y = com[w, 1]
+def terrain_view(pos, rob, rng, d, below, out):
+    """EvoGym's floor (``below``) or ceiling view of world w for every row w of ``rob`` (the robot's point
+    range), computed as EvoGym computes it, in voxel units (a position / 0.1, as EvoGym's simulator hands
+    them to its tasks), so that a window's edge falls on the same side of a terrain point as there: for
+    each window k = 0 .. 2d, one voxel wide and centred at the COM's x + (k - d) voxels (open at both
+    ends), the distance from the COM down to the highest (up to the lowest) of the points ``rng[w]``
+    (point ranges of the objects that count as terrain) beyond it, clipped to [0, 5] voxels and given in
+    length units (times 0.1): at most 0.5, where there is none."""
+    for w in range(rob.shape[0]):
+        n = rob[w, 1] - rob[w, 0]
+        x = 0.0
+        y = 0.0
+        for i in range(rob[w, 0], rob[w, 1]):
+            x += pos[i, 0] / 0.1
+            y += pos[i, 1] / 0.1
+        x /= n
+        y /= n
         for k in range(2 * d + 1):
+            j = k - d
             found = False
             best = 0.0
-            lo = x + (k - d - 0.5) * 0.1
-            hi = x + (k - d + 0.5) * 0.1
-            for j in range(rng.shape[1]):
-                for i in range(rng[w, j, 0], rng[w, j, 1]):
-                    py = pos[i, 1]
-                    if below:
-                        if py >= y or not (lo < pos[i, 0] < hi):
-                            continue
-                        if not found or py > best:
-                            best = py
-                            found = True
-                    else:
-                        if py <= y or not (lo < pos[i, 0] < hi):
-                            continue
-                        if not found or py < best:
-                            best = py
-                            found = True
-            if not found:
-                out[w, k] = 0.5
-            elif below:
-                out[w, k] = min(max(y - best, 0.0), 0.5)
+            for r in range(rng.shape[1]):
+                for i in range(rng[w, r, 0], rng[w, r, 1]):
+                    px = pos[i, 0] / 0.1
+                    py = pos[i, 1] / 0.1
+                    if not (px > x - (d + 0.5) and px < x + (d + 0.5)):
+                        continue
+                    if not (px > x + (j - 0.5) and px < x + (j + 0.5)):
+                        continue
+                    if below and py < y and (not found or py > best):
+                        best = py
+                        found = True
+                    elif not below and py > y and (not found or py < best):
+                        best = py
+                        found = True
+            if below:
+                e = best if found else -5.0 + y
+                e = y - e
             else:
-                out[w, k] = min(max(best - y, 0.0), 0.5)
+                e = best if found else 5.0 + y
+                e = e - y
+            out[w, k] = min(max(e, 0.0), 5.0) * 0.1
+
+
+@njit(cache=True, error_model="numpy")
+def _cross3(pos, o, a, b):
+    return (pos[a, 0] - pos[o, 0]) * (pos[b, 1] - pos[o, 1]) - (pos[a, 1] - pos[o, 1]) * (pos[b, 0] - pos[o, 0])
+
+
+@njit(cache=True, error_model="numpy")
+def hull_areas(pos, rng, out):
+    """The area of the convex hull of the points ``rng[k]`` (a range [start, end) of ``pos``) into
+    ``out[k]`` (Andrew's monotone chain; 0 for fewer than three points or all on one line)."""
+    for k in range(rng.shape[0]):
+        a = rng[k, 0]
+        n = rng[k, 1] - a
+        order = np.empty(n, dtype=np.int64)
+        for i in range(n):
+            order[i] = a + i
+        # sort by x, then y (an insertion sort: a robot has tens of points)
+        for i in range(1, n):
+            j = i
+            while j > 0 and (
+                pos[order[j - 1], 0] > pos[order[j], 0]
+                or (pos[order[j - 1], 0] == pos[order[j], 0] and pos[order[j - 1], 1] > pos[order[j], 1])
+            ):
+                t = order[j]
+                order[j] = order[j - 1]
+                order[j - 1] = t
+                j -= 1
+        hull = np.empty(2 * n + 1, dtype=np.int64)
+        m = 0
+        for i in range(n):  # lower hull
+            while m >= 2 and _cross3(pos, hull[m - 2], hull[m - 1], order[i]) <= 0.0:
+                m -= 1
+            hull[m] = order[i]
+            m += 1
+        low = m + 1
+        for i in range(n - 2, -1, -1):  # upper hull
+            while m >= low and _cross3(pos, hull[m - 2], hull[m - 1], order[i]) <= 0.0:
+                m -= 1
+            hull[m] = order[i]
+            m += 1
+        area = 0.0
+        for i in range(m - 1):
+            p = hull[i]
+            q = hull[i + 1]
+            area += pos[p, 0] * pos[q, 1] - pos[q, 0] * pos[p, 1]
+        out[k] = 0.5 * area if n >= 3 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def spans(pos, rng, axis, out):
+    """The extent (largest minus smallest coordinate ``axis``) of the points ``rng[k]`` into ``out[k]``."""
+    for k in range(rng.shape[0]):
+        lo = pos[rng[k, 0], axis]
+        hi = lo
+        for i in range(rng[k, 0] + 1, rng[k, 1]):
+            lo = min(lo, pos[i, axis])
+            hi = max(hi, pos[i, axis])
+        out[k] = hi - lo

@@ -1,0 +1,53 @@
+"""AreaMaximizer: grow the area the robot covers (EvoGym's AreaMaximizer-v0)."""
+
+import numpy as np
+
+from cuco_bench.envs import VoxelTaskEnv
+
+
+class AreaMaximizer(VoxelTaskEnv):
+    """
+    ## Description
+    The robot stretches to make the convex hull of its points as large as it can. The robot starts at cell (7, 1) on a flat floor (EvoGym's AreaMaximizer-v0,
+    ``MaximizeShape``; its world file ``ShapeChange.json``).
+
+    ## Action Space
+    ``Box(-1, 1)`` per actuator (flat) or per grid cell (modular); the simulator gets clip(1 + a, 0.6, 1.6).
+
+    ## Observation Space
+    | part | size | meaning |
+    |---|---|---|
+    | P | 2N | robot points relative to its COM (flat view only; the modular view's ``task`` is empty) |
+
+    ## Rewards
+    10·Δ(area of the convex hull of the robot's points); −3 for an unstable step.
+
+    ## Starting State
+    The robot at rest; deterministic.
+
+    ## Episode End
+    Terminates only at an unstable step; truncates after 600 steps.
+
+    ## Arguments
+    ``body`` (up to 5×5), ``obs_view``, ``design_shape``, ``render_mode``.
+
+    ## Example
+    >>> import gymnasium, numpy as np
+    >>> env = gymnasium.make("cuco_bench/AreaMaximizer-v0", body=np.array([[3, 3], [3, 3]]))
+    """
+
+    world = "AreaMaximizer-v0"
+    world_file = "worlds/evogym/ShapeChange.json"
+    robot_cell = (7, 1)
+    design_space = (5, 5)
+    curriculum = ((3, 3), (5, 5))
+    max_steps = 600
+
+    @classmethod
+    def task_obs(cls, s):
+        return [], []
+
+    @classmethod
+    def reward(cls, prev, cur, options):
+        r = 10.0 * (cls.hull_area(cur) - cls.hull_area(prev))
+        return r, np.zeros(len(r), dtype=bool)
