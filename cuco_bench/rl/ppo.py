@@ -104,7 +104,7 @@ def _flat(buf, idx=None):
     """Merge the (T, N) leading dims of a buffer; optionally take rows ``idx``."""
     if isinstance(buf, dict):
         return {k: _flat(v, idx) for k, v in buf.items()}
-    out = buf.reshape((-1,) + buf.shape[2:])
+    out = buf.reshape((buf.shape[0] * buf.shape[1],) + buf.shape[2:])  # (not -1: a task part may be empty)
     return out if idx is None else out[idx]
 
 
