@@ -3,7 +3,7 @@ tools/evogym_reference/README.md): the same bodies under the same sine controlle
 
 Per recorded task and body: the reward, the robot's and every moving object's centre of mass agree
 with EvoGym's to 1e-6 at every step before the step PARITY names (the whole episode where it names the
-episode's length), the observations too (where they can: see ``observations_agree``), the episode ends
+episode's length), the observations too (where they can: see ``observations_differ``), the episode ends
 at the same step, and the total reward lies within 1 % of EvoGym's (or within the bound PARITY states,
 with the reason). docs/validation.md, "All of EvoGym's tasks", has the table and the reasons.
 """
@@ -41,10 +41,10 @@ EDGE = (
 )
 START_THETA = (
     "EvoGym's orientation estimate of an object at rest at its start (t = 0) is not ours "
-    "(up to 2e-3 rad; equal from t = 1 on): Flipper's first reward reads it"
+    "(up to 2e-3 rad; within 4e-6 from t = 1 on): Flipper's first reward reads it"
 )
 
-# env id -> {body: (steps through which 1e-6 holds, total reward bound or None for 1 %, reason)}
+# env id -> {body: (how many steps from the start 1e-6 holds for, total reward bound or None for 1 %, reason)}
 PARITY = {
     "Walker-v0": {"W5": (500, None, ""), "S100": (312, None, CHAOS)},
     "BridgeWalker-v0": {
@@ -86,7 +86,7 @@ PARITY = {
     "AreaMinimizer-v0": {"W5": (600, None, ""), "S125": (600, None, "")},
     "WingspanMazimizer-v0": {"W5": (600, None, ""), "S126": (600, None, "")},
     "HeightMaximizer-v0": {"W5": (500, None, ""), "S127": (457, 0.05, CHAOS)},
-    "Flipper-v0": {"W5": (0, 0.025, START_THETA), "S128": (0, None, START_THETA)},
+    "Flipper-v0": {"W5": (197, 0.025, CHAOS + "; the total: " + START_THETA), "S128": (600, None, "")},
     "Jumper-v0": {"W5": (500, None, ""), "S129": (488, None, CHAOS)},
     "Balancer-v0": {"W5": (600, None, ""), "S130": (579, None, CHAOS)},
     "Balancer-v1": {"W5": (600, None, ""), "S131": (600, None, "")},
