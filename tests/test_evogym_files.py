@@ -3,6 +3,8 @@ in the recordings of tests/data/evogym-tasks."""
 
 import dataclasses
 import json
+import shutil
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -172,6 +174,10 @@ def broken(change):
             r"objects 'a' and 'b' overlap at cell \(1, 0\)",
         ),
         ('{"grid_width": 3, "grid_height": 2, "objects": {"a": {}, "a": {}}}', "the key 'a' appears twice"),
+        (
+            broken(lambda d: d["objects"]["a"].update(indices=[0, 2], neighbors={"0": [], "2": []})),
+            r"objects\['a'\]'s cells form 2 separate pieces",
+        ),
     ],
 )
 def test_a_malformed_world_file_is_one_line_naming_the_file_and_field(tmp_path, data, message):
@@ -183,9 +189,6 @@ def test_a_malformed_world_file_is_one_line_naming_the_file_and_field(tmp_path, 
 
 def test_a_task_reads_an_evogym_world_file_beside_its_module(tmp_path, monkeypatch):
     """A third-party task names an EvoGym world file as its world_file and its robot cell."""
-    import shutil
-    import sys
-
     pkg = tmp_path / "my_evogym_tasks"
     (pkg / "worlds").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")

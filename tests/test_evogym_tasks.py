@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cuco_bench.envs import TaskBatch
+from cuco_bench.envs import State, TaskBatch, VoxelTaskEnv, VoxelVectorEnv
 from cuco_bench.registry import resolve_task
 
 DATA = Path(__file__).parent / "data"
@@ -226,8 +226,6 @@ W3 = np.array([[1, 1, 1], [3, 2, 3], [4, 0, 4]])
 
 
 def test_catcher_draws_its_box_s_offset_at_every_reset():
-    from cuco_bench.envs import VoxelTaskEnv, VoxelVectorEnv
-
     env = VoxelVectorEnv("catcher", [W3, W3])
     seen = set()
     for seed in range(6):
@@ -267,8 +265,6 @@ def test_bidirectional_walker_draws_goals_as_evogym_does_and_resumes_with_them()
 
 
 def test_flipper_counts_whole_turns():
-    from cuco_bench.envs import State
-
     flipper = resolve_task("flipper")
 
     def s(theta, turns=0):

@@ -32,7 +32,7 @@ LAYERS = [
         "sim.body",
         "sim.observe",
     ],
-    ["sim", "sim.kernels", "sim.world", "sim.maps", "sim.batch", "sim.render"],  # the simulator
+    ["sim", "sim.kernels", "sim.world", "sim.evogym_files", "sim.maps", "sim.batch", "sim.render"],  # the simulator
     ["scales", "bodies"],
     ["settings", "envs"],
     ["rl.ppo"],

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT
+from .body import EMPTY, FIXED, H_ACT, RIGID, SOFT, V_ACT, components
 
 KIND_OBJECT = "object"
 FILE_TYPES = (RIGID, SOFT, FIXED)  # the voxel types a world file may hold: robots are placed by the task
@@ -126,6 +126,12 @@ def evogym_object_cells(obj, width: int, height: int, where: str, name: str) -> 
     grid = np.zeros((y1 - y0 + 1, x1 - x0 + 1), dtype=np.int64)
     for t, x, y in zip(cells.values(), xs, ys):
         grid[y1 - y, x - x0] = t
+    pieces = int(components(grid).max()) + 1
+    if pieces > 1:
+        raise ValueError(
+            f"{where}: {field}'s cells form {pieces} separate pieces; an object is one connected piece "
+            "(EvoGym's simulator refuses another)"
+        )
     return grid, x0, y0
 
 
