@@ -27,7 +27,11 @@ VARIANT_FLAG = $(if $(VARIANT),--variant $(VARIANT))
 comma := ,
 # a comma-separated list of algorithms as VARIANT's names: cuco,ga -> cuco+corrected,ga+corrected
 with_variant = $(if $(filter-out official,$(VARIANT)),$(subst $(comma),+$(VARIANT)$(comma),$(1))+$(VARIANT),$(1))
-TASKS   := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
+PAPER_TASKS := walker,pusher,jumper,up_stepper,platform_jumper,thrower,climber,lifter
+TASKS   := $(PAPER_TASKS)
+# TASKS=evogym (all 32 of EvoGym's tasks) or TASKS=paper: a suite ('cuco-bench tasks'); else a comma list
+TASK_ARG     = $(if $(filter evogym paper,$(TASKS)),suite:$(TASKS),$(TASKS))
+TABLE1_TASKS = $(if $(filter-out $(PAPER_TASKS) paper,$(TASKS)),--tasks $(TASK_ARG))
 
 .PHONY: help install test test-fast test-under-load test-portable check-campaign lint bench table1 ablations curves publish gallery before-after clean campaign campaign-small campaign-status campaign-pause campaign-continue campaign-stop campaign-report publish-table
 ABLATION_METHODS := cuco,cuco-ncu,cuco-nat,cuco-nim,cuco-nid,cuco-nic,cuco-nidc,cuco-cppn
@@ -87,10 +91,10 @@ bench: install  ## print the benchmarks (JSON lines)
 	$(VENV)/bin/cuco-bench bench cuco --json
 	$(VENV)/bin/cuco-bench bench load --json
 
-table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; NSEEDS=3: seeds 0-2, or SEED_LIST=0,2,5; JOBS=2; VARIANT=corrected: the +corrected runs), then write the table to OUT (default RESULTS/out/SCALE)
-	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASKS) --seeds $(SEED_LIST) \
+table1: install  ## run the missing Table 1 jobs (SCALE=small by default, or smoke|medium|paper; NSEEDS=3: seeds 0-2, or SEED_LIST=0,2,5; JOBS=2; VARIANT=corrected: the +corrected runs; TASKS=evogym: EvoGym's 32 tasks), then write the table to OUT (default RESULTS/out/SCALE)
+	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(METHODS)) --task $(TASK_ARG) --seeds $(SEED_LIST) \
 		--scale $(SCALE) --jobs $(JOBS) --resume --results $(RESULTS)
-	$(PY) -m cuco_bench.reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_FLAGS)
+	$(PY) -m cuco_bench.reports.table1 --scale $(SCALE) --results $(RESULTS) --out $(OUT) $(VARIANT_FLAG) $(TABLE1_TASKS) $(TABLE1_FLAGS)
 
 ablations: install  ## run the missing CuCo-variant jobs of the ablation figures (SCALE, NSEEDS or SEED_LIST, JOBS, VARIANT), then draw them
 	-$(VENV)/bin/cuco-bench run --algo $(call with_variant,$(ABLATION_METHODS)) --task $(ABLATION_TASKS) --seeds $(SEED_LIST) \
@@ -152,7 +156,7 @@ campaign: install  ## work through the campaign's queue (campaign/queue) in the 
 	$(background)
 
 campaign-small: BG := small
-campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASKS) --seeds $(SEED_LIST) \
+campaign-small: BG_CMD = $(VENV)/bin/cuco-bench run --algo $(METHODS) --task $(TASK_ARG) --seeds $(SEED_LIST) \
 	--scale small $(BG_RUN); $(VENV)/bin/cuco-bench run --algo $(ABLATION_METHODS) --task $(ABLATION_TASKS) \
 	--seeds $(SEED_LIST) --scale small $(BG_RUN)
 campaign-small: install  ## resume the small-scale Table 1 runs, then the ablation variants', under campaign/small/ in the background as make campaign does (a line per step in campaign/small.log)

@@ -60,8 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--device", default="cpu", help="ppo, cuco: " + DEVICE_HELP)
     b.set_defaults(func=cmd_bench)
 
-    t = sub.add_parser("tasks", help="list the tasks: design space, episode length, observation sizes")
+    t = sub.add_parser(
+        "tasks", help="list the tasks: suites, EvoGym id, design space, episode length, observation sizes, steps/s"
+    )
     t.add_argument("--json", action="store_true", help="one JSON object per task")
+    t.add_argument("--no-speed", action="store_true", help="leave out the steps/s column (it steps each task)")
     t.set_defaults(func=cmd_tasks)
 
     r = sub.add_parser(
@@ -117,7 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help="algorithm(s): see 'cuco-bench algorithms'; repeat or give a comma list",
     )
-    ru.add_argument("--task", action="append", required=True, help="task(s): see 'cuco-bench tasks'")
+    ru.add_argument(
+        "--task",
+        action="append",
+        required=True,
+        help="task(s), or suite:NAME (suite:paper, suite:evogym): see 'cuco-bench tasks'",
+    )
     ru.add_argument("--seeds", default="0", help="seeds: 3, 0-6 or 0,2,5 (default 0; at most 1,000 a command)")
     ru.add_argument(
         "--scale", default=DEFAULT_SCALE, help=f"{scales} (default {DEFAULT_SCALE}); budgets: cuco-bench scales"
@@ -374,7 +382,9 @@ def cmd_tasks(args) -> int:
     from .envs import task_rows
 
     errors: list = []
-    rows = task_rows(errors)  # a task that cannot be built: its own error line, the others listed
+    rows = task_rows(
+        errors, speed_steps=0 if args.no_speed else 100
+    )  # a task that cannot be built: its own error line, the others listed
     for e in errors:
         print(f"cuco-bench: error: {e}", file=sys.stderr)
     if args.json:
@@ -389,6 +399,7 @@ def cmd_tasks(args) -> int:
     for r in rows:
         print("  ".join(str(r[h]).ljust(width[h]) for h in head))
     print("N = number of robot points; modular view: one 9-number token per design-grid cell, plus the task obs")
+    print("suites: --task suite:NAME runs them all; steps_per_s: the body W5 alone, one env, zero action")
     return 1 if errors else 0
 
 

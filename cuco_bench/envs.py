@@ -21,6 +21,7 @@ non-actuator cells are ignored). The simulator receives clip(1 + a, 0.6, 1.6).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import gymnasium
@@ -94,6 +95,7 @@ class VoxelTaskEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / (C.DT * C.SUBSTEPS) / 10}
 
     world: str = ""  # the world's name (gymnasium id cuco_bench/<world>)
+    suites: tuple[str, ...] = ()  # the suites it belongs to ("paper", "evogym"): --task suite:NAME
     # its map, relative to the task's package (default worlds/<world>.json): the project's map format or
     # one of EvoGym's own world files (cuco_bench.sim.evogym_files)
     world_file: str = ""
@@ -612,10 +614,12 @@ class VoxelVectorEnv(VectorEnv):
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
 
 
-def task_rows(errors=None) -> list[dict]:
-    """One row per registered task for ``cuco-bench tasks``: id, design space, curriculum, episode length
-    and observation sizes (the flat view's for the body W5). A task that cannot be built (its map not
-    found, ...) has no row; with ``errors`` (a list) its message is appended there, else it raises."""
+def task_rows(errors=None, speed_steps: int = 100) -> list[dict]:
+    """One row per registered task for ``cuco-bench tasks``: id, suites, design space, curriculum, episode
+    length, observation sizes (the flat view's for the body W5) and steps/s (the body W5 alone, one
+    thread, ``speed_steps`` steps of zero action after one untimed step; 0: not measured). A task that
+    cannot be built (its map not found, ...) has no row; with ``errors`` (a list) its message is appended
+    there, else it raises."""
     from .registry import resolve_task, task_names
 
     w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
@@ -631,16 +635,23 @@ def task_rows(errors=None) -> list[dict]:
             continue
         n = 2 * int(batch.n_pts[0])
         k = batch.single_observation_space.shape[0] - n
-        rows.append(
-            {
-                "task": name,
-                "id": f"cuco_bench/{cls.world}",
-                "design_space": "x".join(map(str, cls.design_space)),
-                "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
-                "steps": cls.max_steps,
-                "flat_obs": f"2N+{k}",
-                "flat_obs_W5": n + k,
-                "modular_task_obs": k,
-            }
-        )
+        row = {
+            "task": name,
+            "id": f"cuco_bench/{cls.world}",
+            "suites": ",".join(getattr(cls, "suites", ())) or "-",
+            "design_space": "x".join(map(str, cls.design_space)),
+            "curriculum": " -> ".join(f"{s[0]}x{s[1]}" for s in cls.curriculum),
+            "steps": cls.max_steps,
+            "flat_obs": f"2N+{k}",
+            "flat_obs_W5": n + k,
+            "modular_task_obs": k,
+        }
+        if speed_steps > 0:
+            zero = np.zeros((1,) + batch.single_action_space.shape)
+            batch.step(zero)  # (the kernels' compilation, once per process, is not timed)
+            start = time.perf_counter()
+            for _ in range(speed_steps):
+                batch.step(zero)
+            row["steps_per_s"] = round(speed_steps / (time.perf_counter() - start))
+        rows.append(row)
     return rows

@@ -11,7 +11,7 @@ from pathlib import Path
 from .algorithm import algorithm_id
 from .atomic import check_output_file
 from .errors import UserError
-from .registry import algorithm_name, resolve_algorithm, resolve_task, task_name
+from .registry import algorithm_name, expand_tasks, resolve_algorithm, resolve_task, task_name
 from .rl.device import resolve_device
 from .scales import check_scale
 from .settings import same_record, split_overrides
@@ -105,7 +105,7 @@ def plan_jobs(algos, tasks, seeds, options: RunOptions) -> list[Job]:
     )
     # every name once, as the registry spells it: the job's, its config.json's and its run directory's
     algo_names = list(dict.fromkeys(algorithm_name(a) for a in algos))  # GA,ga: once
-    names = list(dict.fromkeys(task_name(t) for t in tasks))  # walker,Walker-v0: once
+    names = list(dict.fromkeys(task_name(t) for t in expand_tasks(tasks)))  # walker,Walker-v0: once
     for t in names:  # a task whose map is not installed: refused now, naming the task
         try:
             resolve_task(t).world_map()

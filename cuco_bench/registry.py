@@ -218,6 +218,36 @@ def task_names() -> list[str]:
     return list(TASKS.loadable())
 
 
+SUITE_PREFIX = "suite:"
+
+
+def suites() -> dict[str, list[str]]:
+    """Suite name -> the registered names of its tasks, in registry order (each task's ``suites``)."""
+    members: dict[str, list[str]] = {}
+    for name, cls in TASKS.loadable().items():
+        for suite in getattr(cls, "suites", ()):
+            members.setdefault(str(suite), []).append(name)
+    return members
+
+
+def expand_tasks(names) -> list[str]:
+    """Task names with each ``suite:NAME`` replaced by its tasks' names; ``UserError`` naming the valid
+    suites for an unknown one."""
+    out: list[str] = []
+    for name in names:
+        text = str(name).strip()
+        if not text.lower().startswith(SUITE_PREFIX):
+            out.append(text)
+            continue
+        suite, known = text[len(SUITE_PREFIX) :].strip().lower(), suites()
+        if suite not in known:
+            raise UserError(
+                f"unknown suite {text!r}; valid suites: {', '.join(SUITE_PREFIX + k for k in known) or 'none'}"
+            )
+        out.extend(known[suite])
+    return out
+
+
 def _split_task(name) -> tuple[str, int | None]:
     key = str(name).strip()
     if key.lower().startswith(NAMESPACE + "/"):
@@ -245,6 +275,8 @@ def task_name(name) -> str:
         raise UserError(
             f"task class {name.__module__}.{name.__qualname__} is not registered (docs/plugins.md, 'Adding a task')"
         )
+    if str(name).strip().lower().startswith(SUITE_PREFIX):
+        raise UserError(f"{str(name).strip()!r} is a suite of tasks; give one task here (see 'cuco-bench tasks')")
     key, version = _split_task(name)
     if version is not None:  # a world with its version names one task: Pusher-v1 is not Pusher-v0
         world = lookup_key(f"{key}-v{version}")

@@ -9,6 +9,8 @@ import math
 import numpy as np
 
 from cuco_bench.atomic import atomic_write_bytes
+from cuco_bench.errors import UserError
+from cuco_bench.registry import SUITE_PREFIX, expand_tasks, resolve_task, task_name
 from cuco_bench.results import load_runs
 from cuco_bench.scales import budget
 
@@ -26,16 +28,41 @@ from .paper import (
 )
 
 
+def task_label(task: str) -> str:
+    """The paper's name of one of its tasks; another task's EvoGym id (``Carrier-v0``)."""
+    return TASK_NAMES.get(task) or resolve_task(task).world or task
+
+
+def table_tasks(text: str | None) -> list[str]:
+    """The rows of the table: the paper's eight tasks by default, else ``--tasks``' names and suites
+    (``suite:evogym``) as the registry spells them, each once."""
+    if not text:
+        return list(TASKS)
+    names = list(dict.fromkeys(task_name(t) for t in expand_tasks(x for x in text.split(",") if x.strip())))
+    if not names:
+        raise UserError(f"--tasks {text!r} names no task; give task names or a suite (see 'cuco-bench tasks')")
+    return names
+
+
+def table_name(text: str | None) -> str:
+    """The file stem the table is written under: ``table1`` for the paper's tasks, ``table1-<suite>`` for
+    one suite, ``table1-tasks`` for another list."""
+    if not text:
+        return "table1"
+    text = text.strip().lower()
+    if text.startswith(SUITE_PREFIX) and "," not in text:
+        return f"table1-{text[len(SUITE_PREFIX) :].strip()}"
+    return "table1-tasks"
+
+
 def two_stage_tasks(tasks=TASKS) -> list[str]:
     """The tasks whose curriculum has two stages (3x3, 5x5): CuCo's budget there is 2/3 of the others'."""
-    from cuco_bench.registry import resolve_task
-
     return [t for t in tasks if len(resolve_task(t).curriculum) == 2]
 
 
-def budget_note(variant="") -> str:
+def budget_note(variant="", tasks=TASKS) -> str:
     """What CuCo-NCU's budget is beside CuCo's, in the variant's runs."""
-    two = ", ".join(TASK_NAMES[t] for t in two_stage_tasks())
+    two = ", ".join(task_label(t) for t in two_stage_tasks(tasks))
     if normal_variant(variant) == "corrected-v0":
         return (
             f"CuCo-NCU's corrected-v0 runs had CuCo's budget on every task (2000 iterations on the two-stage "
@@ -117,7 +144,7 @@ def kendall_tau(a: dict, b: dict) -> float:
     return (conc - disc) / denom if denom else math.nan
 
 
-def ranking(agg) -> list[str]:
+def ranking(agg, tasks=TASKS) -> list[str]:
     """Markdown lines: each task's methods ordered by our mean and by the paper's, and Kendall's tau."""
     lines = [
         "",
@@ -126,29 +153,30 @@ def ranking(agg) -> list[str]:
         "| Environment | ours | paper | τ |",
         "|---|---|---|---|",
     ]
-    for t in TASKS:
+    for t in tasks:
         ours = {m: agg[t][m][0] for m in METHODS}
-        paper = {m: TABLE1[t][m][0] for m in METHODS}
+        paper = {m: TABLE1[t][m][0] for m in METHODS} if t in TABLE1 else {}
         order = [METHOD_NAMES[m] for m in sorted((m for m in ours if not math.isnan(ours[m])), key=lambda m: -ours[m])]
         porder = [METHOD_NAMES[m] for m in sorted(paper, key=lambda m: -paper[m])]
         tau = kendall_tau(ours, paper)
         lines.append(
-            f"| {TASK_NAMES[t]} | {' > '.join(order) or '—'} | {' > '.join(porder)} | "
+            f"| {task_label(t)} | {' > '.join(order) or '—'} | {' > '.join(porder) or 'none'} | "
             f"{'—' if math.isnan(tau) else f'{tau:+.2f}'} |"
         )
     return lines
 
 
-def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="") -> tuple[str, str]:
+def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="", tasks=TASKS) -> tuple[str, str]:
     """Markdown and LaTeX of the table of ``variant``'s runs ("": the plain names, official); ``others``:
     {method: the other variants it has runs of} (:func:`reports.figures.select_variant`), for the gaps;
     ``changed``: :func:`changed_cells`, the cells marked ⁵ (runs of settings other than the defaults);
-    ``note``: :func:`reports.figures.settings_note`, a line under the table."""
+    ``note``: :func:`reports.figures.settings_note`, a line under the table; ``tasks``: its rows (a task
+    the paper has no number for gets "none" in the paper's columns)."""
     changed = changed or {}
     label = variant_label(variant)
     md = [
         f"Table 1 at scale `{scale}`, {variant_caption(variant)} (budget per run: "
-        + ", ".join(f"{TASK_NAMES[t]} {budget(t, scale):,}" for t in TASKS[:1])
+        + ", ".join(f"{task_label(t)} {budget(t, scale):,}" for t in tasks[:1])
         + f" env steps, 2/3 of that for two-stage tasks; {seeds_note}). Ours: mean ± standard error over seeds of "
         "the final score (best body and controller, 5 deterministic test episodes). Paper: ICLR 2023 Table 1, "
         "paper scale, 7 runs. Bold: the best mean in the row; *: the task's upper bound is reached.",
@@ -168,12 +196,12 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         r"\midrule",
     ]
     notes = set()
-    for t in TASKS:
+    for t in tasks:
         means = {m: agg[t][m][0] for m in METHODS}
         finite = [v for v in means.values() if not math.isnan(v)]
         best = max(finite) if finite else None
-        pbest = max(TABLE1[t][m][0] for m in METHODS)
-        row_md, row_tex = [TASK_NAMES[t]], [TASK_NAMES[t]]
+        pbest = max(TABLE1[t][m][0] for m in METHODS) if t in TABLE1 else None
+        row_md, row_tex = [task_label(t)], [task_label(t)]
         for m in METHODS:
             mean, se, n, partial, no_body = agg[t][m]
             bound = UPPER_BOUND.get(t)
@@ -189,6 +217,10 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
             notes.update(marks)
             row_md.append(md_cell + "".join(SUP[k] for k in marks))
             row_tex.append(tex_cell + "".join(f"$^{k}$" for k in marks))
+            if t not in TABLE1:  # not one of the paper's eight tasks
+                row_md.append("none")
+                row_tex.append("none")
+                continue
             pm, pse = TABLE1[t][m]
             ps = f"{'*' if t in UPPER_BOUND and pm >= UPPER_BOUND[t] else ''}{pm:.2f} ± {pse:.2f}"
             row_md.append(_md(ps, pm == pbest))
@@ -211,7 +243,7 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         elsewhere = [
             f"{METHOD_NAMES[m]}: {', '.join(sorted((others or {})[m]))}"
             for m in METHODS
-            if (others or {}).get(m) and all(agg[t][m][2] + agg[t][m][3] == 0 for t in TASKS)
+            if (others or {}).get(m) and all(agg[t][m][2] + agg[t][m][3] == 0 for t in tasks)
         ]
         md.append(
             f"² no run of this method on this task in the results (variant {label})"
@@ -221,8 +253,8 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         md.append("³ the mean of the finished seeds only; more runs of this cell are started but not finished.")
     if "4" in notes:
         which = ", ".join(
-            f"{TASK_NAMES[t]} {METHOD_NAMES[m]} {agg[t][m][4]}/{agg[t][m][2]}"
-            for t in TASKS
+            f"{task_label(t)} {METHOD_NAMES[m]} {agg[t][m][4]}/{agg[t][m][2]}"
+            for t in tasks
             for m in METHODS
             if agg[t][m][4]
         )
@@ -232,9 +264,9 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         )
     if "5" in notes:
         which = "; ".join(
-            f"{TASK_NAMES[t]} {METHOD_NAMES[m]} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
+            f"{task_label(t)} {METHOD_NAMES[m]} " + ", ".join(f"{k} ({v})" for k, v in sorted(seeds.items()))
             for (t, m), seeds in sorted(
-                changed.items(), key=lambda kv: (TASKS.index(kv[0][0]), METHODS.index(kv[0][1]))
+                changed.items(), key=lambda kv: (tasks.index(kv[0][0]), METHODS.index(kv[0][1]))
             )
         )
         md.append(
@@ -243,8 +275,14 @@ def render(agg, scale, seeds_note, variant="", others=None, changed=None, note="
         )
     if note:  # what the marks do not say: runs left out, settings that could not be checked
         md.append(note)
-    md.append("Budget: " + budget_note(variant))
-    md += ranking(agg) + [""]
+    if any(t not in TABLE1 for t in tasks):
+        md.append(
+            "Paper \"none\": the paper reports no number for "
+            + ", ".join(task_label(t) for t in tasks if t not in TABLE1)
+            + " (Table 1 has its eight tasks only)."
+        )
+    md.append("Budget: " + budget_note(variant, tasks))
+    md += ranking(agg, tasks) + [""]
     md.append(
         "Upper bounds: "
         + ", ".join(f"{TASK_NAMES[t]} {b:.2f}" for t, b in UPPER_BOUND.items())
@@ -260,24 +298,33 @@ def main(argv=None) -> int:
         action="store_true",
         help="exit with status 1 if any (task, method) cell has no finished run",
     )
+    p.add_argument(
+        "--tasks",
+        default=None,
+        metavar="LIST",
+        help="the rows: task names or suites, comma-separated (suite:evogym: all 32 of EvoGym's tasks); "
+        "default the paper's eight. Another list writes table1-<suite>.md (table1-tasks.md for a list)",
+    )
     a = p.parse_args(argv)
+    tasks = table_tasks(a.tasks)
     runs = read_results(a, load_runs)
     seeds = sorted(set(runs["seed"])) if len(runs) else []
-    agg = aggregate(runs)
+    agg = aggregate(runs, tasks)
     md, tex = render(
         agg,
         a.scale,
         f"seeds {', '.join(map(str, seeds)) or 'none'}",
         a.variant,
         runs.attrs.get("variants"),
-        changed_cells(runs),
+        changed_cells(runs, tasks),
         settings_note(runs, included=False),
+        tasks,
     )
-    out = out_dir(a)
-    atomic_write_bytes(out / "table1.md", md.encode())
-    atomic_write_bytes(out / "table1.tex", tex.encode())
+    out, name = out_dir(a), table_name(a.tasks)
+    atomic_write_bytes(out / f"{name}.md", md.encode())
+    atomic_write_bytes(out / f"{name}.tex", tex.encode())
     print(md)
-    print(f"wrote {out / 'table1.md'} and {out / 'table1.tex'}")
+    print(f"wrote {out / f'{name}.md'} and {out / f'{name}.tex'}")
     gaps = [f"{t}/{m}" for t, row in agg.items() for m, cell in row.items() if cell[2] == 0]
     if a.require_complete and gaps:
         print(

@@ -37,6 +37,7 @@ class AreaMaximizer(VoxelTaskEnv):
     """
 
     world = "AreaMaximizer-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/ShapeChange.json"
     robot_cell = (7, 1)
     design_space = (5, 5)

@@ -37,6 +37,7 @@ class AreaMinimizer(VoxelTaskEnv):
     """
 
     world = "AreaMinimizer-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/ShapeChange.json"
     robot_cell = (7, 1)
     design_space = (5, 5)

@@ -38,6 +38,7 @@ class Balancer(VoxelTaskEnv):
     """
 
     world = "Balancer-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Balancer-v0.json"
     robot_cell = (15, 3)
     design_space = (5, 5)

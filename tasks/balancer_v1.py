@@ -38,6 +38,7 @@ class BalancerV1(VoxelTaskEnv):
     """
 
     world = "Balancer-v1"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Balancer-v1.json"
     robot_cell = (10, 1)
     design_space = (5, 5)

@@ -40,6 +40,7 @@ class BeamSlider(VoxelTaskEnv):
     """
 
     world = "BeamSlider-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/BeamSlider-v0.json"
     robot_cell = (1, 1)
     design_space = (5, 5)

@@ -43,6 +43,7 @@ class BeamToppler(VoxelTaskEnv):
     """
 
     world = "BeamToppler-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/BeamToppler-v0.json"
     robot_cell = (1, 1)
     design_space = (5, 5)

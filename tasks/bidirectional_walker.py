@@ -50,6 +50,7 @@ class BidirectionalWalker(VoxelTaskEnv):
     """
 
     world = "BidirectionalWalker-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/BidirectionalWalker-v0.json"
     robot_cell = (33, 1)
     design_space = (5, 5)

@@ -38,6 +38,7 @@ class BridgeWalker(VoxelTaskEnv):
     """
 
     world = "BridgeWalker-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/BridgeWalker-v0.json"
     robot_cell = (2, 5)
     design_space = (5, 5)

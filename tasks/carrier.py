@@ -42,6 +42,7 @@ class Carrier(VoxelTaskEnv):
     """
 
     world = "Carrier-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Carrier-v0.json"
     robot_cell = (1, 1)
     design_space = (5, 5)

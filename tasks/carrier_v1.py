@@ -43,6 +43,7 @@ class CarrierV1(VoxelTaskEnv):
     """
 
     world = "Carrier-v1"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Carrier-v1.json"
     robot_cell = (1, 4)
     design_space = (5, 5)

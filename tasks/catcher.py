@@ -66,6 +66,7 @@ class Catcher(VoxelTaskEnv):
     """
 
     world = "Catcher-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Walker-v0.json"
     robot_cell = (22, 1)
     design_space = (5, 5)

@@ -38,6 +38,7 @@ class CaveCrawler(VoxelTaskEnv):
     """
 
     world = "CaveCrawler-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/CaveCrawler-v0.json"
     robot_cell = (1, 2)
     design_space = (5, 5)

@@ -36,6 +36,7 @@ class Climber(VoxelTaskEnv):
     """
 
     world = "Climber-v0"
+    suites = ("paper", "evogym")
     design_space = (5, 5)
     curriculum = ((3, 3), (5, 5))
     max_steps = 400

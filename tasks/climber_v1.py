@@ -37,6 +37,7 @@ class ClimberV1(VoxelTaskEnv):
     """
 
     world = "Climber-v1"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Climber-v1.json"
     robot_cell = (1, 1)
     design_space = (5, 5)

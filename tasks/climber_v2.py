@@ -40,6 +40,7 @@ class ClimberV2(VoxelTaskEnv):
     """
 
     world = "Climber-v2"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Climber-v2.json"
     robot_cell = (1, 1)
     design_space = (5, 5)

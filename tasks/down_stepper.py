@@ -39,6 +39,7 @@ class DownStepper(VoxelTaskEnv):
     """
 
     world = "DownStepper-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/DownStepper-v0.json"
     robot_cell = (1, 11)
     design_space = (5, 5)

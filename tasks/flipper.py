@@ -40,6 +40,7 @@ class Flipper(VoxelTaskEnv):
     """
 
     world = "Flipper-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Flipper-v0.json"
     robot_cell = (60, 1)
     design_space = (5, 5)

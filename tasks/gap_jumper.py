@@ -38,6 +38,7 @@ class GapJumper(VoxelTaskEnv):
     """
 
     world = "GapJumper-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/GapJumper-v0.json"
     robot_cell = (1, 6)
     design_space = (5, 5)

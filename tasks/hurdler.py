@@ -38,6 +38,7 @@ class Hurdler(VoxelTaskEnv):
     """
 
     world = "Hurdler-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Hurdler-v0.json"
     robot_cell = (2, 4)
     design_space = (5, 5)

@@ -39,6 +39,7 @@ class Jumper(VoxelTaskEnv):
     """
 
     world = "Jumper-v0"
+    suites = ("paper", "evogym")
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 500

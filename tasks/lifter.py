@@ -42,6 +42,7 @@ class Lifter(VoxelTaskEnv):
     """
 
     world = "Lifter-v0"
+    suites = ("paper", "evogym")
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 300

@@ -39,6 +39,7 @@ class ObstacleTraverser(VoxelTaskEnv):
     """
 
     world = "ObstacleTraverser-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/ObstacleTraverser-v0.json"
     robot_cell = (2, 1)
     design_space = (5, 5)

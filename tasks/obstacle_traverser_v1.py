@@ -38,6 +38,7 @@ class ObstacleTraverserV1(VoxelTaskEnv):
     """
 
     world = "ObstacleTraverser-v1"
+    suites = ("evogym",)
     world_file = "worlds/evogym/ObstacleTraverser-v1.json"
     robot_cell = (2, 4)
     design_space = (5, 5)

@@ -41,6 +41,7 @@ class PlatformJumper(VoxelTaskEnv):
     """
 
     world = "PlatformJumper-v0"
+    suites = ("paper", "evogym")
     design_space = (5, 5)
     curriculum = ((3, 3), (5, 5))
     max_steps = 1000

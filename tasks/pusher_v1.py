@@ -42,6 +42,7 @@ class PusherV1(VoxelTaskEnv):
     """
 
     world = "Pusher-v1"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Pusher-v1.json"
     robot_cell = (13, 1)
     design_space = (5, 5)

@@ -62,6 +62,7 @@ class Traverser(VoxelTaskEnv):
     """
 
     world = "Traverser-v0"
+    suites = ("evogym",)
     world_file = "worlds/evogym/Traverser-v0.json"
     robot_cell = (1, 9)
     design_space = (5, 5)

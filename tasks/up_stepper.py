@@ -41,6 +41,7 @@ class UpStepper(VoxelTaskEnv):
     """
 
     world = "UpStepper-v0"
+    suites = ("paper", "evogym")
     design_space = (5, 5)
     curriculum = ((3, 3), (5, 5))
     max_steps = 600

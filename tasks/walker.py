@@ -40,6 +40,7 @@ class Walker(VoxelTaskEnv):
     """
 
     world = "Walker-v0"
+    suites = ("paper", "evogym")
     design_space = (7, 7)
     curriculum = ((3, 3), (5, 5), (7, 7))
     max_steps = 500

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_calls import one_error_line
 
 from cuco_bench import registry
 from cuco_bench.cli import main
@@ -238,3 +239,20 @@ def test_a_task_packaged_as_the_docs_say_finds_its_map_where_pip_installed_it(tm
         registry.task_specs.cache_clear()
         for name in [m for m in sys.modules if m == "fakepkg" or m.startswith("fakepkg.")]:
             del sys.modules[name]
+
+
+def test_a_suite_names_its_tasks_wherever_a_task_list_is_taken(tmp_path, capsys):
+    suites = registry.suites()
+    assert set(suites["paper"]) == {"walker", "pusher", "up_stepper", "jumper", "platform_jumper"} | {
+        "thrower",
+        "climber",
+        "lifter",
+    }
+    assert len(suites["evogym"]) == 32 and set(suites["paper"]) < set(suites["evogym"])
+    assert registry.expand_tasks(["walker", "Suite:Paper"])[1:] == suites["paper"]
+    jobs = plan_jobs(["ga"], ["walker", "suite:evogym"], [0], RunOptions(scale="smoke", results=str(tmp_path)))
+    assert [j.task for j in jobs] == suites["evogym"]  # each task once, in the registry's order
+    for args in (["run", "--algo", "ga", "--task", "suite:nope"], ["train", "--task", "suite:paper", "--body", "b"]):
+        assert main(args) == 2
+        line = one_error_line(capsys.readouterr().err)
+        assert ("valid suites: suite:paper, suite:evogym" in line) or ("is a suite of tasks; give one task" in line)

@@ -817,3 +817,23 @@ def test_the_pre_registered_cuco_decision_applies_its_rule():
     gap["pusher"]["cuco"][4] = None
     d = decide(gap, official)
     assert d["missing"] == [("pusher", "cuco", 4)] and d["default"] is None and not d["tests"]
+
+
+def test_table1_over_a_suite_has_a_row_per_task_and_no_paper_numbers_off_the_papers_eight(tmp_path, capsys):
+    fake_run(tmp_path, "walker", "ga", 0, 1.5)
+    fake_run(tmp_path, "carrier", "ga", 0, 2.5)
+    out = tmp_path / "out"
+    argv = ["--scale", "smoke", "--results", str(tmp_path), "--out", str(out), "--tasks", "suite:evogym"]
+    assert run_main(main, argv) == 0
+    assert not (out / "table1.md").exists()  # the paper's table is not overwritten by another list's
+    md = (out / "table1-evogym.md").read_text()
+    table = md.split("Ranking per task")[0].splitlines()
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table if line.startswith("| ")}
+    assert "Carrier-v0" in rows and "Walker" in rows and len(rows) - 1 == 32  # less the head
+    assert "2.50 ± –" in rows["Carrier-v0"] and "none" in rows["Carrier-v0"] and "10.46" not in rows["Carrier-v0"]
+    assert "10.46 ± 0.01" in rows["Walker"]  # the paper's number stays on its own task
+    assert 'Paper "none": the paper reports no number for Pusher-v1' in md
+    listed = md.split('Paper "none"')[1].split(" (Table 1")[0].split(": the paper reports no number for ")[1]
+    assert len(listed.split(", ")) == 24 and not {"Walker", "Pusher", "Walker-v0"} & set(listed.split(", "))
+    assert run_main(main, argv[:-1] + ["suite:nope"]) == 2
+    assert "unknown suite 'suite:nope'; valid suites: suite:paper, suite:evogym" in capsys.readouterr().err
