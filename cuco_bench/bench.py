@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from .errors import UserError
+from .registry import resolve_task
 from .sim import BatchSim, task_world
 
 BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
@@ -29,17 +30,21 @@ BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
     ],
 }
 
-SIM_CASES = [  # (case, world, body, number of worlds, threads: 1 or all)
-    ("walker_W3", "Walker-v0", "W3", 1, 1),
-    ("walker_W5", "Walker-v0", "W5", 1, 1),
-    ("walker_W7", "Walker-v0", "W7", 1, 1),
-    ("pusher_W5", "Pusher-v0", "W5", 1, 1),
-    ("climber_W5", "Climber-v0", "W5", 1, 1),
-    ("walker_W5_x64", "Walker-v0", "W5", 64, 0),
+SIM_CASES = [  # (case, task whose world it steps, body, number of worlds, threads: 1 or all)
+    ("walker_W3", "walker", "W3", 1, 1),
+    ("walker_W5", "walker", "W5", 1, 1),
+    ("walker_W7", "walker", "W7", 1, 1),
+    ("pusher_W5", "pusher", "W5", 1, 1),
+    ("climber_W5", "climber", "W5", 1, 1),
+    ("carrier_W5", "carrier", "W5", 1, 1),  # objects: a box to carry
+    ("beam_toppler_W5", "beam_toppler", "W5", 1, 1),  # objects: a beam on a pedestal
+    ("obstacle_traverser_W5", "obstacle_traverser", "W5", 1, 1),  # terrain: a long run of uneven ground
+    ("walker_W5_x64", "walker", "W5", 64, 0),
 ]
 
 
-def _run_case(world: str, body: str, n_worlds: int, seconds: float, seed: int = 0, parallel=None) -> dict:
+def _run_case(task: str, body: str, n_worlds: int, seconds: float, seed: int = 0, parallel=None) -> dict:
+    world = resolve_task(task).world_map()
     sim = BatchSim([task_world(world, BODIES[body]) for _ in range(n_worlds)])
     sim.parallel = parallel
     rng = np.random.default_rng(seed)
@@ -87,19 +92,19 @@ def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
     if unknown:
         raise UserError(f"unknown benchmark case {unknown[0]!r}; valid cases: {', '.join(known)}")
     all_threads = numba.config.NUMBA_NUM_THREADS
-    for case, world, body, n_worlds, threads in SIM_CASES:
+    for case, task, body, n_worlds, threads in SIM_CASES:
         if cases and case not in cases:
             continue
         numba.set_num_threads(all_threads if threads == 0 else threads)
         try:
-            rec = _run_case(world, body, n_worlds, seconds)
+            rec = _run_case(task, body, n_worlds, seconds)
         finally:
             numba.set_num_threads(all_threads)
         out.append(
             {
                 "bench": "sim",
                 "case": case,
-                "world": world,
+                "world": resolve_task(task).world,
                 "body": body,
                 "worlds": n_worlds,
                 "threads": all_threads if threads == 0 else threads,
@@ -109,13 +114,14 @@ def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
     return out
 
 
-def profile_substep(world: str = "Walker-v0", body: str = "W5", repeats: int = 20000) -> dict:
-    """Microseconds per substep spent in each phase of the kernel, for one world."""
+def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000) -> dict:
+    """Microseconds per substep spent in each phase of the kernel, for one world of ``task``."""
     from numba import njit
 
     from .sim import kernels as K
 
-    sim = BatchSim([task_world(world, BODIES[body])])
+    world = resolve_task(task).world
+    sim = BatchSim([task_world(resolve_task(task).world_map(), BODIES[body])])
     rng = np.random.default_rng(0)
     ph = rng.uniform(0, 2 * np.pi, sim.n_actuators(0))
     for k in range(100):  # a moving, deformed state in contact with the ground
@@ -271,8 +277,8 @@ def bench_load(seconds: float = 2.0, updates: int = 5) -> list[dict]:
             for label, threads, parallel in LOAD_MODES:
                 numba.set_num_threads(all_threads if threads == 0 else threads)
                 if what == "sim":
-                    _, world, body, n_worlds, _ = next(c for c in SIM_CASES if c[0] == case)
-                    rec[label] = _run_case(world, body, n_worlds, seconds, parallel=parallel)["env_steps_per_s"]
+                    _, task, body, n_worlds, _ = next(c for c in SIM_CASES if c[0] == case)
+                    rec[label] = _run_case(task, body, n_worlds, seconds, parallel=parallel)["env_steps_per_s"]
                 else:
                     rec[label] = bench_ppo(updates, parallel=parallel)["env_steps_per_s"]
             rec["default_vs_one_thread"] = rec["default"] / rec["one_thread"]
@@ -407,8 +413,10 @@ def run_bench(
     if what != "sim":
         raise UserError(f"unknown benchmark {what!r}; valid: sim, ppo, cuco, load")
     records = bench_sim(seconds=seconds, cases=cases)
-    if profile:
-        records.append(profile_substep())
+    if profile:  # the phases of each one-world case asked for (default: Walker W5)
+        for case in [r["case"] for r in records if r["worlds"] == 1] if cases else ["walker_W5"]:
+            _, task, body, _, _ = next(c for c in SIM_CASES if c[0] == case)
+            records.append(profile_substep(task, body))
     return records
 
 
@@ -452,7 +460,7 @@ def format_record(r: dict) -> str:
         )
     if r["bench"] == "sim":
         return (
-            f"{r['case']:>16}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
+            f"{r['case']:>21}  {r['worlds']:>3} world(s) {r['threads']} thread(s)  "
             f"{r['env_steps_per_s']:>9.0f} env steps/s  ({r['us_per_call']:.0f} us per call)"
         )
     return "  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items())
