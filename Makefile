@@ -5,12 +5,15 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 SCALE   ?= small
-# NSEEDS: how many seeds each run list has, counted from 0 (NSEEDS=3: seeds 0, 1, 2; SEEDS=3, its older
-# name, means the same: a number of seeds, unlike cuco-bench run --seeds 3, which is seed 3 alone);
-# SEED_LIST: the seeds themselves, as --seeds takes them (SEED_LIST=3: seed 3 only; 0-6; 0,2,5)
-NSEEDS  ?= $(or $(SEEDS),3)
+# NSEEDS: how many seeds each run list has, counted from 0 (NSEEDS=3: seeds 0, 1, 2; unlike cuco-bench
+# run --seeds 3, which is seed 3 alone); SEED_LIST: the seeds themselves, as --seeds takes them
+# (SEED_LIST=3: seed 3 only; 0-6; 0,2,5)
+ifeq ($(origin SEEDS),command line)
+$(error SEEDS=$(SEEDS) is not a setting: give NSEEDS=N, a number of seeds counted from 0, or SEED_LIST=3, 0-6 or 0,2,5, the seeds as --seeds takes them)
+endif
+NSEEDS  ?= 3
 ifeq ($(shell echo '$(NSEEDS)' | grep -Ex '[1-9][0-9]*'),)
-$(error NSEEDS=$(NSEEDS) (or SEEDS) is a number of seeds, counted from 0: NSEEDS=3 runs seeds 0-2; to pick seeds as --seeds does, give SEED_LIST=3 or SEED_LIST=0-6)
+$(error NSEEDS=$(NSEEDS) is a number of seeds, counted from 0: NSEEDS=3 runs seeds 0-2; to pick seeds as --seeds does, give SEED_LIST=3 or SEED_LIST=0-6)
 endif
 SEED_LIST ?= 0-$(shell echo $$(($(NSEEDS)-1)))
 JOBS    ?= 2

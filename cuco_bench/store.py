@@ -257,10 +257,7 @@ class RunDir:
                     )
                     if newer:
                         problem = f"was {newer}"
-                    elif isinstance(payload, dict) and (
-                        payload.get("format") == CHECKPOINT_FORMAT or ("format" not in payload and "algo" in payload)
-                    ):
-                        # (a checkpoint written before the format tag, if it is plain data, still resumes)
+                    elif isinstance(payload, dict) and payload.get("format") == CHECKPOINT_FORMAT:
                         problem = _identity_problem(payload.get("identity"), path, run_id)
                         if problem is None:
                             return {k: v for k, v in payload.items() if k not in ("format", "identity")}

@@ -826,7 +826,7 @@ def test_train_out_on_a_full_disk_is_refused_before_the_training(tmp_path, capsy
 @pytest.mark.concurrency
 @pytest.mark.parametrize(
     "args, seeds",
-    [([], "0-2"), (["SEEDS=3"], "0-2"), (["NSEEDS=5"], "0-4"), (["SEED_LIST=3"], "3"), (["SEED_LIST=0,2,5"], "0,2,5")],
+    [([], "0-2"), (["NSEEDS=5"], "0-4"), (["SEED_LIST=3"], "3"), (["SEED_LIST=0,2,5"], "0,2,5")],
 )
 def test_make_seeds_is_a_number_of_seeds_and_seed_list_the_seeds(args, seeds):
     import shutil
@@ -843,10 +843,15 @@ def test_make_seeds_that_is_not_a_number_of_seeds_is_one_line():
 
     if shutil.which("make") is None:
         pytest.skip("no make")
-    r = run_awaited(["make", "-n", "table1", "SEEDS=0-2"], "make -n's refusal", work_bound(MAKE_DRY_RUN), cwd=ROOT)
-    assert (
-        r.returncode == 2 and "number of seeds" in r.stderr and "SEED_LIST" in r.stderr and "cuco-bench" not in r.stdout
-    )
+    for setting in ("NSEEDS=0-2", "SEEDS=3"):  # (SEEDS is no setting: not ignored, refused)
+        r = run_awaited(["make", "-n", "table1", setting], "make -n's refusal", work_bound(MAKE_DRY_RUN), cwd=ROOT)
+        assert (
+            r.returncode == 2
+            and "number of seeds" in r.stderr
+            and setting in r.stderr
+            and "SEED_LIST" in r.stderr
+            and "cuco-bench" not in r.stdout
+        ), r.stderr
 
 
 # ---- 7. for every command: a user's mistake is one line (exit 2), a bug keeps its traceback

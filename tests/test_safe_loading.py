@@ -171,16 +171,13 @@ def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(e
     assert evil.untouched(), "loading the checkpoint ran the crafted file's code"
     assert payload == {"algo": {"seen": [], "evaluated": 0}, "step": 1}  # the previous, intact one
     assert len(warnings) == 1 and str(bad) in warnings[0] and "damaged" in warnings[0]
-    # a plain checkpoint from before the format tag still resumes; a plain file of something else does not
-    legacy = io.BytesIO()
-    torch.save({"algo": {"evaluated": 3}, "step": 4}, legacy)
-    _plant_checkpoint(rd, 5, legacy.getvalue())
-    assert rd.load_latest_checkpoint(warn=warnings.append) == {"algo": {"evaluated": 3}, "step": 4}
-    other = io.BytesIO()
-    torch.save({"format": "cuco-bench-controller/1", "algo": {}}, other)
-    _plant_checkpoint(rd, 6, other.getvalue())
-    assert rd.load_latest_checkpoint(warn=warnings.append)["step"] == 4
-    assert "ckpt-000006.pt is damaged: it is not a cuco-bench checkpoint" in warnings[-1]
+    # a plain file that is not a checkpoint, or has no format tag, is not resumed from
+    for step, plain in ((5, {"format": "cuco-bench-controller/1", "algo": {}}), (6, {"algo": {}, "step": 6})):
+        other = io.BytesIO()
+        torch.save(plain, other)
+        _plant_checkpoint(rd, step, other.getvalue())
+        assert rd.load_latest_checkpoint(warn=warnings.append) == {"algo": {"seen": [], "evaluated": 0}, "step": 1}
+        assert any(f"ckpt-00000{step}.pt is damaged: it is not a cuco-bench checkpoint" in w for w in warnings)
     # a payload that is not plain data is refused when it is written, not found out at resume
     import numpy as np
 
