@@ -14,7 +14,7 @@ from .errors import UserError
 from .registry import algorithm_name, expand_tasks, resolve_algorithm, resolve_task, task_name
 from .rl.device import resolve_device
 from .scales import check_scale
-from .settings import same_record, split_overrides
+from .settings import split_overrides
 from .store import CONFIG_FORMAT, SUMMARY_FORMAT, RunDir, read_json, run_dir
 
 TEST_EPISODES = 5
@@ -173,9 +173,6 @@ def job_config(job: Job) -> dict:
     preset = cls.Config.preset(job.scale)
     cfg = preset.with_overrides(job.overrides)
     settings = _plain(cfg.to_dict())
-    recorded = _recorded_settings(job)
-    if recorded is not None and recorded != settings and same_record(recorded, settings, _plain(preset.to_dict())):
-        settings = recorded  # a run recorded before settings were added (at their presets): its record stands
     return {
         "format": CONFIG_FORMAT,
         "task": job.task,
@@ -187,17 +184,6 @@ def job_config(job: Job) -> dict:
         "algo_config": settings,
         "test_episodes": TEST_EPISODES,
     }
-
-
-def _recorded_settings(job: Job):
-    """The ``algo_config`` of the job's config.json, if it has a readable one (check_run_dir reports a
-    damaged one)."""
-
-    try:
-        recorded = json.loads((job.path / "config.json").read_text()).get("algo_config")
-    except (OSError, ValueError, AttributeError):
-        return None
-    return recorded if isinstance(recorded, dict) else None
 
 
 def check_run_dir(job: Job, config: dict) -> str:
@@ -243,17 +229,7 @@ def check_run_dir(job: Job, config: dict) -> str:
     if differs:
         a, b = old.get("algo_config"), config["algo_config"]
         a = a if isinstance(a, dict) else {}
-        preset = _plain(resolve_algorithm(job.algo).Config.preset(job.scale).to_dict())
-        keys = (
-            [
-                k
-                for k in sorted(set(a) | set(b))
-                if a.get(k) != b.get(k)  # (a setting added since, at its
-                and not (a and k not in a and b.get(k) == preset.get(k))
-            ]
-            if "algo_config" in differs
-            else []
-        )  # preset, is no difference)
+        keys = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)] if "algo_config" in differs else []
         what = (
             ", ".join(f"{k}={a.get(k)!r} there, {b.get(k)!r} now" for k in keys)
             or f"budget {old.get('budget')} there, {config['budget']} now"

@@ -15,19 +15,18 @@ from .store import CONFIG_FORMAT, CONFIG_KEYS, SUMMARY_FORMAT, SUMMARY_NUMBERS, 
 def changed_settings(config: dict) -> dict | None:
     """The settings a run ran with (its config.json's ``algo_config``) that differ from its algorithm's
     preset at its scale, as {name: value}: {} for a run of the defaults. The algorithm is resolved by
-    its name, so a named variant (``cuco+corrected``) is compared with its variant's presets. Only the
-    settings in both are compared: a config.json written before a setting existed lacks it, and it ran
-    with that setting's default of the time. None when this code knows no such algorithm, variant or
-    scale (e.g. a retired variant's runs), so the settings cannot be checked."""
+    its name, so a named variant (``cuco+corrected``) is compared with its variant's presets. None when
+    the settings cannot be checked: this code knows no such algorithm, variant or scale (e.g. a retired
+    variant's runs), or the record's settings are not that algorithm's (one missing, or one it lacks)."""
     try:
         preset = resolve_algorithm(config["algo"]).Config.preset(config["scale"]).to_dict()
     except (KeyError, ValueError):
         return None
     ran = config.get("algo_config")
-    if not isinstance(ran, dict):
+    if not isinstance(ran, dict) or set(ran) != set(preset):
         return None
     preset = json.loads(json.dumps(preset))  # as config.json holds it (tuples are lists)
-    return {k: v for k, v in ran.items() if k in preset and v != preset[k]}
+    return {k: v for k, v in ran.items() if v != preset[k]}
 
 
 def settings_text(changed: dict | None) -> str:

@@ -210,15 +210,6 @@ def describe_settings(cls, scale: str) -> list[dict]:
     return rows
 
 
-def same_record(recorded: dict, now: dict, defaults: dict) -> bool:
-    """Whether a run's recorded settings (an older config.json's ``algo_config``) are the settings
-    ``now``: every recorded setting the same, and every setting added since (absent from the record) at
-    its preset value ``defaults`` (a setting is added with the behaviour that was, as its preset)."""
-    if not isinstance(recorded, dict) or set(recorded) - set(now):
-        return False
-    return all(recorded[k] == now[k] if k in recorded else now[k] == defaults.get(k) for k in now)
-
-
 # ---- --set of a run of several algorithms -------------------------------------------------------------
 def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
     """``--set`` pairs as each algorithm's own: ``algos`` is name -> class, in the run's order; a key

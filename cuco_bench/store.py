@@ -176,16 +176,16 @@ class RunDir:
         atomic_write_bytes(self.progress_path, buf.getvalue().encode())
 
     # ---- checkpoints
-    def save_checkpoint(self, step: int, payload: dict, run_id: str | None = None) -> Path:
+    def save_checkpoint(self, step: int, payload: dict, run_id: str) -> Path:
         """Write ``payload`` (tensors and plain containers only: see :func:`check_plain`) as checkpoint
         ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`. ``run_id``: the run's
-        :func:`run_identity`, kept in the checkpoint with its step (the runner always gives it)."""
+        :func:`run_identity`, kept in the checkpoint with its step."""
         import torch
 
         check_plain(payload, "checkpoint")
-        identity = {} if run_id is None else {"identity": {"run": str(run_id), "step": int(step)}}
+        identity = {"run": str(run_id), "step": int(step)}
         buf = io.BytesIO()
-        torch.save({"format": CHECKPOINT_FORMAT, **identity, **payload}, buf)
+        torch.save({"format": CHECKPOINT_FORMAT, "identity": identity, **payload}, buf)
         data = buf.getvalue()
         path = self.ckpt_dir / f"ckpt-{step:06d}.pt"
         # the checksum first: a checkpoint file is there only once its checksum is, so a run killed
@@ -226,10 +226,9 @@ class RunDir:
         """The newest intact checkpoint's payload (newest first; a damaged one is reported and skipped).
 
         Read with ``weights_only=True``: a checkpoint holding anything but tensors and plain containers
-        (a crafted one, even with a matching checksum) is reported as damaged and never run. With
-        ``run_id`` (the run's :func:`run_identity`), a checkpoint of another run, or one whose step is not
-        its file's, is reported and skipped too; one written before checkpoints carried their identity is
-        accepted (its run's config.json and progress rows are checked by the runner). None when there is
+        (a crafted one, even with a matching checksum), or without its identity, is reported as damaged and
+        never run. With ``run_id`` (the run's :func:`run_identity`), a checkpoint of another run, or one
+        whose step is not its file's, is reported and skipped too. None when there is
         no checkpoint; when there are some but none can be used, None, or with ``required`` a one-line
         ``ValueError`` naming them (a resumed run must not start over without a word)."""
         import torch
@@ -290,9 +289,7 @@ def _step_of_key(path: Path):
 
 def _identity_problem(identity, path: Path, run_id):
     """Why a checkpoint's ``identity`` ({"run": run_identity, "step": step}) is not that of checkpoint
-    ``path`` of the run ``run_id``; None if it is (or the checkpoint predates identities)."""
-    if identity is None:
-        return None
+    ``path`` of the run ``run_id``; None if it is."""
     if not isinstance(identity, dict) or not isinstance(identity.get("run"), str):
         return "is damaged: its identity is not a cuco-bench checkpoint's"
     if identity.get("step") != _step_of(path):

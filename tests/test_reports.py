@@ -612,7 +612,7 @@ def test_the_departure_study_adds_the_training_score_and_one_setting_at_a_time(t
 
 def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
     """A finished run whose config.json is the runner's own (``job_config``), made with ``overrides``
-    (--set) and without the settings in ``drop`` (a config.json written before they existed)."""
+    (--set) and without the settings in ``drop``; its directory."""
     from cuco_bench.jobs import Job, job_config
 
     d = root / "smoke" / task / algo / f"seed-{seed}"
@@ -622,6 +622,7 @@ def settings_run(root, task, algo, seed, score, overrides=None, drop=()):
         del cfg["algo_config"][k]
     (d / "config.json").write_text(json.dumps(cfg))
     (d / "summary.json").write_text(json.dumps({"status": "finished", "final_score": score, "best_body": [[3]]}))
+    return d
 
 
 def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, monkeypatch):
@@ -637,12 +638,14 @@ def test_reports_mark_the_runs_of_settings_other_than_the_defaults(tmp_path, mon
 
     settings_run(tmp_path, "walker", "ga", 0, 1.0)
     settings_run(tmp_path, "walker", "ga", 1, 2.0, {"pop_size": 4})  # marked
-    settings_run(tmp_path, "walker", "bo", 0, 1.2, drop=("pop_size",))  # an older config: not marked
+    settings_run(tmp_path, "walker", "bo", 0, 1.2)
     settings_run(tmp_path, "walker", "cuco+corrected", 0, 3.0)  # a variant: its own presets, not marked
     settings_run(tmp_path, "pusher", "cuco", 0, 2.5, {"lr": 0.001, "epochs": 3})  # marked
     runs = load_runs(tmp_path / "smoke").set_index("algo")
     assert runs.loc["bo", "settings"] == "" and runs.loc["cuco+corrected", "settings"] == ""
     assert runs.loc["cuco", "settings"] == "epochs=3 lr=0.001" and runs["settings_checked"].all()
+    lacking = settings_run(tmp_path / "lacking", "walker", "bo", 0, 1.2, drop=("pop_size",))
+    assert not load_runs(lacking)["settings_checked"].any()  # a record without one of BO's settings
     out = tmp_path / "out"
     assert main(["--scale", "smoke", "--results", str(tmp_path), "--out", str(out)]) == 0
     md, tex = (out / "table1.md").read_text(), (out / "table1.tex").read_text()
@@ -754,7 +757,7 @@ def test_ga_pairs_set_each_first_robot_trained_both_ways_side_by_side(tmp_path):
     official = tmp_path / "paper" / "pusher" / "ga" / "seed-0"
     official.mkdir(parents=True)
     RunDir(official).save_checkpoint(
-        0, {"step": 0, "partial": {"maps": [["key", [{"fitness": 8.0}, {"fitness": 4.0}]]]}}
+        0, {"step": 0, "partial": {"maps": [["key", [{"fitness": 8.0}, {"fitness": 4.0}]]]}}, run_id="run"
     )
     md = ga_pairs_table(ga_pairs(tmp_path))
     assert "| 0 | 8.00 | 8.50 | +0.50 |" in md and "| 1 | 4.00 | 3.50 | -0.50 |" in md and "| 2 |" not in md

@@ -321,27 +321,31 @@ def test_resume_with_no_readable_checkpoint_stops_and_names_them(tmp_path, monke
     assert_same_run(ref, job)
 
 
-def test_a_checkpoint_written_before_the_identity_still_resumes(tmp_path, monkeypatch):
-    """A checkpoint without the identity (every one written before it, the campaign's among them) is
-    accepted where its run directory's config.json matches and the progress rows do."""
+def test_a_checkpoint_without_its_identity_is_not_resumed_from(tmp_path, monkeypatch):
+    """A checkpoint with an intact checksum but no identity (which run and step it holds) is refused as
+    damaged, naming why: --resume stops with one line rather than run on from a checkpoint of no known run."""
     import hashlib
     import io
 
     import torch
 
     kw = small_job_kw(monkeypatch)
-    ref, job = finished_and_paused(tmp_path, kw)
+    _, job = finished_and_paused(tmp_path, kw)
     rd = RunDir(job.path)
     for p in rd.checkpoints():
         raw = torch.load(p, weights_only=True)
-        raw.pop("identity", None)
+        raw.pop("identity")
         buf = io.BytesIO()
         torch.save(raw, buf)
         p.write_bytes(buf.getvalue())
         p.with_suffix(".sha256").write_text(hashlib.sha256(buf.getvalue()).hexdigest())
-    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw))
-    assert out.status == "finished", out
-    assert_same_run(ref, job)
+    progress = rd.progress_path.read_bytes()
+    seen = Warnings()
+    out = run_job(Job(results=str(tmp_path / "here"), resume=True, **kw), reporters=[seen])
+    assert out.status == "error" and "none of its checkpoints can be read" in out.message, out
+    assert "its identity is not a cuco-bench checkpoint's" in out.message and "\n" not in out.message, out
+    assert seen.messages and all("is damaged: its identity" in w for w in seen.messages), seen.messages
+    assert rd.progress_path.read_bytes() == progress and not rd.summary_path.exists()
 
 
 def test_a_run_resumed_after_its_last_step_records_its_best_train_score_as_a_number(tmp_path, monkeypatch):
@@ -391,7 +395,7 @@ def test_a_run_killed_between_a_checkpoints_two_files_leaves_none_that_reads_as_
 
     rd = RunDir(tmp_path / "run")
     rd.path.mkdir(parents=True)
-    rd.save_checkpoint(1, {"x": 1})
+    rd.save_checkpoint(1, {"x": 1}, run_id="run")
     real = store.atomic_write_bytes
     writes = []
 
@@ -403,7 +407,7 @@ def test_a_run_killed_between_a_checkpoints_two_files_leaves_none_that_reads_as_
 
     monkeypatch.setattr(store, "atomic_write_bytes", killed_after_the_first)
     with pytest.raises(Killed):
-        rd.save_checkpoint(2, {"x": 2})
+        rd.save_checkpoint(2, {"x": 2}, run_id="run")
     monkeypatch.setattr(store, "atomic_write_bytes", real)
     problems = []
     assert rd.load_latest_checkpoint(warn=problems.append, required=True)["x"] == 1 and not problems

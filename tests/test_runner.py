@@ -143,14 +143,14 @@ def test_drop_checkpoints_deletes_a_finished_runs_checkpoints_only(tmp_path, mon
 
 def test_damaged_checkpoint_falls_back_to_the_previous(tmp_path):
     rd = RunDir(tmp_path / "run")
-    rd.save_checkpoint(1, {"step": 1})
-    rd.save_checkpoint(2, {"step": 2})
+    rd.save_checkpoint(1, {"step": 1}, run_id="run")
+    rd.save_checkpoint(2, {"step": 2}, run_id="run")
     latest = rd.checkpoints()[-1]
     latest.write_bytes(latest.read_bytes()[:50])  # half-written
     msgs = []
     assert rd.load_latest_checkpoint(warn=msgs.append) == {"step": 1}
     assert "ckpt-000002.pt is damaged" in msgs[0] and "falling back" in msgs[0]
-    rd.save_checkpoint(3, {"step": 3})
+    rd.save_checkpoint(3, {"step": 3}, run_id="run")
     assert [p.name for p in rd.checkpoints()] == ["ckpt-000002.pt", "ckpt-000003.pt"]  # keeps the last two
 
 
@@ -159,7 +159,7 @@ def test_the_last_checkpoint_lies_alone_and_the_one_before_in_previous(tmp_path)
     one before it, each with its checksum; a copy without previous/ (a fresh clone) resumes from the last."""
     rd = RunDir(tmp_path / "run")
     for step in (1, 2, 3):
-        rd.save_checkpoint(step, {"step": step})
+        rd.save_checkpoint(step, {"step": step}, run_id="run")
     assert sorted(p.name for p in rd.ckpt_dir.iterdir()) == ["ckpt-000003.pt", "ckpt-000003.sha256", "previous"]
     assert sorted(p.name for p in (rd.ckpt_dir / "previous").iterdir()) == ["ckpt-000002.pt", "ckpt-000002.sha256"]
     shutil.rmtree(rd.ckpt_dir / "previous")

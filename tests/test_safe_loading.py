@@ -164,7 +164,7 @@ def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(e
     from cuco_bench.store import RunDir
 
     rd = RunDir(tmp_path / "run")
-    rd.save_checkpoint(1, {"algo": {"seen": [], "evaluated": 0}, "step": 1})
+    rd.save_checkpoint(1, {"algo": {"seen": [], "evaluated": 0}, "step": 1}, run_id="run")
     bad = _plant_checkpoint(rd, 2, evil(tmp_path / "evil.pt", algo={}, step=2).read_bytes())
     warnings = []
     payload = outcome(rd.load_latest_checkpoint, warn=warnings.append)
@@ -182,7 +182,7 @@ def test_a_crafted_checkpoint_with_a_matching_checksum_is_reported_and_skipped(e
     import numpy as np
 
     with pytest.raises(TypeError, match=r"checkpoint\['algo'\]\['bodies'\]\[0\] is a numpy.ndarray"):
-        rd.save_checkpoint(3, {"algo": {"bodies": [np.zeros(2)]}})
+        rd.save_checkpoint(3, {"algo": {"bodies": [np.zeros(2)]}}, run_id="run")
 
 
 def test_resume_with_a_crafted_checkpoint_never_runs_it(evil, tmp_path):

@@ -1,6 +1,6 @@
 """Algorithm settings as a user finds and sets them: the listing (``cuco-bench algorithms NAME``), a
-``--set`` scoped to one algorithm of a run of several, CuCo's PPO settings (PPO's own, by name), and the
-runs recorded before settings were added still resuming; CuCo's per-task hints read from the tasks;
+``--set`` scoped to one algorithm of a run of several, CuCo's PPO settings (PPO's own, by name); CuCo's
+per-task hints read from the tasks;
 every docs/design.md section the code cites."""
 
 from __future__ import annotations

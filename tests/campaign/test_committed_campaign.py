@@ -5,6 +5,7 @@ import json
 import shutil
 
 import pytest
+import torch
 
 from cuco_bench import tensorboard as tb
 from cuco_bench.cli import main
@@ -15,7 +16,7 @@ from cuco_bench.reports.decision import main as decision_main
 from cuco_bench.reports.departures import SINGLE_SETTINGS
 from cuco_bench.jobs import Job, check_run_dir, job_config
 from cuco_bench.runner import JobRun
-from cuco_bench.store import RunDir
+from cuco_bench.store import RunDir, run_identity
 from cuco_bench.results import load_runs
 
 
@@ -64,6 +65,17 @@ def test_a_committed_run_has_todays_settings_and_refuses_others(run, campaign, t
     job.overrides = {"adam_eps": "1e-6"}
     with pytest.raises(ValueError, match=r"other settings \(adam_eps="):
         check_run_dir(job, job_config(job))
+
+
+def test_every_committed_checkpoint_carries_its_runs_identity(campaign):
+    """Each checkpoint kept (the latest, and CuCo's stage ends) holds the identity of its run's
+    config.json and the step its name says, so none resumes a run of other settings."""
+    found = sorted(campaign.rglob("checkpoints/*.pt")) + sorted(campaign.rglob("stage-ends/*.pt"))
+    assert found
+    for path in found:
+        config = json.loads((path.parents[1] / "config.json").read_text())
+        identity = torch.load(path, map_location="cpu", weights_only=True).get("identity")
+        assert identity == {"run": run_identity(config), "step": int(path.stem.split("-")[1])}, path
 
 
 def test_the_committed_runs_are_of_their_scales_defaults(campaign):
