@@ -206,15 +206,6 @@ def _key_value(x):
     )
 
 
-def _training_key(jobs) -> str:
-    """The fingerprint the trainings of a map call had before the map was generic (task, body, seed and
-    config of each): what the mid-step checkpoints written until then hold."""
-    import json
-
-    text = json.dumps([[kw["task"], kw["body"], kw["seed"], kw["config"].to_dict()] for kw in jobs], sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 class Ledger:
     """The run's budget ledger: env steps spent against the budget, units of work done (one robot's
     training, one iteration) and the largest of them (a run overshoots its budget by at most one)."""
@@ -316,13 +307,13 @@ class ReplayLog:
                 "(the algorithm's step is not a function of its state_dict)"
             )
 
-    def take(self, key: str, aliases=()) -> list:
+    def take(self, key: str) -> list:
         """The finished results the checkpoint holds for this map call (none if it holds no call), and
         the call's entry opened in this step's log; a call of other jobs is an error."""
         done = []
         if self._replay:
             stored_key, stored = self._replay.pop(0)
-            if stored_key != key and stored_key not in aliases:
+            if stored_key != key:
                 raise RuntimeError(
                     "the checkpoint's unfinished step does not replay to the same map jobs "
                     "(the algorithm's step is not a function of its state_dict)"
@@ -432,9 +423,6 @@ class Context:
         one job can take. Each finished job is one unit of the run's work. A step checkpointed while
         its map ran replays to the same call (the same ``fn`` and jobs) and gets the finished jobs back
         instead of running them again."""
-        return self._map(fn, jobs, cost)
-
-    def _map(self, fn, jobs, cost, aliases=()) -> list:
         if not callable(fn):
             raise TypeError(
                 "ctx.map(fn, jobs, cost) takes a top-level function first; to train one "
@@ -442,7 +430,7 @@ class Context:
             )
         jobs = list(jobs)
         todo = jobs[: self.ledger.fit(len(jobs), int(cost))]
-        done = [_job_result(fn, r) for r in self.replay.take(job_key(fn, todo), aliases)]
+        done = [_job_result(fn, r) for r in self.replay.take(job_key(fn, todo))]
         for r in done:  # finished before the checkpoint: counted again, as the ledger is the step's start
             self.ledger.charge(int(r["env_steps"]))
         results = list(done)
@@ -475,6 +463,5 @@ class Context:
             for b, s in zip(bodies, seeds)
         ]
         cost = controller_config.num_updates * controller_config.batch_size
-        fit = self.ledger.fit(len(jobs), cost)
-        results = self._map(train_job, jobs, cost, aliases=(_training_key(jobs[:fit]),))
+        results = self.map(train_job, jobs, cost)
         return [None if r is None else ControllerResult.from_dict(r) for r in results]
