@@ -139,24 +139,22 @@ def test_a_map_killed_between_its_jobs_resumes_without_running_one_twice(toy, tm
     assert (a["env_steps"], a["units"], a["largest_unit"]) == (100, 10, 10)
 
 
-# the fingerprint main's Context.map gave these trainings before the map was generic (computed there)
-OLD_TRAINING_KEY = "0375c83bfcf10cc0c03fa309ddff622f95f5a83151500fe6e4148f1a95bd81ee"
-
-
-def test_a_training_checkpointed_inside_a_step_before_the_generic_map_still_replays():
-    """Mid-step checkpoints written before hold the trainings under their old fingerprint (task, body,
-    seed, config): ctx.train still gets them back from such a checkpoint instead of training again."""
+def test_a_checkpoint_of_other_map_jobs_is_not_replayed():
+    """A mid-step checkpoint's map call is given back only to the same call (``job_key``: the function
+    and every job): trainings held under another fingerprint are an error, never trained again or
+    handed to other jobs."""
     import torch
 
-    from cuco_bench.rl.controller import ControllerResult, controller_config
+    from cuco_bench.rl.controller import ControllerResult, controller_config, train_job
 
     def mapper(fn, jobs):
         raise AssertionError(f"trained {len(jobs)} robot(s) the checkpoint holds")
 
     cfg = controller_config("smoke")
+    body = np.eye(5, dtype=int)
     stored = ControllerResult(
         task="Walker-v0",
-        body=np.eye(5, dtype=int).tolist(),
+        body=body.tolist(),
         fitness=1.5,
         best_update=1,
         policy_spec={},
@@ -165,13 +163,16 @@ def test_a_training_checkpointed_inside_a_step_before_the_generic_map_still_repl
         env_steps=2048,
         eval_steps=0,
     ).to_dict()
+    job = dict(task="Walker-v0", body=body.tolist(), config=cfg, seed=3, device="cpu")
     ctx = Context("walker", 10**6, "smoke", mapper=mapper)
-    ctx.replay.resume({"maps": [[OLD_TRAINING_KEY, [stored]]]})
-    [result] = ctx.train([np.eye(5, dtype=int)], [3], cfg)
+    ctx.replay.resume({"maps": [[job_key(train_job, [job]), [stored]]]})
+    [result] = ctx.train([body], [3], cfg)
     assert result.fitness == 1.5 and ctx.spent == 2048 and ctx.ledger.units == 1
     ctx.replay.end_step()  # nothing left unasked
-    # and a checkpoint written now holds the generic key, of train_job and the jobs
-    assert ctx.replay.partial_state()["maps"][0][0] != OLD_TRAINING_KEY
+    other = Context("walker", 10**6, "smoke", mapper=mapper)
+    other.replay.resume({"maps": [[job_key(train_job, [dict(job, seed=4)]), [stored]]]})
+    with pytest.raises(RuntimeError, match="does not replay to the same map jobs"):
+        other.train([body], [3], cfg)
 
 
 # ---------------------------------------------------------------------------------------- progress
