@@ -1,6 +1,7 @@
 """The registry as a plugin's author meets it: a third-party package's entry points (a task under a
-hyphenated name, a task whose map was not shipped, an entry point that cannot be imported), made as a
-package with its dist-info in a temporary folder on ``sys.path``, as pip would install it."""
+hyphenated name, a task whose map was not shipped, an entry point that cannot be imported, the suite's
+loops over every plugin with a third-party algorithm and task beside the built-ins), made as a package
+with its dist-info in a temporary folder on ``sys.path``, as pip would install it."""
 
 from __future__ import annotations
 
@@ -10,15 +11,21 @@ from pathlib import Path
 
 import pytest
 from cli_calls import one_error_line
+from small_runs import plan
 
 from cuco_bench import registry
 from cuco_bench.cli import main
 from cuco_bench.jobs import Job, RunOptions, job_config, plan_jobs
 from cuco_bench.runner import run_job
+from cuco_bench.scales import SCALES
+from cuco_bench.testing import check_task
 
 WALKER_MAP = Path(__file__).resolve().parents[1] / "tasks" / "worlds" / "Walker-v0.json"
 
 HURDLES = '''
+from dataclasses import dataclass
+
+from cuco_bench.algorithm import AlgoConfig, Algorithm
 from cuco_bench.tasks.walker import Walker
 
 
@@ -26,6 +33,17 @@ class LowHurdler(Walker):
     """Walker's world under another name: a third-party task."""
 
     world = "LowHurdler-v0"
+
+
+@dataclass
+class CoinConfig(AlgoConfig):
+    flips: int = 2  # bodies drawn a step
+
+
+class CoinFlipper(Algorithm):
+    """A third-party algorithm of settings of its own (no population, no PPO)."""
+
+    Config = CoinConfig
 '''
 
 
@@ -152,6 +170,26 @@ def test_a_broken_entry_point_is_skipped_with_one_warning(fake_plugin, tmp_path,
         == 2
     )
     assert "cannot be imported" in capsys.readouterr().err
+
+
+def test_the_tests_over_every_installed_plugin_take_a_third_party_algorithm_and_task(fake_plugin, tmp_path):
+    """With a third-party algorithm (settings of its own) and task (a world EvoGym does not have)
+    installed beside the built-ins, the suite's loops over every plugin still hold: a small run's plan
+    leaves the algorithm its own settings, every algorithm's jobs plan on every task, the task passes
+    the kit's checks, and the built-in tasks are still EvoGym's 32."""
+    fake_plugin({"low-hurdles": "fakepkg.hurdles:LowHurdler"}, {"coin-flipper": "fakepkg.hurdles:CoinFlipper"})
+    assert {"coin-flipper"} <= set(registry.algorithm_names()) and "low-hurdles" in registry.task_names()
+    assert plan("coin-flipper") == ({}, None)
+    for scale in SCALES:
+        options = RunOptions(scale=scale, results=str(tmp_path))
+        assert plan_jobs(registry.algorithm_names(), registry.task_names(), [0], options)
+    check_task("low-hurdles")
+    built_in = [
+        registry.resolve_task(t).world
+        for t in registry.task_names()
+        if registry.resolve_task(t).__module__.startswith("cuco_bench.tasks.")
+    ]
+    assert len(built_in) == 32 and "LowHurdler-v0" not in built_in
 
 
 def test_an_entry_point_taking_a_known_name_is_skipped(fake_plugin):
