@@ -65,11 +65,17 @@ What an algorithm must do:
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .envs import VoxelVectorEnv
+from .registry import algorithm_specs, resolve_task
+from .rl.controller import ControllerResult, plain_data, train_job
+from .rl.device import resolve_device
+from .scales import budget
 from .settings import Settings
 
 
@@ -104,7 +110,6 @@ def algorithm_id(cls) -> str:
     class name): the same whether the class was built by the runner or directly."""
     if getattr(cls, "name", ""):
         return cls.name
-    from .registry import algorithm_specs
 
     spec = f"{cls.__module__}:{cls.__qualname__}"
     for name, s in algorithm_specs().items():
@@ -126,8 +131,6 @@ class Algorithm:
     partial_steps: bool = False
 
     def __init__(self, task, config: AlgoConfig, seed: int, ctx: Context):
-        from .registry import resolve_task
-
         self.task = resolve_task(task)
         self.config = config
         self.seed = int(seed)
@@ -143,8 +146,6 @@ class Algorithm:
     def budget(cls, task, scale: str, config) -> int:
         """Env steps a run of ``task`` at ``scale`` with ``config`` gets: the scale's, the same for every
         algorithm (:func:`cuco_bench.scales.budget`)."""
-        from .scales import budget
-
         return budget(task, scale)
 
     @classmethod
@@ -187,8 +188,6 @@ def job_key(fn, jobs) -> str:
     """The fingerprint of one map call: ``fn``'s qualified name and every job's kwargs (as JSON; numpy
     values as lists and numbers, a settings object by its ``to_dict()``). A step resumed from a mid-step
     checkpoint must make the same call to get its finished jobs back."""
-    import json
-
     name = f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
     return hashlib.sha256(json.dumps([name, list(jobs)], sort_keys=True, default=_key_value).encode()).hexdigest()
 
@@ -343,8 +342,6 @@ class ReplayLog:
 def _job_result(fn, result) -> dict:
     """A map job's return value as the map hands it back (and a checkpoint keeps it): plain data, numpy
     arrays as lists; a dict with an int ``env_steps``, else the job is a bug."""
-    from .rl.controller import plain_data
-
     if (
         not isinstance(result, dict)
         or not isinstance(result.get("env_steps"), (int, np.integer))
@@ -367,9 +364,6 @@ class Context:
     ``vector_env`` or given to ``track`` are read whenever the ledger is."""
 
     def __init__(self, task, budget: int, scale: str, mapper=None, spent: int = 0, device="cpu"):
-        from .registry import resolve_task
-        from .rl.device import resolve_device
-
         self.task = resolve_task(task)
         self.device = resolve_device(device)  # where the run's networks learn (simulation: the CPU)
         self.scale = scale
@@ -397,8 +391,6 @@ class Context:
     # ---- envs
     def vector_env(self, bodies, **kwargs):
         """A :class:`~cuco_bench.envs.VoxelVectorEnv` of the run's task whose steps count."""
-        from .envs import VoxelVectorEnv
-
         return self.track(VoxelVectorEnv(self.task, bodies, **kwargs))
 
     def track(self, env):
@@ -450,8 +442,6 @@ class Context:
         :class:`~cuco_bench.rl.controller.ControllerConfig`) through :meth:`map`; returns each body's
         :class:`~cuco_bench.rl.controller.ControllerResult`, or ``None`` for the bodies the remaining
         budget does not cover (at most one training past the budget)."""
-        from .rl.controller import ControllerResult, train_job
-
         jobs = [
             dict(
                 task=self.task.world,

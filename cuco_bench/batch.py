@@ -10,6 +10,8 @@ import uuid
 from dataclasses import replace
 from pathlib import Path
 
+from tqdm import tqdm
+
 from .atomic import atomic_write_json
 from .errors import UserError
 from .executors import RAY_RETRIES, lost_reason, make_executor
@@ -31,8 +33,6 @@ def run_jobs(jobs: list[Job], n_parallel: int = 1, executor: str = "local", prog
     With Ray each job writes its run directory on the node that runs it, so ``--results`` must be
     storage that every node sees at the same path (a shared file system): each job checks that it
     sees a marker the head wrote there, and fails with a clear message if not."""
-    from tqdm import tqdm
-
     todo = [j for j in jobs if not RunDir(j.path).is_finished()]  # (plan_jobs checked their settings)
     outcomes = {j.key: Outcome(j.key, Status.SKIPPED, str(j.path)) for j in jobs if j not in todo}
     if not todo:
@@ -134,7 +134,6 @@ class Eta:
         (n0, t0), (n1, t1) = self.first, self.last
         if n1 <= n0 or t1 <= t0:
             return ""
-        from tqdm import tqdm
 
         return "ETA " + tqdm.format_interval(max(total - n1, 0) * (t1 - t0) / (n1 - n0))
 

@@ -7,14 +7,22 @@ every 500 steps or at an unstable step. One world runs on one thread; the 64-wor
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import os
+import subprocess
+import sys
 import time
 
 import numba
 import numpy as np
+from numba import njit
 
+from .envs import VoxelVectorEnv
 from .errors import UserError
-from .registry import resolve_task
+from .registry import resolve_algorithm, resolve_task
 from .sim import BatchSim, task_world
+from .sim import kernels as K
 
 BODIES = {  # the reference bodies W3, W5, W7 (tests/data/evogym-behaviour.json)
     "W3": [[1, 1, 1], [3, 2, 3], [4, 0, 4]],
@@ -116,10 +124,6 @@ def bench_sim(seconds: float = 2.0, cases=None) -> list[dict]:
 
 def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000) -> dict:
     """Microseconds per substep spent in each phase of the kernel, for one world of ``task``."""
-    from numba import njit
-
-    from .sim import kernels as K
-
     world = resolve_task(task).world
     sim = BatchSim([task_world(resolve_task(task).world_map(), BODIES[body])])
     rng = np.random.default_rng(0)
@@ -205,12 +209,12 @@ def bench_ppo(updates: int = 20, seed: int = 0, parallel=None, device="cpu") -> 
     """The baselines' inner loop at paper settings (4 envs x 128 steps, 4 epochs x 4 minibatches) on
     Walker W5: env steps per second, and where the time goes. ``parallel``: the simulator's choice of
     threads (None: from the work, see :data:`cuco_bench.sim.batch.PARALLEL_MIN_WORK`)."""
-    import torch
+    import torch  # (import cost: torch, which bench sim does without)
 
-    from .envs import VoxelVectorEnv
+    # (import cost: torch)
     from .rl.controller import controller_config
-    from .rl.policy import MLPActorCritic
-    from .rl.ppo import PPO
+    from .rl.policy import MLPActorCritic  # (the same)
+    from .rl.ppo import PPO  # (the same)
 
     torch.set_num_threads(1)
     cfg = controller_config("paper")
@@ -262,10 +266,6 @@ def bench_load(seconds: float = 2.0, updates: int = 5) -> list[dict]:
     ``bench ppo`` and ``bench sim``'s one-world Walker and Pusher W5 cases with numba's default threads
     (the simulator choosing from the work), with one thread, and with the parallel kernel forced (what
     every call did before the choice): env steps per second of each, in the same conditions."""
-    import os
-    import subprocess
-    import sys
-
     hog = subprocess.Popen([sys.executable, "-c", COMPETITOR, str(os.getpid())])
     all_threads = numba.config.NUMBA_NUM_THREADS
     out = []
@@ -296,7 +296,7 @@ def matmul_rate(m: int = 1024 * 49, k: int = 64, n: int = 128, reps: int = 20, d
     of an (m, k) by a (k, n) matrix, the shape of the update's widest products (a minibatch's 1,024
     samples x 49 tokens into the 128-wide feed-forward layer), into a preallocated output; the median of
     ``reps`` products after a warm-up."""
-    import torch
+    import torch  # (import cost: torch, which bench sim does without)
 
     dev = torch.device(device)
     sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
@@ -320,11 +320,8 @@ def update_flops(ppo, rollout) -> float:
     backward; elementwise work is not counted, nor is the CPU flash-attention kernel, which CuCo's
     update does not use) over one epoch of minibatches, replayed on a copy of the policy and
     optimiser, times the epochs. The run itself is left as it was (torch's generator included)."""
-    import copy
-    import dataclasses
-
-    import torch
-    from torch.utils.flop_counter import FlopCounterMode
+    import torch  # (import cost: torch, which bench sim does without)
+    from torch.utils.flop_counter import FlopCounterMode  # (import cost: torch)
 
     twin = copy.copy(ppo)
     twin.policy = copy.deepcopy(ppo.policy)
@@ -345,12 +342,9 @@ def bench_cuco(iterations: int = 1, sizes=(3, 5, 7), task: str = "walker", devic
     size: env steps per second, split into simulation, env overhead, policy inference and PPO update;
     and the update's achieved GFLOP/s (the last iteration's, FLOPs from :func:`update_flops`) beside
     the machine's fp32 matrix-product rate on the same threads (:func:`matmul_rate`)."""
-    import dataclasses
+    import torch  # (import cost: torch, which bench sim does without)
 
-    import torch
-
-    from .algorithm import Context
-    from .registry import resolve_algorithm
+    from .algorithm import Context  # (import cost: torch)
 
     cuco = resolve_algorithm("cuco")  # the plugin, through the registry
 

@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .registry import resolve_task, task_names
 from .sim import BatchSim, load_map, map_placements, task_world, validate_body
 from .sim import constants as C
 from .sim.observe import hull_areas, observe_objects, spans, terrain_view
@@ -237,7 +238,7 @@ class VoxelTaskEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from .sim.render import render_frame
+        from .sim.render import render_frame  # (import cost: PIL, only for rendering)
 
         return render_frame(self.batch.sim, 0)
 
@@ -257,8 +258,6 @@ def play_episode(task, body, controller, on_step=None) -> tuple[float, int]:
     Returns (total reward, steps); ``on_step(batch, action, done)`` is called after every step. Evaluation,
     tests and replays all run through here; none of it counts in a budget.
     """
-    from .registry import resolve_task
-
     batch = TaskBatch(
         resolve_task(task),
         [body],
@@ -574,8 +573,6 @@ class VoxelVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task, bodies, obs_view: str = "flat", design_shape=None, render_mode=None, **options):
-        from .registry import resolve_task
-
         task = resolve_task(task) if isinstance(task, str) else task
         self.batch = TaskBatch(task, list(bodies), obs_view=obs_view, design_shape=design_shape, **options)
         self.num_envs = len(self.batch.bodies)
@@ -609,7 +606,7 @@ class VoxelVectorEnv(VectorEnv):
         self.batch.set_body(i, body)
 
     def render(self):
-        from .sim.render import render_frame
+        from .sim.render import render_frame  # (import cost: PIL, only for rendering)
 
         return [render_frame(self.batch.sim, i) for i in range(self.num_envs)]
 
@@ -620,8 +617,6 @@ def task_rows(errors=None, speed_steps: int = 100) -> list[dict]:
     thread, ``speed_steps`` steps of zero action after one untimed step; 0: not measured). A task that
     cannot be built (its map not found, ...) has no row; with ``errors`` (a list) its message is appended
     there, else it raises."""
-    from .registry import resolve_task, task_names
-
     w5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
     rows = []
     for name in task_names():

@@ -18,8 +18,17 @@ SIGTERM, a job in it saving what it has and releasing its lock.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor, wait
+from multiprocessing.managers import SyncManager
+
+import numba
 
 from .errors import UserError
 
@@ -62,10 +71,6 @@ def catch_stops_in_callbacks():
     llvmlite while it compiles a kernel) cannot unwind: Python prints "Exception ignored" with a
     traceback and goes on. Such a stop is signalled again instead, silently, until it lands in
     ordinary code (as SIGTERM, which the runner and its workers both turn into :class:`Stopped`)."""
-    import signal
-    import sys
-    import threading
-
     default = sys.unraisablehook
     if getattr(default, "resignals_stops", False):
         return
@@ -91,10 +96,7 @@ def worker_init():
     Signals: Ctrl-C reaches every process of the terminal's group, so a worker ignores SIGINT and
     leaves the stopping to its parent; SIGTERM (what the parent sends to stop it) unwinds the worker
     like an exception, so a job in it releases its run's lock on the way out."""
-    import signal
-
-    import numba
-    import torch
+    import torch  # (import cost: the command line loads this module; only a worker needs torch)
 
     numba.set_num_threads(1)
     torch.set_num_threads(1)
@@ -119,16 +121,9 @@ def die_with_parent(parent: int) -> None:
     pid is still this process's parent, and sends the SIGTERM itself where no kernel did. SIGTERM
     stops a worker as a stopping parent's would (:func:`stop_on_signal`); one still running
     :data:`PARENT_GONE_GRACE_S` seconds later is ended."""
-    import signal
-    import sys
-    import threading
-    import time
-
     armed = False
     if sys.platform.startswith("linux"):
         try:
-            import ctypes
-
             armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
         except (OSError, AttributeError):
             armed = False
@@ -230,9 +225,6 @@ class ProcessPool(Executor):
     """``workers`` spawned processes of one thread each."""
 
     def __init__(self, workers: int):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
         if QUIET_RESOURCE_TRACKER not in sys.warnoptions:
             sys.warnoptions.append(QUIET_RESOURCE_TRACKER)  # (read when the tracker starts, with the pool)
         self._mp = mp.get_context("spawn")
@@ -243,8 +235,6 @@ class ProcessPool(Executor):
 
     def sink(self, handler):
         if self._manager is None:
-            from multiprocessing.managers import SyncManager
-
             self._manager = SyncManager(ctx=self._mp)
             self._manager.start(die_with_parent, (os.getpid(),))  # (its server too ends with this process)
             self._queue = self._manager.Queue()
@@ -260,8 +250,6 @@ class ProcessPool(Executor):
             self._handler(*item)
 
     def map(self, fn, kwargs_list, poll=None, on_error=None, retry=None) -> list:
-        from concurrent.futures import wait
-
         futures = [self.pool.submit(_in_worker, fn, kw) for kw in kwargs_list]
         pending = set(futures)
         while pending:
@@ -308,7 +296,7 @@ def ray_lost_errors() -> tuple:
     """The errors of a Ray task that did not fail itself but lost the machine under it: its node died
     (a preempted or removed node, a crashed raylet) or its worker process was killed (the OOM killer).
     Only these are retried: a task that raised is not run again."""
-    from ray import exceptions as e
+    from ray import exceptions as e  # (optional dependency: ray)
 
     return tuple(
         getattr(e, name)
@@ -345,7 +333,7 @@ class Ray(Executor):
     of :meth:`sink` lives on this process's node, so losing another node does not lose it."""
 
     def __init__(self, retries: int = RAY_RETRIES):
-        import ray
+        import ray  # (optional dependency: ray)
 
         if not ray.is_initialized():
             ray.init(address=ray_address(), include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
@@ -355,8 +343,9 @@ class Ray(Executor):
         self._queue = self._handler = None
 
     def sink(self, handler):
+        # (optional dependency: ray)
         from ray.util.queue import Queue
-        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy  # (the same)
 
         if self._queue is None:
             # on this process's node, needing no CPU (a soft affinity let Ray place it elsewhere)

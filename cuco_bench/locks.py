@@ -30,7 +30,7 @@ def flock_nowait(fd) -> bool | None:
     """Take an exclusive ``flock`` on ``fd`` without waiting: True, False (another process holds one),
     or None where the file system (or the platform) has no such locks."""
     try:
-        import fcntl
+        import fcntl  # (not on every platform: without it, no flock)
     except ImportError:
         return None
     try:

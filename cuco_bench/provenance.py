@@ -20,6 +20,11 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+import torch
+from llvmlite import binding
+
+from .atomic import atomic_write_bytes
+
 FILE = "machines.jsonl"
 LIBRARIES = ("numpy", "numba", "llvmlite", "torch")
 # what a change of warns about (the core count does not change a run's numbers: one thread per run)
@@ -40,9 +45,6 @@ def _cpu_model() -> str:
 def environment() -> dict:
     """What decides a run's rounding here: CPU model, torch's CPU kernels (``AVX2``, ``AVX512``, ...),
     the CPU numba compiles for, the core count, and the versions of Python and the numerical libraries."""
-    import torch
-    from llvmlite import binding
-
     env = {
         "cpu": _cpu_model(),
         "torch_cpu_kernels": torch.backends.cpu.get_cpu_capability(),
@@ -71,8 +73,6 @@ def record(run_path, step: int, event: str) -> str | None:
     """Append this machine's :func:`environment` to the run's ``machines.jsonl`` (rewritten
     atomically) for ``event`` ("start" or "resume") at ``step``; returns a warning when the run's
     previous line names another environment, else None."""
-    from .atomic import atomic_write_bytes
-
     env = environment()
     lines = read(run_path)
     before = {k: lines[-1].get(k) for k in COMPARED} if lines else None

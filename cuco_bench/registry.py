@@ -21,9 +21,11 @@ no attribute on them.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import re
 import sys
+from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import entry_points
 
@@ -316,7 +318,7 @@ def gym_id(task) -> str:
 def register_envs() -> None:
     """Register every task with gymnasium as ``cuco_bench/<World>`` (idempotent; a broken entry point
     is skipped with a warning)."""
-    import gymnasium
+    import gymnasium  # (the simulator alone works without gymnasium: see cuco_bench/__init__.py)
 
     for short, cls in TASKS.loadable().items():
         env_id = f"{NAMESPACE}/{cls.world}"
@@ -352,9 +354,6 @@ def with_settings(base: type, name: str, switches: dict, doc: str = "") -> type:
     """A subclass of the algorithm ``base`` registered as ``name`` (its ``name`` attribute) whose presets
     (every scale) have the settings ``switches``: how a named variant is made (CuCo's ablations, the
     ``+corrected`` variants)."""
-    import dataclasses
-    from dataclasses import dataclass
-
     cfg_base = base.Config
     unknown = sorted(set(switches) - {f.name for f in dataclasses.fields(cfg_base)})
     if unknown:

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .envs import TaskBatch
+from .envs import TaskBatch, play_episode
 from .errors import UserError
 from .registry import resolve_task
+from .sim.body import as_body_array
+from .sim.render import render_frame, save_gif
 from .store import is_npy_file
 
 
@@ -37,8 +39,6 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     frames, coms, objects = [], [], {name: [] for name in moving}
     total, term, trunc, steps = 0.0, False, False, 0
     if gif:
-        from .sim.render import render_frame
-
         frames.append(render_frame(batch.sim, 0))
     for k, a in enumerate(actions):
         _, r, te, tr, _ = batch.step(a[None])
@@ -63,8 +63,6 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
     if moving:
         out["objects_com"] = objects
     if gif:
-        from .sim.render import save_gif
-
         save_gif(frames, gif, fps=30)
         out["gif"] = str(gif)
     return out
@@ -73,8 +71,6 @@ def rollout(task, body, actions, gif=None, gif_every: int = 2) -> dict:
 def controller_actions(task, body, controller, path=None) -> np.ndarray:
     """The actions a (flat-view) controller takes in one deterministic episode; a one-line ``UserError``
     if its network does not fit ``body`` in ``task`` (trained for another body), naming ``path``."""
-    from .envs import play_episode
-
     check_controller_fits(task, body, controller, path)
     acts = []
     play_episode(task, body, controller, on_step=lambda batch, a, done: acts.append(np.asarray(a)[0]))
@@ -136,8 +132,6 @@ def controller_body(controller, path) -> np.ndarray:
     if body is None:
         raise UserError(f"controller file {str(path)!r} holds no body; give one with --body")
     try:
-        from .sim.body import as_body_array
-
         return as_body_array(np.asarray(body))
     except (ValueError, TypeError) as exc:
         raise UserError(f"controller file {str(path)!r} holds an invalid body ({exc})") from None
@@ -156,9 +150,6 @@ def check_controller_task(task, controller, path) -> None:
 
 def replay_gif(task, body, controller, path, every: int = 2):
     """One deterministic episode of ``controller`` on ``body``, written as a GIF; (return, steps)."""
-    from .envs import play_episode
-    from .sim.render import render_frame, save_gif
-
     frames = []
 
     def record(batch, action, done):

@@ -10,10 +10,15 @@ from a preset, from overrides or from a dict is checked against them.
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import io
 import math
+import re
+import tokenize
 import typing
 
 from .errors import UserError
+from .registry import algorithm_name, lookup_key
 from .scales import check_scale
 
 
@@ -135,11 +140,6 @@ def field_comments(cls) -> dict:
     the line that declares the field (in the class of ``cls``'s bases that declares it, the nearest
     first), else the first sentence of the comment lines right above that line. That one rule documents
     every built-in config; a field with neither means "" (and ``tests/test_settings.py`` fails)."""
-    import inspect
-    import io
-    import re
-    import tokenize
-
     out: dict = {}
     for klass in cls.__mro__:
         own = klass.__dict__.get("__annotations__", {})
@@ -216,8 +216,6 @@ def split_overrides(algos: dict, pairs: dict, scale: str) -> dict:
     ``NAME.KEY`` (``cuco.lr``, ``cuco+corrected.adam_eps``) applies to the algorithm NAME of the run only,
     a plain ``KEY`` to every algorithm of the run, so it must be a setting of each. Returns name ->
     {KEY: value}, each checked against its algorithm's config at ``scale`` (UserError: one line)."""
-    from .registry import algorithm_name, lookup_key
-
     by_key = {lookup_key(n): n for n in algos}
     own: dict = {n: {} for n in algos}
     plain: dict = {}

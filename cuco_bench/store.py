@@ -180,7 +180,7 @@ class RunDir:
         """Write ``payload`` (tensors and plain containers only: see :func:`check_plain`) as checkpoint
         ``step``, with its checksum; keep the last :data:`KEEP_CHECKPOINTS`. ``run_id``: the run's
         :func:`run_identity`, kept in the checkpoint with its step."""
-        import torch
+        import torch  # (import cost: loaded only when a checkpoint is read or written)
 
         check_plain(payload, "checkpoint")
         identity = {"run": str(run_id), "step": int(step)}
@@ -231,7 +231,7 @@ class RunDir:
         whose step is not its file's, is reported and skipped too. None when there is
         no checkpoint; when there are some but none can be used, None, or with ``required`` a one-line
         ``ValueError`` naming them (a resumed run must not start over without a word)."""
-        import torch
+        import torch  # (import cost: loaded only when a checkpoint is read or written)
 
         found, problems = self.checkpoints(), []
         for i, path in enumerate(reversed(found)):

@@ -21,13 +21,17 @@ with the tensorboard package's own record writer and protobufs.
 from __future__ import annotations
 
 import importlib.util
+import io
 import json
 import math
 import os
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .errors import UserError
+from .store import RunDir
 
 EVENT_FILE = "events.out.tfevents.cuco-bench"  # TensorBoard reads every file whose name holds "tfevents"
 HISTOGRAM_BUCKETS = 30
@@ -109,8 +113,7 @@ def row_values(row: dict) -> tuple[int, dict, dict]:
 
 # ---- records ------------------------------------------------------------------------------------------
 def _histogram(values):
-    import numpy as np
-    from tensorboard.compat.proto.summary_pb2 import HistogramProto
+    from tensorboard.compat.proto.summary_pb2 import HistogramProto  # (optional at run time: see available())
 
     a = np.asarray(values, dtype=float)
     counts, edges = np.histogram(a, bins=min(HISTOGRAM_BUCKETS, max(1, len(a))))
@@ -127,9 +130,7 @@ def _histogram(values):
 
 def _record(data: bytes) -> bytes:
     """One TFRecord: the framing the tensorboard package's RecordWriter writes."""
-    import io
-
-    from tensorboard.summary.writer.record_writer import RecordWriter
+    from tensorboard.summary.writer.record_writer import RecordWriter  # (optional at run time: see available())
 
     buf = io.BytesIO()
     RecordWriter(buf).write(data)
@@ -137,15 +138,16 @@ def _record(data: bytes) -> bytes:
 
 
 def header_record(wall: float) -> bytes:
-    from tensorboard.compat.proto.event_pb2 import Event
+    from tensorboard.compat.proto.event_pb2 import Event  # (optional at run time: see available())
 
     return _record(Event(wall_time=wall, file_version="brain.Event:2").SerializeToString())
 
 
 def row_record(row: dict, anchor: float) -> bytes:
     """The event of one progress row (its scalars and histograms at x = env steps)."""
+    # (optional at run time: see available())
     from tensorboard.compat.proto.event_pb2 import Event
-    from tensorboard.compat.proto.summary_pb2 import Summary
+    from tensorboard.compat.proto.summary_pb2 import Summary  # (the same)
 
     x, scalars, lists = row_values(row)
     wall = _number(row.get("wall_time"))
@@ -227,8 +229,6 @@ def export_run(run_dir, out=None) -> Path:
     """Write the event file of ``run_dir``'s progress.csv to ``out`` (a folder; default the run
     directory itself); returns its path. The wall times start where progress.csv's first row says,
     counted back from the file's last change."""
-    from .store import RunDir
-
     rd = RunDir(Path(run_dir))
     rows = rd.read_progress()
     if not rows:
@@ -253,6 +253,7 @@ def export(path, out=None) -> list[Path]:
 def read_events(path) -> dict:
     """{"scalars": {tag: [(step, value)]}, "histograms": {tag: [(step, HistogramValue)]}} of an event
     file (or a run directory holding :data:`EVENT_FILE`), read with the tensorboard package's reader."""
+    # (optional at run time: see available())
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     path = Path(path)

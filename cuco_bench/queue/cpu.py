@@ -50,7 +50,7 @@ class CpuClock:
     campaign's log says how many core-hours it got of what the machine's cores could have given."""
 
     def __init__(self):
-        import resource
+        import resource  # (Unix only: queue status, which imports this module, works without it)
 
         self._resource = resource
         self.t0 = time.monotonic()

@@ -17,7 +17,7 @@ import torch
 from ..atomic import atomic_write
 from ..envs import VoxelVectorEnv, play_episode
 from ..errors import UserError
-from ..registry import resolve_task
+from ..registry import algorithm_names, resolve_algorithm, resolve_task
 from ..scales import DEFAULT_SCALE, settings
 from ..store import check_format
 from .normalize import ObsNormalizer
@@ -261,7 +261,6 @@ def load_any_controller(path):
     fmt = data.get("format") if isinstance(data, dict) else None
     if fmt == CONTROLLER_FORMAT:
         return controller_from_data(data, path)
-    from ..registry import algorithm_names, resolve_algorithm
 
     check_format(fmt, CONTROLLER_FORMAT, f"controller file {str(path)!r}")
     for name in algorithm_names():  # a plugin's saved controllers: its Controller class, by format tag

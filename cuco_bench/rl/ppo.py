@@ -18,6 +18,7 @@ from torch import nn
 
 from ..settings import Settings
 from . import gae
+from .device import resolve_device
 from .gae import compute_gae
 from .normalize import ObsNormalizer, RewardNormalizer
 
@@ -144,8 +145,6 @@ class PPO:
     """
 
     def __init__(self, env, policy: nn.Module, cfg: PPOConfig, seed: int = 0, obs_norm=None, device="cpu"):
-        from .device import resolve_device
-
         self.device = resolve_device(device)
         self.env, self.policy, self.cfg = env, policy.to(self.device), cfg
         torch.manual_seed(seed)
