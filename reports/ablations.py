@@ -47,10 +47,10 @@ def from_stage(progress, stage: int):
 
 
 def plot(progress, scale: str, out: Path, name: str, tasks=ABLATION_TASKS, variant="") -> list[Path]:
-    import matplotlib
+    import matplotlib  # (the Agg backend chosen before pyplot loads, only when a figure is drawn)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # (after the backend is chosen)
 
     title, methods, stage = FIGURES[name]
     rows = from_stage(progress, stage)

@@ -23,6 +23,7 @@ computed on a fixed score matrix.
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import trim_mean
 
 from cuco_bench.atomic import atomic_write_bytes
 from cuco_bench.errors import UserError
@@ -44,8 +45,6 @@ def task_order(task) -> tuple:
 def iqm(x) -> float:
     """Mean of the middle 50 % of the values: ``scipy.stats.trim_mean(x, 0.25)`` over all of them, as
     rliable's ``aggregate_iqm`` (25 % trimmed from each end, rounded down)."""
-    from scipy.stats import trim_mean
-
     return float(trim_mean(np.asarray(x, dtype=float).ravel(), 0.25))
 
 
@@ -184,10 +183,10 @@ def main(argv=None) -> int:
     ]
     md += ["", settings_note(runs)] if settings_note(runs) else []  # runs of settings other than the defaults
     atomic_write_bytes(out / "aggregate.md", ("\n".join(md) + "\n").encode())
-    import matplotlib
+    import matplotlib  # (the Agg backend chosen before pyplot loads, only when a figure is drawn)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # (after the backend is chosen)
 
     fig, (ax, pax) = plt.subplots(1, 2, figsize=(11, 0.5 * max(len(rows), 4) + 1.6))
     for i, (_m, v, lo, hi, _n, _t) in enumerate(rows):

@@ -42,6 +42,13 @@ import math
 import statistics
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import numpy as np
+
+from cuco_bench.atomic import atomic_write_bytes
+from cuco_bench.errors import UserError
+from cuco_bench.sim.render import body_image
+
 from .campaign_runs import (
     OFFICIAL,
     SOURCE,
@@ -73,6 +80,7 @@ from .campaign_runs import (
     variants_of,
 )
 from .departures import departures, departures_table, draw_departures, ga_pairs, ga_pairs_table
+from .figures import DEFAULTS_ONLY_HELP, save_figure
 from .paper import METHOD_NAMES, METHODS, TABLE1, TASK_NAMES, method_order, split_method, variant_label, variant_note
 
 # our first run's progress rows, before the control tokens were normalised per cell as the official's
@@ -139,13 +147,6 @@ def _variant_footer(fig, runs: dict, y: float = 0.005):
 def draw_bodies(runs, out, per_row: int = 6):
     """The panels of :func:`bodies`, one voxel the same size in each (smaller bodies centred), at most
     ``per_row`` panels a row."""
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from cuco_bench.sim.render import body_image
-
-    from .figures import save_figure
-
     panels = bodies(runs)
     if not panels:
         return []
@@ -174,10 +175,6 @@ def draw_bodies(runs, out, per_row: int = 6):
 def draw_cuco(runs, official, out, pooled_path=None):
     """``runs``: algorithm name -> seed -> CuCo run (:func:`of_method`), each (variant, seed) a curve of
     its own colour, the plain (official) names dashed."""
-    import matplotlib.pyplot as plt
-
-    from .figures import save_figure
-
     sizes = [3, 5, 7]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
     ours = [(name, seed, cuco_stages(run)) for name, seed, run in each_run(runs)]
@@ -237,10 +234,6 @@ def draw_cuco(runs, official, out, pooled_path=None):
 def draw_ga(runs, out):
     """``runs``: algorithm name -> seed -> GA run; each (variant, seed)'s best so far a line (the plain
     names dashed), every robot it trained a dot."""
-    import matplotlib.pyplot as plt
-
-    from .figures import save_figure
-
     fig, ax = plt.subplots(figsize=(7, 4.4))
     mean, se = TABLE1["pusher"]["ga"]
     ax.axhspan(mean - se, mean + se, color="C1", alpha=0.15, label=f"paper: GA {mean:.2f} ± {se:.2f}")
@@ -283,10 +276,6 @@ def draw_best_so_far(runs, out, budget: float = BUDGET):
     colour, the variant's line style (the plain, official names dashed), the seed's marker; a finished
     run's final test score a star at its end; at the budget, the paper's final mean ± standard error
     of each method in its colour."""
-    import matplotlib.pyplot as plt
-
-    from .figures import save_figure
-
     fig, ax = plt.subplots(figsize=(11, 5.2))
     for name, seed, run in each_run(runs):
         base, v = split_method(name)
@@ -509,14 +498,11 @@ def main(argv=None) -> int:
         help="only this variant's runs (the <method>+NAME folders; official: the plain names); "
         "default: every variant, each its own rows and lines",
     )
-    from .figures import DEFAULTS_ONLY_HELP
 
     p.add_argument("--defaults-only", action="store_true", help=DEFAULTS_ONLY_HELP)
     a = p.parse_args(argv)
     results = Path(a.results)
     if not results.is_dir():  # a typo: one line, not empty tables over the committed ones
-        from cuco_bench.errors import UserError
-
         raise UserError(f"no results folder {str(results)!r}")
     stops = stop_afters(results)
     runs = read_runs(results / "paper" / "pusher", a.seeds, a.variant, stops, a.defaults_only)
@@ -533,7 +519,6 @@ def main(argv=None) -> int:
     official = official_runs()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    from cuco_bench.atomic import atomic_write_bytes
 
     atomic_write_bytes(out / "pusher.md", pusher_table(runs, official, study_runs).encode())
     draw_best_so_far(runs, out)

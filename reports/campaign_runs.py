@@ -19,6 +19,10 @@ import math
 import statistics
 from pathlib import Path
 
+from cuco_bench.queue.entries import parse_queue
+from cuco_bench.queue.runs import lock_holder
+from cuco_bench.results import changed_settings, settings_text
+
 from .paper import METHOD_NAMES, METHODS, method_order, normal_variant, split_method, variant_label
 
 DATA = Path(__file__).with_name("data")
@@ -111,8 +115,6 @@ def as_number(v):
 def read_run(path: Path, stop_after: int = 0) -> dict | None:
     """A run directory's config, progress rows and summary (None if it has not started); ``live``: a
     live process holds its lock; ``stop_after``: the queue pauses it after that many steps (0: none)."""
-    from cuco_bench.queue.runs import lock_holder
-
     path = Path(path)
     if not (path / "progress.csv").exists():
         return None
@@ -120,7 +122,6 @@ def read_run(path: Path, stop_after: int = 0) -> dict | None:
         rows = list(csv.DictReader(f))
     summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
     config = json.loads((path / "config.json").read_text()) if (path / "config.json").exists() else {}
-    from cuco_bench.results import changed_settings, settings_text
 
     return {
         "rows": rows,
@@ -135,8 +136,6 @@ def read_run(path: Path, stop_after: int = 0) -> dict | None:
 
 def stop_afters(results) -> dict:
     """run directory -> N of each queue entry with ``stop-after=N`` in ``<results>/queue`` (none if no queue)."""
-    from cuco_bench.queue.entries import parse_queue
-
     queue = Path(results) / "queue"
     if not queue.exists():
         return {}

@@ -14,10 +14,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 from pathlib import Path
 
+from cuco_bench.atomic import atomic_write_bytes
 from cuco_bench.errors import UserError
+
+from .campaign_runs import official_runs, read_run
+from .paper import split_method
 
 # official log, 3x3 stage of Pusher, seed 101: iteration -> (deterministic evaluation, training score)
 OFFICIAL_PUSHER_3X3 = {
@@ -40,10 +45,11 @@ OFFICIAL_PUSHER_3X3 = {
 
 
 def run(iterations: int = 120, seed: int = 0):
+    # (import cost: torch and the CuCo plugin, only when it trains; --run reads a run)
     import torch
-    from cuco_bench.algorithms.cuco import CuCo, CuCoConfig
+    from cuco_bench.algorithms.cuco import CuCo, CuCoConfig  # (the same)
 
-    from cuco_bench.algorithm import Context
+    from cuco_bench.algorithm import Context  # (the same)
 
     torch.set_num_threads(1)
     cfg = dataclasses.replace(CuCoConfig.preset("paper"), stage_sizes="3", eval_interval=10)
@@ -57,15 +63,10 @@ def run(iterations: int = 120, seed: int = 0):
 
 def from_run(path, iterations: int):
     """The same records, read from the 3x3 stage of a paper-scale CuCo run directory on Pusher."""
-    import json
-
-    from .campaign_runs import read_run
-
     run = read_run(Path(path))
     if run is None:
         raise UserError(f"{path} has no progress rows")
     cfg = run["config"]
-    from .paper import split_method
 
     if cfg.get("task") != "pusher" or split_method(cfg.get("algo", ""))[0] != "cuco" or cfg.get("scale") != "paper":
         raise UserError(f"{path} is not a paper-scale CuCo run on Pusher ({json.dumps(cfg)[:120]})")
@@ -79,8 +80,6 @@ def from_run(path, iterations: int):
 
 def official_mean(iteration: int) -> float:
     """The four official seeds' mean deterministic evaluation at this iteration of the 3x3 stage."""
-    from .campaign_runs import official_runs
-
     vals = [dict((it, e) for it, e, _ in st[3]).get(iteration) for st in official_runs().values()]
     vals = [v for v in vals if v is not None]
     return sum(vals) / len(vals) if vals else float("nan")
@@ -112,7 +111,6 @@ def main(argv=None) -> int:
         )
         lines.append(line)
         print(line, f"({dt:.0f} s)", flush=True)
-    from cuco_bench.atomic import atomic_write_bytes
 
     out = Path(a.out) / "cuco_pusher_3x3.md"
     atomic_write_bytes(

@@ -69,10 +69,10 @@ def draw_panel(ax, progress, task, methods, names, x_from_zero=True, empty="no r
 def plot(progress, scale: str, out: Path, tasks=TASKS, methods=METHODS, variant="") -> list[Path]:
     """The curves of ``progress``' runs; its runs of settings other than the defaults are named at the
     foot (:func:`reports.figures.note_figure`)."""
-    import matplotlib
+    import matplotlib  # (the Agg backend chosen before pyplot loads, only when a figure is drawn)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # (after the backend is chosen)
 
     fig, axes = plt.subplots(2, 4, figsize=(16, 7))
     for ax, task in zip(axes.ravel(), tasks):

@@ -13,6 +13,8 @@ import math
 import statistics
 from pathlib import Path
 
+from cuco_bench.store import RunDir
+
 from .campaign_runs import (
     OFFICIAL_LOG_EVERY,
     OFFICIAL_LOGS,
@@ -32,6 +34,7 @@ from .campaign_runs import (
     train_curve,
     train_window,
 )
+from .figures import save_figure
 from .paper import TASK_NAMES, variant_caption, variant_note
 
 DEPARTURE_TASKS = ("walker", "pusher")
@@ -346,8 +349,6 @@ def ga_first_generation(path) -> tuple[list, bool]:
     """A GA run's first generation, each robot's fitness in the order they were drawn, and whether the
     generation is complete: its first progress row's ``scores``, or, while that generation still runs,
     the trainings its latest mid-step checkpoint holds (read with ``weights_only=True``)."""
-    from cuco_bench.store import RunDir
-
     rd = RunDir(path)
     rows = rd.read_progress()
     if rows:
@@ -410,9 +411,7 @@ def draw_departures(study: dict, out):
     """A column per task: the deterministic evaluation (top) and the training score (bottom, at the
     iterations the official logs keep it), our lines per seed (ours solid, all-official dashed), the
     official runs' range as a shaded band and their mean as a grey line."""
-    import matplotlib.pyplot as plt
-
-    from .figures import save_figure
+    import matplotlib.pyplot as plt  # (import cost: reports.decision, a text report, imports this module)
 
     fig, axes = plt.subplots(2, len(study), figsize=(6.2 * len(study), 8.0), squeeze=False, sharex=True)
     for col, (task, d) in enumerate(study.items()):

@@ -15,6 +15,9 @@ from pathlib import Path
 from cuco_bench.errors import UserError
 from cuco_bench.scales import DEFAULT_SCALE
 
+from .figures import VARIANT_HELP, results_root
+from .paper import normal_variant, split_method, variant_label
+
 LIGHT_FILES = ("config.json", "progress.csv", "summary.json", "best_body.json")
 
 
@@ -23,8 +26,6 @@ def export(results: Path, scale: str, out: Path, variant="") -> int:
     ``results/<scale>`` to ``out/<scale>/...``, replacing what was there: the published runs are the
     ones the reports beside them were drawn from, so a run renamed or of another variant does not stay
     behind. Returns the runs copied."""
-    from .paper import normal_variant, split_method
-
     root = Path(results) / scale
     dest_root = Path(out) / scale
     new = dest_root.with_name(f".{scale}.new")
@@ -59,16 +60,13 @@ def main(argv=None) -> int:
     p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="default published/<scale>/runs")
-    from .figures import VARIANT_HELP
 
     p.add_argument("--variant", default="", metavar="NAME", help=VARIANT_HELP)
     a = p.parse_args(argv)
-    from .figures import results_root
 
     results_root(a)  # an unknown scale, or no runs: one line, nothing written
     out = Path(a.out or Path("published") / a.scale / "runs")
     n = export(Path(a.results), a.scale, out, a.variant)
-    from .paper import variant_label
 
     if not n:
         raise UserError(f"no runs of variant {variant_label(a.variant)} under {Path(a.results) / a.scale}")

@@ -3,16 +3,21 @@ variant: ``--variant``), and writing a matplotlib figure as PNG and PDF, atomica
 
 from __future__ import annotations
 
+import argparse
+import sys
+import textwrap
 from pathlib import Path
 
-from cuco_bench.atomic import atomic_write
+from cuco_bench.atomic import atomic_write, atomic_write_bytes
 from cuco_bench.errors import UserError
-from cuco_bench.scales import check_scale
+from cuco_bench.scales import DEFAULT_SCALE, check_scale
+
+from .paper import TASK_NAMES, method_label, normal_variant, split_method, variant_label
 
 
 def save_figure(fig, out: Path, name: str, dpi: int = 110) -> list[Path]:
     """Write ``fig`` to ``out/name.png`` and ``out/name.pdf`` (each via a temporary file), then close it."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # (import cost: the text reports import this module too)
 
     # no creation date in the PDF, so regenerating a figure from the same runs gives the same bytes
     meta = {"png": None, "pdf": {"CreationDate": None}}
@@ -35,10 +40,6 @@ VARIANT_HELP = (
 def report_parser(description: str):
     """The arguments every report takes: ``--scale`` (default: the project's), ``--results``, ``--out``
     and ``--variant`` (default: the plain names)."""
-    import argparse
-
-    from cuco_bench.scales import DEFAULT_SCALE
-
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--scale", default=DEFAULT_SCALE)
     p.add_argument("--results", default="results")
@@ -56,8 +57,6 @@ DEFAULTS_ONLY_HELP = (
 
 def _run_label(row) -> str:
     """ "Walker CuCo (corrected) seed 0"."""
-    from .paper import TASK_NAMES, method_label
-
     name = row["algorithm"] if "algorithm" in row else row["algo"]
     return f"{TASK_NAMES.get(row['task'], row['task'])} {method_label(name)} seed {row['seed']}"
 
@@ -109,8 +108,6 @@ def select_variant(frame, variant, where="the results"):
     "official": the plain names), with ``algo`` the plain method name (the full name in ``algorithm``).
     ``frame.attrs["variants"]``: {method: the other variants it has runs of}. A one-line ``UserError``
     when ``frame`` holds runs but none of this variant (a report never draws an empty table of it)."""
-    from .paper import normal_variant, split_method, variant_label
-
     variant = normal_variant(variant)
     if not len(frame) or "algo" not in frame:
         frame.attrs["variants"] = {}
@@ -158,8 +155,6 @@ def note_figure(fig, frame) -> None:
     """:func:`settings_note` of ``frame`` at the foot of ``fig`` (room made for it), if it has one."""
     note = settings_note(frame)
     if note:
-        import textwrap
-
         lines = textwrap.fill(note, 200)
         fig.tight_layout(rect=(0, 0.02 + 0.025 * (lines.count("\n") + 1), 1, 1))
         fig.text(0.5, 0.005, lines, ha="center", va="bottom", fontsize=7)
@@ -168,8 +163,6 @@ def note_figure(fig, frame) -> None:
 def run_main(main, argv=None) -> int:
     """``main(argv)`` as a command: a ``UserError`` (bad input, no runs) is one line on stderr and
     exit status 2; any other exception, a plain ``ValueError`` too, is a bug and keeps its traceback."""
-    import sys
-
     spec = getattr(sys.modules.get(main.__module__), "__spec__", None)
     name = spec.name if spec is not None else main.__module__  # cuco_bench.reports.table1, also under python -m
     try:
@@ -181,8 +174,6 @@ def run_main(main, argv=None) -> int:
 
 def publish_md(path, md: str) -> Path:
     """A report's Markdown: written atomically to ``path``, and printed with where it went."""
-    from cuco_bench.atomic import atomic_write_bytes
-
     atomic_write_bytes(Path(path), md.encode())
     print(md)
     print(f"wrote {path}")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from cuco_bench.errors import UserError
 from cuco_bench.results import load_runs
+from cuco_bench.sim.render import body_image
 
 from .figures import out_dir, read_results, report_parser, save_figure
 from .paper import METHOD_NAMES, METHODS, TASK_NAMES, TASKS, variant_caption
@@ -47,12 +48,10 @@ def finished_counts(runs) -> dict:
 
 def plot(best: dict, scale: str, out: Path, tasks=TASKS, methods=METHODS, finished=None, variant="") -> list[Path]:
     """``finished``: :func:`finished_counts`, so that a cell whose runs all lack a body says so."""
-    import matplotlib
+    import matplotlib  # (the Agg backend chosen before pyplot loads, only when a figure is drawn)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from cuco_bench.sim.render import body_image
+    import matplotlib.pyplot as plt  # (after the backend is chosen)
 
     fig, axes = plt.subplots(len(tasks), len(methods), figsize=(2.1 * len(methods), 2.0 * len(tasks)))
     for i, task in enumerate(tasks):

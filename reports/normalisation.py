@@ -20,9 +20,14 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from cuco_bench.atomic import atomic_write_bytes
 from cuco_bench.errors import UserError
+from cuco_bench.results import load_runs
+from cuco_bench.scales import check_scale
 
+from .figures import report_parser
 from .paper import METHOD_NAMES, TABLE1, TASK_NAMES, TASKS, UPPER_BOUND
 
 RECORD = Path(__file__).resolve().parent / "data" / "random_search.json"
@@ -38,8 +43,6 @@ class Reference:
     one_note: str
 
     def normalise(self, scores):
-        import numpy as np
-
         return (np.asarray(scores, dtype=float) - self.zero) / (self.one - self.zero)
 
 
@@ -101,8 +104,6 @@ def reference_table(refs: dict) -> list[str]:
 
 def record(results, scale: str, path=None) -> dict:
     """Record the finished random-search runs under ``results/<scale>`` as ``scale``'s references."""
-    from cuco_bench.results import load_runs
-
     root = Path(results) / scale
     runs = load_runs(root) if root.is_dir() else None
     if runs is None or not len(runs):
@@ -130,12 +131,9 @@ def record(results, scale: str, path=None) -> dict:
 
 
 def main(argv=None) -> int:
-    from .figures import report_parser
-
     p = report_parser("Record (--results) or print the fixed normalisation's references of a scale.")
     p.add_argument("--record", action="store_true", help="record the random-search runs of --results/<scale>")
     a = p.parse_args(argv)
-    from cuco_bench.scales import check_scale
 
     check_scale(a.scale)  # an unknown scale: one line, not an empty table
     if a.record:
