@@ -17,6 +17,7 @@ import dataclasses
 import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -33,6 +34,7 @@ from cuco_bench.store import check_format
 
 from .design_env import DESIGN_STEPS, TOKEN_ORDERS, DesignControlEnv, centre, order_tokens, seed_design
 from .policy import ACTION_MAPS, CuCoPolicy
+from .views import attention_png
 
 # CuCo-NCU's single stage runs as many iterations as three curriculum stages, on every task
 NCU_STAGES = 3
@@ -261,9 +263,6 @@ class CuCoController:
         (with attention; CuCo-NAT has none), as [(path, what it shows)]."""
         if not self.policy.actor.attention:
             return []
-        from pathlib import Path
-
-        from .views import attention_png
 
         path = attention_png(task, body, self, step, Path(out_dir) / f"attention-step{step}.png")
         return [(path, f"the control policy's attention at step {step}")]

@@ -32,6 +32,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from cuco_bench.envs import OBS_BOUND, TaskBatch
+from cuco_bench.registry import resolve_task
 from cuco_bench.sim import H_ACT, RIGID, V_ACT, is_valid_body
 
 DESIGN_STEPS = 10
@@ -110,8 +111,6 @@ class DesignControlEnv(VectorEnv):
         max_steps: int = 0,
         token_order: str = "grid",
     ):
-        from cuco_bench.registry import resolve_task
-
         self.task = resolve_task(task)
         # the episode limit, design steps included: the task's, or a shorter one (smoke runs)
         self.max_steps = min(int(max_steps), self.task.max_steps) if max_steps else self.task.max_steps

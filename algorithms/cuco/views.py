@@ -13,10 +13,10 @@ from cuco_bench.registry import resolve_task
 
 def attention_png(task, body, controller, step: int, path):
     """A heatmap of the control policy's attention (paper Appendix C) at ``step`` of a replay."""
-    import matplotlib
+    import matplotlib  # (import cost: the registry loads this plugin to list it; Agg chosen before pyplot)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # (the same)
 
     batch = TaskBatch(resolve_task(task), [body], obs_view="modular", design_shape=controller.design_shape)
     obs = batch.observations()

@@ -25,6 +25,7 @@ import numpy as np
 from cuco_bench.algorithm import AlgoConfig, Algorithm, WorkUnit
 from cuco_bench.bodies import MAX_TRIES, body_hash, mutate_body, sample_body
 from cuco_bench.errors import UserError
+from cuco_bench.registry import resolve_task
 
 from .controller import SineController, tune_body
 
@@ -97,7 +98,7 @@ class MapElites(Algorithm):
 
     # ---- the archive
     def new_archive(self):
-        from ribs.archives import GridArchive
+        from ribs.archives import GridArchive  # (import cost: the registry loads this plugin to list it)
 
         h, w = self.task.design_space
         return GridArchive(
@@ -153,8 +154,6 @@ class MapElites(Algorithm):
     @classmethod
     def work_unit(cls, task, scale, config):
         """One body's tuning (at most ``cma_popsize x cma_generations`` episodes), ``batch_size`` a step."""
-        from cuco_bench.registry import resolve_task
-
         steps = config.cma_popsize * config.cma_generations * int(resolve_task(task).max_steps)
         return WorkUnit(steps, int(config.batch_size), "body's tuning", "step")
 

@@ -18,8 +18,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+import torch
 
+from cuco_bench.atomic import atomic_write
+from cuco_bench.envs import VoxelVectorEnv
 from cuco_bench.errors import UserError
+from cuco_bench.rl.controller import read_torch_file
 
 FORMAT = "cuco-bench-map-elites-sine/1"
 
@@ -73,10 +77,6 @@ class SineController:
         return a  # float64: the actions CMA-ES scored, to the bit
 
     def save(self, path) -> Path:
-        import torch
-
-        from cuco_bench.atomic import atomic_write
-
         data = {
             "format": FORMAT,
             "amplitude": self.amplitude.tolist(),
@@ -89,8 +89,6 @@ class SineController:
     @classmethod
     def load(cls, path) -> SineController:
         """A file written by :meth:`save`, read with ``torch.load(weights_only=True)`` (no code runs)."""
-        from cuco_bench.rl.controller import read_torch_file
-
         data = read_torch_file(path)
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise UserError(f"{str(path)!r} is not a map-elites sine controller file")
@@ -122,9 +120,7 @@ def tune_body(
     both start the search (the period too); the rest starts at 0. Returns plain data: the best
     candidate's ``x`` and ``fitness``, its ``cells`` (the body's actuator cells in action order), and the
     ``env_steps`` taken (at most ``popsize * generations * max_steps``)."""
-    import cma
-
-    from cuco_bench.envs import VoxelVectorEnv
+    import cma  # (import cost: the registry loads this plugin to list it)
 
     env = VoxelVectorEnv(task, [np.asarray(body)] * int(popsize))
     cells = [tuple(int(v) for v in c) for c in env.batch.sim.worlds[0].act_cells]

@@ -8,23 +8,27 @@ unfinished.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from cuco_bench.algorithm import Context
+from cuco_bench.atomic import atomic_write
 from cuco_bench.errors import UserError
+from cuco_bench.registry import resolve_algorithm
+from cuco_bench.store import RunDir
 
 
 def archive_figure(algo, path, title: str = "") -> Path:
     """Write the heat map of ``algo``'s archive (a :class:`~map_elites.MapElites`) to ``path`` (PNG),
     atomically; empty cells are blank (matplotlib; pyribs' own heat map needs seaborn, which this
     example does not install)."""
-    import matplotlib
+    import matplotlib  # (the Agg backend chosen before pyplot loads)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from cuco_bench.atomic import atomic_write
+    import matplotlib.pyplot as plt  # (after the backend is chosen)
 
     archive = algo.archive
     grid = np.full(tuple(int(d) for d in archive.dims), np.nan)  # (actuator fraction, voxel count)
@@ -51,12 +55,6 @@ def archive_figure(algo, path, title: str = "") -> Path:
 
 def algorithm_of_run(run_dir):
     """The :class:`~map_elites.MapElites` of a run directory, at its latest checkpoint."""
-    import json
-
-    from cuco_bench.algorithm import Context
-    from cuco_bench.registry import resolve_algorithm
-    from cuco_bench.store import RunDir
-
     rd = RunDir(Path(run_dir))
     if not rd.config_path.is_file():
         raise UserError(f"{str(run_dir)!r} is not a run directory (no config.json)")
