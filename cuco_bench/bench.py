@@ -133,6 +133,7 @@ def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000
     s, sx = sim, sim._scratch
     p0, p1, s0, s1 = 0, int(sim.w_nmov[0]), 0, int(sim.w_spr[1])
     cargs = (
+        s.contact_object_boxes,
         s.w_vox,
         s.w_obj,
         s.vox_pts,
@@ -153,6 +154,7 @@ def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000
         s.w_vert,
         s.vert_start,
         s.vert_items,
+        s.contact_bins,
     )
 
     @njit

@@ -156,3 +156,35 @@ def test_orientation_reads_rotations(angle):
         rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
         p = (p0 - c) @ rot.T + c + 0.7
         assert orientation(p, p0) == pytest.approx(expected, abs=1e-5)
+
+
+def slab_world():
+    """Two soft slabs big enough to be binned, dropped on each other and on the Walker's ground, and a robot."""
+    slabs = [
+        Placement(np.full((3, 30), 2), 5, 8, "object", "low"),
+        Placement(np.full((3, 30), 2), 12, 14, "object", "high"),
+    ]
+    robot = Placement(np.array(W5), 60, 1, "robot")
+    return build_world(100, 20, slabs + [robot] + map_placements("Walker-v0"))
+
+
+@pytest.mark.parametrize("nan_at", [None, 80])
+def test_binning_the_voxels_of_big_objects_changes_no_number(nan_at):
+    from cuco_bench.sim.kernels import BIN_MIN_PAIRS
+
+    binned, every_pair = BatchSim([slab_world()]), BatchSim([slab_world()])
+    every_pair.contact_bins = np.zeros(0, dtype=np.int64)  # no scratch: every pair of voxels is tested
+    nsurf = binned.obj_nsurf
+    assert nsurf[1] * nsurf[2] >= BIN_MIN_PAIRS and nsurf[0] * nsurf[1] < BIN_MIN_PAIRS  # both kinds run
+    touched = False
+    for k in range(120):
+        if k == nan_at:  # a NaN point: its boxes cannot be binned, and the pairs are tested one by one
+            for sim in (binned, every_pair):
+                sim.pos[sim.object_slice(0, 1).start + 7] = np.nan
+        a = [actions(k, binned.n_actuators(0))]
+        assert np.array_equal(binned.step(a), every_pair.step(a))
+        assert np.array_equal(binned.pos, every_pair.pos, equal_nan=True)
+        assert np.array_equal(binned.vel, every_pair.vel, equal_nan=True)
+        low, high = binned.positions(0, 1), binned.positions(0, 2)
+        touched = touched or high[:, 1].min() < low[:, 1].max()
+    assert touched  # the upper slab came down onto the lower one

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from . import constants as C
-from .kernels import step_batch, step_batch_serial
+from .kernels import BIN_SCRATCH_PER_VOXEL, BIN_SCRATCH_PER_WORLD, step_batch, step_batch_serial
 from .observe import orientation
 from .world import World
 
@@ -109,6 +109,8 @@ class BatchSim:
         self._snap_vel = np.zeros((n, 2))
         self._scratch = [np.zeros((n, 2)) for _ in range(8)]  # stage x, v, acc, k sums, contact, delta, start
         self.contact_boxes = np.zeros((max(v, 1), 4))
+        self.contact_object_boxes = np.zeros((max(len(self.obj_vox), 1), 5))  # box, and 1.0 when it holds no NaN
+        self.contact_bins = np.zeros(BIN_SCRATCH_PER_VOXEL * v + BIN_SCRATCH_PER_WORLD * len(ws), dtype=np.int64)
         self.goal = self.L0.copy()
         self._leq = self.L0.copy()
         self._act_count = np.zeros(s, dtype=np.int64)
@@ -177,6 +179,7 @@ class BatchSim:
             sx[6],
             sx[7],
             self.contact_boxes,
+            self.contact_object_boxes,
             self.goal,
             self._leq,
             self._act_count,
@@ -212,6 +215,7 @@ class BatchSim:
             self.w_vert,
             self.vert_start,
             self.vert_items,
+            self.contact_bins,
         )
         self.kernel_seconds += time.perf_counter() - t0
         return self.unstable.copy()

@@ -28,6 +28,9 @@ from numba import njit, prange
 from . import constants as C
 
 _EPS_GRID = 1e-7  # slack when mapping a coordinate to grid cells/vertices; the exact tests decide
+BIN_MIN_PAIRS = 2048  # object pairs with this many surface-voxel pairs are binned (a few big objects)
+BIN_SCRATCH_PER_VOXEL = 15  # integers of contact_kernel's ``bins`` scratch per voxel ...
+BIN_SCRATCH_PER_WORLD = 17  # ... and per world
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -166,6 +169,169 @@ def _overlap(bb, i, j):
     return not (bb[i, 0] > bb[j, 2] or bb[i, 2] < bb[j, 0] or bb[i, 1] > bb[j, 3] or bb[i, 3] < bb[j, 1])
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _box_is_finite(bb, v):
+    return math.isfinite(bb[v, 0]) and math.isfinite(bb[v, 1]) and math.isfinite(bb[v, 2]) and math.isfinite(bb[v, 3])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _object_boxes(bb, vox_surface, obj_vox, obj_bb, o0, o1):
+    """Each object's box around its surface voxels' boxes into ``obj_bb[o, :4]``, and in ``obj_bb[o, 4]``
+    1.0 when none of those boxes holds a NaN, else 0.0."""
+    for o in range(o0, o1):
+        lox = math.inf
+        loy = math.inf
+        hix = -math.inf
+        hiy = -math.inf
+        numbers = True
+        for v in range(obj_vox[o, 0], obj_vox[o, 1]):
+            if vox_surface[v]:
+                numbers = numbers and bb[v, 0] == bb[v, 0] and bb[v, 1] == bb[v, 1]
+                numbers = numbers and bb[v, 2] == bb[v, 2] and bb[v, 3] == bb[v, 3]
+                lox = min(lox, bb[v, 0])
+                loy = min(loy, bb[v, 1])
+                hix = max(hix, bb[v, 2])
+                hiy = max(hiy, bb[v, 3])
+        obj_bb[o, 0] = lox
+        obj_bb[o, 1] = loy
+        obj_bb[o, 2] = hix
+        obj_bb[o, 3] = hiy
+        obj_bb[o, 4] = 1.0 if numbers else 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _apart(obj_bb, oa, ob):
+    """Are objects oa and ob surely out of contact: do their boxes (:func:`_object_boxes`) not meet?
+    Each voxel box lies inside its object's, so no voxel box of one then meets one of the other's.
+    False when a box holds a NaN (a comparison with NaN decides nothing)."""
+    if obj_bb[oa, 4] == 0.0 or obj_bb[ob, 4] == 0.0:
+        return False
+    return not _overlap(obj_bb, oa, ob)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell(x, lo, h, n):
+    """The bin (0 .. n-1) of coordinate x in bins of width h from lo; never decreases as x grows."""
+    return int(min(max((x - lo) / h, 0.0), n - 1.0))
+
+
+@njit(cache=True, error_model="numpy")
+def _object_pair_binned(
+    pos,
+    vtrue,
+    cf,
+    bb,
+    obj_bb,
+    vox_pts,
+    vox_surf,
+    vox_ab,
+    vox_rc,
+    vox_surface,
+    obj_vox,
+    oa,
+    ob,
+    weight,
+    bins,
+    base,
+    n,
+    v0,
+):
+    """Contacts between the surface voxels of objects oa and ob (of one with itself when oa == ob), with
+    ob's surface voxels binned in a grid, so that each i of oa tests only the voxels in the bins its box
+    covers: the same pairs as testing every one, in the same order (i in order, and j after i in order),
+    and the same self-overlap count, which it returns. Returns -1, having done nothing, when one of ob's
+    boxes is not finite, when ob is too spread out for the scratch, or when no scratch is given.
+
+    Bins are as wide as ob's widest voxel box. Voxels whose boxes meet share a point (the larger of
+    their low corners), and the bin of a coordinate never decreases as it grows, so that point's bin is
+    in the range of both. ``bins[base:]``: bin starts (4 n + 17), binned voxels (9 n), marks (n) and
+    candidates (n), for a world of n voxels whose first is v0."""
+    if base + BIN_SCRATCH_PER_VOXEL * n + BIN_SCRATCH_PER_WORLD > len(bins):
+        return -1  # no scratch given (an empty ``bins`` turns binning off)
+    same = oa == ob
+    lox = obj_bb[ob, 0]
+    loy = obj_bb[ob, 1]
+    hix = obj_bb[ob, 2]
+    hiy = obj_bb[ob, 3]
+    h = 0.0
+    for j in range(obj_vox[ob, 0], obj_vox[ob, 1]):
+        if vox_surface[j]:
+            h = max(h, bb[j, 2] - bb[j, 0], bb[j, 3] - bb[j, 1])
+    if not (obj_bb[ob, 4] == 1.0 and h > 0.0):  # a NaN, or an infinite box (then h or fx is not finite)
+        return -1
+    fx = (hix - lox) / h + 1.0
+    fy = (hiy - loy) / h + 1.0
+    if not fx * fy <= 4.0 * n + 16.0:
+        return -1
+    nx = int(fx)
+    ny = int(fy)
+    nc = nx * ny
+    starts = base
+    items = base + 4 * n + 17
+    mark = items + 9 * n
+    cand = mark + n
+    for c in range(nc + 1):
+        bins[starts + c] = 0
+    for j in range(obj_vox[ob, 0], obj_vox[ob, 1]):  # count each bin's voxels
+        if vox_surface[j]:
+            bins[mark + j - v0] = -1
+            for cy in range(_cell(bb[j, 1], loy, h, ny), _cell(bb[j, 3], loy, h, ny) + 1):
+                for cx in range(_cell(bb[j, 0], lox, h, nx), _cell(bb[j, 2], lox, h, nx) + 1):
+                    bins[starts + cy * nx + cx + 1] += 1
+    for c in range(nc):
+        bins[starts + c + 1] += bins[starts + c]
+    if bins[starts + nc] > 9 * n:
+        return -1
+    for j in range(obj_vox[ob, 0], obj_vox[ob, 1]):  # fill, advancing each bin's start past its voxels
+        if vox_surface[j]:
+            for cy in range(_cell(bb[j, 1], loy, h, ny), _cell(bb[j, 3], loy, h, ny) + 1):
+                for cx in range(_cell(bb[j, 0], lox, h, nx), _cell(bb[j, 2], lox, h, nx) + 1):
+                    c = starts + cy * nx + cx
+                    bins[items + bins[c]] = j
+                    bins[c] += 1
+    for c in range(nc, 0, -1):  # each bin's start back where it was
+        bins[starts + c] = bins[starts + c - 1]
+    bins[starts] = 0
+
+    count = 0
+    for i in range(obj_vox[oa, 0], obj_vox[oa, 1]):
+        if not vox_surface[i]:
+            continue
+        k = 0
+        if not _box_is_finite(bb, i):  # its bins are unknown: every j, as the plain loop has them
+            for j in range(i + 1 if same else obj_vox[ob, 0], obj_vox[ob, 1]):
+                if vox_surface[j]:
+                    bins[cand + k] = j
+                    k += 1
+        else:
+            for cy in range(_cell(bb[i, 1], loy, h, ny), _cell(bb[i, 3], loy, h, ny) + 1):
+                for cx in range(_cell(bb[i, 0], lox, h, nx), _cell(bb[i, 2], lox, h, nx) + 1):
+                    c = starts + cy * nx + cx
+                    for it in range(bins[c], bins[c + 1]):
+                        j = bins[items + it]
+                        if (same and j <= i) or bins[mark + j - v0] == i:
+                            continue
+                        bins[mark + j - v0] = i
+                        q = k  # j into the candidates, kept in order
+                        while q > 0 and bins[cand + q - 1] > j:
+                            bins[cand + q] = bins[cand + q - 1]
+                            q -= 1
+                        bins[cand + q] = j
+                        k += 1
+        for q in range(k):
+            j = bins[cand + q]
+            if not _overlap(bb, i, j):
+                continue
+            if same and (abs(vox_rc[i, 0] - vox_rc[j, 0]) > 1 or abs(vox_rc[i, 1] - vox_rc[j, 1]) > 1):
+                count += 2  # ordered pairs of non-adjacent surface voxels whose boxes overlap
+            for s in range(4):
+                if _touches(pos, vox_pts, i, s, vox_pts, j):
+                    _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
+                if _touches(pos, vox_pts, j, s, vox_pts, i):
+                    _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
+    return count
+
+
 @njit(cache=True, error_model="numpy")
 def contact_kernel(
     w,
@@ -173,6 +339,7 @@ def contact_kernel(
     vtrue,
     cf,
     bb,
+    obj_bb,
     w_vox,
     w_obj,
     vox_pts,
@@ -193,8 +360,12 @@ def contact_kernel(
     w_vert,
     vert_start,
     vert_items,
+    bins,
 ):
-    """Contact forces of world w into cf; returns False when the robot is unstable (self-overlap rule)."""
+    """Contact forces of world w into cf; returns False when the robot is unstable (self-overlap rule).
+
+    ``bins``: integer scratch for the bins of large object pairs, ``BIN_SCRATCH_PER_VOXEL`` per voxel
+    and ``BIN_SCRATCH_PER_WORLD`` per world of the batch."""
     v0 = w_vox[w]
     v1 = w_vox[w + 1]
     for v in range(v0, v1):
@@ -215,25 +386,38 @@ def contact_kernel(
     stable = True
     o0 = w_obj[w]
     o1 = w_obj[w + 1]
+    _object_boxes(bb, vox_surface, obj_vox, obj_bb, o0, o1)
+    base = BIN_SCRATCH_PER_VOXEL * v0 + BIN_SCRATCH_PER_WORLD * w
     for oa in range(o0, o1):
         for ob in range(oa, o1):
             same = oa == ob
+            if not same and _apart(obj_bb, oa, ob):
+                continue
             weight = 2.0 if same else 1.0  # EvoGym visits each self pair twice
-            count = 0
-            for i in range(obj_vox[oa, 0], obj_vox[oa, 1]):
-                if not vox_surface[i]:
-                    continue
-                jstart = i + 1 if same else obj_vox[ob, 0]
-                for j in range(jstart, obj_vox[ob, 1]):
-                    if not vox_surface[j] or not _overlap(bb, i, j):
+            count = -1
+            if obj_nsurf[oa] * obj_nsurf[ob] >= BIN_MIN_PAIRS:
+                count = _object_pair_binned(
+                    pos, vtrue, cf, bb, obj_bb, vox_pts, vox_surf, vox_ab, vox_rc, vox_surface, obj_vox, oa, ob,
+                    weight, bins, base, v1 - v0, v0,
+                )  # fmt: skip
+            if count < 0:  # every pair of surface voxels: small objects, and any pair the bins cannot hold
+                # this body is also written out in _object_pair_binned: as a function of its own, inlined
+                # or not, numba compiles the contact search 2-3x slower (`bench sim --profile`)
+                count = 0
+                for i in range(obj_vox[oa, 0], obj_vox[oa, 1]):
+                    if not vox_surface[i]:
                         continue
-                    if same and (abs(vox_rc[i, 0] - vox_rc[j, 0]) > 1 or abs(vox_rc[i, 1] - vox_rc[j, 1]) > 1):
-                        count += 2  # ordered pairs of non-adjacent surface voxels whose boxes overlap
-                    for s in range(4):
-                        if _touches(pos, vox_pts, i, s, vox_pts, j):
-                            _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
-                        if _touches(pos, vox_pts, j, s, vox_pts, i):
-                            _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
+                    jstart = i + 1 if same else obj_vox[ob, 0]
+                    for j in range(jstart, obj_vox[ob, 1]):
+                        if not vox_surface[j] or not _overlap(bb, i, j):
+                            continue
+                        if same and (abs(vox_rc[i, 0] - vox_rc[j, 0]) > 1 or abs(vox_rc[i, 1] - vox_rc[j, 1]) > 1):
+                            count += 2  # ordered pairs of non-adjacent surface voxels whose boxes overlap
+                        for s in range(4):
+                            if _touches(pos, vox_pts, i, s, vox_pts, j):
+                                _contact(pos, vtrue, cf, vox_pts, vox_ab, i, s, vox_pts, vox_surf, vox_ab, j, weight)
+                            if _touches(pos, vox_pts, j, s, vox_pts, i):
+                                _contact(pos, vtrue, cf, vox_pts, vox_ab, j, s, vox_pts, vox_surf, vox_ab, i, weight)
             if same and obj_robot[oa] and count > obj_nsurf[oa]:
                 stable = False
 
@@ -414,6 +598,7 @@ def _step_world(
     delta,
     start,
     bb,
+    obj_bb,
     goal,
     leq,
     act_count,
@@ -449,6 +634,7 @@ def _step_world(
     w_vert,
     vert_start,
     vert_items,
+    bins,
 ):
     """World ``w`` of the batch: its actuation goals, then ``n_steps`` environment steps (see :func:`step_batch`)."""
     unstable[w] = False
@@ -487,6 +673,7 @@ def _step_world(
                 vtrue,
                 cf,
                 bb,
+                obj_bb,
                 w_vox,
                 w_obj,
                 vox_pts,
@@ -507,6 +694,7 @@ def _step_world(
                 w_vert,
                 vert_start,
                 vert_items,
+                bins,
             ):
                 ok = False
                 break
@@ -556,6 +744,7 @@ def step_batch(
     delta,
     start,
     bb,
+    obj_bb,
     goal,
     leq,
     act_count,
@@ -591,6 +780,7 @@ def step_batch(
     w_vert,
     vert_start,
     vert_items,
+    bins,
 ):
     """Advance every world by ``n_steps`` environment steps under ``actions`` (clipped ratios per actuator),
     the worlds spread over numba's threads.
@@ -618,6 +808,7 @@ def step_batch(
             delta,
             start,
             bb,
+            obj_bb,
             goal,
             leq,
             act_count,
@@ -653,6 +844,7 @@ def step_batch(
             w_vert,
             vert_start,
             vert_items,
+            bins,
         )
 
 
@@ -675,6 +867,7 @@ def step_batch_serial(
     delta,
     start,
     bb,
+    obj_bb,
     goal,
     leq,
     act_count,
@@ -710,6 +903,7 @@ def step_batch_serial(
     w_vert,
     vert_start,
     vert_items,
+    bins,
 ):
     """:func:`step_batch` on the calling thread alone: the same numbers, world by world (worlds are
     independent). For calls too small to pay for a parallel region (see ``BatchSim.step``)."""
@@ -733,6 +927,7 @@ def step_batch_serial(
             delta,
             start,
             bb,
+            obj_bb,
             goal,
             leq,
             act_count,
@@ -768,4 +963,5 @@ def step_batch_serial(
             w_vert,
             vert_start,
             vert_items,
+            bins,
         )
