@@ -16,8 +16,7 @@ import time
 import numba
 import numpy as np
 
-from . import constants as C
-from .kernels import BIN_SCRATCH_PER_VOXEL, BIN_SCRATCH_PER_WORLD, step_batch, step_batch_serial
+from .kernels import BIN_SCRATCH_PER_VOXEL, BIN_SCRATCH_PER_WORLD, clip_actions, step_batch, step_batch_serial
 from .observe import orientation
 from .world import World
 
@@ -149,10 +148,9 @@ class BatchSim:
                     )
                 parts.append(a)
             flat = np.concatenate(parts) if parts else np.zeros(0)
-        if not np.all(np.isfinite(flat)):
-            bad = np.flatnonzero(~np.isfinite(flat))[0]
+        bad = clip_actions(flat, self._actions)
+        if bad >= 0:
             raise ValueError(f"actions must be finite; got {flat[bad]} at position {bad}")
-        np.clip(flat, C.ACTION_MIN, C.ACTION_MAX, out=self._actions)
 
     def step(self, actions=None, n_steps: int = 1) -> np.ndarray:
         """Advance every world by ``n_steps`` environment steps; returns the per-world unstable flags."""

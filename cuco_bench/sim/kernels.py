@@ -725,6 +725,18 @@ def _step_world(
             break
 
 
+@njit(cache=True, error_model="numpy")
+def clip_actions(actions, out):
+    """``out[:] = actions`` clipped to the actuation range (as ``np.clip`` does), unless one of them is not
+    finite: then ``out`` is left as it was and the index of the first such action is returned, else -1."""
+    for k in range(len(actions)):
+        if not math.isfinite(actions[k]):
+            return k
+    for k in range(len(actions)):
+        out[k] = min(max(actions[k], C.ACTION_MIN), C.ACTION_MAX)
+    return -1
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_batch(
     n_steps,
