@@ -47,6 +47,8 @@ SIM_CASES = [  # (case, task whose world it steps, body, number of worlds, threa
     ("carrier_W5", "carrier", "W5", 1, 1),  # objects: a box to carry
     ("beam_toppler_W5", "beam_toppler", "W5", 1, 1),  # objects: a beam on a pedestal
     ("obstacle_traverser_W5", "obstacle_traverser", "W5", 1, 1),  # terrain: a long run of uneven ground
+    ("bridge_walker_W5", "bridge_walker", "W5", 1, 1),  # one big object: a soft bridge pinned at its ends
+    ("traverser_W5", "traverser", "W5", 1, 1),  # many objects: a pile of rubble
     ("walker_W5_x64", "walker", "W5", 64, 0),
 ]
 
@@ -130,7 +132,7 @@ def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000
     ph = rng.uniform(0, 2 * np.pi, sim.n_actuators(0))
     for k in range(100):  # a moving, deformed state in contact with the ground
         sim.step(np.clip(1.1 + 0.5 * np.sin(2 * np.pi * k / 20 + ph), 0.6, 1.6))
-    s, sx = sim, sim._scratch
+    s, sx = sim, sim.scratch
     p0, p1, s0, s1 = 0, int(sim.w_nmov[0]), 0, int(sim.w_spr[1])
     cargs = (
         s.contact_object_boxes,
@@ -182,9 +184,9 @@ def profile_substep(task: str = "walker", body: str = "W5", repeats: int = 20000
     cf = np.zeros_like(s.pos)
     phases = {
         "contacts": lambda n: contacts(n, s.pos, s.vtrue, cf, s.contact_boxes, *cargs),
-        "relaxation": lambda n: relax(n, s.pos, s.sa, s.sb, s.goal, s._leq, s0, s1),
+        "relaxation": lambda n: relax(n, s.pos, s.sa, s.sb, s.goal, s.leq, s0, s1),
         "rk4": lambda n: rk4(
-            n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1, s.sa, s.sb, s._leq, s.ks
+            n, s.pos, s.vel, sx[0], sx[1], sx[2], sx[3], sx[4], cf, p0, p1, s0, s1, s.sa, s.sb, s.leq, s.ks
         ),
         "strain_limits": lambda n: limits(
             n, s.pos, sx[5], p0, p1, s0, s1, s.sa, s.sb, s.L0, 0, len(s.rigid), s.rigid, s.pinned

@@ -37,7 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
         "bench",
         help="measure throughput (env steps per second)",
         description="Benchmarks. 'sim': the simulator alone, for the Walker W3/W5/W7 bodies, "
-        "W5 in the Pusher and Climber worlds, and 64 Walker W5 worlds in one batch. "
+        "W5 in the worlds of Pusher, Climber and five of EvoGym's other tasks (objects, uneven ground, a "
+        "bridge, rubble), and 64 Walker W5 worlds in one batch (--case NAME: one of them; a bad name lists "
+        "them all). "
         "'ppo': the baselines' PPO inner loop at paper settings on Walker W5, split "
         "into simulation, env overhead, policy inference and updates. 'cuco': one CuCo "
         "iteration at paper settings at each stage size (3x3, 5x5, 7x7). 'load': a busy machine: "

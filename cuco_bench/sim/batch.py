@@ -106,7 +106,7 @@ class BatchSim:
         self.vtrue = np.zeros((n, 2))
         self._snap_pos = np.zeros((n, 2))
         self._snap_vel = np.zeros((n, 2))
-        self._scratch = [np.zeros((n, 2)) for _ in range(8)]  # stage x, v, acc, k sums, contact, delta, start
+        self.scratch = [np.zeros((n, 2)) for _ in range(8)]  # stage x, v, acc, k sums, contact, delta, start
         self.contact_boxes = np.zeros((max(v, 1), 4))
         self.contact_object_boxes = np.zeros((max(len(self.obj_vox), 1), 5))  # box, and 1.0 when it holds no NaN
         self.contact_bins = np.zeros(BIN_SCRATCH_PER_VOXEL * v + BIN_SCRATCH_PER_WORLD * len(ws), dtype=np.int64)
@@ -156,7 +156,7 @@ class BatchSim:
         """Advance every world by ``n_steps`` environment steps; returns the per-world unstable flags."""
         if actions is not None:
             self.set_actions(actions)
-        sx = self._scratch
+        sx = self.scratch
         kernel = step_batch if self.uses_threads(n_steps) else step_batch_serial
         t0 = time.perf_counter()
         kernel(
@@ -255,6 +255,11 @@ class BatchSim:
     # the arrays that carry a batch's state from one environment step to the next (the rest is built from
     # the worlds, or is scratch that every step overwrites)
     STATE = ("pos", "vel", "vtrue", "goal", "_leq", "unstable")
+
+    @property
+    def leq(self) -> np.ndarray:
+        """Every spring's relaxed rest length, as the last substep left it (the kernel's working array)."""
+        return self._leq
 
     def state_dict(self) -> dict:
         """The batch's dynamic state (copies): with the same worlds, :meth:`load_state_dict` continues

@@ -31,6 +31,8 @@ CASES = [
     ("carrier_W5", "Carrier-v0"),
     ("beam_toppler_W5", "BeamToppler-v0"),
     ("obstacle_traverser_W5", "ObstacleTraverser-v0"),
+    ("bridge_walker_W5", "BridgeWalker-v0"),
+    ("traverser_W5", "Traverser-v0"),
 ]
 W5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
 EPISODE, WARMUP, BLOCK = 500, 20, 50
