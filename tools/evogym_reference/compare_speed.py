@@ -57,7 +57,9 @@ def main(argv=None):
         o = ours[case]
         mo, me = statistics.median(o), statistics.median(e)
         points, springs = shape[case]
-        print(f"| {case} | {points}, {springs:,} | {mo:,.0f} ({min(o):,.0f}–{max(o):,.0f}) | {me:,.0f} | ×{mo / me:.1f} |")
+        print(
+            f"| {case} | {points}, {springs:,} | {mo:,.0f} ({min(o):,.0f}–{max(o):,.0f}) | {me:,.0f} | ×{mo / me:.1f} |"
+        )
 
 
 if __name__ == "__main__":
