@@ -5,6 +5,7 @@ import pytest
 
 from cuco_bench.sim import BatchSim, Placement, build_world, map_placements, walker_world
 from cuco_bench.sim import constants as C
+from cuco_bench.sim.kernels import BIN_MIN_PAIRS
 
 STEP = C.DT * C.SUBSTEPS
 W5 = [[1, 1, 1, 1, 1], [3, 3, 2, 3, 3], [3, 3, 2, 3, 3], [4, 4, 0, 4, 4], [4, 4, 0, 4, 4]]
@@ -170,7 +171,6 @@ def slab_world():
 
 @pytest.mark.parametrize("nan_at", [None, 80])
 def test_binning_the_voxels_of_big_objects_changes_no_number(nan_at):
-    from cuco_bench.sim.kernels import BIN_MIN_PAIRS
 
     binned, every_pair = BatchSim([slab_world()]), BatchSim([slab_world()])
     every_pair.contact_bins = np.zeros(0, dtype=np.int64)  # no scratch: every pair of voxels is tested

@@ -822,6 +822,22 @@ def test_the_pre_registered_cuco_decision_applies_its_rule():
     assert d["missing"] == [("pusher", "cuco", 4)] and d["default"] is None and not d["tests"]
 
 
+def test_the_written_cuco_decision_is_what_the_committed_runs_give():
+    """docs/validation.md's pre-registered table and decision are the script's output on the committed
+    run folders, every run of the rule has reached iteration 300, and the README states the outcome."""
+    from pathlib import Path
+
+    from cuco_bench.reports.decision import decide, decision_table, official_values, run_values
+
+    root = Path(__file__).resolve().parents[1]
+    ours, official = run_values(root / "campaign"), official_values()
+    d = decide(ours, official)
+    assert not d["missing"], d["missing"]
+    assert decision_table(ours, official, "campaign") in (root / "docs" / "validation.md").read_text()
+    readme = (root / "README.md").read_text()
+    assert all(f"p = {d['combined'][v]:.3f}" in readme for v in d["combined"])
+
+
 def test_table1_over_a_suite_has_a_row_per_task_and_no_paper_numbers_off_the_papers_eight(tmp_path, capsys):
     fake_run(tmp_path, "walker", "ga", 0, 1.5)
     fake_run(tmp_path, "carrier", "ga", 0, 2.5)
