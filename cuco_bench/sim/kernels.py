@@ -27,18 +27,22 @@ from numba import njit, prange
 
 from . import constants as C
 
+# The kernels allocate nothing, so numba's reference counting of arrays is off (``_nrt``): with it, each
+# call from one kernel to another increments and then decrements a count per array argument, atomically,
+# some 70 times a substep (3-11 % of a step, docs/performance.md).
+JIT = {"cache": True, "error_model": "numpy", "_nrt": False}
 _EPS_GRID = 1e-7  # slack when mapping a coordinate to grid cells/vertices; the exact tests decide
 BIN_MIN_PAIRS = 2048  # object pairs with this many surface-voxel pairs are binned (a few big objects)
 BIN_SCRATCH_PER_VOXEL = 15  # integers of contact_kernel's ``bins`` scratch per voxel ...
 BIN_SCRATCH_PER_WORLD = 17  # ... and per world
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _inside(pos, quad, q, px, py):
     """EvoGym's point-in-voxel test: p in triangle TL-TR-BR or TL-BR-BL, boundary included."""
     tlx = pos[quad[q, 0], 0] - px
@@ -59,7 +63,7 @@ def _inside(pos, quad, q, px, py):
     return c * d >= 0.0 and c * e >= 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _intersecting(pos, a1, b1, a2, b2):
     """Do segments a1-b1 and a2-b2 cross (ends included)? Near-parallel pairs do not."""
     d1x = pos[b1, 0] - pos[a1, 0]
@@ -76,7 +80,7 @@ def _intersecting(pos, a1, b1, a2, b2):
     return 0.0 <= t and t <= 1.0 and 0.0 <= s and s <= 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _dist_line(pos, p, a, b):
     """Distance from point p to the infinite line through a and b (1000 for a degenerate side)."""
     bx = pos[b, 0] - pos[a, 0]
@@ -89,7 +93,7 @@ def _dist_line(pos, p, a, b):
     return abs(bx * sy - sx * by) / base
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, weight):
     """Corner ``slot`` of voxel A (row ``ai`` of a_pts), inside voxel B: EvoGym's point-in-voxel contact.
 
@@ -155,7 +159,7 @@ def _contact(pos, vtrue, cf, a_pts, a_ab, ai, slot, b_pts, b_surf, b_ab, bi, wei
     cf[eb, 1] -= weight * (0.5 * fy + 0.5 * db * ny)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _touches(pos, a_pts, ai, slot, b_pts, bi):
     """Is corner ``slot`` of voxel A inside voxel B, and not one of B's own points?"""
     p = a_pts[ai, slot]
@@ -164,17 +168,17 @@ def _touches(pos, a_pts, ai, slot, b_pts, bi):
     return _inside(pos, b_pts, bi, pos[p, 0], pos[p, 1])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _overlap(bb, i, j):
     return not (bb[i, 0] > bb[j, 2] or bb[i, 2] < bb[j, 0] or bb[i, 1] > bb[j, 3] or bb[i, 3] < bb[j, 1])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _box_is_finite(bb, v):
     return math.isfinite(bb[v, 0]) and math.isfinite(bb[v, 1]) and math.isfinite(bb[v, 2]) and math.isfinite(bb[v, 3])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _object_boxes(bb, vox_surface, obj_vox, obj_bb, o0, o1):
     """Each object's box around its surface voxels' boxes into ``obj_bb[o, :4]``, and in ``obj_bb[o, 4]``
     1.0 when none of those boxes holds a NaN, else 0.0."""
@@ -199,7 +203,7 @@ def _object_boxes(bb, vox_surface, obj_vox, obj_bb, o0, o1):
         obj_bb[o, 4] = 1.0 if numbers else 0.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _apart(obj_bb, oa, ob):
     """Are objects oa and ob surely out of contact: do their boxes (:func:`_object_boxes`) not meet?
     Each voxel box lies inside its object's, so no voxel box of one then meets one of the other's.
@@ -209,13 +213,13 @@ def _apart(obj_bb, oa, ob):
     return not _overlap(obj_bb, oa, ob)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _cell(x, lo, h, n):
     """The bin (0 .. n-1) of coordinate x in bins of width h from lo; never decreases as x grows."""
     return int(min(max((x - lo) / h, 0.0), n - 1.0))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _object_pair_binned(
     pos,
     vtrue,
@@ -332,7 +336,7 @@ def _object_pair_binned(
     return count
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def contact_kernel(
     w,
     pos,
@@ -459,7 +463,7 @@ def contact_kernel(
     return stable
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def relax_kernel(pos, sa, sb, goal, leq, s0, s1):
     """Rest-length relaxation of springs s0..s1 toward their goal: L_eq <- d + RELAX * (L_goal - d)."""
     for s in range(s0, s1):
@@ -471,7 +475,7 @@ def relax_kernel(pos, sa, sb, goal, leq, s0, s1):
         leq[s] = d + (goal[s] - d) * C.RELAX
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
     """acc = force / mass for moving points p0..p1 at stage state (xs, vs)."""
     for i in range(p0, p1):
@@ -500,7 +504,7 @@ def _accel(p0, p1, xs, vs, acc, cf, s0, s1, sa, sb, leq, ks):
         acc[i, 1] = fy / C.MASS
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def rk4_kernel(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq, ks):
     """One classical RK4 step of dt; k sums accumulate as EvoGym's (k1 + 2 k2 + 2 k3 + k4) / 6."""
     dt = C.DT
@@ -538,7 +542,7 @@ def rk4_kernel(p0, p1, pos, vel, xs, vs, acc, ksx, ksv, cf, s0, s1, sa, sb, leq,
             vel[i, d] += (ksv[i, d] + acc[i, d] * dt) / 6.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", **JIT)
 def _project(pos, out, a, b, L0, strain, gain):
     """Move a spring's endpoints (in ``out``) toward its length limit L0 * (1 +- strain), if outside it.
 
@@ -560,7 +564,7 @@ def _project(pos, out, a, b, L0, strain, gain):
     out[b, 1] += dy * m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid, pinned):
     """Strain limits on every spring (all computed from the same positions; pinned points stay), then
     rigid sides in turn."""
@@ -578,7 +582,7 @@ def limits_kernel(p0, p1, pos, delta, s0, s1, sa, sb, L0, r0, r1, rigid, pinned)
         _project(pos, pos, sa[s], sb[s], L0[s], C.RIGID_STRAIN_MAX, C.RIGID_GAIN)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def _step_world(
     w,
     n_steps,
@@ -725,7 +729,7 @@ def _step_world(
             break
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def clip_actions(actions, out):
     """``out[:] = actions`` clipped to the actuation range (as ``np.clip`` does), unless one of them is not
     finite: then ``out`` is left as it was and the index of the first such action is returned, else -1."""
@@ -737,7 +741,7 @@ def clip_actions(actions, out):
     return -1
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(parallel=True, **JIT)
 def step_batch(
     n_steps,
     actions,
@@ -860,7 +864,7 @@ def step_batch(
         )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**JIT)
 def step_batch_serial(
     n_steps,
     actions,
