@@ -26,6 +26,9 @@ from .world import World
 # and on a busy machine a thread the OS has descheduled makes that wait many times longer than the
 # work (with one competing process, 4 worlds ran 4x slower on 2 threads than on one).
 PARALLEL_MIN_WORK = 4096
+# Point and spring indices the kernels only index with are unsigned: numba checks every signed index for
+# a negative value to wrap around, and skipping that makes a step 7-12 % faster (docs/performance.md).
+INDEX = np.uint64
 
 
 def _cat(arrays, width_shape, dtype):
@@ -76,24 +79,24 @@ class BatchSim:
         self.pos0 = _cat([np.concatenate([w.pos0, w.tpos]) for w in ws], (2,), np.float64)
         # pinned: the fixed voxels' points of moving objects (terrain points are never integrated)
         self.pinned = _cat([np.concatenate([w.pinned, np.zeros(len(w.tpos), bool)]) for w in ws], (), np.bool_)
-        self.sa = _cat([w.spring_ab[:, 0] + p[i] for i, w in enumerate(ws)], (), np.int64)
-        self.sb = _cat([w.spring_ab[:, 1] + p[i] for i, w in enumerate(ws)], (), np.int64)
+        self.sa = _cat([w.spring_ab[:, 0] + p[i] for i, w in enumerate(ws)], (), INDEX)
+        self.sb = _cat([w.spring_ab[:, 1] + p[i] for i, w in enumerate(ws)], (), INDEX)
         self.L0 = _cat([w.spring_L0 for w in ws], (), np.float64)
         self.ks = _cat([w.spring_k for w in ws], (), np.float64)
-        self.act_springs = _cat([w.act_springs + self.w_spr[i] for i, w in enumerate(ws)], (2,), np.int64)
-        self.rigid = _cat([w.rigid_sides + self.w_spr[i] for i, w in enumerate(ws)], (), np.int64)
-        self.vox_pts = _cat([w.vox_pts + p[i] for i, w in enumerate(ws)], (4,), np.int64)
+        self.act_springs = _cat([w.act_springs + self.w_spr[i] for i, w in enumerate(ws)], (2,), INDEX)
+        self.rigid = _cat([w.rigid_sides + self.w_spr[i] for i, w in enumerate(ws)], (), INDEX)
+        self.vox_pts = _cat([w.vox_pts + p[i] for i, w in enumerate(ws)], (4,), INDEX)
         self.vox_surf = _cat([w.vox_side_surf for w in ws], (4,), np.bool_)
-        self.vox_ab = _cat([w.vox_side_ab + p[i] for i, w in enumerate(ws)], (4, 2), np.int64)
+        self.vox_ab = _cat([w.vox_side_ab + p[i] for i, w in enumerate(ws)], (4, 2), INDEX)
         self.vox_rc = _cat([w.vox_rc for w in ws], (2,), np.int64)
         self.vox_surface = _cat([w.vox_surface for w in ws], (), np.bool_)
         self.obj_vox = _cat([w.obj_vox + self.w_vox[i] for i, w in enumerate(ws)], (2,), np.int64)
         self.obj_robot = _cat([w.obj_is_robot for w in ws], (), np.bool_)
         self.obj_nsurf = _cat([w.obj_n_surface for w in ws], (), np.int64)
         tp = [p[i] + nmov[i] for i in range(len(ws))]  # first terrain point of each world
-        self.tvox_pts = _cat([w.tvox_pts + tp[i] for i, w in enumerate(ws)], (4,), np.int64)
+        self.tvox_pts = _cat([w.tvox_pts + tp[i] for i, w in enumerate(ws)], (4,), INDEX)
         self.tvox_surf = _cat([w.tvox_side_surf for w in ws], (4,), np.bool_)
-        self.tvox_ab = _cat([w.tvox_side_ab + tp[i] for i, w in enumerate(ws)], (4, 2), np.int64)
+        self.tvox_ab = _cat([w.tvox_side_ab + tp[i] for i, w in enumerate(ws)], (4, 2), INDEX)
         self.cell_tvox = _cat(
             [np.where(w.cell_tvox >= 0, w.cell_tvox + w_tvox[i], -1).ravel() for i, w in enumerate(ws)], (), np.int64
         )

@@ -1,9 +1,11 @@
-"""cuco-bench's simulator beside EvoGym's on the same cases, in alternating rounds: the table of docs/performance.md.
+"""cuco-bench's simulator beside EvoGym's on the same cases, in paired turns: the table of docs/performance.md.
 
 Runs ``speed.py`` (EvoGym itself, in the EvoGym virtual environment) and ``cuco-bench bench sim`` (in the
-project's) by turns, ``--rounds`` times, and prints a Markdown table of each one's median env steps/s
-over the rounds (ours with its range) and their ratio. Both run one thread on one core; pause
-anything else that runs (``make campaign-pause``) around it, since a busy core moves every figure.
+project's) on one case right after the other, the order swapped every round, ``--rounds`` times, and
+prints a Markdown table of each one's median env steps/s over the rounds (ours with its range) and
+the median of the rounds' ratios. A machine whose speed drifts over seconds moves both figures of a
+pair alike, so the ratio of a pair is steadier than either figure. Both run one thread on one core;
+pause anything else that runs (``make campaign-pause``) around it, since a busy core moves every figure.
 It needs only the standard library, so any Python runs it; it imports neither ``evogym`` nor
 ``cuco_bench``.
 
@@ -38,27 +40,36 @@ def main(argv=None):
     if args.rounds < 1 or args.seconds <= 0:
         p.error(f"--rounds must be at least 1 and --seconds positive, got {args.rounds} and {args.seconds}")
 
-    evogym_cmd = [args.evogym_python, str(HERE / "speed.py"), "--seconds", str(args.seconds)]
-    if args.cases:
-        evogym_cmd += ["--cases", *args.cases]
-    ours, theirs, shape = {}, {}, {}
+    evogym_cmd = [args.evogym_python, str(HERE / "speed.py"), "--seconds", str(args.seconds), "--sim-only"]
+    ours_cmd = [args.cuco_bench, "bench", "sim", "--json", "--seconds", str(args.seconds)]
+    listed = json_lines([*evogym_cmd, "--list"])  # bench sim's case and EvoGym's id of each
+    cases = [rec["case"] for rec in listed if not args.cases or rec["world"] in args.cases]
+    if not cases:
+        p.error(f"--cases {' '.join(args.cases)}: none known; valid: {', '.join(r['world'] for r in listed)}")
+    ours, theirs, ratios, shape = {}, {}, {}, {}
     for r in range(args.rounds):
-        for rec in json_lines(evogym_cmd):
-            theirs.setdefault(rec["case"], []).append(rec["sim_steps_per_s"])
-        cases = [arg for case in theirs for arg in ("--case", case)]
-        for rec in json_lines([args.cuco_bench, "bench", "sim", "--json", "--seconds", str(args.seconds), *cases]):
-            ours.setdefault(rec["case"], []).append(rec["env_steps_per_s"])
-            shape[rec["case"]] = (rec["points_per_world"], rec["springs_per_world"])
+        for case in cases:
+            turns = [("theirs", [*evogym_cmd, "--case", case]), ("ours", [*ours_cmd, "--case", case])]
+            for who, cmd in turns[:: 1 if r % 2 == 0 else -1]:
+                (rec,) = json_lines(cmd)
+                if who == "theirs":
+                    theirs.setdefault(case, []).append(rec["sim_steps_per_s"])
+                else:
+                    ours.setdefault(case, []).append(rec["env_steps_per_s"])
+                    shape[case] = (rec["points_per_world"], rec["springs_per_world"])
+            ratios.setdefault(case, []).append(ours[case][-1] / theirs[case][-1])
         print(f"round {r + 1} of {args.rounds} done", file=sys.stderr, flush=True)
 
-    print("| case | moving points, springs | ours, env steps/s | EvoGym `sim` | ours ÷ EvoGym |")
+    print(
+        "| case | moving points, springs | ours, env steps/s | EvoGym `sim` | ours ÷ EvoGym (median of pairs, range) |"
+    )
     print("|---|---|---|---|---|")
-    for case, e in theirs.items():
-        o = ours[case]
-        mo, me = statistics.median(o), statistics.median(e)
+    for case in cases:
+        o, e, q = ours[case], theirs[case], ratios[case]
         points, springs = shape[case]
         print(
-            f"| {case} | {points}, {springs:,} | {mo:,.0f} ({min(o):,.0f}–{max(o):,.0f}) | {me:,.0f} | ×{mo / me:.1f} |"
+            f"| {case} | {points}, {springs:,} | {statistics.median(o):,.0f} ({min(o):,.0f}–{max(o):,.0f}) | "
+            f"{statistics.median(e):,.0f} | ×{statistics.median(q):.1f} (×{min(q):.1f}–×{max(q):.1f}) |"
         )
 
 
