@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from . import constants as C
@@ -642,10 +643,11 @@ def _step_world(
 ):
     """World ``w`` of the batch: its actuation goals, then ``n_steps`` environment steps (see :func:`step_batch`)."""
     unstable[w] = False
-    p0 = w_pts[w]
-    p1 = p0 + w_nmov[w]
-    s0 = w_spr[w]
-    s1 = w_spr[w + 1]
+    # unsigned, as the index arrays are (batch.INDEX): the point and spring loops skip numba's wraparound
+    p0 = np.uint64(w_pts[w])
+    p1 = p0 + np.uint64(w_nmov[w])
+    s0 = np.uint64(w_spr[w])
+    s1 = np.uint64(w_spr[w + 1])
     # actuation goals: a driven side takes the mean of its actuators' ratios times its rest length
     for j in range(w_act[w], w_act[w + 1]):
         for q in range(2):
@@ -668,7 +670,7 @@ def _step_world(
                 snap_vel[i, d] = vel[i, d]
         ok = True
         for _sub in range(C.SUBSTEPS):
-            for i in range(p0, w_pts[w + 1]):
+            for i in range(p0, np.uint64(w_pts[w + 1])):
                 cf[i, 0] = 0.0
                 cf[i, 1] = 0.0
             if not contact_kernel(
