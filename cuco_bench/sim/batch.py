@@ -27,7 +27,7 @@ from .world import World
 # work (with one competing process, 4 worlds ran 4x slower on 2 threads than on one).
 PARALLEL_MIN_WORK = 4096
 # Point and spring indices the kernels only index with are unsigned: numba checks every signed index for
-# a negative value to wrap around, and skipping that makes a step 7-12 % faster (docs/performance.md).
+# a negative value to wrap around, and skipping that makes a step 10-15 % faster (docs/performance.md).
 INDEX = np.uint64
 
 
