@@ -1,6 +1,7 @@
 """Table 1 from run directories: means, standard errors, bold, stars, gaps with footnotes."""
 
 import json
+from pathlib import Path
 
 import pytest
 from cuco_bench.reports.figures import run_main
@@ -825,8 +826,6 @@ def test_the_pre_registered_cuco_decision_applies_its_rule():
 def test_the_written_cuco_decision_is_what_the_committed_runs_give():
     """docs/validation.md's pre-registered table and decision are the script's output on the committed
     run folders, every run of the rule has reached iteration 300, and the README states the outcome."""
-    from pathlib import Path
-
     from cuco_bench.reports.decision import decide, decision_table, official_values, run_values
 
     root = Path(__file__).resolve().parents[1]

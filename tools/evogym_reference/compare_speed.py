@@ -43,13 +43,14 @@ def main(argv=None):
     evogym_cmd = [args.evogym_python, str(HERE / "speed.py"), "--seconds", str(args.seconds), "--sim-only"]
     ours_cmd = [args.cuco_bench, "bench", "sim", "--json", "--seconds", str(args.seconds)]
     listed = json_lines([*evogym_cmd, "--list"])  # bench sim's case and EvoGym's id of each
-    cases = [rec["case"] for rec in listed if not args.cases or rec["world"] in args.cases]
+    worlds = {rec["case"]: rec["world"] for rec in listed if not args.cases or rec["world"] in args.cases}
+    cases = list(worlds)
     if not cases:
         p.error(f"--cases {' '.join(args.cases)}: none known; valid: {', '.join(r['world'] for r in listed)}")
     ours, theirs, ratios, shape = {}, {}, {}, {}
     for r in range(args.rounds):
         for case in cases:
-            turns = [("theirs", [*evogym_cmd, "--case", case]), ("ours", [*ours_cmd, "--case", case])]
+            turns = [("theirs", [*evogym_cmd, "--cases", worlds[case]]), ("ours", [*ours_cmd, "--case", case])]
             for who, cmd in turns[:: 1 if r % 2 == 0 else -1]:
                 (rec,) = json_lines(cmd)
                 if who == "theirs":

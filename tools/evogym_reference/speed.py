@@ -7,7 +7,7 @@ untimed steps. Two figures per case: ``sim``, EvoGym's physics step alone (``Evo
 action clipping and the C++ simulator: what ``bench sim`` times of ours), and ``env``, the task's
 ``step`` (physics, observation and reward, through gymnasium's wrappers). One JSON line per case.
 
-    python tools/evogym_reference/speed.py [--seconds 5] [--cases Walker-v0 Carrier-v0 ...] [--case carrier_W5]
+    python tools/evogym_reference/speed.py [--seconds 5] [--cases Walker-v0 Carrier-v0 ...] [--sim-only] [--list]
 """
 
 import argparse
@@ -79,19 +79,14 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seconds", type=float, default=5.0, help="time per case and figure (default 5)")
     p.add_argument("--cases", nargs="*", default=None, help="EvoGym ids (default: every case)")
-    p.add_argument("--case", action="append", default=None, help="a case by bench sim's name (repeatable)")
     p.add_argument("--list", action="store_true", help="print each case's names, one JSON line each, and stop")
     p.add_argument("--sim-only", action="store_true", help="the physics step's figure only (env_steps_per_s: null)")
     a = p.parse_args(argv)
-    known = [case for case, _ in CASES]
-    for case in a.case or []:
-        if case not in known:
-            p.error(f"--case {case}: unknown; valid cases: {', '.join(known)}")
     for case, env_id in CASES:
         if a.list:
             print(json.dumps({"case": case, "world": env_id}))
             continue
-        if (a.cases and env_id not in a.cases) or (a.case and case not in a.case):
+        if a.cases and env_id not in a.cases:
             continue
         rec = {
             "bench": "evogym_speed",
